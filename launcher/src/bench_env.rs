@@ -1,0 +1,57 @@
+//! `launcher bench-env`: env steps/s of our wrapper with random actions, next to raw MuJoCo
+//! (`mj_step` × frame skip on the same model, same actions) measured in the same run.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use common::env::{Env, EnvKind, EnvSpec, FRAME_SKIP};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub struct BenchRow {
+    pub env: &'static str,
+    pub wrapper_steps_per_s: f64,
+    pub raw_steps_per_s: f64,
+}
+
+impl BenchRow {
+    /// How much slower the wrapper is than raw stepping, in percent.
+    pub fn overhead_pct(&self) -> f64 {
+        100.0 * (self.raw_steps_per_s / self.wrapper_steps_per_s - 1.0)
+    }
+}
+
+/// Best of `rounds` alternating wrapper/raw measurements of `steps` env steps each.
+pub fn bench(kind: EnvKind, steps: usize, rounds: usize) -> Result<BenchRow> {
+    let mut env = Env::new(&EnvSpec::new(kind))?;
+    let act_dim = env.act_dim();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let actions: Vec<f64> = (0..steps * act_dim).map(|_| rng.random_range(-1.0..=1.0)).collect();
+    let mut obs = vec![0.0; env.obs_dim()];
+    let (mut wrapper, mut raw) = (0.0f64, 0.0f64);
+    for _ in 0..rounds {
+        env.seed(0);
+        env.reset(&mut obs);
+        let t = Instant::now();
+        for action in actions.chunks_exact(act_dim) {
+            let step = env.step(action, &mut obs)?;
+            if step.terminated || step.truncated {
+                env.reset(&mut obs);
+            }
+        }
+        wrapper = wrapper.max(steps as f64 / t.elapsed().as_secs_f64());
+
+        env.seed(0);
+        env.reset(&mut obs);
+        let data = env.mujoco_data_mut();
+        let t = Instant::now();
+        for action in actions.chunks_exact(act_dim) {
+            data.ctrl_mut().copy_from_slice(action);
+            for _ in 0..FRAME_SKIP {
+                data.step();
+            }
+        }
+        raw = raw.max(steps as f64 / t.elapsed().as_secs_f64());
+    }
+    Ok(BenchRow { env: kind.name(), wrapper_steps_per_s: wrapper, raw_steps_per_s: raw })
+}

@@ -1,0 +1,147 @@
+//! `launcher`: the user's single entry point. Parses flags and dispatches; the work lives in the
+//! `common` and `actor` libraries.
+
+mod bench_env;
+mod env_replay;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use actor::rollout::{RandomPolicy, run_episodes};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use common::env::{Env, EnvKind, EnvSpec, ObsLayout};
+
+#[derive(Parser)]
+#[command(name = "launcher", version, about = "DIAYN / distilled-discriminator curriculum experiments")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Random-policy episodes on one env; prints env steps/s and episode returns.
+    Rollout {
+        #[arg(long, value_enum, default_value = "half-cheetah")]
+        env: EnvArg,
+        #[arg(long, default_value_t = 3)]
+        episodes: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[command(flatten)]
+        variant: VariantArgs,
+    },
+    /// Replay actions from an exact state and print one JSON line per step (see env_replay.rs).
+    EnvReplay {
+        file: PathBuf,
+        #[command(flatten)]
+        variant: VariantArgs,
+    },
+    /// Env steps/s with random actions next to raw mj_step throughput (×5) of the same model.
+    BenchEnv {
+        /// Env steps per measurement.
+        #[arg(long, default_value_t = 20_000)]
+        steps: usize,
+        /// Alternating wrapper/raw measurements; the best of each is reported.
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum EnvArg {
+    HalfCheetah,
+    Ant,
+}
+
+impl From<EnvArg> for EnvKind {
+    fn from(e: EnvArg) -> Self {
+        match e {
+            EnvArg::HalfCheetah => EnvKind::HalfCheetah,
+            EnvArg::Ant => EnvKind::Ant,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LayoutArg {
+    V5,
+    AntV1,
+}
+
+/// Departures from the default v5 semantics.
+#[derive(Args)]
+struct VariantArgs {
+    /// MJCF file to load instead of the built-in model.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Observation layout (ant-v1 = the thesis's 111-value Ant observation).
+    #[arg(long, value_enum, default_value = "v5")]
+    obs_layout: LayoutArg,
+    /// Multiplies the env's own reward.
+    #[arg(long, default_value_t = 1.0)]
+    reward_scale: f64,
+}
+
+impl VariantArgs {
+    fn apply(&self, spec: &mut EnvSpec) {
+        spec.model_path = self.model.clone();
+        spec.obs_layout = match self.obs_layout {
+            LayoutArg::V5 => ObsLayout::V5,
+            LayoutArg::AntV1 => ObsLayout::AntV1,
+        };
+        spec.reward_scale = self.reward_scale;
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    common::mujoco_log::install();
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Rollout { env, episodes, seed, variant } => {
+            let mut spec = EnvSpec::new(env.into());
+            variant.apply(&mut spec);
+            let mut env = Env::new(&spec)?;
+            env.seed(seed);
+            let stats = run_episodes(&mut env, &mut RandomPolicy::new(seed), episodes)?;
+            for (i, e) in stats.episodes.iter().enumerate() {
+                let end = if e.terminated { "terminated" } else { "time limit" };
+                println!("episode {i}: return {:.2} over {} steps ({end})", e.ret, e.steps);
+            }
+            println!(
+                "{}: {} env steps in {:.2} s = {:.0} env steps/s (random policy, seed {seed})",
+                spec.kind.name(),
+                stats.env_steps,
+                stats.wall_s,
+                stats.steps_per_s()
+            );
+        }
+        Command::EnvReplay { file, variant } => {
+            env_replay::run(&file, |spec| variant.apply(spec), &mut std::io::stdout().lock())?;
+        }
+        Command::BenchEnv { steps, rounds } => {
+            anyhow::ensure!(steps > 0 && rounds > 0, "--steps and --rounds must be positive");
+            for kind in EnvKind::ALL {
+                let row = bench_env::bench(kind, steps, rounds)?;
+                println!(
+                    "{}: env steps/s={:.0}  raw mj_step x5 steps/s={:.0}  wrapper overhead={:.1}%",
+                    row.env,
+                    row.wrapper_steps_per_s,
+                    row.raw_steps_per_s,
+                    row.overhead_pct()
+                );
+            }
+        }
+    }
+    Ok(())
+}

@@ -21,7 +21,9 @@ impl BenchRow {
     }
 }
 
-/// Best of `rounds` alternating wrapper/raw measurements of `steps` env steps each.
+/// Best of `rounds` alternating wrapper/raw measurements of `steps` env steps each. The raw loop
+/// restarts from the same states at the same steps as the wrapper's resets, so both simulate exactly
+/// the same trajectories (contact-rich states cost more, and the wrapper's resets avoid them).
 pub fn bench(kind: EnvKind, steps: usize, rounds: usize) -> Result<BenchRow> {
     let mut env = Env::new(&EnvSpec::new(kind))?;
     let act_dim = env.act_dim();
@@ -30,22 +32,31 @@ pub fn bench(kind: EnvKind, steps: usize, rounds: usize) -> Result<BenchRow> {
     let mut obs = vec![0.0; env.obs_dim()];
     let (mut wrapper, mut raw) = (0.0f64, 0.0f64);
     for _ in 0..rounds {
+        // Episode starts: (index of the first action, qpos, qvel).
+        let mut starts = Vec::new();
         env.seed(0);
-        env.reset(&mut obs);
         let t = Instant::now();
-        for action in actions.chunks_exact(act_dim) {
+        env.reset(&mut obs);
+        starts.push((0, env.qpos().to_vec(), env.qvel().to_vec()));
+        for (i, action) in actions.chunks_exact(act_dim).enumerate() {
             let step = env.step(action, &mut obs)?;
             if step.terminated || step.truncated {
                 env.reset(&mut obs);
+                starts.push((i + 1, env.qpos().to_vec(), env.qvel().to_vec()));
             }
         }
         wrapper = wrapper.max(steps as f64 / t.elapsed().as_secs_f64());
 
-        env.seed(0);
-        env.reset(&mut obs);
         let data = env.mujoco_data_mut();
+        let mut next = starts.iter().peekable();
         let t = Instant::now();
-        for action in actions.chunks_exact(act_dim) {
+        for (i, action) in actions.chunks_exact(act_dim).enumerate() {
+            if let Some((_, qpos, qvel)) = next.next_if(|s| s.0 == i) {
+                data.reset();
+                data.qpos_mut().copy_from_slice(qpos);
+                data.qvel_mut().copy_from_slice(qvel);
+                data.forward();
+            }
             data.ctrl_mut().copy_from_slice(action);
             for _ in 0..FRAME_SKIP {
                 data.step();

@@ -22,8 +22,9 @@ struct Cli {
 enum Command {
     /// Random-policy episodes on one env; prints env steps/s and episode returns.
     Rollout {
-        #[arg(long, value_enum, default_value = "half-cheetah")]
-        env: EnvArg,
+        /// half_cheetah or ant.
+        #[arg(long, default_value = "half_cheetah", value_parser = parse_env)]
+        env: EnvKind,
         #[arg(long, default_value_t = 3)]
         episodes: usize,
         #[arg(long, default_value_t = 0)]
@@ -48,24 +49,14 @@ enum Command {
     },
 }
 
-#[derive(Clone, Copy, ValueEnum)]
-enum EnvArg {
-    HalfCheetah,
-    Ant,
-}
-
-impl From<EnvArg> for EnvKind {
-    fn from(e: EnvArg) -> Self {
-        match e {
-            EnvArg::HalfCheetah => EnvKind::HalfCheetah,
-            EnvArg::Ant => EnvKind::Ant,
-        }
-    }
+fn parse_env(name: &str) -> Result<EnvKind, String> {
+    EnvKind::from_name(name).map_err(|e| e.to_string())
 }
 
 #[derive(Clone, Copy, ValueEnum)]
 enum LayoutArg {
     V5,
+    #[value(name = "ant_v1")]
     AntV1,
 }
 
@@ -75,7 +66,7 @@ struct VariantArgs {
     /// MJCF file to load instead of the built-in model.
     #[arg(long)]
     model: Option<PathBuf>,
-    /// Observation layout (ant-v1 = the thesis's 111-value Ant observation).
+    /// Observation layout (ant_v1 = the thesis's 111-value Ant observation).
     #[arg(long, value_enum, default_value = "v5")]
     obs_layout: LayoutArg,
     /// Multiplies the env's own reward.
@@ -109,7 +100,7 @@ fn main() -> ExitCode {
 fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Rollout { env, episodes, seed, variant } => {
-            let mut spec = EnvSpec::new(env.into());
+            let mut spec = EnvSpec::new(env);
             variant.apply(&mut spec);
             let mut env = Env::new(&spec)?;
             env.seed(seed);

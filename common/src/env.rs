@@ -38,10 +38,7 @@ impl EnvKind {
     }
 
     pub fn from_name(name: &str) -> Result<Self, EnvError> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == name)
-            .ok_or_else(|| EnvError::UnknownEnv(name.to_string()))
+        Self::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| EnvError::UnknownEnv(name.to_string()))
     }
 }
 
@@ -152,10 +149,7 @@ impl Env {
                 (MjModel::from_xml_string(xml), format!("<built-in {env_name}.xml>"))
             }
         };
-        let model = model.map_err(|e| EnvError::ModelLoad {
-            path: path.clone(),
-            reason: one_line(&e.to_string()),
-        })?;
+        let model = model.map_err(|e| EnvError::ModelLoad { path: path.clone(), reason: one_line(&e.to_string()) })?;
         check_model_shape(spec.kind, &model, &path)?;
         let model = Arc::new(model);
         let data = MjData::new(model.clone());
@@ -236,9 +230,7 @@ impl Env {
     /// given qpos/qvel, then `mj_forward`. The episode clock restarts.
     pub fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<(), EnvError> {
         let env = self.spec.kind.name();
-        for (what, values, want) in
-            [("qpos", qpos, self.init_qpos.len()), ("qvel", qvel, self.init_qvel.len())]
-        {
+        for (what, values, want) in [("qpos", qpos, self.init_qpos.len()), ("qvel", qvel, self.init_qvel.len())] {
             if values.len() != want {
                 return Err(EnvError::StateLength { what, env, got: values.len(), want });
             }
@@ -293,16 +285,9 @@ impl Env {
             EnvKind::Ant => {
                 let x_velocity = (self.main_body_xy()[0] - xy_before[0]) / self.dt;
                 let healthy = self.ant_is_healthy();
-                let contact_sq: f64 = self
-                    .data
-                    .cfrc_ext()
-                    .iter()
-                    .flatten()
-                    .map(|f| clip_contact(*f).powi(2))
-                    .sum();
+                let contact_sq: f64 = self.data.cfrc_ext().iter().flatten().map(|f| clip_contact(*f).powi(2)).sum();
                 let healthy_reward = if healthy { ANT_HEALTHY_REWARD } else { 0.0 };
-                let reward = x_velocity + healthy_reward
-                    - (ANT_CTRL_COST * ctrl_sq + ANT_CONTACT_COST * contact_sq);
+                let reward = x_velocity + healthy_reward - (ANT_CTRL_COST * ctrl_sq + ANT_CONTACT_COST * contact_sq);
                 (reward, !healthy)
             }
         };

@@ -180,7 +180,7 @@ pub fn squash_correction_grad(a: &[f32], grad_x: &mut [f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::tests::check_grads;
+    use crate::gradcheck::check_grads;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 

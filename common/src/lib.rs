@@ -1,7 +1,11 @@
 //! What every process of the system shares: the MuJoCo environments and the task rewards.
 
+pub mod config;
 pub mod env;
 pub mod gmm;
+pub mod gradcheck;
 pub mod mujoco_log;
 pub mod nn;
+pub mod policy;
 pub mod tasks;
+pub mod wire;

@@ -167,9 +167,7 @@ impl Mlp {
                 let mut dp = MatMut::from_column_major_slice_mut(delta_prev, i, batch);
                 matmul(&mut dp, Accum::Replace, weights.transpose(), d, 1.0, Par::Seq);
                 for (dp, a) in delta_prev.iter_mut().zip(&acts[l - 1]) {
-                    if *a <= 0.0 {
-                        *dp = 0.0;
-                    }
+                    *dp = if *a > 0.0 { *dp } else { 0.0 };
                 }
                 std::mem::swap(delta, delta_prev);
             } else if let Some(d_input) = d_input.take() {
@@ -237,35 +235,11 @@ pub fn polyak(target: &mut [f32], source: &[f32], tau: f32) {
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
+    use crate::gradcheck::check_grads;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
-
-    /// Central finite difference in f64 of `f` around `x[i]`.
-    pub fn numeric_grad(x: &mut [f32], i: usize, h: f32, f: &mut dyn FnMut(&[f32]) -> f64) -> f64 {
-        let orig = x[i];
-        x[i] = orig + h;
-        let up = f(x);
-        x[i] = orig - h;
-        let down = f(x);
-        x[i] = orig;
-        (up - down) / (2.0 * h as f64)
-    }
-
-    /// Checks analytic vs numeric gradient on a sample of coordinates; relative error bound.
-    pub fn check_grads(name: &str, analytic: &[f32], x: &mut [f32], f: &mut dyn FnMut(&[f32]) -> f64) {
-        let stride = (x.len() / 60).max(1);
-        let mut worst = 0.0f64;
-        for i in (0..x.len()).step_by(stride).chain([x.len() - 1]) {
-            let num = numeric_grad(x, i, 1e-2, f);
-            let ana = analytic[i] as f64;
-            let err = (num - ana).abs() / (num.abs() + ana.abs()).max(1e-2);
-            worst = worst.max(err);
-            assert!(err < 2e-2, "{name}[{i}]: analytic {ana} vs numeric {num}");
-        }
-        assert!(worst.is_finite());
-    }
 
     fn loss_and_grad(
         net: &Mlp,
@@ -325,8 +299,16 @@ pub(crate) mod tests {
             onehot.extend((0..3).map(|k| if k == z as usize { 1.0 } else { 0.0 }));
         }
         let (mut c1, mut c2) = (Cache::default(), Cache::default());
-        with_skills.forward(&params, Input { dense: MatRef::from_column_major_slice(&dense, 4, 3), skills: &skills }, &mut c1);
-        explicit.forward(&params, Input { dense: MatRef::from_column_major_slice(&onehot, 7, 3), skills: &[] }, &mut c2);
+        with_skills.forward(
+            &params,
+            Input { dense: MatRef::from_column_major_slice(&dense, 4, 3), skills: &skills },
+            &mut c1,
+        );
+        explicit.forward(
+            &params,
+            Input { dense: MatRef::from_column_major_slice(&onehot, 7, 3), skills: &[] },
+            &mut c2,
+        );
         for (a, b) in c1.output().iter().zip(c2.output()) {
             assert!((a - b).abs() < 1e-6, "{a} vs {b}");
         }

@@ -86,10 +86,7 @@ impl Task {
         if name == ENV_TASK_NAME {
             return Ok(Task::Env);
         }
-        let task = HERF_TASKS
-            .iter()
-            .find(|t| t.name == name)
-            .ok_or_else(|| TaskError::Unknown(name.to_string()))?;
+        let task = HERF_TASKS.iter().find(|t| t.name == name).ok_or_else(|| TaskError::Unknown(name.to_string()))?;
         if env != EnvKind::HalfCheetah {
             return Err(TaskError::WrongEnv { task: task.name, env: env.name() });
         }

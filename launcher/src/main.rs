@@ -47,6 +47,16 @@ enum Command {
         #[arg(long, default_value_t = 3)]
         rounds: usize,
     },
+    /// Full DIAYN learner updates per second with the thesis's shapes.
+    BenchLearner {
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// 1 = one Q network (the reference), 2 = twin Q.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+        q_nets: u8,
+    },
 }
 
 fn parse_env(name: &str) -> Result<EnvKind, String> {
@@ -132,6 +142,17 @@ fn run(command: Command) -> anyhow::Result<()> {
                     row.overhead_pct()
                 );
             }
+        }
+        Command::BenchLearner { threads, seconds, q_nets } => {
+            anyhow::ensure!(threads >= 1, "--threads must be at least 1");
+            let config = learner::bench::diayn_config(threads, q_nets as usize);
+            let r = learner::bench::bench_updates(&config, seconds);
+            println!(
+                "rust threads={threads} q_nets={q_nets} batch={} updates={} updates_per_s={:.1}",
+                config.sac.batch_size,
+                r.updates,
+                r.updates_per_s()
+            );
         }
     }
     Ok(())

@@ -1,2 +1,8 @@
-//! The learner side: replay, SAC, DIAYN, distillation, curriculum, fine-tuning, evaluation.
-//! Nothing is built here yet (see the learner-core issue).
+//! The learner side: replay, SAC, DIAYN's discriminator, evaluation and checkpoints, and the
+//! single-process run loop that drives an actor loop and the learner together.
+
+pub mod agent;
+pub mod bench;
+pub mod diayn;
+pub mod replay;
+pub mod sac;

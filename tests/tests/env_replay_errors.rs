@@ -48,7 +48,10 @@ fn fails(args: &[&str]) -> String {
 fn unknown_env() {
     let s = Scratch::new("env");
     let f = s.file("x.json", r#"{"env":"walker","qpos":[],"qvel":[],"actions":[]}"#);
-    assert_eq!(fails(&["env-replay", &f]), format!(r#"error: {f}: unknown env "walker" (expected half_cheetah or ant)"#));
+    assert_eq!(
+        fails(&["env-replay", &f]),
+        format!(r#"error: {f}: unknown env "walker" (expected half_cheetah or ant)"#)
+    );
 }
 
 #[test]
@@ -102,7 +105,8 @@ fn model_that_does_not_load() {
     let xml = s.file("bad.xml", "<mujoco><worldbody><body");
     let err = fails(&["env-replay", "--model", &xml, &f]);
     assert!(err.starts_with(&format!("error: model {xml} did not load: ")), "{err}");
-    let ant = s.file("ant.xml", &std::fs::read_to_string(integration_tests::repo_root().join("assets/ant.xml")).unwrap());
+    let ant =
+        s.file("ant.xml", &std::fs::read_to_string(integration_tests::repo_root().join("assets/ant.xml")).unwrap());
     let err = fails(&["env-replay", "--model", &ant, &f]);
     assert_eq!(
         err,

@@ -1,0 +1,350 @@
+//! Experiment configuration: one TOML file per experiment (see `configs/`), every field with the
+//! reference value as its default, unknown keys rejected by name, and any field overridable
+//! from the command line as `--set section.key=value`.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::env::{EnvKind, EnvSpec};
+
+/// What the learner optimises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// SAC on the task reward (`task`), no skills.
+    Sac,
+    /// DIAYN: skills, a discriminator, and its pseudo-reward.
+    Diayn,
+}
+
+/// How the policy gradient is formed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyLoss {
+    /// The reference's form (DIAYN / SAC v1 with a GMM): mean(log π · sg(α log π − Q + V)) + reg;
+    /// the gradient flows through log π only.
+    LikelihoodRatio,
+    /// mean(α log π(a) − Q(s, a)) + reg with a = tanh(μ_c + σ_c ε): the gradient also flows
+    /// through the sampled action into Q (component c held fixed).
+    Reparameterized,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub mode: Mode,
+    /// Seeds every random stream of the run.
+    #[serde(default)]
+    pub seed: u64,
+    pub env: EnvSpec,
+    /// The reward SAC maximises in mode `sac`: "env" (the env's own) or a HERF task name.
+    #[serde(default = "default_task")]
+    pub task: String,
+    #[serde(default)]
+    pub sac: SacConfig,
+    #[serde(default)]
+    pub diayn: DiaynConfig,
+    #[serde(default)]
+    pub train: TrainConfig,
+}
+
+fn default_task() -> String {
+    "env".into()
+}
+
+/// SAC v1 as DIAYN used it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SacConfig {
+    /// Discount γ.
+    pub gamma: f32,
+    /// Polyak rate of the target V network.
+    pub tau: f32,
+    /// Adam learning rate of every network.
+    pub lr: f32,
+    pub batch_size: usize,
+    /// Entropy scale α (0.1 for DIAYN, 1.0 for fine-tuning and retraining).
+    pub alpha: f32,
+    /// Hidden widths of the policy, Q and V networks.
+    pub hidden: Vec<usize>,
+    /// Mixture components K of the GMM policy.
+    pub components: usize,
+    /// Weight of the policy regulariser ½(mean log σ² + mean μ²).
+    pub reg: f32,
+    /// 1 = one Q network (the reference); 2 = twin Q with the minimum.
+    pub q_nets: usize,
+    pub policy_loss: PolicyLoss,
+    pub replay_capacity: usize,
+    /// No gradient steps before the replay buffer holds this many transitions.
+    pub min_replay: usize,
+}
+
+impl Default for SacConfig {
+    fn default() -> Self {
+        SacConfig {
+            gamma: 0.99,
+            tau: 0.01,
+            lr: 3e-4,
+            batch_size: 128,
+            alpha: 0.1,
+            hidden: vec![300, 300],
+            components: 4,
+            reg: 1e-3,
+            q_nets: 1,
+            policy_loss: PolicyLoss::LikelihoodRatio,
+            replay_capacity: 1_000_000,
+            min_replay: 1000,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DiaynConfig {
+    pub num_skills: usize,
+    /// Hidden widths of the discriminator q(z|s).
+    pub disc_hidden: Vec<usize>,
+}
+
+impl Default for DiaynConfig {
+    fn default() -> Self {
+        DiaynConfig { num_skills: 50, disc_hidden: vec![300, 300] }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    pub epochs: usize,
+    /// Env steps per epoch; one gradient step per env step once the buffer is warm.
+    pub steps_per_epoch: usize,
+    /// Validate every this many epochs (and after the last).
+    pub eval_every: usize,
+    /// Deterministic validation episodes per skill (per run in mode `sac`).
+    pub eval_episodes: usize,
+    /// Cut validation episodes at this many steps (1000 = the env's time limit).
+    pub eval_max_steps: u32,
+    /// Write a checkpoint every this many epochs (and after the last); 0 = only at the end.
+    pub checkpoint_every: usize,
+    /// Threads for the learner update (1 or 2 are useful on this machine).
+    pub threads: usize,
+    /// Environments stepped together by the actor loop (batched inference).
+    pub envs_per_actor: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            epochs: 1000,
+            steps_per_epoch: 1000,
+            eval_every: 1,
+            eval_episodes: 1,
+            eval_max_steps: 1000,
+            checkpoint_every: 10,
+            threads: 1,
+            envs_per_actor: 1,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{path}: cannot read: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("{path}: not valid TOML: {reason}")]
+    Toml { path: String, reason: String },
+    #[error("{path}: {key}: {reason}")]
+    Field { path: String, key: String, reason: String },
+    #[error("--set {0}: expected key=value")]
+    SetSyntax(String),
+    #[error("--set {arg}: {reason}")]
+    SetPath { arg: String, reason: String },
+    #[error("{path}: {reason}")]
+    Invalid { path: String, reason: String },
+}
+
+impl Config {
+    /// Reads a TOML file, applies `--set key=value` overrides and validates the result.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: name.clone(), source })?;
+        Self::parse(&text, &name, overrides)
+    }
+
+    /// Like `load`, from TOML text; `name` names the source in errors.
+    pub fn parse(text: &str, name: &str, overrides: &[String]) -> Result<Config, ConfigError> {
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| ConfigError::Toml {
+            path: name.to_string(),
+            reason: e.message().to_string(),
+        })?;
+        for arg in overrides {
+            apply_override(&mut table, arg)?;
+        }
+        let config: Config = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            let key = e.path().to_string();
+            let reason = e.into_inner().message().to_string();
+            ConfigError::Field { path: name.to_string(), key, reason }
+        })?;
+        config.validate().map_err(|reason| ConfigError::Invalid { path: name.to_string(), reason })?;
+        Ok(config)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let s = &self.sac;
+        let positive = [
+            ("sac.batch_size", s.batch_size),
+            ("sac.components", s.components),
+            ("sac.replay_capacity", s.replay_capacity),
+            ("train.steps_per_epoch", self.train.steps_per_epoch),
+            ("train.eval_every", self.train.eval_every),
+            ("train.threads", self.train.threads),
+            ("train.envs_per_actor", self.train.envs_per_actor),
+        ];
+        if let Some((key, _)) = positive.iter().find(|(_, v)| *v == 0) {
+            return Err(format!("{key} must be at least 1"));
+        }
+        if s.components > 16 {
+            return Err("sac.components must be at most 16".into());
+        }
+        if !(1..=2).contains(&s.q_nets) {
+            return Err(format!("sac.q_nets must be 1 or 2, not {}", s.q_nets));
+        }
+        if s.hidden.is_empty() || s.hidden.contains(&0) {
+            return Err("sac.hidden must list positive widths".into());
+        }
+        if s.min_replay < s.batch_size {
+            return Err(format!(
+                "sac.min_replay ({}) must be at least sac.batch_size ({})",
+                s.min_replay, s.batch_size
+            ));
+        }
+        if s.min_replay > s.replay_capacity {
+            return Err("sac.min_replay must not exceed sac.replay_capacity".into());
+        }
+        for (key, v) in [("sac.gamma", s.gamma), ("sac.tau", s.tau)] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(format!("{key} must be in [0, 1], not {v}"));
+            }
+        }
+        for (key, v) in [
+            ("sac.lr", s.lr),
+            ("sac.alpha", s.alpha),
+            ("sac.reg", s.reg),
+            ("env.reward_scale", self.env.reward_scale as f32),
+        ] {
+            if !v.is_finite() || v < 0.0 {
+                return Err(format!("{key} must be a finite non-negative number, not {v}"));
+            }
+        }
+        if self.mode == Mode::Diayn {
+            if self.diayn.num_skills < 2 || self.diayn.num_skills > u16::MAX as usize {
+                return Err(format!("diayn.num_skills must be in 2..=65535, not {}", self.diayn.num_skills));
+            }
+            if self.diayn.disc_hidden.contains(&0) {
+                return Err("diayn.disc_hidden must list positive widths".into());
+            }
+        }
+        crate::tasks::Task::from_name(&self.task, self.env.kind).map_err(|e| format!("task: {e}"))?;
+        Ok(())
+    }
+
+    /// Skills the policy is conditioned on (0 in mode `sac`: no skill input).
+    pub fn num_skills(&self) -> usize {
+        match self.mode {
+            Mode::Sac => 0,
+            Mode::Diayn => self.diayn.num_skills,
+        }
+    }
+
+    pub fn env_kind(&self) -> EnvKind {
+        self.env.kind
+    }
+
+    /// The config as TOML, for the run directory.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a config always serialises")
+    }
+}
+
+/// `a.b.c=value`: value is parsed as TOML (number, bool, array, quoted string), else taken as a
+/// bare string, so `--set env.kind=ant` works.
+fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError> {
+    let (key, raw) = arg.split_once('=').ok_or_else(|| ConfigError::SetSyntax(arg.to_string()))?;
+    let value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").expect("parsed key"),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    let (last, sections) = parts.split_last().expect("split yields one part");
+    let mut cur = table;
+    for section in sections {
+        let entry = cur.entry(section.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        cur = entry.as_table_mut().ok_or_else(|| ConfigError::SetPath {
+            arg: arg.to_string(),
+            reason: format!("{section} is not a section"),
+        })?;
+    }
+    cur.insert(last.to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = "mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n";
+
+    #[test]
+    fn defaults_are_the_reference_values() {
+        let c = Config::parse(MINIMAL, "t.toml", &[]).unwrap();
+        assert_eq!(c.sac, SacConfig::default());
+        assert_eq!((c.sac.gamma, c.sac.tau, c.sac.lr, c.sac.batch_size), (0.99, 0.01, 3e-4, 128));
+        assert_eq!((c.sac.alpha, c.sac.components, c.sac.q_nets), (0.1, 4, 1));
+        assert_eq!(c.diayn.num_skills, 50);
+        assert_eq!(c.num_skills(), 50);
+        assert_eq!(c.train.steps_per_epoch, 1000);
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let err = Config::parse(&format!("{MINIMAL}[sac]\nlr_q = 1.0\n"), "t.toml", &[]).unwrap_err().to_string();
+        assert!(err.starts_with("t.toml: sac.lr_q: unknown field `lr_q`"), "{err}");
+        let err = Config::parse(MINIMAL, "t.toml", &["train.epoch=3".into()]).unwrap_err().to_string();
+        assert!(err.starts_with("t.toml: train.epoch: unknown field `epoch`"), "{err}");
+    }
+
+    #[test]
+    fn overrides_set_nested_values() {
+        let sets = ["sac.alpha=0.2", "train.epochs=7", "env.kind=ant", "sac.hidden=[64, 32]", "task=\"env\""]
+            .map(String::from);
+        let c = Config::parse(MINIMAL, "t.toml", &sets).unwrap();
+        assert_eq!(c.sac.alpha, 0.2);
+        assert_eq!(c.train.epochs, 7);
+        assert_eq!(c.env.kind, EnvKind::Ant);
+        assert_eq!(c.sac.hidden, vec![64, 32]);
+    }
+
+    #[test]
+    fn bad_values_are_errors() {
+        let err = Config::parse(MINIMAL, "t.toml", &["sac.q_nets=3".into()]).unwrap_err().to_string();
+        assert_eq!(err, "t.toml: sac.q_nets must be 1 or 2, not 3");
+        let err = Config::parse(MINIMAL, "t.toml", &["sac.alpha=fast".into()]).unwrap_err().to_string();
+        assert!(err.starts_with("t.toml: sac.alpha: invalid type: string \"fast\", expected f32"), "{err}");
+        let err = Config::parse(MINIMAL, "t.toml", &["nonsense".into()]).unwrap_err().to_string();
+        assert_eq!(err, "--set nonsense: expected key=value");
+        let err = Config::parse("mode = \"diayn\"\n[env]\nkind = \"walker\"\n", "t.toml", &[]).unwrap_err().to_string();
+        assert!(err.starts_with("t.toml: env.kind: unknown variant `walker`"), "{err}");
+        let err = Config::parse("mode = ", "t.toml", &[]).unwrap_err().to_string();
+        assert!(err.starts_with("t.toml: not valid TOML"), "{err}");
+        let err =
+            Config::parse(MINIMAL, "t.toml", &["task=run+8".into(), "env.kind=ant".into()]).unwrap_err().to_string();
+        assert_eq!(err, "t.toml: task: task run+8 is defined for half_cheetah only, not ant");
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let c = Config::parse(MINIMAL, "t.toml", &["sac.alpha=0.25".into()]).unwrap();
+        assert_eq!(Config::parse(&c.to_toml(), "copy.toml", &[]).unwrap(), c);
+    }
+}

@@ -374,3 +374,176 @@ impl ActorWork {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::replay::ReplayBuffer;
+    use common::gradcheck::check_grads;
+    use common::wire::Transition;
+    use rand::RngExt;
+
+    const O: usize = 3;
+    const A: usize = 2;
+    const SKILLS: usize = 2;
+    const N: usize = 5;
+
+    fn setup(policy_loss: PolicyLoss, q_nets: usize) -> (Sac, Batch, Vec<f32>) {
+        let cfg = SacConfig {
+            hidden: vec![6, 5],
+            components: 2,
+            q_nets,
+            batch_size: N,
+            alpha: 0.3,
+            reg: 0.1,
+            policy_loss,
+            ..SacConfig::default()
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let nets = SacNets::new(&cfg, O, A, SKILLS, &mut rng);
+        let opt = SacOptimizers::new(&nets, 0.0);
+        let mut sac = Sac::new(&cfg, nets, opt, 12);
+        // Distinct target V so the critic test sees a real bootstrap term.
+        for p in &mut sac.nets.v_target_params {
+            *p += 0.05;
+        }
+        let mut replay = ReplayBuffer::new(O, A, 100);
+        for k in 0..20 {
+            let mut t = Transition { skill: k % 2, terminated: (k % 3 == 0) as u8, ..Default::default() };
+            for v in t.obs[..O].iter_mut().chain(&mut t.next_obs[..O]).chain(&mut t.action[..A]) {
+                *v = rng.random_range(-1.0..1.0);
+            }
+            replay.insert(&t);
+        }
+        let mut batch = Batch::default();
+        replay.sample(N, &mut rng, &mut batch);
+        let rewards = (0..N).map(|b| b as f32 * 0.3 - 0.5).collect();
+        (sac, batch, rewards)
+    }
+
+    fn forward(net: &Mlp, params: &[f32], dense: &[f32], rows: usize, skills: &[u16]) -> Vec<f32> {
+        let mut c = Cache::default();
+        net.forward(params, input(dense, rows, skills), &mut c);
+        c.output().to_vec()
+    }
+
+    #[test]
+    fn q_loss_gradient_matches_finite_differences() {
+        for q_nets in [1, 2] {
+            let (mut sac, batch, rewards) = setup(PolicyLoss::LikelihoodRatio, q_nets);
+            let (loss, _) = sac.critic.grads(&sac.cfg, &sac.nets, &batch, &rewards);
+            let nets = &sac.nets;
+            let vt = forward(&nets.v, &nets.v_target_params, &batch.next_obs, O, &batch.skills);
+            let y: Vec<f32> = (0..N).map(|b| rewards[b] + 0.99 * (1.0 - batch.dones[b]) * vt[b]).collect();
+            let q_loss = |p: &[f32]| {
+                let q = forward(&nets.q, p, &batch.obs_act, O + A, &batch.skills);
+                q.iter().zip(&y).map(|(q, y)| 0.5 * ((q - y) as f64).powi(2) / N as f64).sum::<f64>()
+            };
+            let total: f64 = nets.q_params.iter().map(|p| q_loss(p)).sum();
+            assert!((total - loss as f64).abs() < 1e-5);
+            for (i, g) in sac.critic.grads.iter().enumerate() {
+                check_grads(&format!("q{i}"), g, &mut nets.q_params[i].clone(), &mut |p| q_loss(p));
+            }
+        }
+    }
+
+    /// Policy output, per-sample log π at fixed x, for given policy params.
+    fn log_pi_at(nets: &SacNets, params: &[f32], batch: &Batch, x: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        let out = forward(&nets.policy.net, params, &batch.obs, O, &batch.skills);
+        let gmm = nets.policy.gmm;
+        let mut a = [0f32; A];
+        let lp = (0..N)
+            .map(|b| {
+                let xb = &x[b * A..][..A];
+                let corr = squash(xb, &mut a);
+                gmm.log_prob(&out[b * gmm.out_dim()..][..gmm.out_dim()], xb, None, None) - corr
+            })
+            .collect();
+        (out, lp)
+    }
+
+    fn reg_of(nets: &SacNets, out: &[f32], weight: f32) -> f64 {
+        let gmm = nets.policy.gmm;
+        let per: f32 = out.chunks_exact(gmm.out_dim()).map(|o| gmm.reg(o, 0.0, None)).sum();
+        (weight * per / (N * gmm.k * A) as f32) as f64
+    }
+
+    #[test]
+    fn v_and_likelihood_ratio_policy_gradients_match_finite_differences() {
+        let (mut sac, batch, _) = setup(PolicyLoss::LikelihoodRatio, 2);
+        let losses = sac.actor.grads(&sac.cfg, &sac.nets, &batch);
+        let (nets, actor, alpha) = (&sac.nets, &sac.actor, sac.cfg.alpha);
+        let v_targets: Vec<f32> = (0..N).map(|b| actor.q_min[b] - alpha * actor.log_pi[b]).collect();
+        let v_loss = |p: &[f32]| {
+            let v = forward(&nets.v, p, &batch.obs, O, &batch.skills);
+            v.iter().zip(&v_targets).map(|(v, t)| 0.5 * ((v - t) as f64).powi(2) / N as f64).sum::<f64>()
+        };
+        assert!((v_loss(&nets.v_params) - losses.v_loss as f64).abs() < 1e-5);
+        check_grads("v", &actor.v_grads, &mut nets.v_params.clone(), &mut |p| v_loss(p));
+
+        // Surrogate: mean(log π(x; θ) · adv) + reg with x and adv held fixed.
+        let v = actor.v.output();
+        let adv: Vec<f32> = (0..N).map(|b| alpha * actor.log_pi[b] - actor.q_min[b] + v[b]).collect();
+        let pi_loss = |p: &[f32]| {
+            let (out, lp) = log_pi_at(nets, p, &batch, &actor.x);
+            lp.iter().zip(&adv).map(|(l, a)| (l * a) as f64 / N as f64).sum::<f64>() + reg_of(nets, &out, sac.cfg.reg)
+        };
+        assert!((pi_loss(&nets.policy_params) - losses.policy_loss as f64).abs() < 1e-5);
+        check_grads("policy", &actor.pi_grads, &mut nets.policy_params.clone(), &mut |p| pi_loss(p));
+    }
+
+    #[test]
+    fn reparameterized_policy_gradient_matches_finite_differences() {
+        let (mut sac, batch, _) = setup(PolicyLoss::Reparameterized, 1);
+        let losses = sac.actor.grads(&sac.cfg, &sac.nets, &batch);
+        let (nets, actor, alpha) = (&sac.nets, &sac.actor, sac.cfg.alpha);
+        let gmm = nets.policy.gmm;
+        let (s, od) = (2 * A + 1, gmm.out_dim());
+        // Recover each sample's noise ε from x = μ_c + σ_c ε.
+        let out0 = forward(&nets.policy.net, &nets.policy_params, &batch.obs, O, &batch.skills);
+        let eps: Vec<f32> = (0..N * A)
+            .map(|i| {
+                let (b, j) = (i / A, i % A);
+                let c = actor.comps[b];
+                let o = &out0[b * od..];
+                (actor.x[i] - o[c * s + 1 + j]) / o[c * s + 1 + A + j].clamp(-5.0, 2.0).exp()
+            })
+            .collect();
+        let loss = |p: &[f32]| {
+            let out = forward(&nets.policy.net, p, &batch.obs, O, &batch.skills);
+            let x: Vec<f32> = (0..N * A)
+                .map(|i| {
+                    let (b, j) = (i / A, i % A);
+                    let (c, o) = (actor.comps[b], &out[b * od..]);
+                    o[c * s + 1 + j] + o[c * s + 1 + A + j].clamp(-5.0, 2.0).exp() * eps[i]
+                })
+                .collect();
+            let (_, lp) = log_pi_at(nets, p, &batch, &x);
+            let mut sa = Vec::new();
+            for b in 0..N {
+                sa.extend_from_slice(&batch.obs[b * O..][..O]);
+                sa.extend(x[b * A..][..A].iter().map(|v| v.tanh()));
+            }
+            let q = forward(&nets.q, &nets.q_params[0], &sa, O + A, &batch.skills);
+            (0..N).map(|b| (alpha * lp[b] - q[b]) as f64 / N as f64).sum::<f64>() + reg_of(nets, &out, sac.cfg.reg)
+        };
+        assert!((loss(&nets.policy_params) - losses.policy_loss as f64).abs() < 1e-4);
+        check_grads("policy", &actor.pi_grads, &mut nets.policy_params.clone(), &mut |p| loss(p));
+    }
+
+    #[test]
+    fn two_threads_give_bit_identical_updates() {
+        let run = |threads: usize| {
+            let (mut sac, batch, rewards) = setup(PolicyLoss::LikelihoodRatio, 2);
+            sac.opt = SacOptimizers::new(&sac.nets, 1e-3);
+            let pool = (threads > 1).then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap());
+            let losses: Vec<SacLosses> = (0..5).map(|_| sac.update(&batch, || &rewards, pool.as_ref())).collect();
+            (losses, sac.nets)
+        };
+        let (l1, n1) = run(1);
+        let (l2, n2) = run(2);
+        assert_eq!(l1, l2);
+        assert_eq!(n1, n2);
+        assert_ne!(n1.policy_params, setup(PolicyLoss::LikelihoodRatio, 2).0.nets.policy_params);
+    }
+}

@@ -1,4 +1,5 @@
-//! The actor side: stepping environments under a policy. For now a single-env rollout loop with
-//! a uniform random policy; the skill-conditioned policy and publishing come with the learner.
+//! The actor side: stepping environments under a policy. `worker` is the env loop the actor
+//! process and the single-process mode run; `rollout` runs whole random-policy episodes.
 
 pub mod rollout;
+pub mod worker;

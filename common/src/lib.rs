@@ -1,5 +1,6 @@
 //! What every process of the system shares: the MuJoCo environments and the task rewards.
 
+pub mod checkpoint;
 pub mod config;
 pub mod env;
 pub mod gmm;

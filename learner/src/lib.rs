@@ -3,6 +3,8 @@
 
 pub mod agent;
 pub mod bench;
+pub mod checkpoint;
 pub mod diayn;
+pub mod eval;
 pub mod replay;
 pub mod sac;

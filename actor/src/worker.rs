@@ -1,0 +1,220 @@
+//! The actor's env loop: E environments stepped together under the skill-conditioned policy
+//! (one batched inference per step), a skill drawn per episode, every step emitted as a
+//! `Transition`. The single-process mode and the actor process run this same loop.
+
+use common::config::Config;
+use common::env::{Env, EnvError};
+use common::nn::Cache;
+use common::policy::PolicyShape;
+use common::tasks::Task;
+use common::wire::Transition;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// An episode that ended (terminated or truncated) during `step`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeEnd {
+    pub env_index: u32,
+    pub episode_id: u64,
+    pub skill: u32,
+    pub steps: u32,
+    /// Sum of the task reward.
+    pub task_return: f64,
+    /// Sum of the env's own reward.
+    pub env_return: f64,
+}
+
+struct Slot {
+    env: Env,
+    obs: Vec<f64>,
+    skill: u32,
+    episode_id: u64,
+    task_return: f64,
+    env_return: f64,
+}
+
+pub struct ActorLoop {
+    actor_id: u32,
+    policy: PolicyShape,
+    task: Task,
+    num_skills: u32,
+    /// Fine-tuning runs one fixed skill.
+    fixed_skill: Option<u32>,
+    slots: Vec<Slot>,
+    rng: ChaCha8Rng,
+    obs_batch: Vec<f32>,
+    skill_batch: Vec<u16>,
+    actions: Vec<f32>,
+    action_f64: Vec<f64>,
+    cache: Cache,
+    finished: Vec<EpisodeEnd>,
+}
+
+impl ActorLoop {
+    /// `seed` should differ between actors; env resets and action noise derive from it.
+    pub fn new(config: &Config, actor_id: u32, seed: u64) -> Result<Self, EnvError> {
+        let envs = config.train.envs_per_actor;
+        let mut slots = Vec::with_capacity(envs);
+        for i in 0..envs {
+            let mut env = Env::new(&config.env)?;
+            env.seed(seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
+            slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, episode_id: 0, task_return: 0.0, env_return: 0.0 });
+        }
+        let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());
+        let policy = PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
+        let task = Task::from_name(&config.task, config.env.kind).expect("validated config");
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(7);
+        let mut actor = ActorLoop {
+            actor_id,
+            policy,
+            task,
+            num_skills: config.num_skills() as u32,
+            fixed_skill: None,
+            slots,
+            rng,
+            obs_batch: vec![0.0; envs * o],
+            skill_batch: vec![0; envs],
+            actions: vec![0.0; envs * a],
+            action_f64: vec![0.0; a],
+            cache: Cache::default(),
+            finished: Vec::new(),
+        };
+        for i in 0..envs {
+            actor.start_episode(i, 0);
+        }
+        Ok(actor)
+    }
+
+    pub fn policy(&self) -> &PolicyShape {
+        &self.policy
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.slots.len()
+    }
+
+    fn start_episode(&mut self, i: usize, episode_id: u64) {
+        let skill = match (self.fixed_skill, self.num_skills) {
+            (Some(z), _) => z,
+            (None, 0) => 0,
+            (None, n) => self.rng.random_range(0..n),
+        };
+        let slot = &mut self.slots[i];
+        slot.env.reset(&mut slot.obs);
+        slot.skill = skill;
+        slot.episode_id = episode_id;
+        slot.task_return = 0.0;
+        slot.env_return = 0.0;
+    }
+
+    /// Steps every env once with actions sampled from the policy `params` (version `version`),
+    /// calling `emit` with each transition in env order.
+    pub fn step(&mut self, params: &[f32], version: u64, mut emit: impl FnMut(&Transition)) -> Result<(), EnvError> {
+        let (o, a) = (self.policy.obs_dim(), self.policy.act_dim());
+        for (i, slot) in self.slots.iter().enumerate() {
+            for (dst, src) in self.obs_batch[i * o..][..o].iter_mut().zip(&slot.obs) {
+                *dst = *src as f32;
+            }
+            self.skill_batch[i] = slot.skill as u16;
+        }
+        self.policy.act(params, &self.obs_batch, &self.skill_batch, false, &mut self.rng, &mut self.cache, &mut self.actions);
+
+        for i in 0..self.slots.len() {
+            let mut t = Transition {
+                actor_id: self.actor_id,
+                env_index: i as u32,
+                policy_version: version,
+                ..Default::default()
+            };
+            let slot = &mut self.slots[i];
+            t.episode_id = slot.episode_id;
+            t.skill = slot.skill;
+            t.step = slot.env.elapsed_steps();
+            t.obs[..o].copy_from_slice(&self.obs_batch[i * o..][..o]);
+            t.action[..a].copy_from_slice(&self.actions[i * a..][..a]);
+            for (d, s) in self.action_f64.iter_mut().zip(&self.actions[i * a..][..a]) {
+                *d = *s as f64;
+            }
+            let step = slot.env.step(&self.action_f64, &mut slot.obs)?;
+            let task_reward = match self.task {
+                Task::Env => step.reward,
+                Task::Herf(h) => h.reward(slot.env.qpos_before(), slot.env.qpos(), &self.action_f64, slot.env.dt()),
+            };
+            for (d, s) in t.next_obs[..o].iter_mut().zip(&slot.obs) {
+                *d = *s as f32;
+            }
+            t.env_reward = step.reward as f32;
+            t.task_reward = task_reward as f32;
+            t.terminated = step.terminated as u8;
+            t.truncated = step.truncated as u8;
+            slot.task_return += task_reward;
+            slot.env_return += step.reward;
+            emit(&t);
+            if step.terminated || step.truncated {
+                self.finished.push(EpisodeEnd {
+                    env_index: i as u32,
+                    episode_id: slot.episode_id,
+                    skill: slot.skill,
+                    steps: t.step + 1,
+                    task_return: slot.task_return,
+                    env_return: slot.env_return,
+                });
+                let next_id = slot.episode_id + 1;
+                self.start_episode(i, next_id);
+            }
+        }
+        Ok(())
+    }
+
+    /// Episodes finished since the last call.
+    pub fn take_finished(&mut self) -> Vec<EpisodeEnd> {
+        std::mem::take(&mut self.finished)
+    }
+
+    /// Runs every env on this one skill from the next episode on (fine-tuning).
+    pub fn fix_skill(&mut self, skill: u32) {
+        self.fixed_skill = Some(skill);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::config::Config;
+
+    fn config(envs: usize) -> Config {
+        let text = format!("mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n[sac]\nhidden = [16]\n[train]\nenvs_per_actor = {envs}\n");
+        Config::parse(&text, "t", &[]).unwrap()
+    }
+
+    #[test]
+    fn transitions_chain_and_episodes_keep_one_skill() {
+        let cfg = config(2);
+        let mut actor = ActorLoop::new(&cfg, 3, 42).unwrap();
+        let mut params = vec![0.0; actor.policy().num_params()];
+        actor.policy().net.init(&mut params, &mut ChaCha8Rng::seed_from_u64(0));
+        let mut seen: Vec<Transition> = Vec::new();
+        for _ in 0..1001 {
+            actor.step(&params, 9, |t| seen.push(*t)).unwrap();
+        }
+        assert_eq!(seen.len(), 2002);
+        for env in 0..2u32 {
+            let ts: Vec<_> = seen.iter().filter(|t| t.env_index == env).collect();
+            for w in ts.windows(2) {
+                if w[0].truncated == 0 {
+                    assert_eq!(w[1].obs, w[0].next_obs, "next_obs feeds the next step");
+                    assert_eq!((w[1].skill, w[1].episode_id, w[1].step), (w[0].skill, w[0].episode_id, w[0].step + 1));
+                } else {
+                    assert_eq!((w[1].episode_id, w[1].step), (w[0].episode_id + 1, 0));
+                }
+            }
+            assert_eq!(ts[999].truncated, 1);
+            assert!(ts.iter().all(|t| t.actor_id == 3 && t.policy_version == 9 && t.skill < 50));
+            assert!(ts.iter().all(|t| t.action[..6].iter().all(|a| a.abs() <= 1.0)));
+        }
+        let ends = actor.take_finished();
+        assert_eq!(ends.len(), 2);
+        assert!(ends.iter().all(|e| e.steps == 1000 && e.episode_id == 0));
+    }
+}

@@ -1,0 +1,170 @@
+//! Saving and restoring a learner: every network, every Adam state, the config, the env spec and
+//! the counters, in one `common::checkpoint` file. The replay buffer is not saved.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use common::checkpoint::Checkpoint;
+use common::config::Config;
+use common::env::EnvSpec;
+use common::nn::{Adam, Mlp};
+use serde_json::{Value, json};
+
+use crate::agent::{Counters, Learner};
+use crate::diayn::Discriminator;
+use crate::sac::{SacNets, SacOptimizers};
+
+const KIND: &str = "clad-learner";
+
+fn push_adam(c: &mut Checkpoint, name: &str, adam: &Adam) -> Value {
+    c.push(format!("adam/{name}/m"), &adam.m);
+    c.push(format!("adam/{name}/v"), &adam.v);
+    json!({ "lr": adam.lr, "beta1": adam.beta1, "beta2": adam.beta2, "eps": adam.eps, "step": adam.step })
+}
+
+pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
+    let mut c = Checkpoint::new();
+    let nets = &learner.sac.nets;
+    let opt = &learner.sac.opt;
+    let mut adam = serde_json::Map::new();
+    c.push("policy", &nets.policy_params);
+    adam.insert("policy".into(), push_adam(&mut c, "policy", &opt.policy));
+    for (i, (q, a)) in nets.q_params.iter().zip(&opt.q).enumerate() {
+        c.push(format!("q{i}"), q);
+        adam.insert(format!("q{i}"), push_adam(&mut c, &format!("q{i}"), a));
+    }
+    c.push("v", &nets.v_params);
+    c.push("v_target", &nets.v_target_params);
+    adam.insert("v".into(), push_adam(&mut c, "v", &opt.v));
+    if let Some(d) = &learner.disc {
+        c.push("disc", &d.params);
+        adam.insert("disc".into(), push_adam(&mut c, "disc", &d.adam));
+    }
+    c.meta.insert("kind".into(), json!(KIND));
+    c.meta.insert("config".into(), serde_json::to_value(&learner.config).expect("serialisable"));
+    c.meta.insert("env".into(), serde_json::to_value(&learner.config.env).expect("serialisable"));
+    c.meta.insert("counters".into(), serde_json::to_value(learner.counters).expect("serialisable"));
+    c.meta.insert("adam".into(), Value::Object(adam));
+    c
+}
+
+pub fn save(learner: &Learner, path: &Path) -> Result<()> {
+    to_checkpoint(learner).write(path).with_context(|| format!("{}: cannot write checkpoint", path.display()))
+}
+
+/// What a checkpoint says about its run, checked before any tensor is used.
+pub struct Header {
+    pub config: Config,
+    pub env: EnvSpec,
+    pub counters: Counters,
+}
+
+pub fn header(c: &Checkpoint, path: &Path) -> Result<Header> {
+    let name = path.display();
+    if c.meta.get("kind") != Some(&json!(KIND)) {
+        bail!("{name}: not a learner checkpoint");
+    }
+    let field = |k: &str| c.meta.get(k).cloned().with_context(|| format!("{name}: header has no \"{k}\""));
+    let config: Config = serde_json::from_value(field("config")?).with_context(|| format!("{name}: config"))?;
+    let env: EnvSpec = serde_json::from_value(field("env")?).with_context(|| format!("{name}: env"))?;
+    let counters: Counters = serde_json::from_value(field("counters")?).with_context(|| format!("{name}: counters"))?;
+    Ok(Header { config, env, counters })
+}
+
+fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam> {
+    let meta = c.meta.get("adam").and_then(|a| a.get(name)).with_context(|| format!("{}: no Adam state for {name}", path.display()))?;
+    let scalar = |k: &str| meta.get(k).and_then(Value::as_f64).with_context(|| format!("{}: adam/{name}/{k}", path.display()));
+    Ok(Adam {
+        lr: scalar("lr")? as f32,
+        beta1: scalar("beta1")? as f32,
+        beta2: scalar("beta2")? as f32,
+        eps: scalar("eps")? as f32,
+        step: meta.get("step").and_then(Value::as_u64).with_context(|| format!("{}: adam/{name}/step", path.display()))?,
+        m: c.tensor_of_len(path, &format!("adam/{name}/m"), len)?,
+        v: c.tensor_of_len(path, &format!("adam/{name}/v"), len)?,
+    })
+}
+
+/// Restores a learner for `config`, refusing a checkpoint whose env or network shapes differ.
+pub fn load(path: &Path, config: &Config) -> Result<Learner> {
+    let c = Checkpoint::read(path)?;
+    let h = header(&c, path)?;
+    let name = path.display();
+    if (h.env.kind, h.env.obs_layout) != (config.env.kind, config.env.obs_layout) {
+        bail!(
+            "{name}: checkpoint is for env {} ({:?} observations), the config says {} ({:?})",
+            h.env.kind.name(),
+            h.env.obs_layout,
+            config.env.kind.name(),
+            config.env.obs_layout
+        );
+    }
+    if h.config.num_skills() != config.num_skills() {
+        bail!("{name}: checkpoint has {} skills, the config {}", h.config.num_skills(), config.num_skills());
+    }
+    let mut rng = crate::agent::stream_rng(0, 0);
+    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
+    let mut nets = SacNets::new(&config.sac, o, a, config.num_skills(), &mut rng);
+    nets.policy_params = c.tensor_of_len(path, "policy", nets.policy.num_params())?;
+    for (i, q) in nets.q_params.iter_mut().enumerate() {
+        *q = c.tensor_of_len(path, &format!("q{i}"), nets.q.num_params())?;
+    }
+    nets.v_params = c.tensor_of_len(path, "v", nets.v.num_params())?;
+    nets.v_target_params = c.tensor_of_len(path, "v_target", nets.v.num_params())?;
+    let opt = SacOptimizers {
+        policy: load_adam(&c, path, "policy", nets.policy.num_params())?,
+        q: (0..nets.q_params.len()).map(|i| load_adam(&c, path, &format!("q{i}"), nets.q.num_params())).collect::<Result<_>>()?,
+        v: load_adam(&c, path, "v", nets.v.num_params())?,
+    };
+    let disc = match config.mode {
+        common::config::Mode::Diayn => {
+            let net = Mlp::new(o, 0, &config.diayn.disc_hidden, config.diayn.num_skills);
+            let params = c.tensor_of_len(path, "disc", net.num_params())?;
+            let adam = load_adam(&c, path, "disc", net.num_params())?;
+            Some(Discriminator::from_params(net, params, adam))
+        }
+        common::config::Mode::Sac => None,
+    };
+    Ok(Learner::from_parts(config, nets, opt, disc, h.counters))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(text: &str) -> Config {
+        Config::parse(text, "t", &[]).unwrap()
+    }
+
+    const DIAYN: &str = "mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n[sac]\nhidden = [8]\nmin_replay = 4\nbatch_size = 4\n[diayn]\nnum_skills = 3\ndisc_hidden = [5]\n";
+
+    #[test]
+    fn save_load_round_trip_and_mismatches() {
+        let cfg = config(DIAYN);
+        let mut learner = Learner::new(&cfg);
+        for k in 0..6 {
+            learner.insert(&common::wire::Transition { skill: k % 3, ..Default::default() });
+        }
+        learner.update();
+        let dir = std::env::temp_dir().join(format!("learner-ckpt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.ckpt");
+        save(&learner, &path).unwrap();
+        let back = load(&path, &cfg).unwrap();
+        assert_eq!(back.sac.nets, learner.sac.nets);
+        assert_eq!(back.sac.opt, learner.sac.opt);
+        assert_eq!(back.disc.as_ref().unwrap().params, learner.disc.as_ref().unwrap().params);
+        assert_eq!(back.disc.as_ref().unwrap().adam, learner.disc.as_ref().unwrap().adam);
+        assert_eq!(back.counters, learner.counters);
+        // Same bytes when saved again: nothing is lost or reordered.
+        assert_eq!(to_checkpoint(&back).to_bytes(), to_checkpoint(&learner).to_bytes());
+
+        let ant = config(&DIAYN.replace("half_cheetah", "ant"));
+        let err = load(&path, &ant).err().unwrap().to_string();
+        assert!(err.ends_with("checkpoint is for env half_cheetah (V5 observations), the config says ant (V5)"), "{err}");
+        let wide = config(&DIAYN.replace("hidden = [8]", "hidden = [9]"));
+        let err = load(&path, &wide).err().unwrap().to_string();
+        assert!(err.ends_with("tensor \"policy\" has 636 values, this config needs 709"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

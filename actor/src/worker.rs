@@ -58,7 +58,14 @@ impl ActorLoop {
         for i in 0..envs {
             let mut env = Env::new(&config.env)?;
             env.seed(seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
-            slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, episode_id: 0, task_return: 0.0, env_return: 0.0 });
+            slots.push(Slot {
+                obs: vec![0.0; env.obs_dim()],
+                env,
+                skill: 0,
+                episode_id: 0,
+                task_return: 0.0,
+                env_return: 0.0,
+            });
         }
         let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());
         let policy = PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
@@ -118,7 +125,15 @@ impl ActorLoop {
             }
             self.skill_batch[i] = slot.skill as u16;
         }
-        self.policy.act(params, &self.obs_batch, &self.skill_batch, false, &mut self.rng, &mut self.cache, &mut self.actions);
+        self.policy.act(
+            params,
+            &self.obs_batch,
+            &self.skill_batch,
+            false,
+            &mut self.rng,
+            &mut self.cache,
+            &mut self.actions,
+        );
 
         for i in 0..self.slots.len() {
             let mut t = Transition {
@@ -184,7 +199,9 @@ mod tests {
     use common::config::Config;
 
     fn config(envs: usize) -> Config {
-        let text = format!("mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n[sac]\nhidden = [16]\n[train]\nenvs_per_actor = {envs}\n");
+        let text = format!(
+            "mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n[sac]\nhidden = [16]\n[train]\nenvs_per_actor = {envs}\n"
+        );
         Config::parse(&text, "t", &[]).unwrap()
     }
 

@@ -32,8 +32,8 @@ pub struct Checkpoint {
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
-    #[error("{path}: cannot read: {source}")]
-    Io { path: String, source: std::io::Error },
+    #[error("{path}: cannot read: {reason}")]
+    Io { path: String, reason: std::io::Error },
     #[error("{path}: not a checkpoint (no CLADCKPT header)")]
     Foreign { path: String },
     #[error("{path}: checkpoint format version {found}, this build reads {FORMAT_VERSION}")]
@@ -69,7 +69,8 @@ impl Checkpoint {
 
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut meta = self.meta.clone();
-        let infos: Vec<TensorInfo> = self.tensors.iter().map(|(n, d)| TensorInfo { name: n.clone(), len: d.len() }).collect();
+        let infos: Vec<TensorInfo> =
+            self.tensors.iter().map(|(n, d)| TensorInfo { name: n.clone(), len: d.len() }).collect();
         meta.insert("tensors".into(), serde_json::to_value(infos).expect("serialisable"));
         let header = serde_json::to_vec(&meta).expect("serialisable");
         let values: usize = self.tensors.iter().map(|(_, d)| d.len()).sum();
@@ -113,7 +114,12 @@ impl Checkpoint {
         let want = infos.iter().try_fold(0u64, |acc, t| acc.checked_add(t.len as u64)).and_then(|n| n.checked_mul(4));
         match want {
             Some(n) if n == data.len() as u64 => {}
-            _ => return Err(corrupt(format!("tensor list needs more or fewer than the {} data bytes present", data.len()))),
+            _ => {
+                return Err(corrupt(format!(
+                    "tensor list needs more or fewer than the {} data bytes present",
+                    data.len()
+                )));
+            }
         }
         let mut tensors = Vec::with_capacity(infos.len());
         let mut off = 0;
@@ -129,7 +135,8 @@ impl Checkpoint {
     }
 
     pub fn read(path: &Path) -> Result<Self, CheckpointError> {
-        let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.display().to_string(), source })?;
+        let bytes =
+            std::fs::read(path).map_err(|reason| CheckpointError::Io { path: path.display().to_string(), reason })?;
         Self::from_bytes(&bytes, path)
     }
 

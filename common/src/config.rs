@@ -150,8 +150,8 @@ impl Default for TrainConfig {
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{path}: cannot read: {source}")]
-    Read { path: String, source: std::io::Error },
+    #[error("{path}: cannot read: {reason}")]
+    Read { path: String, reason: std::io::Error },
     #[error("{path}: not valid TOML: {reason}")]
     Toml { path: String, reason: String },
     #[error("{path}: {key}: {reason}")]
@@ -168,7 +168,7 @@ impl Config {
     /// Reads a TOML file, applies `--set key=value` overrides and validates the result.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: name.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|reason| ConfigError::Read { path: name.clone(), reason })?;
         Self::parse(&text, &name, overrides)
     }
 

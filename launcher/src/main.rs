@@ -3,6 +3,7 @@
 
 mod bench_env;
 mod env_replay;
+mod progress;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -20,6 +21,19 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run an experiment config (see configs/). For now only in one process (--inline).
+    Run {
+        config: PathBuf,
+        /// Actor loop and learner in one process, no IPC; bit-identical for the same seed.
+        #[arg(long)]
+        inline: bool,
+        /// Where the run's files go (default: runs/<config name>-<unix time>); must be new or empty.
+        #[arg(long)]
+        run_dir: Option<PathBuf>,
+        /// Override a config value, e.g. --set sac.alpha=0.2 --set train.epochs=5.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
     /// Random-policy episodes on one env; prints env steps/s and episode returns.
     Rollout {
         /// half_cheetah or ant.
@@ -109,6 +123,17 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> anyhow::Result<()> {
     match command {
+        Command::Run { config, inline, run_dir, sets } => {
+            let cfg = common::config::Config::load(&config, &sets)?;
+            anyhow::ensure!(inline, "the distributed mode is not built yet; add --inline to run in one process");
+            let dir = run_dir.unwrap_or_else(|| learner::run::default_run_dir(&config));
+            learner::run::prepare_run_dir(&dir, &cfg)?;
+            eprintln!("run directory: {}", dir.display());
+            let epochs = cfg.train.epochs;
+            let summary =
+                learner::run::run_inline(&cfg, &dir, &mut |m| eprintln!("{}", progress::epoch_line(m, epochs)))?;
+            println!("{}", serde_json::to_string(&summary)?);
+        }
         Command::Rollout { env, episodes, seed, variant } => {
             let mut spec = EnvSpec::new(env);
             variant.apply(&mut spec);

@@ -75,9 +75,8 @@ impl Learner {
         // Streams continue where a resumed run left off: reseed with the update count.
         let replay_rng = stream_rng(config.seed ^ counters.updates, streams::REPLAY);
         let sac = Sac::new(&config.sac, nets, opt, config.seed ^ counters.updates ^ (streams::POLICY_UPDATE << 32));
-        let pool = (config.train.threads > 1).then(|| {
-            rayon::ThreadPoolBuilder::new().num_threads(config.train.threads).build().expect("thread pool")
-        });
+        let pool = (config.train.threads > 1)
+            .then(|| rayon::ThreadPoolBuilder::new().num_threads(config.train.threads).build().expect("thread pool"));
         Learner {
             config: config.clone(),
             sac,

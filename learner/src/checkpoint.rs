@@ -72,14 +72,22 @@ pub fn header(c: &Checkpoint, path: &Path) -> Result<Header> {
 }
 
 fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam> {
-    let meta = c.meta.get("adam").and_then(|a| a.get(name)).with_context(|| format!("{}: no Adam state for {name}", path.display()))?;
-    let scalar = |k: &str| meta.get(k).and_then(Value::as_f64).with_context(|| format!("{}: adam/{name}/{k}", path.display()));
+    let meta = c
+        .meta
+        .get("adam")
+        .and_then(|a| a.get(name))
+        .with_context(|| format!("{}: no Adam state for {name}", path.display()))?;
+    let scalar =
+        |k: &str| meta.get(k).and_then(Value::as_f64).with_context(|| format!("{}: adam/{name}/{k}", path.display()));
     Ok(Adam {
         lr: scalar("lr")? as f32,
         beta1: scalar("beta1")? as f32,
         beta2: scalar("beta2")? as f32,
         eps: scalar("eps")? as f32,
-        step: meta.get("step").and_then(Value::as_u64).with_context(|| format!("{}: adam/{name}/step", path.display()))?,
+        step: meta
+            .get("step")
+            .and_then(Value::as_u64)
+            .with_context(|| format!("{}: adam/{name}/step", path.display()))?,
         m: c.tensor_of_len(path, &format!("adam/{name}/m"), len)?,
         v: c.tensor_of_len(path, &format!("adam/{name}/v"), len)?,
     })
@@ -113,7 +121,9 @@ pub fn load(path: &Path, config: &Config) -> Result<Learner> {
     nets.v_target_params = c.tensor_of_len(path, "v_target", nets.v.num_params())?;
     let opt = SacOptimizers {
         policy: load_adam(&c, path, "policy", nets.policy.num_params())?,
-        q: (0..nets.q_params.len()).map(|i| load_adam(&c, path, &format!("q{i}"), nets.q.num_params())).collect::<Result<_>>()?,
+        q: (0..nets.q_params.len())
+            .map(|i| load_adam(&c, path, &format!("q{i}"), nets.q.num_params()))
+            .collect::<Result<_>>()?,
         v: load_adam(&c, path, "v", nets.v.num_params())?,
     };
     let disc = match config.mode {
@@ -161,7 +171,10 @@ mod tests {
 
         let ant = config(&DIAYN.replace("half_cheetah", "ant"));
         let err = load(&path, &ant).err().unwrap().to_string();
-        assert!(err.ends_with("checkpoint is for env half_cheetah (V5 observations), the config says ant (V5)"), "{err}");
+        assert!(
+            err.ends_with("checkpoint is for env half_cheetah (V5 observations), the config says ant (V5)"),
+            "{err}"
+        );
         let wide = config(&DIAYN.replace("hidden = [8]", "hidden = [9]"));
         let err = load(&path, &wide).err().unwrap().to_string();
         assert!(err.ends_with("tensor \"policy\" has 636 values, this config needs 709"), "{err}");

@@ -7,4 +7,5 @@ pub mod checkpoint;
 pub mod diayn;
 pub mod eval;
 pub mod replay;
+pub mod run;
 pub mod sac;

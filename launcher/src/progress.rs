@@ -1,0 +1,32 @@
+//! One-line progress reports of a run, from its per-epoch metrics.
+
+use serde_json::{Map, Value};
+
+fn num(m: &Map<String, Value>, key: &str) -> Option<f64> {
+    m.get(key).and_then(Value::as_f64)
+}
+
+/// `epoch 3/100 env_steps=3000 updates=2000 sps=250 ups=240 return=-12.3 eval=45.6 ... eta=5m10s`
+pub fn epoch_line(m: &Map<String, Value>, epochs: usize) -> String {
+    let epoch = num(m, "epoch").unwrap_or(0.0);
+    let mut line = format!("epoch {}/{epochs}", epoch as u64);
+    for (key, label, digits) in [
+        ("env_steps", "env_steps", 0),
+        ("updates", "updates", 0),
+        ("time/sps", "sps", 0),
+        ("time/ups", "ups", 0),
+        ("charts/episodic_return", "return", 1),
+        ("eval/return", "eval", 1),
+        ("charts/disc_accuracy", "disc_acc", 3),
+        ("charts/pseudo_reward", "pseudo_r", 3),
+    ] {
+        if let Some(v) = num(m, key) {
+            line += &format!(" {label}={v:.digits$}");
+        }
+    }
+    if let Some(wall) = num(m, "time/wall_s").filter(|_| epoch > 0.0) {
+        let eta = (wall / epoch * (epochs as f64 - epoch)).max(0.0) as u64;
+        line += &format!(" eta={}m{:02}s", eta / 60, eta % 60);
+    }
+    line
+}

@@ -1,0 +1,129 @@
+//! `launcher run CONFIG --inline`: the single-process mode is bit-identical for the same seed and
+//! config (metrics except time/*, and the checkpoint), whatever the thread count; bad configs
+//! and reused run directories fail with one line.
+
+use std::path::{Path, PathBuf};
+
+use integration_tests::launcher;
+use serde_json::Value;
+
+const TINY_DIAYN: &str = r#"
+mode = "diayn"
+seed = 3
+[env]
+kind = "half_cheetah"
+[sac]
+hidden = [32, 32]
+batch_size = 32
+min_replay = 64
+[diayn]
+num_skills = 5
+disc_hidden = [32]
+[train]
+epochs = 3
+steps_per_epoch = 200
+eval_every = 1
+eval_max_steps = 100
+checkpoint_every = 1
+"#;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("inline-run-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run(config: &Path, dir: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["run", config.to_str().unwrap(), "--inline", "--run-dir", dir.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    launcher(&args)
+}
+
+/// Metrics lines without the wall-clock fields.
+fn metrics(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn same_seed_same_metrics_and_checkpoint() {
+    let root = scratch("det");
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, TINY_DIAYN).unwrap();
+    let (a, b, c) = (root.join("a"), root.join("b"), root.join("c"));
+    for (dir, extra) in [(&a, &[][..]), (&b, &[][..]), (&c, &["--set", "train.threads=2"][..])] {
+        let out = run(&config, dir, extra);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let ma = metrics(&a);
+    assert_eq!(ma.len(), 3);
+    assert_eq!(ma, metrics(&b));
+    assert_eq!(ma, metrics(&c), "2 threads must match 1 thread");
+    let ckpt = std::fs::read(a.join("checkpoint.ckpt")).unwrap();
+    assert_eq!(ckpt, std::fs::read(b.join("checkpoint.ckpt")).unwrap());
+    // A different seed gives a different run.
+    let d = root.join("d");
+    assert!(run(&config, &d, &["--set", "seed=4"]).status.success());
+    assert_ne!(metrics(&d), ma);
+
+    // 600 transitions; the first update comes with the 64th, then one per transition.
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["transitions_inserted"], 600);
+    assert_eq!(summary["updates"], 600 - 64 + 1);
+    assert_eq!(ma[2]["env_steps"], 600);
+    assert_eq!(ma[2]["eval/disc_return_per_skill"].as_array().unwrap().len(), 5);
+    let acc = ma[2]["charts/disc_accuracy"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&acc));
+    // The resolved config is in the run directory and loads again.
+    let copy = std::fs::read_to_string(a.join("config.toml")).unwrap();
+    assert!(copy.contains("num_skills = 5"));
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = launcher(args);
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    stderr.trim_end().to_string()
+}
+
+#[test]
+fn bad_configs_and_used_run_dirs_fail_with_one_line() {
+    let root = scratch("bad");
+    let bad = root.join("bad.toml");
+    std::fs::write(&bad, TINY_DIAYN.replace("batch_size = 32", "batch_size = 32\nlr_q = 1.0")).unwrap();
+    let dir = root.join("r");
+    let b = bad.to_str().unwrap();
+    assert!(
+        fails(&["run", b, "--inline", "--run-dir", dir.to_str().unwrap()])
+            .starts_with(&format!("error: {b}: sac.lr_q: unknown field `lr_q`"))
+    );
+    assert!(!dir.exists(), "a bad config creates no run directory");
+    let good = root.join("good.toml");
+    std::fs::write(&good, TINY_DIAYN).unwrap();
+    let g = good.to_str().unwrap();
+    let err = fails(&["run", g, "--inline", "--run-dir", dir.to_str().unwrap(), "--set", "sac.q_nets=3"]);
+    assert_eq!(err, format!("error: {g}: sac.q_nets must be 1 or 2, not 3"));
+    // An existing, non-empty run directory is never overwritten.
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("keep.txt"), "data").unwrap();
+    let err = fails(&["run", g, "--inline", "--run-dir", dir.to_str().unwrap()]);
+    assert_eq!(err, format!("error: {}: run directory exists and is not empty; pass a new --run-dir", dir.display()));
+    assert_eq!(std::fs::read_to_string(dir.join("keep.txt")).unwrap(), "data");
+    let missing = root.join("missing.toml");
+    let m = missing.to_str().unwrap();
+    assert_eq!(
+        fails(&["run", m, "--inline", "--run-dir", dir.to_str().unwrap()]),
+        format!("error: {m}: cannot read: No such file or directory (os error 2)")
+    );
+    std::fs::remove_dir_all(&root).unwrap();
+}

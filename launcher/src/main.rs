@@ -3,6 +3,7 @@
 
 mod bench_env;
 mod env_replay;
+mod plot;
 mod progress;
 
 use std::path::PathBuf;
@@ -33,6 +34,18 @@ enum Command {
         /// Override a config value, e.g. --set sac.alpha=0.2 --set train.epochs=5.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
+    },
+    /// Plot per-epoch metrics of one or more runs against env steps (SVG).
+    Plot {
+        #[arg(required = true)]
+        run_dirs: Vec<PathBuf>,
+        /// Metric names as in metrics.jsonl; one panel each.
+        #[arg(long = "metric", default_value = "eval/return")]
+        metrics: Vec<String>,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "")]
+        title: String,
     },
     /// Random-policy episodes on one env; prints env steps/s and episode returns.
     Rollout {
@@ -134,6 +147,7 @@ fn run(command: Command) -> anyhow::Result<()> {
                 learner::run::run_inline(&cfg, &dir, &mut |m| eprintln!("{}", progress::epoch_line(m, epochs)))?;
             println!("{}", serde_json::to_string(&summary)?);
         }
+        Command::Plot { run_dirs, metrics, out, title } => plot::plot(&run_dirs, &metrics, &out, &title)?,
         Command::Rollout { env, episodes, seed, variant } => {
             let mut spec = EnvSpec::new(env);
             variant.apply(&mut spec);

@@ -1,0 +1,77 @@
+//! `launcher plot RUN_DIR... --out FILE.svg`: curves of per-epoch metrics against env steps, one
+//! panel per metric, one line per run, with each run's seed and wall-clock in the legend.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use plotters::prelude::*;
+use serde_json::Value;
+
+struct Run {
+    label: String,
+    rows: Vec<serde_json::Map<String, Value>>,
+}
+
+fn load(dir: &Path) -> Result<Run> {
+    let path = dir.join("metrics.jsonl");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let rows = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| match serde_json::from_str(l) {
+            Ok(Value::Object(m)) => Ok(m),
+            _ => bail!("{}: line {} is not a JSON object", path.display(), i + 1),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap_or_default();
+    let seed = config.lines().find_map(|l| l.strip_prefix("seed = ")).unwrap_or("?").to_string();
+    let wall = rows.last().and_then(|r| r.get("time/wall_s")).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    let name = dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    Ok(Run { label: format!("{name} (seed {seed}, {:.0} min)", wall / 60.0), rows })
+}
+
+pub fn plot(dirs: &[PathBuf], metrics: &[String], out: &Path, title: &str) -> Result<()> {
+    let runs = dirs.iter().map(|d| load(d)).collect::<Result<Vec<_>>>()?;
+    let height = 40 + 300 * metrics.len() as u32;
+    let root = SVGBackend::new(out, (900, height)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 20))?;
+    let panels = root.split_evenly((metrics.len(), 1));
+    for (panel, metric) in panels.iter().zip(metrics) {
+        let series: Vec<Vec<(f64, f64)>> = runs
+            .iter()
+            .map(|r| {
+                r.rows
+                    .iter()
+                    .filter_map(|m| Some((m.get("env_steps")?.as_f64()?, m.get(metric)?.as_f64()?)))
+                    .filter(|(_, y)| y.is_finite())
+                    .collect()
+            })
+            .collect();
+        let points = series.iter().flatten();
+        let (x_max, y_min, y_max) = points.fold((1.0f64, f64::INFINITY, f64::NEG_INFINITY), |(x, lo, hi), (px, py)| {
+            (x.max(*px), lo.min(*py), hi.max(*py))
+        });
+        if !y_min.is_finite() {
+            bail!("no values of {metric} in the runs");
+        }
+        let pad = ((y_max - y_min) * 0.05).max(1e-6);
+        let mut chart = ChartBuilder::on(panel)
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .caption(metric, ("sans-serif", 16))
+            .build_cartesian_2d(0.0..x_max, (y_min - pad)..(y_max + pad))?;
+        chart.configure_mesh().x_desc("env steps").draw()?;
+        for (i, (run, pts)) in runs.iter().zip(&series).enumerate() {
+            let color = Palette99::pick(i).to_rgba();
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?
+                .label(run.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+    }
+    root.present().with_context(|| format!("{}: cannot write", out.display()))?;
+    Ok(())
+}

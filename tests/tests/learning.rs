@@ -1,0 +1,56 @@
+//! A short learning test: SAC on the HERF task stand+60 (hold the torso at 1 rad) with 128-wide
+//! nets for 8000 env steps. An untrained policy scores about 30-50 per 1000-step validation
+//! episode (the maximum is 1000); a working learner passes 400 within this budget on most seeds
+//! (measured: seeds 1, 2, 3 reached 529, 503, 513). Broken learning (a wrong gradient, target,
+//! reward or data path) leaves every seed near the untrained score.
+
+use integration_tests::launcher;
+use serde_json::Value;
+
+const CONFIG: &str = r#"
+mode = "sac"
+task = "stand+60"
+[env]
+kind = "half_cheetah"
+[sac]
+hidden = [128, 128]
+alpha = 0.1
+[train]
+epochs = 8
+eval_every = 2
+eval_episodes = 1
+checkpoint_every = 0
+"#;
+
+#[test]
+fn sac_learns_to_stand() {
+    let root = std::env::temp_dir().join(format!("learning-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let config = root.join("stand.toml");
+    std::fs::write(&config, CONFIG).unwrap();
+    let mut best = Vec::new();
+    for seed in [1, 2, 3] {
+        let dir = root.join(format!("seed{seed}"));
+        let out = launcher(&[
+            "run",
+            config.to_str().unwrap(),
+            "--inline",
+            "--run-dir",
+            dir.to_str().unwrap(),
+            "--set",
+            &format!("seed={seed}"),
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let evals: Vec<f64> = std::fs::read_to_string(dir.join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .filter_map(|l| serde_json::from_str::<Value>(l).unwrap()["eval/return"].as_f64())
+            .collect();
+        assert_eq!(evals.len(), 4);
+        best.push(evals.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    }
+    let learned = best.iter().filter(|&&b| b >= 400.0).count();
+    assert!(learned >= 2, "best validation returns per seed: {best:?} (need >= 400 on 2 of 3)");
+    std::fs::remove_dir_all(&root).unwrap();
+}

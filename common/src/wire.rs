@@ -1,5 +1,15 @@
-//! Payload types that cross process boundaries (and the single-process loop, which uses the same
-//! types). Plain `#[repr(C)]` data with fixed-size arrays, so they can live in shared memory as is.
+//! Payload types and service names of the actor ⇄ learner transport (iceoryx2 shared memory),
+//! also used by the single-process loop. Plain `#[repr(C)]` data with fixed-size arrays, so they
+//! live in shared memory as they are, with no serialisation.
+//!
+//! Services of a run, all under its namespace `clad/<ns>/`:
+//! - `transitions`: actors → learner, one `Transition` per env step; no safe overflow (a full
+//!   learner buffer makes the actor wait, never overwrites).
+//! - `weights`: learner → actors, the policy parameters as one `[f32]` slice with a
+//!   `WeightsHeader`; history 1, so a starting actor gets the newest at once.
+//! - `credit`: learner → actors, how many transitions each actor may have sent so far; history 1.
+
+use iceoryx2::prelude::ZeroCopySend;
 
 /// Largest observation of any env/layout (ant with the thesis's v1 layout).
 pub const MAX_OBS: usize = 111;
@@ -8,7 +18,8 @@ pub const MAX_ACT: usize = 8;
 
 /// One environment step as an actor saw it.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("clad::Transition")]
 pub struct Transition {
     pub actor_id: u32,
     pub env_index: u32,
@@ -49,5 +60,83 @@ impl Default for Transition {
             _pad: [0; 6],
             policy_version: 0,
         }
+    }
+}
+
+/// Most actor processes one run can have (sizes the services and `Credit`).
+pub const MAX_ACTORS: usize = 16;
+
+/// User header of a weights sample.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("clad::WeightsHeader")]
+pub struct WeightsHeader {
+    /// Learner updates done when these weights were taken: the policy version.
+    pub version: u64,
+}
+
+/// The learner's rate limit: actor `a` may have sent `allowed[a]` transitions in total.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("clad::Credit")]
+pub struct Credit {
+    pub allowed: [u64; MAX_ACTORS],
+    /// Non-zero: the run is over, actors exit.
+    pub stop: u64,
+}
+
+impl Default for Credit {
+    fn default() -> Self {
+        Credit { allowed: [0; MAX_ACTORS], stop: 0 }
+    }
+}
+
+/// Service names of one run.
+pub fn service_name(namespace: &str, what: &str) -> String {
+    format!("clad/{namespace}/{what}")
+}
+
+impl Transition {
+    /// The struct's bytes as they sit in memory (little-endian on every supported target); the
+    /// MCAP `transitions` messages carry exactly these bytes, see `mcap_log`.
+    pub fn as_bytes(&self) -> &[u8] {
+        // SAFETY: Transition is repr(C), Copy, made of integers, floats and explicit padding
+        // bytes, so every byte is initialised.
+        unsafe { std::slice::from_raw_parts(self as *const Self as *const u8, std::mem::size_of::<Self>()) }
+    }
+
+    pub fn from_bytes(bytes: &[u8]) -> Option<Self> {
+        if bytes.len() != std::mem::size_of::<Self>() {
+            return None;
+        }
+        let mut t = Transition::default();
+        // SAFETY: same size, and every bit pattern is a valid Transition (integers and floats).
+        unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), &mut t as *mut Self as *mut u8, bytes.len()) };
+        Some(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layout_is_fixed() {
+        // The MCAP schema documents these offsets; a change here must bump the schema name.
+        assert_eq!(std::mem::size_of::<Transition>(), 968);
+        assert_eq!(std::mem::offset_of!(Transition, obs), 24);
+        assert_eq!(std::mem::offset_of!(Transition, action), 24 + 444);
+        assert_eq!(std::mem::offset_of!(Transition, next_obs), 24 + 444 + 32);
+        assert_eq!(std::mem::offset_of!(Transition, env_reward), 944);
+        assert_eq!(std::mem::offset_of!(Transition, terminated), 952);
+        assert_eq!(std::mem::offset_of!(Transition, policy_version), 960);
+    }
+
+    #[test]
+    fn bytes_round_trip() {
+        let mut t = Transition { actor_id: 2, episode_id: 7, skill: 3, task_reward: 1.5, terminated: 1, ..Default::default() };
+        t.obs[5] = -2.0;
+        assert_eq!(Transition::from_bytes(t.as_bytes()), Some(t));
+        assert_eq!(Transition::from_bytes(&[0u8; 3]), None);
     }
 }

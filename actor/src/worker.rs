@@ -11,26 +11,11 @@ use common::wire::Transition;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// An episode that ended (terminated or truncated) during `step`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct EpisodeEnd {
-    pub env_index: u32,
-    pub episode_id: u64,
-    pub skill: u32,
-    pub steps: u32,
-    /// Sum of the task reward.
-    pub task_return: f64,
-    /// Sum of the env's own reward.
-    pub env_return: f64,
-}
-
 struct Slot {
     env: Env,
     obs: Vec<f64>,
     skill: u32,
     episode_id: u64,
-    task_return: f64,
-    env_return: f64,
 }
 
 pub struct ActorLoop {
@@ -47,7 +32,6 @@ pub struct ActorLoop {
     actions: Vec<f32>,
     action_f64: Vec<f64>,
     cache: Cache,
-    finished: Vec<EpisodeEnd>,
 }
 
 impl ActorLoop {
@@ -63,8 +47,6 @@ impl ActorLoop {
                 env,
                 skill: 0,
                 episode_id: 0,
-                task_return: 0.0,
-                env_return: 0.0,
             });
         }
         let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());
@@ -85,7 +67,6 @@ impl ActorLoop {
             actions: vec![0.0; envs * a],
             action_f64: vec![0.0; a],
             cache: Cache::default(),
-            finished: Vec::new(),
         };
         for i in 0..envs {
             actor.start_episode(i, 0);
@@ -111,8 +92,6 @@ impl ActorLoop {
         slot.env.reset(&mut slot.obs);
         slot.skill = skill;
         slot.episode_id = episode_id;
-        slot.task_return = 0.0;
-        slot.env_return = 0.0;
     }
 
     /// Steps every env once with actions sampled from the policy `params` (version `version`),
@@ -163,28 +142,13 @@ impl ActorLoop {
             t.task_reward = task_reward as f32;
             t.terminated = step.terminated as u8;
             t.truncated = step.truncated as u8;
-            slot.task_return += task_reward;
-            slot.env_return += step.reward;
             emit(&t);
             if step.terminated || step.truncated {
-                self.finished.push(EpisodeEnd {
-                    env_index: i as u32,
-                    episode_id: slot.episode_id,
-                    skill: slot.skill,
-                    steps: t.step + 1,
-                    task_return: slot.task_return,
-                    env_return: slot.env_return,
-                });
                 let next_id = slot.episode_id + 1;
                 self.start_episode(i, next_id);
             }
         }
         Ok(())
-    }
-
-    /// Episodes finished since the last call.
-    pub fn take_finished(&mut self) -> Vec<EpisodeEnd> {
-        std::mem::take(&mut self.finished)
     }
 
     /// Runs every env on this one skill from the next episode on (fine-tuning).
@@ -230,8 +194,5 @@ mod tests {
             assert!(ts.iter().all(|t| t.actor_id == 3 && t.policy_version == 9 && t.skill < 50));
             assert!(ts.iter().all(|t| t.action[..6].iter().all(|a| a.abs() <= 1.0)));
         }
-        let ends = actor.take_finished();
-        assert_eq!(ends.len(), 2);
-        assert!(ends.iter().all(|e| e.steps == 1000 && e.episode_id == 0));
     }
 }

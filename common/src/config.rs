@@ -131,6 +131,10 @@ pub struct TrainConfig {
     pub threads: usize,
     /// Environments stepped together by the actor loop (batched inference).
     pub envs_per_actor: usize,
+    /// Write every accepted transition to `transitions.mcap` in the run directory.
+    pub log_mcap: bool,
+    /// Distributed mode: broadcast the policy to the actors every this many updates.
+    pub weights_every: usize,
 }
 
 impl Default for TrainConfig {
@@ -144,6 +148,8 @@ impl Default for TrainConfig {
             checkpoint_every: 10,
             threads: 1,
             envs_per_actor: 1,
+            log_mcap: true,
+            weights_every: 10,
         }
     }
 }
@@ -200,6 +206,7 @@ impl Config {
             ("train.eval_every", self.train.eval_every),
             ("train.threads", self.train.threads),
             ("train.envs_per_actor", self.train.envs_per_actor),
+            ("train.weights_every", self.train.weights_every),
         ];
         if let Some((key, _)) = positive.iter().find(|(_, v)| *v == 0) {
             return Err(format!("{key} must be at least 1"));

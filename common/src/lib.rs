@@ -5,6 +5,7 @@ pub mod config;
 pub mod env;
 pub mod gmm;
 pub mod gradcheck;
+pub mod mcap_log;
 pub mod mujoco_log;
 pub mod nn;
 pub mod policy;

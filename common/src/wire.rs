@@ -134,7 +134,8 @@ mod tests {
 
     #[test]
     fn bytes_round_trip() {
-        let mut t = Transition { actor_id: 2, episode_id: 7, skill: 3, task_reward: 1.5, terminated: 1, ..Default::default() };
+        let mut t =
+            Transition { actor_id: 2, episode_id: 7, skill: 3, task_reward: 1.5, terminated: 1, ..Default::default() };
         t.obs[5] = -2.0;
         assert_eq!(Transition::from_bytes(t.as_bytes()), Some(t));
         assert_eq!(Transition::from_bytes(&[0u8; 3]), None);

@@ -3,7 +3,8 @@
 //! give bit-identical metrics (all but `time/*`) and checkpoints.
 //!
 //! Run directory: `config.toml` (the resolved config), `metrics.jsonl` (one object per epoch),
-//! `checkpoint.ckpt` (latest), `summary.json` (at the end).
+//! `checkpoint.ckpt` (latest), `transitions.mcap` (every accepted transition, if
+//! `train.log_mcap`), `summary.json` (at the end).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -13,6 +14,8 @@ use actor::worker::ActorLoop;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
 use common::config::{Config, Mode};
+use common::mcap_log::McapLog;
+use common::wire::Transition;
 use serde_json::{Map, Value, json};
 
 use crate::agent::{Learner, UpdateStats, streams};
@@ -22,6 +25,7 @@ pub const CONFIG_FILE: &str = "config.toml";
 pub const METRICS_FILE: &str = "metrics.jsonl";
 pub const CHECKPOINT_FILE: &str = "checkpoint.ckpt";
 pub const SUMMARY_FILE: &str = "summary.json";
+pub const MCAP_FILE: &str = "transitions.mcap";
 
 /// Creates `dir` (which must not exist or be empty) and writes the resolved config into it.
 pub fn prepare_run_dir(dir: &Path, config: &Config) -> Result<()> {
@@ -104,79 +108,204 @@ fn eval_fields(m: &mut Map<String, Value>, r: &EvalResult, diayn: bool) {
 pub struct Summary {
     pub transitions_inserted: u64,
     pub updates: u64,
+    /// Transitions known to be missing: gaps in the step numbers of an actor's episodes.
     pub dropped: u64,
     pub actor_restarts: u64,
     pub wall_s: f64,
     pub final_eval_return: Option<f64>,
 }
 
-/// Runs the whole config in this thread. `progress` gets each epoch's metrics object.
-pub fn run_inline(config: &Config, dir: &Path, progress: &mut dyn FnMut(&Map<String, Value>)) -> Result<Summary> {
-    let diayn = config.mode == Mode::Diayn;
-    let mut learner = Learner::new(config);
-    let mut actor = ActorLoop::new(config, 0, config.seed ^ (streams::ACTOR << 40))?;
-    let skills: Vec<u32> = if diayn { (0..config.num_skills() as u32).collect() } else { vec![0] };
-    let metrics_path = dir.join(METRICS_FILE);
-    let mut metrics = std::fs::File::create(&metrics_path).with_context(|| format!("{}", metrics_path.display()))?;
-    let start = Instant::now();
-    let mut final_eval = None;
-    let envs = actor.num_envs();
-    let steps_per_epoch = config.train.steps_per_epoch.div_ceil(envs);
-    let mut fresh = Vec::with_capacity(envs);
-    for epoch in 1..=config.train.epochs {
-        let epoch_start = Instant::now();
-        let mut stats = EpochStats::default();
-        let updates_before = learner.counters.updates;
-        for _ in 0..steps_per_epoch {
-            fresh.clear();
-            actor.step(&learner.sac.nets.policy_params, learner.counters.updates, |t| fresh.push(*t))?;
-            for t in &fresh {
-                learner.insert(t);
-                if learner.ready() {
-                    let s = learner.update();
-                    stats.add(&s);
-                }
-            }
-            stats.episode_returns.extend(actor.take_finished().iter().map(|e| e.task_return));
-        }
-        learner.counters.epochs = epoch as u64;
-        let train_s = epoch_start.elapsed().as_secs_f64();
+/// Follows every (actor, env) episode through its transitions: returns of finished episodes, and
+/// gaps in step numbers (a transition that never arrived).
+#[derive(Default)]
+pub struct EpisodeTracker {
+    open: std::collections::HashMap<(u32, u32), (u64, u32, f64)>,
+    pub dropped: u64,
+}
 
+impl EpisodeTracker {
+    /// Returns the task return of the episode this transition ends, if it ends one.
+    pub fn observe(&mut self, t: &Transition) -> Option<f64> {
+        let key = (t.actor_id, t.env_index);
+        let entry = self.open.entry(key).or_insert((t.episode_id, 0, 0.0));
+        if entry.0 != t.episode_id {
+            *entry = (t.episode_id, 0, 0.0);
+        }
+        if t.step > entry.1 {
+            self.dropped += (t.step - entry.1) as u64;
+        }
+        entry.1 = t.step + 1;
+        entry.2 += t.task_reward as f64;
+        let ret = entry.2;
+        if t.terminated != 0 || t.truncated != 0 {
+            self.open.remove(&key);
+            return Some(ret);
+        }
+        None
+    }
+}
+
+/// The learner side of a run, fed one transition at a time by either mode: inserts it, logs it,
+/// takes one update once the buffer is warm, and closes epochs every `steps_per_epoch`
+/// transitions (metrics, validation, checkpoint).
+pub struct RunLoop {
+    pub config: Config,
+    pub learner: Learner,
+    dir: PathBuf,
+    metrics: std::fs::File,
+    mcap: Option<McapLog>,
+    episodes: EpisodeTracker,
+    stats: EpochStats,
+    skills: Vec<u32>,
+    start: Instant,
+    epoch_start: Instant,
+    epoch_transitions: usize,
+    updates_before: u64,
+    final_eval: Option<f64>,
+}
+
+impl RunLoop {
+    pub fn new(config: &Config, dir: &Path, log_mcap: bool) -> Result<Self> {
+        let diayn = config.mode == Mode::Diayn;
+        let metrics_path = dir.join(METRICS_FILE);
+        let metrics = std::fs::File::create(&metrics_path).with_context(|| format!("{}", metrics_path.display()))?;
+        let mcap = match log_mcap {
+            true => Some(
+                McapLog::create(&dir.join(MCAP_FILE))
+                    .with_context(|| format!("{}: cannot create MCAP log", dir.display()))?,
+            ),
+            false => None,
+        };
+        Ok(RunLoop {
+            config: config.clone(),
+            learner: Learner::new(config),
+            dir: dir.to_path_buf(),
+            metrics,
+            mcap,
+            episodes: EpisodeTracker::default(),
+            stats: EpochStats::default(),
+            skills: if diayn { (0..config.num_skills() as u32).collect() } else { vec![0] },
+            start: Instant::now(),
+            epoch_start: Instant::now(),
+            epoch_transitions: 0,
+            updates_before: 0,
+            final_eval: None,
+        })
+    }
+
+    /// Transitions the whole run takes.
+    pub fn target(&self) -> u64 {
+        (self.config.train.epochs * self.config.train.steps_per_epoch) as u64
+    }
+
+    pub fn done(&self) -> bool {
+        self.learner.counters.env_steps >= self.target()
+    }
+
+    /// The policy version actors should be acting with: the number of updates so far.
+    pub fn version(&self) -> u64 {
+        self.learner.counters.updates
+    }
+
+    /// Takes one transition; returns the epoch's metrics when it completes an epoch.
+    pub fn accept(&mut self, t: &Transition) -> Result<Option<Map<String, Value>>> {
+        self.learner.insert(t);
+        if let Some(log) = &self.mcap {
+            log.transition(t, self.learner.counters.updates);
+        }
+        if let Some(ret) = self.episodes.observe(t) {
+            self.stats.episode_returns.push(ret);
+        }
+        if self.learner.ready() {
+            let s = self.learner.update();
+            self.stats.add(&s);
+        }
+        self.epoch_transitions += 1;
+        if self.epoch_transitions < self.config.train.steps_per_epoch {
+            return Ok(None);
+        }
+        self.end_epoch().map(Some)
+    }
+
+    fn end_epoch(&mut self) -> Result<Map<String, Value>> {
+        let config = &self.config;
+        let diayn = config.mode == Mode::Diayn;
+        let learner = &mut self.learner;
+        let epoch = learner.counters.epochs as usize + 1;
+        learner.counters.epochs = epoch as u64;
+        let train_s = self.epoch_start.elapsed().as_secs_f64();
         let mut m = Map::new();
         m.insert("epoch".into(), json!(epoch));
         m.insert("env_steps".into(), json!(learner.counters.env_steps));
         m.insert("updates".into(), json!(learner.counters.updates));
-        stats.write(&mut m, diayn);
+        std::mem::take(&mut self.stats).write(&mut m, diayn);
         let last = epoch == config.train.epochs;
         if last || epoch % config.train.eval_every == 0 {
             let seed = config.seed ^ (streams::EVAL << 40) ^ epoch as u64;
-            let policy = actor.policy().clone();
-            let r = evaluate(config, &policy, &learner.sac.nets.policy_params, learner.disc.as_ref(), &skills, seed)?;
+            let nets = &learner.sac.nets;
+            let r = evaluate(config, &nets.policy, &nets.policy_params, learner.disc.as_ref(), &self.skills, seed)?;
             eval_fields(&mut m, &r, diayn);
-            final_eval = m.get("eval/return").and_then(Value::as_f64);
+            self.final_eval = m.get("eval/return").and_then(Value::as_f64);
         }
         let every = config.train.checkpoint_every;
         if last || (every > 0 && epoch % every == 0) {
-            crate::checkpoint::save(&learner, &dir.join(CHECKPOINT_FILE))?;
+            crate::checkpoint::save(learner, &self.dir.join(CHECKPOINT_FILE))?;
         }
-        let wall = start.elapsed().as_secs_f64();
-        m.insert("time/wall_s".into(), json!(wall));
-        m.insert("time/sps".into(), json!((steps_per_epoch * envs) as f64 / train_s));
-        m.insert("time/ups".into(), json!((learner.counters.updates - updates_before) as f64 / train_s));
-        writeln!(metrics, "{}", Value::Object(m.clone()))?;
-        metrics.flush()?;
-        progress(&m);
+        m.insert("time/wall_s".into(), json!(self.start.elapsed().as_secs_f64()));
+        m.insert("time/sps".into(), json!(self.epoch_transitions as f64 / train_s));
+        m.insert("time/ups".into(), json!((learner.counters.updates - self.updates_before) as f64 / train_s));
+        let line = Value::Object(m.clone()).to_string();
+        writeln!(self.metrics, "{line}")?;
+        self.metrics.flush()?;
+        if let Some(log) = &self.mcap {
+            log.metrics(line);
+        }
+        self.epoch_transitions = 0;
+        self.updates_before = learner.counters.updates;
+        self.epoch_start = Instant::now();
+        Ok(m)
     }
-    let summary = Summary {
-        transitions_inserted: learner.counters.env_steps,
-        updates: learner.counters.updates,
-        dropped: 0,
-        actor_restarts: 0,
-        wall_s: start.elapsed().as_secs_f64(),
-        final_eval_return: final_eval,
-    };
-    write_atomic(&dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    Ok(summary)
+
+    /// Final checkpoint (if the last epoch did not write one), MCAP closed, `summary.json` written.
+    pub fn finish(mut self, actor_restarts: u64) -> Result<Summary> {
+        if !self.done() {
+            crate::checkpoint::save(&self.learner, &self.dir.join(CHECKPOINT_FILE))?;
+        }
+        if let Some(log) = self.mcap.take() {
+            log.finish().map_err(|e| anyhow::anyhow!("{}: MCAP: {e}", self.dir.display()))?;
+        }
+        let summary = Summary {
+            transitions_inserted: self.learner.counters.env_steps,
+            updates: self.learner.counters.updates,
+            dropped: self.episodes.dropped,
+            actor_restarts,
+            wall_s: self.start.elapsed().as_secs_f64(),
+            final_eval_return: self.final_eval,
+        };
+        write_atomic(&self.dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+        Ok(summary)
+    }
+}
+
+/// Runs the whole config in this thread: the actor loop steps, the run loop takes each transition.
+pub fn run_inline(config: &Config, dir: &Path, progress: &mut dyn FnMut(&Map<String, Value>)) -> Result<Summary> {
+    let mut run = RunLoop::new(config, dir, config.train.log_mcap)?;
+    let mut actor = ActorLoop::new(config, 0, config.seed ^ (streams::ACTOR << 40))?;
+    let mut fresh = Vec::with_capacity(actor.num_envs());
+    while !run.done() {
+        fresh.clear();
+        let version = run.version();
+        actor.step(&run.learner.sac.nets.policy_params, version, |t| fresh.push(*t))?;
+        for t in &fresh {
+            if run.done() {
+                break;
+            }
+            if let Some(m) = run.accept(t)? {
+                progress(&m);
+            }
+        }
+    }
+    run.finish(0)
 }
 
 /// `runs/<config name>-<unix seconds>`: a fresh default run directory.

@@ -1,20 +1,27 @@
-//! `actor`: for now, random-policy episodes on one env (the launcher's `rollout` does the same).
-use actor::rollout::{RandomPolicy, run_episodes};
-use common::env::{Env, EnvKind, EnvSpec};
+//! `actor --run-dir DIR --namespace NS --actor-id A [--incarnation K]`: one actor process of a
+//! distributed run (the launcher starts it; see `actor::process`).
+use std::path::PathBuf;
+use std::process::ExitCode;
 
-fn main() {
+fn main() -> ExitCode {
     common::mujoco_log::install();
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let env_name = args.first().map(String::as_str).unwrap_or("half_cheetah");
-    let result = EnvKind::from_name(env_name).and_then(|kind| {
-        let mut env = Env::new(&EnvSpec::new(kind))?;
-        run_episodes(&mut env, &mut RandomPolicy::new(0), 1)
-    });
-    match result {
-        Ok(stats) => println!("env_steps={} return={:.3}", stats.env_steps, stats.episodes[0].ret),
+    let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
+    let parsed = (
+        value("--run-dir"),
+        value("--namespace"),
+        value("--actor-id").and_then(|v| v.parse::<u32>().ok()),
+        value("--incarnation").map_or(Some(0), |v| v.parse::<u32>().ok()),
+    );
+    let (Some(dir), Some(ns), Some(id), Some(incarnation)) = parsed else {
+        eprintln!("usage: actor --run-dir DIR --namespace NS --actor-id A [--incarnation K] (started by `launcher run`)");
+        return ExitCode::from(2);
+    };
+    match actor::process::run_actor(&PathBuf::from(dir), &ns, id, incarnation) {
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
-            std::process::exit(1);
+            eprintln!("error: actor {id}: {e}");
+            ExitCode::FAILURE
         }
     }
 }

@@ -151,6 +151,13 @@ impl ActorLoop {
         Ok(())
     }
 
+    /// Numbers episodes from `base` on (a restarted actor process continues with a new base).
+    pub fn set_episode_base(&mut self, base: u64) {
+        for slot in &mut self.slots {
+            slot.episode_id = base;
+        }
+    }
+
     /// Runs every env on this one skill from the next episode on (fine-tuning).
     pub fn fix_skill(&mut self, skill: u32) {
         self.fixed_skill = Some(skill);

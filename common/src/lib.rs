@@ -10,4 +10,5 @@ pub mod mujoco_log;
 pub mod nn;
 pub mod policy;
 pub mod tasks;
+pub mod transport;
 pub mod wire;

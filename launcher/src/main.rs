@@ -5,6 +5,7 @@ mod bench_env;
 mod env_replay;
 mod plot;
 mod progress;
+mod supervise;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -22,9 +23,13 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run an experiment config (see configs/). For now only in one process (--inline).
+    /// Run an experiment config (see configs/): a learner process and N actor processes, or
+    /// everything in one process with --inline.
     Run {
         config: PathBuf,
+        /// Actor processes (distributed mode).
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=16))]
+        actors: u32,
         /// Actor loop and learner in one process, no IPC; bit-identical for the same seed.
         #[arg(long)]
         inline: bool,
@@ -136,16 +141,21 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> anyhow::Result<()> {
     match command {
-        Command::Run { config, inline, run_dir, sets } => {
+        Command::Run { config, actors, inline, run_dir, sets } => {
             let cfg = common::config::Config::load(&config, &sets)?;
-            anyhow::ensure!(inline, "the distributed mode is not built yet; add --inline to run in one process");
             let dir = run_dir.unwrap_or_else(|| learner::run::default_run_dir(&config));
             learner::run::prepare_run_dir(&dir, &cfg)?;
             eprintln!("run directory: {}", dir.display());
             let epochs = cfg.train.epochs;
-            let summary =
-                learner::run::run_inline(&cfg, &dir, &mut |m| eprintln!("{}", progress::epoch_line(m, epochs)))?;
-            println!("{}", serde_json::to_string(&summary)?);
+            let mut show = |m: &serde_json::Map<String, serde_json::Value>| eprintln!("{}", progress::epoch_line(m, epochs));
+            if inline {
+                let summary = learner::run::run_inline(&cfg, &dir, &mut show)?;
+                println!("{}", serde_json::to_string(&summary)?);
+            } else {
+                let status = supervise::run(&dir, actors, &mut show)?;
+                anyhow::ensure!(status.success(), "learner failed ({status}); see the messages above");
+                println!("{}", std::fs::read_to_string(dir.join(learner::run::SUMMARY_FILE))?.trim());
+            }
         }
         Command::Plot { run_dirs, metrics, out, title } => plot::plot(&run_dirs, &metrics, &out, &title)?,
         Command::Rollout { env, episodes, seed, variant } => {

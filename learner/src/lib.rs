@@ -6,6 +6,7 @@ pub mod bench;
 pub mod checkpoint;
 pub mod diayn;
 pub mod eval;
+pub mod process;
 pub mod replay;
 pub mod run;
 pub mod sac;

@@ -1,0 +1,43 @@
+//! The actor process of the distributed mode: runs the env loop with the newest weights the
+//! learner broadcast and sends every transition over iceoryx2 (waiting whenever the learner's
+//! queue for it is full). Exits on SIGINT/SIGTERM.
+
+use std::path::Path;
+use std::time::Duration;
+
+use common::config::Config;
+use common::transport::ActorPorts;
+
+use crate::worker::ActorLoop;
+
+/// `incarnation` counts restarts of this actor id: it keeps episode ids and seeds unique.
+pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, incarnation: u32) -> Result<(), String> {
+    let config = Config::load(&dir.join("config.toml"), &[]).map_err(|e| e.to_string())?;
+    let ports = ActorPorts::open(namespace)?;
+    let seed = config.seed ^ ((actor_id as u64) << 20) ^ ((incarnation as u64) << 40) ^ 0xac70;
+    let mut actor = ActorLoop::new(&config, actor_id, seed).map_err(|e| e.to_string())?;
+    actor.set_episode_base((incarnation as u64) << 32);
+    let mut params = Vec::new();
+    let mut version = loop {
+        if let Some(v) = ports.newest_weights(&mut params)? {
+            break v;
+        }
+        if ports.node.wait(Duration::from_millis(1)).is_err() {
+            return Ok(());
+        }
+    };
+    let mut fresh = Vec::with_capacity(actor.num_envs());
+    loop {
+        if let Some(v) = ports.newest_weights(&mut params)? {
+            version = v;
+        }
+        fresh.clear();
+        actor.step(&params, version, |t| fresh.push(*t)).map_err(|e| e.to_string())?;
+        for t in &fresh {
+            ports.send(t)?;
+        }
+        if ports.node.wait(Duration::ZERO).is_err() {
+            return Ok(());
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! The distributed `launcher run`: starts the learner and N actor processes under a per-run
+//! iceoryx2 namespace, shows progress from the learner's per-epoch lines, restarts dead actors
+//! (with backoff, up to a limit), forwards Ctrl-C/SIGTERM to the learner so it finishes cleanly,
+//! and exits non-zero if the learner fails.
+
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use common::checkpoint::write_atomic;
+use serde_json::Value;
+
+/// Restarts of one actor id before the launcher gives up on it.
+pub const MAX_RESTARTS: u32 = 5;
+
+fn sibling_binary(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate the launcher binary")?;
+    let path = exe.with_file_name(name);
+    if !path.exists() {
+        bail!("{} not found: build every binary with `cargo build --release --bins`", path.display());
+    }
+    Ok(path)
+}
+
+struct ActorSlot {
+    child: Option<Child>,
+    restarts: u32,
+    restart_at: Option<Instant>,
+}
+
+fn spawn_actor(bin: &Path, dir: &Path, ns: &str, id: u32, incarnation: u32) -> Result<Child> {
+    let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join(format!("actor{id}.log")))?;
+    Command::new(bin)
+        .args(["--run-dir", &dir.display().to_string(), "--namespace", ns])
+        .args(["--actor-id", &id.to_string(), "--incarnation", &incarnation.to_string()])
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()
+        .with_context(|| format!("cannot start {}", bin.display()))
+}
+
+fn terminate(child: &Child) {
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGTERM);
+    }
+}
+
+/// Runs the learner and `actors` actor processes in `dir` (already prepared); returns the
+/// learner's exit status. `progress` gets each epoch's metrics.
+pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<String, Value>)) -> Result<ExitStatus> {
+    let (learner_bin, actor_bin) = (sibling_binary("learner")?, sibling_binary("actor")?);
+    common::transport::remove_stale_resources();
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+    let ns = format!("{}-{nanos}", std::process::id());
+
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("cannot install signal handlers")?;
+    }
+    let mut learner = Command::new(&learner_bin)
+        .args(["--run-dir", &dir.display().to_string(), "--namespace", &ns])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("cannot start {}", learner_bin.display()))?;
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let out = learner.stdout.take().expect("piped stdout");
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(out).lines().map_while(|l| l.ok()) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+
+    let mut slots: Vec<ActorSlot> = Vec::new();
+    for id in 0..actors {
+        slots.push(ActorSlot { child: Some(spawn_actor(&actor_bin, dir, &ns, id, 0)?), restarts: 0, restart_at: None });
+    }
+    let mut total_restarts = 0u64;
+    let mut stop_sent = false;
+    let status = loop {
+        while let Ok(line) = rx.try_recv() {
+            if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
+                progress(&m);
+            }
+        }
+        if let Some(status) = learner.try_wait()? {
+            break status;
+        }
+        if stop.load(Ordering::Relaxed) && !stop_sent {
+            eprintln!("launcher: stopping (final checkpoint, MCAP finished)");
+            terminate(&learner);
+            stop_sent = true;
+        }
+        for (id, slot) in slots.iter_mut().enumerate() {
+            if let Some(child) = &mut slot.child
+                && let Some(s) = child.try_wait()?
+            {
+                slot.child = None;
+                if stop_sent {
+                    continue;
+                }
+                if slot.restarts >= MAX_RESTARTS {
+                    eprintln!("launcher: actor {id} exited ({s}); restart limit {MAX_RESTARTS} reached, not restarting");
+                    continue;
+                }
+                let backoff = Duration::from_millis(200 << slot.restarts);
+                eprintln!(
+                    "launcher: actor {id} exited ({s}); restart {}/{MAX_RESTARTS} in {:.1} s",
+                    slot.restarts + 1,
+                    backoff.as_secs_f64()
+                );
+                slot.restart_at = Some(Instant::now() + backoff);
+            }
+            if slot.restart_at.is_some_and(|t| Instant::now() >= t) {
+                slot.restart_at = None;
+                slot.restarts += 1;
+                total_restarts += 1;
+                common::transport::remove_stale_resources();
+                slot.child = Some(spawn_actor(&actor_bin, dir, &ns, id as u32, slot.restarts)?);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    while let Ok(line) = rx.recv_timeout(Duration::from_millis(200)) {
+        if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
+            progress(&m);
+        }
+    }
+    // Actors may be waiting on a learner that is gone: stop them for good.
+    for slot in &mut slots {
+        if let Some(child) = &mut slot.child {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+    common::transport::remove_stale_resources();
+    record_restarts(dir, total_restarts)?;
+    Ok(status)
+}
+
+/// The learner writes summary.json; the restart count is the launcher's to add.
+fn record_restarts(dir: &Path, restarts: u64) -> Result<()> {
+    let path = dir.join(learner::run::SUMMARY_FILE);
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(()) };
+    let mut v: Value = serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+    v["actor_restarts"] = restarts.into();
+    write_atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
+    Ok(())
+}

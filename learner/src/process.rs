@@ -1,0 +1,47 @@
+//! The learner process of the distributed mode: takes transitions from every actor over
+//! iceoryx2 (one at a time, only when its updates have caught up — the actors wait meanwhile),
+//! runs the same `RunLoop` as the single-process mode and broadcasts the policy every
+//! `train.weights_every` updates. Each epoch's metrics go to stdout as one JSON line.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, anyhow};
+use common::config::Config;
+use common::transport::LearnerPorts;
+
+use crate::run::{CONFIG_FILE, RunLoop, Summary};
+
+/// Runs until the configured number of transitions is in, or SIGINT/SIGTERM arrives.
+pub fn run_learner(dir: &Path, namespace: &str) -> Result<Summary> {
+    let config = Config::load(&dir.join(CONFIG_FILE), &[])?;
+    let mut run = RunLoop::new(&config, dir, config.train.log_mcap)?;
+    let ports = LearnerPorts::open(namespace, run.learner.sac.nets.policy_params.len()).map_err(|e| anyhow!(e))?;
+    ports.publish_weights(&run.learner.sac.nets.policy_params, 0).map_err(|e| anyhow!(e))?;
+    let mut published = 0;
+    let mut last_connections = Instant::now();
+    while !run.done() {
+        if last_connections.elapsed() > Duration::from_millis(20) {
+            ports.update_connections();
+            last_connections = Instant::now();
+        }
+        let sample = ports.transitions.receive().map_err(|e| anyhow!("iceoryx2: receive transition: {e:?}"))?;
+        let Some(sample) = sample else {
+            if !ports.wait(Duration::from_micros(200)) {
+                eprintln!("learner: stop requested, finishing");
+                break;
+            }
+            continue;
+        };
+        let t = *sample.payload();
+        drop(sample);
+        if let Some(m) = run.accept(&t)? {
+            println!("{}", serde_json::Value::Object(m));
+        }
+        if run.version() - published >= config.train.weights_every as u64 {
+            published = run.version();
+            ports.publish_weights(&run.learner.sac.nets.policy_params, published).map_err(|e| anyhow!(e))?;
+        }
+    }
+    run.finish(0)
+}

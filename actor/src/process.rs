@@ -13,7 +13,8 @@ use crate::worker::ActorLoop;
 /// `incarnation` counts restarts of this actor id: it keeps episode ids and seeds unique.
 pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, incarnation: u32) -> Result<(), String> {
     let config = Config::load(&dir.join("config.toml"), &[]).map_err(|e| e.to_string())?;
-    let ports = ActorPorts::open(namespace)?;
+    let ports = ActorPorts::open(namespace, actor_id)?;
+    eprintln!("actor {actor_id} incarnation {incarnation} pid {}", std::process::id());
     let seed = config.seed ^ ((actor_id as u64) << 20) ^ ((incarnation as u64) << 40) ^ 0xac70;
     let mut actor = ActorLoop::new(&config, actor_id, seed).map_err(|e| e.to_string())?;
     actor.set_episode_base((incarnation as u64) << 32);

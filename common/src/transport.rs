@@ -1,7 +1,7 @@
 //! The iceoryx2 services of one run (names and payloads in `wire`), opened the same way by the
 //! learner and the actors.
 //!
-//! - transitions: no safe overflow; publishers retry until delivered, so a full learner queue
+//! - transitions (one service per actor): no safe overflow; publishers retry until delivered, so a full learner queue
 //!   makes the actor wait (this is the rate limit: the learner takes a transition only when its
 //!   updates have caught up) and nothing is ever overwritten. Each publisher pre-allocates
 //!   subscribers × `TRANSITION_QUEUE` chunks.
@@ -50,20 +50,23 @@ pub fn remove_stale_resources() {
     });
 }
 
+/// One transitions service per actor id, so the learner can take from each in turn (a single
+/// subscriber drains its first publisher's queue first and starves the others).
 fn transitions_service(
     node: &Node<ipc::Service>,
     ns: &str,
+    actor_id: u32,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Transition, ()>, String> {
-    let name = service_name(ns, "transitions");
+    let name = service_name(ns, &format!("transitions/{actor_id}"));
     node.service_builder(&name.as_str().try_into().map_err(|e| err("service name", e))?)
         .publish_subscribe::<Transition>()
         .enable_safe_overflow(false)
         .history_size(0)
         .subscriber_max_buffer_size(TRANSITION_QUEUE)
         .max_subscribers(1)
-        // Killed actors' publishers linger until their stale resources are removed.
-        .max_publishers(2 * MAX_ACTORS)
-        .max_nodes(2 * MAX_ACTORS + 2)
+        // A killed actor's publisher lingers until its stale resources are removed.
+        .max_publishers(4)
+        .max_nodes(6)
         .open_or_create()
         .map_err(|e| err("transitions service", e))
 }
@@ -89,25 +92,43 @@ fn weights_service(
 
 pub struct LearnerPorts {
     pub node: Node<ipc::Service>,
-    pub transitions: TransitionSubscriber,
+    transitions: Vec<TransitionSubscriber>,
+    next: usize,
     pub weights: WeightsPublisher,
 }
 
 impl LearnerPorts {
-    pub fn open(ns: &str, num_weights: usize) -> Result<Self, String> {
+    pub fn open(ns: &str, num_weights: usize, actors: u32) -> Result<Self, String> {
         let node = node()?;
-        let transitions = transitions_service(&node, ns)?
-            .subscriber_builder()
-            .buffer_size(TRANSITION_QUEUE)
-            .create()
-            .map_err(|e| err("transitions subscriber", e))?;
+        let transitions = (0..actors)
+            .map(|a| {
+                transitions_service(&node, ns, a)?
+                    .subscriber_builder()
+                    .buffer_size(TRANSITION_QUEUE)
+                    .create()
+                    .map_err(|e| err("transitions subscriber", e))
+            })
+            .collect::<Result<Vec<_>, String>>()?;
         let weights = weights_service(&node, ns)?
             .publisher_builder()
             .initial_max_slice_len(num_weights)
             .max_loaned_samples(1)
             .create()
             .map_err(|e| err("weights publisher", e))?;
-        Ok(LearnerPorts { node, transitions, weights })
+        Ok(LearnerPorts { node, transitions, next: 0, weights })
+    }
+
+    /// The next waiting transition, taking from the actors in turn.
+    pub fn receive(&mut self) -> Result<Option<Transition>, String> {
+        let n = self.transitions.len();
+        for k in 0..n {
+            let i = (self.next + k) % n;
+            if let Some(sample) = self.transitions[i].receive().map_err(|e| err("receive transition", e))? {
+                self.next = (i + 1) % n;
+                return Ok(Some(*sample.payload()));
+            }
+        }
+        Ok(None)
     }
 
     /// Publishes the policy parameters as version `version`.
@@ -137,9 +158,9 @@ pub struct ActorPorts {
 }
 
 impl ActorPorts {
-    pub fn open(ns: &str) -> Result<Self, String> {
+    pub fn open(ns: &str, actor_id: u32) -> Result<Self, String> {
         let node = node()?;
-        let transitions = transitions_service(&node, ns)?
+        let transitions = transitions_service(&node, ns, actor_id)?
             .publisher_builder()
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .max_loaned_samples(2)

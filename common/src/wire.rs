@@ -3,7 +3,7 @@
 //! live in shared memory as they are, with no serialisation.
 //!
 //! Services of a run, all under its namespace `clad/<ns>/`:
-//! - `transitions`: actors → learner, one `Transition` per env step; no safe overflow (a full
+//! - `transitions/<actor id>`: an actor → the learner, one `Transition` per env step; no safe overflow (a full
 //!   learner buffer makes the actor wait, never overwrites).
 //! - `weights`: learner → actors, the policy parameters as one `[f32]` slice with a
 //!   `WeightsHeader`; history 1, so a starting actor gets the newest at once.

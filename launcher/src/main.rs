@@ -3,6 +3,7 @@
 
 mod bench_env;
 mod env_replay;
+mod inspect;
 mod plot;
 mod progress;
 mod supervise;
@@ -39,6 +40,23 @@ enum Command {
         /// Override a config value, e.g. --set sac.alpha=0.2 --set train.epochs=5.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
+    },
+    /// What a run's MCAP log holds: channels, transitions per actor, episodes, skills, policy lag.
+    Inspect {
+        /// A run directory or an .mcap file.
+        target: PathBuf,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+        /// Also write the (filtered) transitions as CSV.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+        #[arg(long)]
+        actor: Option<u32>,
+        #[arg(long)]
+        skill: Option<u32>,
+        #[arg(long)]
+        episode: Option<u64>,
     },
     /// Plot per-epoch metrics of one or more runs against env steps (SVG).
     Plot {
@@ -155,6 +173,20 @@ fn run(command: Command) -> anyhow::Result<()> {
                 let status = supervise::run(&dir, actors, &mut show)?;
                 anyhow::ensure!(status.success(), "learner failed ({status}); see the messages above");
                 println!("{}", std::fs::read_to_string(dir.join(learner::run::SUMMARY_FILE))?.trim());
+            }
+        }
+        Command::Inspect { target, json, csv, actor, skill, episode } => {
+            let report = inspect::inspect(&target, &inspect::Filters { actor, skill, episode })?;
+            if json {
+                println!("{}", report.json());
+            } else {
+                report.print_text(&mut std::io::stdout().lock())?;
+            }
+            if let Some(csv) = csv {
+                report.write_csv(&csv)?;
+            }
+            if report.json()["complete"] == false {
+                eprintln!("warning: the MCAP file is truncated; the numbers above cover what was recovered");
             }
         }
         Command::Plot { run_dirs, metrics, out, title } => plot::plot(&run_dirs, &metrics, &out, &title)?,

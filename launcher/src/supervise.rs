@@ -64,7 +64,7 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
         signal_hook::flag::register(sig, stop.clone()).context("cannot install signal handlers")?;
     }
     let mut learner = Command::new(&learner_bin)
-        .args(["--run-dir", &dir.display().to_string(), "--namespace", &ns])
+        .args(["--run-dir", &dir.display().to_string(), "--namespace", &ns, "--actors", &actors.to_string()])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .spawn()

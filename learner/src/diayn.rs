@@ -79,15 +79,19 @@ impl Discriminator {
         (&self.rewards, stats)
     }
 
-    /// Pseudo-rewards log q(z|s) − log p(z) of a batch of observations (obs_dim × B) and skills.
-    pub fn rewards(&self, obs: &[f32], skills: &[u16], cache: &mut Cache, out: &mut Vec<f32>) {
+    /// Pseudo-rewards log q(z|s) − log p(z) of a batch of observations (obs_dim × B) and skills;
+    /// `hits[b]` is whether q's most likely skill is the true one.
+    pub fn rewards(&self, obs: &[f32], skills: &[u16], cache: &mut Cache, out: &mut Vec<f32>, hits: &mut Vec<bool>) {
         let n = skills.len();
         let input = Input { dense: MatRef::from_column_major_slice(obs, self.net.dense_in, n), skills: &[] };
         self.net.forward(&self.params, input, cache);
         out.clear();
+        hits.clear();
         let log_p_z = self.log_p_z();
         for (logits, &z) in cache.output().chunks_exact(self.num_skills()).zip(skills) {
-            out.push(log_softmax_at(logits, z as usize).0 - log_p_z);
+            let (log_q, best) = log_softmax_at(logits, z as usize);
+            out.push(log_q - log_p_z);
+            hits.push(best == z as usize);
         }
     }
 }
@@ -144,7 +148,7 @@ mod tests {
         let mut d = Discriminator::new(2, 5, &[4], 1e-3, &mut rng);
         d.params.fill(0.0); // uniform q(z|s) = 1/5: the reward is log(1/5) − log(1/5) = 0
         let mut out = Vec::new();
-        d.rewards(&[0.5, -0.5, 1.0, 2.0], &[0, 4], &mut Cache::default(), &mut out);
+        d.rewards(&[0.5, -0.5, 1.0, 2.0], &[0, 4], &mut Cache::default(), &mut out, &mut Vec::new());
         assert_eq!(out.len(), 2);
         assert!(out.iter().all(|r| r.abs() < 1e-6), "{out:?}");
         let (r, stats) = d.update(&[0.5, -0.5, 1.0, 2.0], &[0, 4]);

@@ -19,6 +19,8 @@ pub struct EvalResult {
     pub env_return: Vec<f64>,
     /// Empty without a discriminator.
     pub disc_return: Vec<f64>,
+    /// Fraction of validation steps where q(z|s) ranks the true skill first; NaN without one.
+    pub disc_accuracy: f64,
 }
 
 impl EvalResult {
@@ -52,7 +54,8 @@ pub fn evaluate(
     let mut alive = vec![true; n];
     let (mut task_ret, mut env_ret, mut disc_ret) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let (mut obs32, mut actions, mut act64) = (Vec::new(), vec![0.0f32; n * a], vec![0.0f64; a]);
-    let (mut cache, mut disc_cache, mut rewards) = (Cache::default(), Cache::default(), Vec::new());
+    let (mut cache, mut disc_cache, mut rewards, mut hits) = (Cache::default(), Cache::default(), Vec::new(), Vec::new());
+    let (mut scored, mut correct) = (0u64, 0u64);
     let mut unused_rng = ChaCha8Rng::seed_from_u64(0);
     for _ in 0..config.train.eval_max_steps {
         if !alive.iter().any(|&x| x) {
@@ -62,7 +65,7 @@ pub fn evaluate(
         obs32.extend(obs.iter().map(|&v| v as f32));
         policy.act(params, &obs32, &skill_of, true, &mut unused_rng, &mut cache, &mut actions);
         if let Some(d) = disc {
-            d.rewards(&obs32, &skill_of, &mut disc_cache, &mut rewards);
+            d.rewards(&obs32, &skill_of, &mut disc_cache, &mut rewards, &mut hits);
         }
         for i in 0..n {
             if !alive[i] {
@@ -80,6 +83,8 @@ pub fn evaluate(
             env_ret[i] += step.reward;
             if disc.is_some() {
                 disc_ret[i] += rewards[i] as f64;
+                scored += 1;
+                correct += hits[i] as u64;
             }
             alive[i] = !(step.terminated || step.truncated);
         }
@@ -89,5 +94,6 @@ pub fn evaluate(
         task_return: per_skill(&task_ret),
         env_return: per_skill(&env_ret),
         disc_return: if disc.is_some() { per_skill(&disc_ret) } else { Vec::new() },
+        disc_accuracy: if scored > 0 { correct as f64 / scored as f64 } else { f64::NAN },
     })
 }

@@ -1,4 +1,4 @@
-//! `learner --run-dir DIR --namespace NS`: the learner process of a distributed run (the
+//! `learner --run-dir DIR --namespace NS --actors N`: the learner process of a distributed run (the
 //! launcher starts it; see `learner::process`).
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -7,11 +7,12 @@ fn main() -> ExitCode {
     common::mujoco_log::install();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
-    let (Some(dir), Some(ns)) = (value("--run-dir"), value("--namespace")) else {
-        eprintln!("usage: learner --run-dir DIR --namespace NS (started by `launcher run`)");
+    let actors = value("--actors").and_then(|v| v.parse::<u32>().ok()).filter(|a| (1..=16).contains(a));
+    let (Some(dir), Some(ns), Some(actors)) = (value("--run-dir"), value("--namespace"), actors) else {
+        eprintln!("usage: learner --run-dir DIR --namespace NS --actors N (started by `launcher run`)");
         return ExitCode::from(2);
     };
-    match learner::process::run_learner(&PathBuf::from(dir), &ns) {
+    match learner::process::run_learner(&PathBuf::from(dir), &ns, actors) {
         Ok(summary) => {
             eprintln!("learner: done, {} transitions, {} updates", summary.transitions_inserted, summary.updates);
             ExitCode::SUCCESS

@@ -13,10 +13,11 @@ use common::transport::LearnerPorts;
 use crate::run::{CONFIG_FILE, RunLoop, Summary};
 
 /// Runs until the configured number of transitions is in, or SIGINT/SIGTERM arrives.
-pub fn run_learner(dir: &Path, namespace: &str) -> Result<Summary> {
+pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> {
     let config = Config::load(&dir.join(CONFIG_FILE), &[])?;
     let mut run = RunLoop::new(&config, dir, config.train.log_mcap)?;
-    let ports = LearnerPorts::open(namespace, run.learner.sac.nets.policy_params.len()).map_err(|e| anyhow!(e))?;
+    let mut ports =
+        LearnerPorts::open(namespace, run.learner.sac.nets.policy_params.len(), actors).map_err(|e| anyhow!(e))?;
     ports.publish_weights(&run.learner.sac.nets.policy_params, 0).map_err(|e| anyhow!(e))?;
     let mut published = 0;
     let mut last_connections = Instant::now();
@@ -25,16 +26,13 @@ pub fn run_learner(dir: &Path, namespace: &str) -> Result<Summary> {
             ports.update_connections();
             last_connections = Instant::now();
         }
-        let sample = ports.transitions.receive().map_err(|e| anyhow!("iceoryx2: receive transition: {e:?}"))?;
-        let Some(sample) = sample else {
+        let Some(t) = ports.receive().map_err(|e| anyhow!(e))? else {
             if !ports.wait(Duration::from_micros(200)) {
                 eprintln!("learner: stop requested, finishing");
                 break;
             }
             continue;
         };
-        let t = *sample.payload();
-        drop(sample);
         if let Some(m) = run.accept(&t)? {
             println!("{}", serde_json::Value::Object(m));
         }

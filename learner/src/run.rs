@@ -100,6 +100,7 @@ fn eval_fields(m: &mut Map<String, Value>, r: &EvalResult, diayn: bool) {
     m.insert("eval/env_return_per_skill".into(), json!(r.env_return));
     if diayn {
         m.insert("eval/disc_return_per_skill".into(), json!(r.disc_return));
+        m.insert("eval/disc_accuracy".into(), json!(r.disc_accuracy));
     }
 }
 
@@ -113,6 +114,8 @@ pub struct Summary {
     pub actor_restarts: u64,
     pub wall_s: f64,
     pub final_eval_return: Option<f64>,
+    /// Transitions inserted per actor id.
+    pub per_actor: std::collections::BTreeMap<u32, u64>,
 }
 
 /// Follows every (actor, env) episode through its transitions: returns of finished episodes, and
@@ -121,11 +124,13 @@ pub struct Summary {
 pub struct EpisodeTracker {
     open: std::collections::HashMap<(u32, u32), (u64, u32, f64)>,
     pub dropped: u64,
+    pub per_actor: std::collections::BTreeMap<u32, u64>,
 }
 
 impl EpisodeTracker {
     /// Returns the task return of the episode this transition ends, if it ends one.
     pub fn observe(&mut self, t: &Transition) -> Option<f64> {
+        *self.per_actor.entry(t.actor_id).or_insert(0) += 1;
         let key = (t.actor_id, t.env_index);
         let entry = self.open.entry(key).or_insert((t.episode_id, 0, 0.0));
         if entry.0 != t.episode_id {
@@ -281,6 +286,7 @@ impl RunLoop {
             actor_restarts,
             wall_s: self.start.elapsed().as_secs_f64(),
             final_eval_return: self.final_eval,
+            per_actor: std::mem::take(&mut self.episodes.per_actor),
         };
         write_atomic(&self.dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
         Ok(summary)

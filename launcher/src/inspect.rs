@@ -1,0 +1,162 @@
+//! `launcher inspect RUN_DIR|FILE.mcap`: what a run's MCAP log holds — channels, transitions per
+//! actor, time span, episodes, per-skill episode counts and returns, policy-version lag. Reads
+//! truncated files leniently (every complete record up to the damage) and says how much it got.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use common::mcap_log::{TRANSITION_ENCODING, TRANSITION_MESSAGE_BYTES};
+use common::wire::Transition;
+use serde_json::{Value, json};
+
+#[derive(Default)]
+pub struct Filters {
+    pub actor: Option<u32>,
+    pub skill: Option<u32>,
+    pub episode: Option<u64>,
+}
+
+#[derive(Default)]
+struct SkillStats {
+    episodes: u64,
+    return_sum: f64,
+}
+
+pub struct Report {
+    json: Value,
+    rows: Vec<Transition>,
+}
+
+fn mcap_path(target: &Path) -> PathBuf {
+    if target.is_dir() { target.join(learner::run::MCAP_FILE) } else { target.to_path_buf() }
+}
+
+/// Reads every complete message; a truncated file yields what precedes the damage.
+fn read_messages(bytes: &[u8]) -> (Vec<(String, String, u64, Vec<u8>)>, Option<String>) {
+    let mut out = Vec::new();
+    let options = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
+    let stream = match mcap::MessageStream::new_with_options(bytes, options) {
+        Ok(s) => s,
+        Err(e) => return (out, Some(e.to_string())),
+    };
+    for m in stream {
+        match m {
+            Ok(m) => out.push((m.channel.topic.clone(), m.channel.message_encoding.clone(), m.log_time, m.data.into_owned())),
+            Err(e) => return (out, Some(e.to_string())),
+        }
+    }
+    (out, None)
+}
+
+pub fn inspect(target: &Path, filters: &Filters) -> Result<Report> {
+    let path = mcap_path(target);
+    let bytes = std::fs::read(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
+        bail!("{}: not an MCAP file", path.display());
+    }
+    let (messages, damage) = read_messages(&bytes);
+    let mut channels: BTreeMap<String, u64> = BTreeMap::new();
+    let mut per_actor: BTreeMap<u32, u64> = BTreeMap::new();
+    let mut skills: BTreeMap<u32, SkillStats> = BTreeMap::new();
+    let mut open: BTreeMap<(u32, u32, u64), f64> = BTreeMap::new();
+    let (mut first, mut last) = (u64::MAX, 0u64);
+    let (mut lag_sum, mut lag_max, mut n, mut episodes, mut bad) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut rows = Vec::new();
+    for (topic, encoding, log_time, data) in &messages {
+        *channels.entry(topic.clone()).or_insert(0) += 1;
+        if !topic.starts_with("transitions") {
+            continue;
+        }
+        if encoding != TRANSITION_ENCODING || data.len() != TRANSITION_MESSAGE_BYTES {
+            bad += 1;
+            continue;
+        }
+        let t = Transition::from_bytes(&data[..TRANSITION_MESSAGE_BYTES - 8]).expect("length checked");
+        let learner_version = u64::from_le_bytes(data[TRANSITION_MESSAGE_BYTES - 8..].try_into().expect("8 bytes"));
+        if filters.actor.is_some_and(|a| a != t.actor_id)
+            || filters.skill.is_some_and(|z| z != t.skill)
+            || filters.episode.is_some_and(|e| e != t.episode_id)
+        {
+            continue;
+        }
+        n += 1;
+        *per_actor.entry(t.actor_id).or_insert(0) += 1;
+        first = first.min(*log_time);
+        last = last.max(*log_time);
+        let lag = learner_version.saturating_sub(t.policy_version);
+        lag_sum += lag;
+        lag_max = lag_max.max(lag);
+        let ret = open.entry((t.actor_id, t.env_index, t.episode_id)).or_insert(0.0);
+        *ret += t.task_reward as f64;
+        if t.terminated != 0 || t.truncated != 0 {
+            let ret = open.remove(&(t.actor_id, t.env_index, t.episode_id)).unwrap_or(0.0);
+            let s = skills.entry(t.skill).or_default();
+            s.episodes += 1;
+            s.return_sum += ret;
+            episodes += 1;
+        }
+        rows.push(t);
+    }
+    let per_skill: BTreeMap<String, Value> = skills
+        .iter()
+        .map(|(z, s)| (z.to_string(), json!({ "episodes": s.episodes, "mean_return": s.return_sum / s.episodes as f64 })))
+        .collect();
+    let json = json!({
+        "file": path.display().to_string(),
+        "complete": damage.is_none(),
+        "recovered_messages": messages.len(),
+        "damage": damage,
+        "channels": channels,
+        "transitions": n,
+        "per_actor": per_actor.iter().map(|(a, c)| (a.to_string(), json!(c))).collect::<BTreeMap<_, _>>(),
+        "time_span_s": if n > 0 { (last - first) as f64 / 1e9 } else { 0.0 },
+        "episodes_completed": episodes,
+        "episodes_open": open.len(),
+        "per_skill": per_skill,
+        "policy_lag": { "mean": if n > 0 { lag_sum as f64 / n as f64 } else { 0.0 }, "max": lag_max },
+        "undecodable": bad,
+    });
+    Ok(Report { json, rows })
+}
+
+impl Report {
+    pub fn json(&self) -> &Value {
+        &self.json
+    }
+
+    pub fn print_text(&self, out: &mut impl Write) -> std::io::Result<()> {
+        let j = &self.json;
+        writeln!(out, "file: {}", j["file"].as_str().unwrap_or(""))?;
+        if j["complete"] == false {
+            writeln!(out, "damaged: recovered {} messages before: {}", j["recovered_messages"], j["damage"])?;
+        }
+        writeln!(out, "channels:")?;
+        for (topic, count) in j["channels"].as_object().into_iter().flatten() {
+            writeln!(out, "  {topic}: {count} messages")?;
+        }
+        writeln!(out, "transitions: {} over {:.1} s", j["transitions"], j["time_span_s"].as_f64().unwrap_or(0.0))?;
+        for (actor, count) in j["per_actor"].as_object().into_iter().flatten() {
+            writeln!(out, "  actor {actor}: {count}")?;
+        }
+        writeln!(out, "episodes: {} completed, {} open", j["episodes_completed"], j["episodes_open"])?;
+        for (skill, s) in j["per_skill"].as_object().into_iter().flatten() {
+            writeln!(out, "  skill {skill}: {} episodes, mean return {:.2}", s["episodes"], s["mean_return"].as_f64().unwrap_or(f64::NAN))?;
+        }
+        writeln!(out, "policy-version lag: mean {:.2}, max {}", j["policy_lag"]["mean"].as_f64().unwrap_or(0.0), j["policy_lag"]["max"])?;
+        Ok(())
+    }
+
+    /// One CSV row per transition: ids, rewards, flags, versions (not the observations).
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        let mut text = String::from("actor_id,env_index,episode_id,step,skill,env_reward,task_reward,terminated,truncated,policy_version\n");
+        for t in &self.rows {
+            text += &format!(
+                "{},{},{},{},{},{},{},{},{},{}\n",
+                t.actor_id, t.env_index, t.episode_id, t.step, t.skill, t.env_reward, t.task_reward, t.terminated, t.truncated, t.policy_version
+            );
+        }
+        common::checkpoint::write_atomic(path, text.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))
+    }
+}

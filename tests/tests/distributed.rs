@@ -1,0 +1,217 @@
+//! The distributed mode with real processes: a launcher, a learner and actor processes talking
+//! over iceoryx2, every accepted transition in MCAP.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use integration_tests::{binary, launcher};
+use serde_json::Value;
+
+/// DIAYN at a tiny budget: 3 epochs of 300 transitions, small nets.
+const TINY: &str = r#"
+mode = "diayn"
+seed = 5
+[env]
+kind = "half_cheetah"
+[sac]
+hidden = [32, 32]
+batch_size = 32
+min_replay = 64
+[diayn]
+num_skills = 5
+disc_hidden = [32]
+[train]
+epochs = 3
+steps_per_epoch = 300
+eval_every = 3
+eval_max_steps = 50
+checkpoint_every = 0
+weights_every = 5
+"#;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("distributed-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn write_config(root: &Path, text: &str) -> String {
+    let path = root.join("config.toml");
+    std::fs::write(&path, text).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+fn json_file(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn inspect(dir: &Path) -> Value {
+    let out = launcher(&["inspect", dir.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// Reads the MCAP file with the PyPI `mcap` package: (messages per topic, decoded check result).
+fn python_reader(mcap: &Path) -> Value {
+    let script = r#"
+import json, struct, sys
+from mcap.reader import make_reader
+counts, errors, steps = {}, 0, {}
+with open(sys.argv[1], "rb") as f:
+    for schema, channel, message in make_reader(f).iter_messages():
+        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+        if not channel.topic.startswith("transitions"):
+            continue
+        d = message.data
+        actor, env, episode, step, skill = struct.unpack_from("<IIQII", d, 0)
+        terminated, truncated = d[952], d[953]
+        policy_version, learner_version = struct.unpack_from("<QQ", d, 960)
+        if len(d) != 976 or channel.topic != f"transitions/actor{actor}" or policy_version > learner_version:
+            errors += 1
+        key = (actor, env, episode)
+        if steps.get(key, 0) != step:
+            errors += 1
+        steps[key] = step + 1
+print(json.dumps({"counts": counts, "errors": errors}))
+"#;
+    let out = Command::new("python3").args(["-c", script, mcap.to_str().unwrap()]).output().expect("python3");
+    assert!(out.status.success(), "python mcap reader: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn run_args<'a>(config: &'a str, dir: &'a str, actors: &'a str) -> Vec<&'a str> {
+    vec!["run", config, "--actors", actors, "--run-dir", dir]
+}
+
+#[test]
+fn two_actors_reach_the_learner_and_the_mcap_file() {
+    let root = scratch("smoke");
+    let config = write_config(&root, TINY);
+    let dir = root.join("run");
+    let out = launcher(&run_args(&config, dir.to_str().unwrap(), "2"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary = json_file(&dir.join("summary.json"));
+    assert_eq!(summary["transitions_inserted"], 900);
+    assert_eq!(summary["updates"], 900 - 64 + 1);
+    assert_eq!(summary["dropped"], 0);
+    assert_eq!(summary["actor_restarts"], 0);
+    let per_actor = summary["per_actor"].as_object().unwrap();
+    assert_eq!(per_actor.len(), 2);
+    assert!(per_actor.values().all(|c| c.as_u64().unwrap() > 100), "both actors contribute: {per_actor:?}");
+
+    let report = inspect(&dir);
+    assert_eq!(report["complete"], true);
+    assert_eq!(report["transitions"], 900);
+    assert_eq!(&report["per_actor"], &summary["per_actor"]);
+    let py = python_reader(&dir.join("transitions.mcap"));
+    assert_eq!(py["errors"], 0);
+    assert_eq!(py["counts"]["transitions/actor0"], summary["per_actor"]["0"]);
+    assert_eq!(py["counts"]["transitions/actor1"], summary["per_actor"]["1"]);
+    assert_eq!(py["counts"]["metrics"], 3);
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Waits until `f` holds, up to `limit`.
+fn wait_for(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < limit {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+#[test]
+fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
+    let root = scratch("kill");
+    // Bigger nets and more epochs so the run lasts long enough to kill an actor mid-way.
+    let config = write_config(&root, &TINY.replace("epochs = 3", "epochs = 20").replace("hidden = [32, 32]", "hidden = [128, 128]"));
+    let dir = root.join("run");
+    let mut child = Command::new(binary("launcher"))
+        .args(run_args(&config, dir.to_str().unwrap(), "2"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let metrics = dir.join("metrics.jsonl");
+    let first_epoch = || std::fs::read_to_string(&metrics).map(|t| t.lines().count() >= 1).unwrap_or(false);
+    assert!(wait_for(Duration::from_secs(60), first_epoch), "no epoch finished");
+    let log = std::fs::read_to_string(dir.join("actor0.log")).unwrap();
+    let pid: i32 = log.lines().find_map(|l| l.strip_prefix("actor 0 incarnation 0 pid ")).unwrap().trim().parse().unwrap();
+    assert!(Command::new("kill").args(["-9", &pid.to_string()]).status().unwrap().success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("launcher: actor 0 exited (signal: 9 (SIGKILL)); restart 1/5 in 0.2 s"), "{stderr}");
+
+    let summary = json_file(&dir.join("summary.json"));
+    assert_eq!(summary["transitions_inserted"], 6000);
+    assert_eq!(summary["actor_restarts"], 1);
+    assert_eq!(summary["dropped"], 0, "no gaps in any episode's steps");
+    let report = inspect(&dir);
+    assert_eq!(report["transitions"], 6000);
+    assert_eq!(&report["per_actor"], &summary["per_actor"]);
+    assert_eq!(python_reader(&dir.join("transitions.mcap"))["errors"], 0);
+
+    // The restarted actor (incarnation 1 numbers its episodes from 1 << 32) acted with current
+    // weights at once: its first transition's policy version is not the initial 0.
+    let csv = root.join("t.csv");
+    let out = launcher(&["inspect", dir.to_str().unwrap(), "--actor", "0", "--csv", csv.to_str().unwrap()]);
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let first_restarted = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .find(|f| f[2].parse::<u64>().unwrap() >> 32 == 1)
+        .expect("transitions from the restarted actor");
+    assert_eq!(first_restarted[3], "0", "its first transition starts an episode");
+    assert!(first_restarted[9].parse::<u64>().unwrap() > 0, "late-joining actor got the current weights");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn two_runs_side_by_side_do_not_interfere() {
+    let root = scratch("pair");
+    let config = write_config(&root, TINY);
+    let (a, b) = (root.join("a"), root.join("b"));
+    let spawn = |dir: &Path, actors: &str| {
+        Command::new(binary("launcher"))
+            .args(run_args(&config, dir.to_str().unwrap(), actors))
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (ca, cb) = (spawn(&a, "2"), spawn(&b, "1"));
+    for c in [ca, cb] {
+        let out = c.wait_with_output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    for (dir, actors) in [(&a, 2), (&b, 1)] {
+        let summary = json_file(&dir.join("summary.json"));
+        assert_eq!(summary["transitions_inserted"], 900);
+        assert_eq!(summary["per_actor"].as_object().unwrap().len(), actors);
+        assert_eq!(inspect(dir)["transitions"], 900);
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn bad_config_fails_fast_without_starting_processes() {
+    let root = scratch("bad");
+    let config = write_config(&root, &TINY.replace("num_skills = 5", "num_skills = 1"));
+    let dir = root.join("run");
+    let start = Instant::now();
+    let out = launcher(&run_args(&config, dir.to_str().unwrap(), "2"));
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(stderr.trim_end(), format!("error: {config}: diayn.num_skills must be in 2..=65535, not 1"));
+    assert!(!dir.exists());
+    assert!(start.elapsed() < Duration::from_secs(5));
+    std::fs::remove_dir_all(&root).unwrap();
+}

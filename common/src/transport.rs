@@ -32,16 +32,21 @@ fn err(what: &str, e: impl std::fmt::Debug) -> String {
 
 /// A node that reacts to SIGINT/SIGTERM through `Node::wait` (the process then shuts down cleanly).
 pub fn node() -> Result<Node<ipc::Service>, String> {
-    // iceoryx2 warns that it runs on its built-in defaults (no config file): that is intended.
-    set_log_level(LogLevel::Error);
+    quiet();
     NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()
         .map_err(|e| err("node", e))
 }
 
+/// iceoryx2 warns that it runs on its built-in defaults (no config file): that is intended.
+fn quiet() {
+    set_log_level(LogLevel::Error);
+}
+
 /// Removes what killed processes left in shared memory, so it never blocks a new run.
 pub fn remove_stale_resources() {
+    quiet();
     let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
         if let NodeState::<ipc::Service>::Dead(view) = state {
             let _ = view.try_remove_stale_resources();

@@ -2,6 +2,7 @@
 //! `common` and `actor` libraries.
 
 mod bench_env;
+mod bench_transport;
 mod env_replay;
 mod inspect;
 mod plot;
@@ -96,6 +97,16 @@ enum Command {
         /// Alternating wrapper/raw measurements; the best of each is reported.
         #[arg(long, default_value_t = 3)]
         rounds: usize,
+    },
+    /// iceoryx2 transitions/s and latency, and the time to broadcast the policy weights.
+    BenchTransport {
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
+    },
+    /// Actor-loop env steps/s with batched policy inference vs the raw env, half_cheetah DIAYN shapes.
+    BenchActor {
+        #[arg(long, default_value_t = 20_000)]
+        steps: usize,
     },
     /// Full DIAYN learner updates per second with the thesis's shapes.
     BenchLearner {
@@ -221,6 +232,29 @@ fn run(command: Command) -> anyhow::Result<()> {
                     row.wrapper_steps_per_s,
                     row.raw_steps_per_s,
                     row.overhead_pct()
+                );
+            }
+        }
+        Command::BenchTransport { seconds } => {
+            let weights = learner::bench::diayn_config(1, 1);
+            let policy = common::policy::PolicyShape::new(17, 50, 6, &weights.sac.hidden, weights.sac.components);
+            let r = bench_transport::bench_transport(seconds, policy.num_params())?;
+            println!(
+                "transitions_per_s={:.0} latency_p50_us={:.1} latency_p99_us={:.1} broadcast_{}_floats_ms={:.3}",
+                r.transitions_per_s,
+                r.latency_p50_us,
+                r.latency_p99_us,
+                policy.num_params(),
+                r.broadcast_ms
+            );
+        }
+        Command::BenchActor { steps } => {
+            let config = learner::bench::diayn_config(1, 1);
+            for envs in [1, 4, 16] {
+                let (with, raw) = bench_transport::bench_actor(&config, envs, steps)?;
+                println!(
+                    "envs_per_actor={envs} actor_steps_per_s={with:.0} raw_env_steps_per_s={raw:.0} ratio={:.2}",
+                    with / raw
                 );
             }
         }

@@ -1,0 +1,129 @@
+//! `launcher bench-transport`: the run's own iceoryx2 services, measured in one process (publisher
+//! and subscriber on two threads, as an actor and the learner would use them): transitions/s,
+//! one-way latency, and the time to broadcast the policy weights and receive them.
+//! `launcher bench-actor`: env steps/s of the actor loop with batched policy inference next to
+//! the raw env with random actions.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use actor::worker::ActorLoop;
+use anyhow::{Result, anyhow};
+use common::config::Config;
+use common::env::Env;
+use common::transport::{ActorPorts, LearnerPorts};
+use common::wire::Transition;
+use rand::{RngExt, SeedableRng};
+
+pub struct TransportResult {
+    pub transitions_per_s: f64,
+    pub latency_p50_us: f64,
+    pub latency_p99_us: f64,
+    pub broadcast_ms: f64,
+}
+
+pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResult> {
+    common::transport::remove_stale_resources();
+    let ns = format!("bench-{}", std::process::id());
+    let mut learner = LearnerPorts::open(&ns, num_weights, 1).map_err(|e| anyhow!(e))?;
+    let base = Instant::now();
+    let done = Arc::new(AtomicBool::new(false));
+    let (ns2, done2) = (ns.clone(), done.clone());
+    let sender = std::thread::spawn(move || -> Result<u64, String> {
+        let ports = ActorPorts::open(&ns2, 0)?;
+        let mut t = Transition::default();
+        let mut sent = 0u64;
+        while !done2.load(Ordering::Relaxed) {
+            t.episode_id = base.elapsed().as_nanos() as u64; // send time, for the latency
+            t.step = sent as u32;
+            ports.send(&t)?;
+            sent += 1;
+        }
+        Ok(sent)
+    });
+    // Warm up, then count what arrives for `seconds`.
+    let mut latencies = Vec::new();
+    let mut received = 0u64;
+    let warm = Instant::now() + Duration::from_millis(300);
+    let mut start = None;
+    let end_at = warm + Duration::from_secs_f64(seconds);
+    while Instant::now() < end_at {
+        match learner.receive().map_err(|e| anyhow!(e))? {
+            Some(t) => {
+                if Instant::now() >= warm {
+                    start.get_or_insert_with(Instant::now);
+                    received += 1;
+                    if received % 64 == 0 {
+                        latencies.push((base.elapsed().as_nanos() as u64).saturating_sub(t.episode_id));
+                    }
+                }
+            }
+            None => std::hint::spin_loop(),
+        }
+    }
+    let elapsed = start.map_or(1.0, |s| s.elapsed().as_secs_f64());
+    done.store(true, Ordering::Relaxed);
+    // Drain so the sender's last send can complete.
+    let drain_until = Instant::now() + Duration::from_millis(200);
+    while Instant::now() < drain_until {
+        let _ = learner.receive();
+    }
+    sender.join().map_err(|_| anyhow!("sender thread panicked"))?.map_err(|e| anyhow!(e))?;
+
+    // Weight broadcast: publish, and a subscriber copies the newest into its buffer.
+    let actor = ActorPorts::open(&ns, 0).map_err(|e| anyhow!(e))?;
+    let params: Vec<f32> = (0..num_weights).map(|i| i as f32).collect();
+    let mut copy = Vec::new();
+    let rounds = 200;
+    learner.publish_weights(&params, 0).map_err(|e| anyhow!(e))?;
+    learner.update_connections();
+    let t0 = Instant::now();
+    for v in 1..=rounds {
+        learner.publish_weights(&params, v).map_err(|e| anyhow!(e))?;
+        while actor.newest_weights(&mut copy).map_err(|e| anyhow!(e))? != Some(v) {}
+    }
+    let broadcast_ms = t0.elapsed().as_secs_f64() * 1e3 / rounds as f64;
+    assert_eq!(copy, params);
+    latencies.sort_unstable();
+    let pct = |p: f64| latencies.get(((latencies.len() as f64 * p) as usize).min(latencies.len().saturating_sub(1))).copied().unwrap_or(0) as f64 / 1e3;
+    Ok(TransportResult {
+        transitions_per_s: received as f64 / elapsed,
+        latency_p50_us: pct(0.5),
+        latency_p99_us: pct(0.99),
+        broadcast_ms,
+    })
+}
+
+/// (actor-loop env steps/s with inference, raw env steps/s with random actions) for `envs` envs.
+pub fn bench_actor(config: &Config, envs: usize, steps: usize) -> Result<(f64, f64)> {
+    let mut config = config.clone();
+    config.train.envs_per_actor = envs;
+    let mut actor = ActorLoop::new(&config, 0, 1)?;
+    let mut params = vec![0.0; actor.policy().num_params()];
+    actor.policy().net.init(&mut params, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0));
+    let rounds = steps.div_ceil(envs);
+    let t = Instant::now();
+    let mut n = 0u64;
+    for _ in 0..rounds {
+        actor.step(&params, 0, |_| n += 1)?;
+    }
+    let with_inference = n as f64 / t.elapsed().as_secs_f64();
+
+    let mut env = Env::new(&config.env)?;
+    let mut obs = vec![0.0; env.obs_dim()];
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let mut action = vec![0.0; env.act_dim()];
+    env.reset(&mut obs);
+    let t = Instant::now();
+    for _ in 0..rounds * envs {
+        for a in action.iter_mut() {
+            *a = rng.random_range(-1.0..1.0);
+        }
+        let s = env.step(&action, &mut obs)?;
+        if s.terminated || s.truncated {
+            env.reset(&mut obs);
+        }
+    }
+    Ok((with_inference, (rounds * envs) as f64 / t.elapsed().as_secs_f64()))
+}

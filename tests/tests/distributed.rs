@@ -110,6 +110,21 @@ fn two_actors_reach_the_learner_and_the_mcap_file() {
     assert_eq!(py["counts"]["transitions/actor0"], summary["per_actor"]["0"]);
     assert_eq!(py["counts"]["transitions/actor1"], summary["per_actor"]["1"]);
     assert_eq!(py["counts"]["metrics"], 3);
+
+    // A log cut short (a killed writer) is read up to the damage, and says so.
+    let bytes = std::fs::read(dir.join("transitions.mcap")).unwrap();
+    let cut = root.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = launcher(&["inspect", cut.to_str().unwrap(), "--json"]);
+    assert!(out.status.success());
+    let partial: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(partial["complete"], false);
+    let n = partial["transitions"].as_u64().unwrap();
+    assert!(n > 0 && n < 900, "recovered {n}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("truncated"));
+    let out = launcher(&["inspect", config.as_str()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(String::from_utf8_lossy(&out.stderr).trim_end(), format!("error: {config}: not an MCAP file"));
     std::fs::remove_dir_all(&root).unwrap();
 }
 

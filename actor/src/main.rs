@@ -14,7 +14,9 @@ fn main() -> ExitCode {
         value("--incarnation").map_or(Some(0), |v| v.parse::<u32>().ok()),
     );
     let (Some(dir), Some(ns), Some(id), Some(incarnation)) = parsed else {
-        eprintln!("usage: actor --run-dir DIR --namespace NS --actor-id A [--incarnation K] (started by `launcher run`)");
+        eprintln!(
+            "usage: actor --run-dir DIR --namespace NS --actor-id A [--incarnation K] (started by `launcher run`)"
+        );
         return ExitCode::from(2);
     };
     match actor::process::run_actor(&PathBuf::from(dir), &ns, id, incarnation) {

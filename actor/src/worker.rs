@@ -42,12 +42,7 @@ impl ActorLoop {
         for i in 0..envs {
             let mut env = Env::new(&config.env)?;
             env.seed(seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
-            slots.push(Slot {
-                obs: vec![0.0; env.obs_dim()],
-                env,
-                skill: 0,
-                episode_id: 0,
-            });
+            slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, episode_id: 0 });
         }
         let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());
         let policy = PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);

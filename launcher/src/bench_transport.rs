@@ -54,7 +54,7 @@ pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResu
                 if Instant::now() >= warm {
                     start.get_or_insert_with(Instant::now);
                     received += 1;
-                    if received % 64 == 0 {
+                    if received.is_multiple_of(64) {
                         latencies.push((base.elapsed().as_nanos() as u64).saturating_sub(t.episode_id));
                     }
                 }
@@ -86,7 +86,13 @@ pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResu
     let broadcast_ms = t0.elapsed().as_secs_f64() * 1e3 / rounds as f64;
     assert_eq!(copy, params);
     latencies.sort_unstable();
-    let pct = |p: f64| latencies.get(((latencies.len() as f64 * p) as usize).min(latencies.len().saturating_sub(1))).copied().unwrap_or(0) as f64 / 1e3;
+    let pct = |p: f64| {
+        latencies
+            .get(((latencies.len() as f64 * p) as usize).min(latencies.len().saturating_sub(1)))
+            .copied()
+            .unwrap_or(0) as f64
+            / 1e3
+    };
     Ok(TransportResult {
         transitions_per_s: received as f64 / elapsed,
         latency_p50_us: pct(0.5),

@@ -33,8 +33,11 @@ fn mcap_path(target: &Path) -> PathBuf {
     if target.is_dir() { target.join(learner::run::MCAP_FILE) } else { target.to_path_buf() }
 }
 
+/// One message: topic, message encoding, log time, payload.
+type Message = (String, String, u64, Vec<u8>);
+
 /// Reads every complete message; a truncated file yields what precedes the damage.
-fn read_messages(bytes: &[u8]) -> (Vec<(String, String, u64, Vec<u8>)>, Option<String>) {
+fn read_messages(bytes: &[u8]) -> (Vec<Message>, Option<String>) {
     let mut out = Vec::new();
     let options = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
     let stream = match mcap::MessageStream::new_with_options(bytes, options) {
@@ -43,7 +46,9 @@ fn read_messages(bytes: &[u8]) -> (Vec<(String, String, u64, Vec<u8>)>, Option<S
     };
     for m in stream {
         match m {
-            Ok(m) => out.push((m.channel.topic.clone(), m.channel.message_encoding.clone(), m.log_time, m.data.into_owned())),
+            Ok(m) => {
+                out.push((m.channel.topic.clone(), m.channel.message_encoding.clone(), m.log_time, m.data.into_owned()))
+            }
             Err(e) => return (out, Some(e.to_string())),
         }
     }
@@ -101,7 +106,9 @@ pub fn inspect(target: &Path, filters: &Filters) -> Result<Report> {
     }
     let per_skill: BTreeMap<String, Value> = skills
         .iter()
-        .map(|(z, s)| (z.to_string(), json!({ "episodes": s.episodes, "mean_return": s.return_sum / s.episodes as f64 })))
+        .map(|(z, s)| {
+            (z.to_string(), json!({ "episodes": s.episodes, "mean_return": s.return_sum / s.episodes as f64 }))
+        })
         .collect();
     let json = json!({
         "file": path.display().to_string(),
@@ -142,21 +149,43 @@ impl Report {
         }
         writeln!(out, "episodes: {} completed, {} open", j["episodes_completed"], j["episodes_open"])?;
         for (skill, s) in j["per_skill"].as_object().into_iter().flatten() {
-            writeln!(out, "  skill {skill}: {} episodes, mean return {:.2}", s["episodes"], s["mean_return"].as_f64().unwrap_or(f64::NAN))?;
+            writeln!(
+                out,
+                "  skill {skill}: {} episodes, mean return {:.2}",
+                s["episodes"],
+                s["mean_return"].as_f64().unwrap_or(f64::NAN)
+            )?;
         }
-        writeln!(out, "policy-version lag: mean {:.2}, max {}", j["policy_lag"]["mean"].as_f64().unwrap_or(0.0), j["policy_lag"]["max"])?;
+        writeln!(
+            out,
+            "policy-version lag: mean {:.2}, max {}",
+            j["policy_lag"]["mean"].as_f64().unwrap_or(0.0),
+            j["policy_lag"]["max"]
+        )?;
         Ok(())
     }
 
     /// One CSV row per transition: ids, rewards, flags, versions (not the observations).
     pub fn write_csv(&self, path: &Path) -> Result<()> {
-        let mut text = String::from("actor_id,env_index,episode_id,step,skill,env_reward,task_reward,terminated,truncated,policy_version\n");
+        let mut text = String::from(
+            "actor_id,env_index,episode_id,step,skill,env_reward,task_reward,terminated,truncated,policy_version\n",
+        );
         for t in &self.rows {
             text += &format!(
                 "{},{},{},{},{},{},{},{},{},{}\n",
-                t.actor_id, t.env_index, t.episode_id, t.step, t.skill, t.env_reward, t.task_reward, t.terminated, t.truncated, t.policy_version
+                t.actor_id,
+                t.env_index,
+                t.episode_id,
+                t.step,
+                t.skill,
+                t.env_reward,
+                t.task_reward,
+                t.terminated,
+                t.truncated,
+                t.policy_version
             );
         }
-        common::checkpoint::write_atomic(path, text.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))
+        common::checkpoint::write_atomic(path, text.as_bytes())
+            .with_context(|| format!("{}: cannot write", path.display()))
     }
 }

@@ -176,7 +176,8 @@ fn run(command: Command) -> anyhow::Result<()> {
             learner::run::prepare_run_dir(&dir, &cfg)?;
             eprintln!("run directory: {}", dir.display());
             let epochs = cfg.train.epochs;
-            let mut show = |m: &serde_json::Map<String, serde_json::Value>| eprintln!("{}", progress::epoch_line(m, epochs));
+            let mut show =
+                |m: &serde_json::Map<String, serde_json::Value>| eprintln!("{}", progress::epoch_line(m, epochs));
             if inline {
                 let summary = learner::run::run_inline(&cfg, &dir, &mut show)?;
                 println!("{}", serde_json::to_string(&summary)?);

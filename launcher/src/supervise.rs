@@ -108,7 +108,9 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
                     continue;
                 }
                 if slot.restarts >= MAX_RESTARTS {
-                    eprintln!("launcher: actor {id} exited ({s}); restart limit {MAX_RESTARTS} reached, not restarting");
+                    eprintln!(
+                        "launcher: actor {id} exited ({s}); restart limit {MAX_RESTARTS} reached, not restarting"
+                    );
                     continue;
                 }
                 let backoff = Duration::from_millis(200 << slot.restarts);

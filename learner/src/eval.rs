@@ -54,7 +54,8 @@ pub fn evaluate(
     let mut alive = vec![true; n];
     let (mut task_ret, mut env_ret, mut disc_ret) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let (mut obs32, mut actions, mut act64) = (Vec::new(), vec![0.0f32; n * a], vec![0.0f64; a]);
-    let (mut cache, mut disc_cache, mut rewards, mut hits) = (Cache::default(), Cache::default(), Vec::new(), Vec::new());
+    let (mut cache, mut disc_cache, mut rewards, mut hits) =
+        (Cache::default(), Cache::default(), Vec::new(), Vec::new());
     let (mut scored, mut correct) = (0u64, 0u64);
     let mut unused_rng = ChaCha8Rng::seed_from_u64(0);
     for _ in 0..config.train.eval_max_steps {

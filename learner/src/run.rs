@@ -245,7 +245,7 @@ impl RunLoop {
         m.insert("updates".into(), json!(learner.counters.updates));
         std::mem::take(&mut self.stats).write(&mut m, diayn);
         let last = epoch == config.train.epochs;
-        if last || epoch % config.train.eval_every == 0 {
+        if last || epoch.is_multiple_of(config.train.eval_every) {
             let seed = config.seed ^ (streams::EVAL << 40) ^ epoch as u64;
             let nets = &learner.sac.nets;
             let r = evaluate(config, &nets.policy, &nets.policy_params, learner.disc.as_ref(), &self.skills, seed)?;
@@ -253,7 +253,7 @@ impl RunLoop {
             self.final_eval = m.get("eval/return").and_then(Value::as_f64);
         }
         let every = config.train.checkpoint_every;
-        if last || (every > 0 && epoch % every == 0) {
+        if last || (every > 0 && epoch.is_multiple_of(every)) {
             crate::checkpoint::save(learner, &self.dir.join(CHECKPOINT_FILE))?;
         }
         m.insert("time/wall_s".into(), json!(self.start.elapsed().as_secs_f64()));

@@ -144,9 +144,12 @@ fn wait_for(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
 fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
     let root = scratch("kill");
     // Bigger nets and more epochs so the run lasts long enough to kill an actor mid-way.
-    let config = write_config(&root, &TINY.replace("epochs = 3", "epochs = 20").replace("hidden = [32, 32]", "hidden = [128, 128]"));
+    let config = write_config(
+        &root,
+        &TINY.replace("epochs = 3", "epochs = 20").replace("hidden = [32, 32]", "hidden = [128, 128]"),
+    );
     let dir = root.join("run");
-    let mut child = Command::new(binary("launcher"))
+    let child = Command::new(binary("launcher"))
         .args(run_args(&config, dir.to_str().unwrap(), "2"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -156,7 +159,8 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
     let first_epoch = || std::fs::read_to_string(&metrics).map(|t| t.lines().count() >= 1).unwrap_or(false);
     assert!(wait_for(Duration::from_secs(60), first_epoch), "no epoch finished");
     let log = std::fs::read_to_string(dir.join("actor0.log")).unwrap();
-    let pid: i32 = log.lines().find_map(|l| l.strip_prefix("actor 0 incarnation 0 pid ")).unwrap().trim().parse().unwrap();
+    let pid: i32 =
+        log.lines().find_map(|l| l.strip_prefix("actor 0 incarnation 0 pid ")).unwrap().trim().parse().unwrap();
     assert!(Command::new("kill").args(["-9", &pid.to_string()]).status().unwrap().success());
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);

@@ -25,12 +25,13 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
         if last_connections.elapsed() > Duration::from_millis(20) {
             ports.update_connections();
             last_connections = Instant::now();
-        }
-        let Some(t) = ports.receive().map_err(|e| anyhow!(e))? else {
-            if !ports.wait(Duration::from_micros(200)) {
+            if !ports.wait(Duration::ZERO) {
                 eprintln!("learner: stop requested, finishing");
                 break;
             }
+        }
+        let Some(t) = ports.receive().map_err(|e| anyhow!(e))? else {
+            std::thread::sleep(Duration::from_micros(100));
             continue;
         };
         if let Some(m) = run.accept(&t)? {

@@ -234,3 +234,33 @@ fn bad_config_fails_fast_without_starting_processes() {
     assert!(start.elapsed() < Duration::from_secs(5));
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn sigterm_stops_the_run_cleanly() {
+    let root = scratch("term");
+    let config = write_config(&root, &TINY.replace("epochs = 3", "epochs = 200").replace("hidden = [32, 32]", "hidden = [128, 128]"));
+    let dir = root.join("run");
+    let child = Command::new(binary("launcher"))
+        .args(run_args(&config, dir.to_str().unwrap(), "2"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let metrics = dir.join("metrics.jsonl");
+    let first_epoch = || std::fs::read_to_string(&metrics).map(|t| t.lines().count() >= 1).unwrap_or(false);
+    assert!(wait_for(Duration::from_secs(60), first_epoch), "no epoch finished");
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("launcher: stopping (final checkpoint, MCAP finished)"), "{stderr}");
+    // Stopped early, with everything on disk and consistent.
+    let summary = json_file(&dir.join("summary.json"));
+    let inserted = summary["transitions_inserted"].as_u64().unwrap();
+    assert!(inserted >= 300 && inserted < 60_000, "{inserted}");
+    let report = inspect(&dir);
+    assert_eq!(report["complete"], true, "MCAP finished properly");
+    assert_eq!(report["transitions"], inserted);
+    assert!(dir.join("checkpoint.ckpt").exists());
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -176,13 +176,15 @@ fn run(command: Command) -> anyhow::Result<()> {
             learner::run::prepare_run_dir(&dir, &cfg)?;
             eprintln!("run directory: {}", dir.display());
             let epochs = cfg.train.epochs;
-            let mut show =
-                |m: &serde_json::Map<String, serde_json::Value>| eprintln!("{}", progress::epoch_line(m, epochs));
+            let bar = progress::Progress::new(epochs);
+            let mut show = |m: &serde_json::Map<String, serde_json::Value>| bar.epoch(m, epochs);
             if inline {
                 let summary = learner::run::run_inline(&cfg, &dir, &mut show)?;
+                bar.finish();
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 let status = supervise::run(&dir, actors, &mut show)?;
+                bar.finish();
                 anyhow::ensure!(status.success(), "learner failed ({status}); see the messages above");
                 println!("{}", std::fs::read_to_string(dir.join(learner::run::SUMMARY_FILE))?.trim());
             }

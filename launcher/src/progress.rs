@@ -1,6 +1,45 @@
-//! One-line progress reports of a run, from its per-epoch metrics.
+//! Progress of a run from its per-epoch metrics: a progress bar on a terminal, one plain line per
+//! epoch otherwise (logs, CI).
 
+use std::io::IsTerminal;
+
+use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{Map, Value};
+
+pub enum Progress {
+    Bar(ProgressBar),
+    Lines,
+}
+
+impl Progress {
+    pub fn new(epochs: usize) -> Self {
+        if !std::io::stderr().is_terminal() {
+            return Progress::Lines;
+        }
+        let bar = ProgressBar::new(epochs as u64);
+        let style = ProgressStyle::with_template("{bar:30} {pos}/{len} epochs {msg}").expect("valid template");
+        bar.set_style(style);
+        Progress::Bar(bar)
+    }
+
+    pub fn epoch(&self, m: &Map<String, Value>, epochs: usize) {
+        match self {
+            Progress::Bar(bar) => {
+                bar.set_position(num(m, "epoch").unwrap_or(0.0) as u64);
+                // The line without its leading "epoch i/n", which the bar shows.
+                let line = epoch_line(m, epochs);
+                bar.set_message(line.splitn(3, ' ').nth(2).unwrap_or("").to_string());
+            }
+            Progress::Lines => eprintln!("{}", epoch_line(m, epochs)),
+        }
+    }
+
+    pub fn finish(&self) {
+        if let Progress::Bar(bar) = self {
+            bar.finish();
+        }
+    }
+}
 
 fn num(m: &Map<String, Value>, key: &str) -> Option<f64> {
     m.get(key).and_then(Value::as_f64)

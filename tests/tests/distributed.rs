@@ -238,7 +238,10 @@ fn bad_config_fails_fast_without_starting_processes() {
 #[test]
 fn sigterm_stops_the_run_cleanly() {
     let root = scratch("term");
-    let config = write_config(&root, &TINY.replace("epochs = 3", "epochs = 200").replace("hidden = [32, 32]", "hidden = [128, 128]"));
+    let config = write_config(
+        &root,
+        &TINY.replace("epochs = 3", "epochs = 200").replace("hidden = [32, 32]", "hidden = [128, 128]"),
+    );
     let dir = root.join("run");
     let child = Command::new(binary("launcher"))
         .args(run_args(&config, dir.to_str().unwrap(), "2"))

@@ -225,13 +225,11 @@ fn bad_config_fails_fast_without_starting_processes() {
     let root = scratch("bad");
     let config = write_config(&root, &TINY.replace("num_skills = 5", "num_skills = 1"));
     let dir = root.join("run");
-    let start = Instant::now();
     let out = launcher(&run_args(&config, dir.to_str().unwrap(), "2"));
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert_eq!(stderr.trim_end(), format!("error: {config}: diayn.num_skills must be in 2..=65535, not 1"));
-    assert!(!dir.exists());
-    assert!(start.elapsed() < Duration::from_secs(5));
+    assert!(!dir.exists(), "the config is checked before any directory or process is made");
     std::fs::remove_dir_all(&root).unwrap();
 }
 

@@ -140,15 +140,12 @@ fn wait_for(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
     false
 }
 
-#[test]
-fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
-    let root = scratch("kill");
-    // Bigger nets and more epochs so the run lasts long enough to kill an actor mid-way.
-    let config = write_config(
-        &root,
-        &TINY.replace("epochs = 3", "epochs = 20").replace("hidden = [32, 32]", "hidden = [128, 128]"),
-    );
-    let dir = root.join("run");
+/// Starts a 2-actor run with 128-wide nets (slow enough to interrupt) and returns once its first
+/// epoch is on disk.
+fn start_long_run(root: &Path, dir: &Path, epochs: usize) -> std::process::Child {
+    let text =
+        TINY.replace("epochs = 3", &format!("epochs = {epochs}")).replace("hidden = [32, 32]", "hidden = [128, 128]");
+    let config = write_config(root, &text);
     let child = Command::new(binary("launcher"))
         .args(run_args(&config, dir.to_str().unwrap(), "2"))
         .stdout(Stdio::piped())
@@ -158,6 +155,14 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
     let metrics = dir.join("metrics.jsonl");
     let first_epoch = || std::fs::read_to_string(&metrics).map(|t| t.lines().count() >= 1).unwrap_or(false);
     assert!(wait_for(Duration::from_secs(60), first_epoch), "no epoch finished");
+    child
+}
+
+#[test]
+fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
+    let root = scratch("kill");
+    let dir = root.join("run");
+    let child = start_long_run(&root, &dir, 20);
     let log = std::fs::read_to_string(dir.join("actor0.log")).unwrap();
     let pid: i32 =
         log.lines().find_map(|l| l.strip_prefix("actor 0 incarnation 0 pid ")).unwrap().trim().parse().unwrap();
@@ -236,20 +241,8 @@ fn bad_config_fails_fast_without_starting_processes() {
 #[test]
 fn sigterm_stops_the_run_cleanly() {
     let root = scratch("term");
-    let config = write_config(
-        &root,
-        &TINY.replace("epochs = 3", "epochs = 200").replace("hidden = [32, 32]", "hidden = [128, 128]"),
-    );
     let dir = root.join("run");
-    let child = Command::new(binary("launcher"))
-        .args(run_args(&config, dir.to_str().unwrap(), "2"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let metrics = dir.join("metrics.jsonl");
-    let first_epoch = || std::fs::read_to_string(&metrics).map(|t| t.lines().count() >= 1).unwrap_or(false);
-    assert!(wait_for(Duration::from_secs(60), first_epoch), "no epoch finished");
+    let child = start_long_run(&root, &dir, 200);
     assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);

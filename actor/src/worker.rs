@@ -18,6 +18,11 @@ struct Slot {
     episode_id: u64,
 }
 
+/// Reset-noise seed of env `i` of an actor loop seeded with `seed`.
+pub fn env_seed(seed: u64, i: usize) -> u64 {
+    seed.wrapping_mul(1_000_003).wrapping_add(i as u64)
+}
+
 pub struct ActorLoop {
     actor_id: u32,
     policy: PolicyShape,
@@ -41,7 +46,7 @@ impl ActorLoop {
         let mut slots = Vec::with_capacity(envs);
         for i in 0..envs {
             let mut env = Env::new(&config.env)?;
-            env.seed(seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
+            env.seed(env_seed(seed, i));
             slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, episode_id: 0 });
         }
         let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());

@@ -14,7 +14,7 @@ use common::config::Config;
 use common::env::Env;
 use common::transport::{ActorPorts, LearnerPorts};
 use common::wire::Transition;
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 
 pub struct TransportResult {
     pub transitions_per_s: f64,
@@ -101,32 +101,35 @@ pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResu
     })
 }
 
-/// (actor-loop env steps/s with inference, raw env steps/s with random actions) for `envs` envs.
+/// (actor-loop env steps/s with inference, raw env steps/s), both over `envs` envs. The raw loop
+/// replays the actor loop's own actions from the same initial states, so both simulate exactly the
+/// same trajectories (MuJoCo's cost depends on the states: contacts) and differ only by the policy.
 pub fn bench_actor(config: &Config, envs: usize, steps: usize) -> Result<(f64, f64)> {
     let mut config = config.clone();
     config.train.envs_per_actor = envs;
-    let mut actor = ActorLoop::new(&config, 0, 1)?;
+    let seed = 1;
+    let mut actor = ActorLoop::new(&config, 0, seed)?;
     let mut params = vec![0.0; actor.policy().num_params()];
     actor.policy().net.init(&mut params, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0));
+    let a_dim = actor.policy().act_dim();
     let rounds = steps.div_ceil(envs);
+    let mut actions = Vec::with_capacity(rounds * envs * a_dim);
     let t = Instant::now();
-    let mut n = 0u64;
     for _ in 0..rounds {
-        actor.step(&params, 0, |_| n += 1)?;
+        actor.step(&params, 0, |t| actions.extend(t.action[..a_dim].iter().map(|&v| v as f64)))?;
     }
-    let with_inference = n as f64 / t.elapsed().as_secs_f64();
+    let with_inference = (rounds * envs) as f64 / t.elapsed().as_secs_f64();
 
-    let mut env = Env::new(&config.env)?;
-    let mut obs = vec![0.0; env.obs_dim()];
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let mut action = vec![0.0; env.act_dim()];
-    env.reset(&mut obs);
+    let mut raw = (0..envs).map(|_| Env::new(&config.env)).collect::<Result<Vec<_>, _>>()?;
+    let mut obs = vec![0.0; raw[0].obs_dim()];
+    for (i, env) in raw.iter_mut().enumerate() {
+        env.seed(actor::worker::env_seed(seed, i));
+        env.reset(&mut obs);
+    }
     let t = Instant::now();
-    for _ in 0..rounds * envs {
-        for a in action.iter_mut() {
-            *a = rng.random_range(-1.0..1.0);
-        }
-        let s = env.step(&action, &mut obs)?;
+    for (k, action) in actions.chunks_exact(a_dim).enumerate() {
+        let env = &mut raw[k % envs];
+        let s = env.step(action, &mut obs)?;
         if s.terminated || s.truncated {
             env.reset(&mut obs);
         }

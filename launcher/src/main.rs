@@ -253,8 +253,13 @@ fn run(command: Command) -> anyhow::Result<()> {
         }
         Command::BenchActor { steps } => {
             let config = learner::bench::diayn_config(1, 1);
-            for envs in [1, 4, 16] {
-                let (with, raw) = bench_transport::bench_actor(&config, envs, steps)?;
+            for envs in [1, 4, 16, 64] {
+                // Best of 3 alternating measurements each: the machine is shared and noisy.
+                let (mut with, mut raw) = (0.0f64, 0.0f64);
+                for _ in 0..3 {
+                    let (w, r) = bench_transport::bench_actor(&config, envs, steps)?;
+                    (with, raw) = (with.max(w), raw.max(r));
+                }
                 println!(
                     "envs_per_actor={envs} actor_steps_per_s={with:.0} raw_env_steps_per_s={raw:.0} ratio={:.2}",
                     with / raw

@@ -16,6 +16,16 @@ pub enum Mode {
     Sac,
     /// DIAYN: skills, a discriminator, and its pseudo-reward.
     Diayn,
+    /// A fresh agent on a frozen, pre-trained discriminator (`retrain.discriminator`), pseudo-reward
+    /// with log q clamped below at `retrain.log_q_min` (the thesis's code: −8).
+    Retrain,
+}
+
+impl Mode {
+    /// Modes whose reward is a discriminator's pseudo-reward over skills.
+    pub fn uses_skills(self) -> bool {
+        matches!(self, Mode::Diayn | Mode::Retrain)
+    }
 }
 
 /// How the policy gradient is formed.
@@ -47,6 +57,24 @@ pub struct Config {
     pub diayn: DiaynConfig,
     #[serde(default)]
     pub train: TrainConfig,
+    #[serde(default)]
+    pub retrain: RetrainConfig,
+}
+
+/// Mode `retrain`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RetrainConfig {
+    /// A learner checkpoint of a DIAYN run; its discriminator is loaded and frozen.
+    pub discriminator: Option<std::path::PathBuf>,
+    /// Lower clamp of log q(z|s) in the pseudo-reward (the thesis's code: −8).
+    pub log_q_min: Option<f32>,
+}
+
+impl RetrainConfig {
+    pub fn log_q_min(&self) -> f32 {
+        self.log_q_min.unwrap_or(-8.0)
+    }
 }
 
 fn default_task() -> String {
@@ -244,7 +272,10 @@ impl Config {
                 return Err(format!("{key} must be a finite non-negative number, not {v}"));
             }
         }
-        if self.mode == Mode::Diayn {
+        if self.mode == Mode::Retrain && self.retrain.discriminator.is_none() {
+            return Err("mode retrain needs retrain.discriminator (a DIAYN run's checkpoint)".into());
+        }
+        if self.mode.uses_skills() {
             if self.diayn.num_skills < 2 || self.diayn.num_skills > u16::MAX as usize {
                 return Err(format!("diayn.num_skills must be in 2..=65535, not {}", self.diayn.num_skills));
             }
@@ -260,7 +291,7 @@ impl Config {
     pub fn num_skills(&self) -> usize {
         match self.mode {
             Mode::Sac => 0,
-            Mode::Diayn => self.diayn.num_skills,
+            Mode::Diayn | Mode::Retrain => self.diayn.num_skills,
         }
     }
 

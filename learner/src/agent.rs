@@ -52,16 +52,23 @@ pub struct Learner {
 }
 
 impl Learner {
-    /// Fresh networks, seeded from the config.
-    pub fn new(config: &Config) -> Self {
+    /// Fresh networks, seeded from the config (mode `retrain` loads its frozen discriminator).
+    pub fn new(config: &Config) -> anyhow::Result<Self> {
         let (o, a) = (obs_dim(&config.env), act_dim(config.env.kind));
         let mut rng = stream_rng(config.seed, streams::INIT);
         let nets = SacNets::new(&config.sac, o, a, config.num_skills(), &mut rng);
         let opt = SacOptimizers::new(&nets, config.sac.lr);
-        let disc = (config.mode == Mode::Diayn).then(|| {
-            Discriminator::new(o, config.diayn.num_skills, &config.diayn.disc_hidden, config.sac.lr, &mut rng)
-        });
-        Self::from_parts(config, nets, opt, disc, Counters::default())
+        let disc = match config.mode {
+            Mode::Sac => None,
+            Mode::Diayn => {
+                Some(Discriminator::new(o, config.diayn.num_skills, &config.diayn.disc_hidden, config.sac.lr, &mut rng))
+            }
+            Mode::Retrain => {
+                let path = config.retrain.discriminator.as_deref().expect("validated config");
+                Some(crate::checkpoint::load_discriminator(path, config)?)
+            }
+        };
+        Ok(Self::from_parts(config, nets, opt, disc, Counters::default()))
     }
 
     pub fn from_parts(
@@ -105,7 +112,20 @@ impl Learner {
         let batch = &self.batch;
         let pool = self.pool.as_ref();
         let mut disc_stats = None;
+        let frozen = (self.config.mode == Mode::Retrain).then(|| self.config.retrain.log_q_min());
         let sac = match self.disc.as_mut() {
+            Some(disc) if let Some(log_q_min) = frozen => {
+                let stats = &mut disc_stats;
+                self.sac.update(
+                    batch,
+                    move || {
+                        let (rewards, s) = disc.score_frozen(&batch.obs, &batch.skills, log_q_min);
+                        *stats = Some(s);
+                        rewards
+                    },
+                    pool,
+                )
+            }
             Some(disc) => {
                 let stats = &mut disc_stats;
                 self.sac.update(

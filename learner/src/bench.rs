@@ -30,7 +30,7 @@ pub fn diayn_config(threads: usize, q_nets: usize) -> Config {
 /// Times updates for `seconds` after 30 warm-up updates, on a buffer of random transitions
 /// (the cost of an update does not depend on the values).
 pub fn bench_updates(config: &Config, seconds: f64) -> BenchResult {
-    let mut learner = Learner::new(config);
+    let mut learner = Learner::new(config).expect("bench config needs no files");
     let mut rng = stream_rng(0, 99);
     let skills = config.num_skills().max(1) as u32;
     for _ in 0..config.sac.min_replay {

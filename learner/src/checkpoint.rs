@@ -93,6 +93,33 @@ fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam
     })
 }
 
+/// The discriminator of a DIAYN (or retrain) run's checkpoint, for a run of `config` (mode
+/// `retrain`): same env, observation layout and number of skills; its own hidden widths.
+pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator> {
+    let c = Checkpoint::read(path)?;
+    let h = header(&c, path)?;
+    let name = path.display();
+    if !h.config.mode.uses_skills() {
+        bail!("{name}: checkpoint of a {:?} run has no discriminator", h.config.mode);
+    }
+    if (h.env.kind, h.env.obs_layout) != (config.env.kind, config.env.obs_layout) {
+        bail!(
+            "{name}: discriminator is for env {} ({:?} observations), the config says {} ({:?})",
+            h.env.kind.name(),
+            h.env.obs_layout,
+            config.env.kind.name(),
+            config.env.obs_layout
+        );
+    }
+    if h.config.diayn.num_skills != config.diayn.num_skills {
+        bail!("{name}: discriminator has {} skills, the config {}", h.config.diayn.num_skills, config.diayn.num_skills);
+    }
+    let o = common::env::obs_dim(&config.env);
+    let net = Mlp::new(o, 0, &h.config.diayn.disc_hidden, config.diayn.num_skills);
+    let params = c.tensor_of_len(path, "disc", net.num_params())?;
+    Ok(Discriminator::from_params(net, params, Adam::new(0, 0.0)))
+}
+
 /// Restores a learner for `config`, refusing a checkpoint whose env or network shapes differ.
 pub fn load(path: &Path, config: &Config) -> Result<Learner> {
     let c = Checkpoint::read(path)?;
@@ -127,7 +154,7 @@ pub fn load(path: &Path, config: &Config) -> Result<Learner> {
         v: load_adam(&c, path, "v", nets.v.num_params())?,
     };
     let disc = match config.mode {
-        common::config::Mode::Diayn => {
+        common::config::Mode::Diayn | common::config::Mode::Retrain => {
             let net = Mlp::new(o, 0, &config.diayn.disc_hidden, config.diayn.num_skills);
             let params = c.tensor_of_len(path, "disc", net.num_params())?;
             let adam = load_adam(&c, path, "disc", net.num_params())?;
@@ -151,7 +178,7 @@ mod tests {
     #[test]
     fn save_load_round_trip_and_mismatches() {
         let cfg = config(DIAYN);
-        let mut learner = Learner::new(&cfg);
+        let mut learner = Learner::new(&cfg).unwrap();
         for k in 0..6 {
             learner.insert(&common::wire::Transition { skill: k % 3, ..Default::default() });
         }

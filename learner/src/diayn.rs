@@ -79,6 +79,25 @@ impl Discriminator {
         (&self.rewards, stats)
     }
 
+    /// Scores the batch without training: pseudo-rewards max(log q(z|s), `log_q_min`) − log p(z),
+    /// with the loss and accuracy q would have on it (mode `retrain`).
+    pub fn score_frozen(&mut self, obs: &[f32], skills: &[u16], log_q_min: f32) -> (&[f32], DiscStats) {
+        let n = skills.len();
+        let input = Input { dense: MatRef::from_column_major_slice(obs, self.net.dense_in, n), skills: &[] };
+        self.net.forward(&self.params, input, &mut self.cache);
+        self.rewards.clear();
+        let mut stats = DiscStats::default();
+        let log_p_z = self.log_p_z();
+        for (logits, &z) in self.cache.output().chunks_exact(self.num_skills()).zip(skills) {
+            let (log_q, best) = log_softmax_at(logits, z as usize);
+            stats.loss -= log_q / n as f32;
+            stats.accuracy += (best == z as usize) as u8 as f32 / n as f32;
+            self.rewards.push(log_q.max(log_q_min) - log_p_z);
+        }
+        stats.mean_reward = self.rewards.iter().sum::<f32>() / n as f32;
+        (&self.rewards, stats)
+    }
+
     /// Pseudo-rewards log q(z|s) − log p(z) of a batch of observations (obs_dim × B) and skills;
     /// `hits[b]` is whether q's most likely skill is the true one.
     pub fn rewards(&self, obs: &[f32], skills: &[u16], cache: &mut Cache, out: &mut Vec<f32>, hits: &mut Vec<bool>) {
@@ -140,6 +159,21 @@ mod tests {
         assert!((stats.loss as f64 - loss(&d, &params)).abs() < 1e-5);
         let grads = d.grads.clone();
         common::gradcheck::check_grads("disc", &grads, &mut params.clone(), &mut |p| loss(&d, p));
+    }
+
+    #[test]
+    fn frozen_scores_clamp_log_q_and_leave_the_parameters() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let mut d = Discriminator::new(1, 2, &[], 1e-3, &mut rng);
+        // Logits = (w0·x + b0, w1·x + b1) with w = (10, −10), b = 0: at x = 1, log q(1|s) ≈ −20.
+        d.params.copy_from_slice(&[10.0, -10.0, 0.0, 0.0]);
+        let before = d.params.clone();
+        let (r, stats) = d.score_frozen(&[1.0, 1.0], &[0, 1], -8.0);
+        let log2 = 2f32.ln();
+        assert!((r[0] - (0.0 + log2)).abs() < 1e-6, "{r:?}"); // log q(0|s) ≈ −2e-9
+        assert!((r[1] - (-8.0 + log2)).abs() < 1e-6, "{r:?}"); // clamped from ≈ −20
+        assert_eq!(stats.accuracy, 0.5);
+        assert_eq!(d.params, before);
     }
 
     #[test]

@@ -13,7 +13,7 @@ use std::time::Instant;
 use actor::worker::ActorLoop;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
-use common::config::{Config, Mode};
+use common::config::Config;
 use common::mcap_log::McapLog;
 use common::wire::Transition;
 use serde_json::{Map, Value, json};
@@ -171,7 +171,7 @@ pub struct RunLoop {
 
 impl RunLoop {
     pub fn new(config: &Config, dir: &Path, log_mcap: bool) -> Result<Self> {
-        let diayn = config.mode == Mode::Diayn;
+        let diayn = config.mode.uses_skills();
         let metrics_path = dir.join(METRICS_FILE);
         let metrics = std::fs::File::create(&metrics_path).with_context(|| format!("{}", metrics_path.display()))?;
         let mcap = match log_mcap {
@@ -183,7 +183,7 @@ impl RunLoop {
         };
         Ok(RunLoop {
             config: config.clone(),
-            learner: Learner::new(config),
+            learner: Learner::new(config)?,
             dir: dir.to_path_buf(),
             metrics,
             mcap,
@@ -234,7 +234,7 @@ impl RunLoop {
 
     fn end_epoch(&mut self) -> Result<Map<String, Value>> {
         let config = &self.config;
-        let diayn = config.mode == Mode::Diayn;
+        let diayn = config.mode.uses_skills();
         let learner = &mut self.learner;
         let epoch = learner.counters.epochs as usize + 1;
         learner.counters.epochs = epoch as u64;

@@ -127,3 +127,44 @@ fn bad_configs_and_used_run_dirs_fail_with_one_line() {
     );
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn retrain_trains_a_fresh_agent_on_the_frozen_discriminator() {
+    use common::checkpoint::Checkpoint;
+    let root = scratch("retrain");
+    let diayn_config = root.join("diayn.toml");
+    std::fs::write(&diayn_config, TINY_DIAYN).unwrap();
+    let diayn = root.join("diayn");
+    assert!(run(&diayn_config, &diayn, &[]).status.success());
+    let teacher = diayn.join("checkpoint.ckpt");
+
+    let retrain_text =
+        TINY_DIAYN.replace("mode = \"diayn\"", "mode = \"retrain\"").replace("[sac]", "[sac]\nalpha = 1.0")
+            + &format!("[retrain]\ndiscriminator = \"{}\"\n", teacher.display());
+    let retrain_config = root.join("retrain.toml");
+    std::fs::write(&retrain_config, &retrain_text).unwrap();
+    let retrain = root.join("retrain");
+    let out = run(&retrain_config, &retrain, &[]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    let before = Checkpoint::read(&teacher).unwrap();
+    let after = Checkpoint::read(&retrain.join("checkpoint.ckpt")).unwrap();
+    assert_eq!(after.tensor("disc"), before.tensor("disc"), "the discriminator stays frozen");
+    assert_ne!(after.tensor("policy"), before.tensor("policy"), "a fresh policy is trained");
+    let m = metrics(&retrain);
+    assert_eq!(m.len(), 3);
+    // Clamped pseudo-reward: each step's reward is at least −8 − log(1/5).
+    let r = m[2]["charts/pseudo_reward"].as_f64().unwrap();
+    assert!(r >= -8.0 + 5f64.ln() - 1e-6, "{r}");
+    assert_eq!(m[2]["eval/disc_return_per_skill"].as_array().unwrap().len(), 5);
+
+    // A discriminator with another number of skills is refused with one line.
+    let bad = root.join("bad.toml");
+    std::fs::write(&bad, retrain_text.replace("num_skills = 5", "num_skills = 6")).unwrap();
+    let out = run(&bad, &root.join("bad"), &[]);
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let last = stderr.lines().last().unwrap();
+    assert_eq!(last, format!("error: {}: discriminator has 5 skills, the config 6", teacher.display()));
+    std::fs::remove_dir_all(&root).unwrap();
+}

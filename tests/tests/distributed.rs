@@ -251,7 +251,7 @@ fn sigterm_stops_the_run_cleanly() {
     // Stopped early, with everything on disk and consistent.
     let summary = json_file(&dir.join("summary.json"));
     let inserted = summary["transitions_inserted"].as_u64().unwrap();
-    assert!(inserted >= 300 && inserted < 60_000, "{inserted}");
+    assert!((300..60_000).contains(&inserted), "{inserted}");
     let report = inspect(&dir);
     assert_eq!(report["complete"], true, "MCAP finished properly");
     assert_eq!(report["transitions"], inserted);

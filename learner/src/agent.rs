@@ -112,26 +112,18 @@ impl Learner {
         let batch = &self.batch;
         let pool = self.pool.as_ref();
         let mut disc_stats = None;
+        // Mode retrain scores with a frozen discriminator; DIAYN scores, then trains it.
         let frozen = (self.config.mode == Mode::Retrain).then(|| self.config.retrain.log_q_min());
         let sac = match self.disc.as_mut() {
-            Some(disc) if let Some(log_q_min) = frozen => {
-                let stats = &mut disc_stats;
-                self.sac.update(
-                    batch,
-                    move || {
-                        let (rewards, s) = disc.score_frozen(&batch.obs, &batch.skills, log_q_min);
-                        *stats = Some(s);
-                        rewards
-                    },
-                    pool,
-                )
-            }
             Some(disc) => {
                 let stats = &mut disc_stats;
                 self.sac.update(
                     batch,
                     move || {
-                        let (rewards, s) = disc.update(&batch.obs, &batch.skills);
+                        let (rewards, s) = match frozen {
+                            Some(log_q_min) => disc.score_frozen(&batch.obs, &batch.skills, log_q_min),
+                            None => disc.update(&batch.obs, &batch.skills),
+                        };
                         *stats = Some(s);
                         rewards
                     },

@@ -93,6 +93,21 @@ fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam
     })
 }
 
+/// Refuses a checkpoint made for another env or observation layout.
+fn same_env(h: &Header, config: &Config, path: &Path, what: &str) -> Result<()> {
+    if (h.env.kind, h.env.obs_layout) != (config.env.kind, config.env.obs_layout) {
+        bail!(
+            "{}: {what} is for env {} ({:?} observations), the config says {} ({:?})",
+            path.display(),
+            h.env.kind.name(),
+            h.env.obs_layout,
+            config.env.kind.name(),
+            config.env.obs_layout
+        );
+    }
+    Ok(())
+}
+
 /// The discriminator of a DIAYN (or retrain) run's checkpoint, for a run of `config` (mode
 /// `retrain`): same env, observation layout and number of skills; its own hidden widths.
 pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator> {
@@ -102,15 +117,7 @@ pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator>
     if !h.config.mode.uses_skills() {
         bail!("{name}: checkpoint of a {:?} run has no discriminator", h.config.mode);
     }
-    if (h.env.kind, h.env.obs_layout) != (config.env.kind, config.env.obs_layout) {
-        bail!(
-            "{name}: discriminator is for env {} ({:?} observations), the config says {} ({:?})",
-            h.env.kind.name(),
-            h.env.obs_layout,
-            config.env.kind.name(),
-            config.env.obs_layout
-        );
-    }
+    same_env(&h, config, path, "discriminator")?;
     if h.config.diayn.num_skills != config.diayn.num_skills {
         bail!("{name}: discriminator has {} skills, the config {}", h.config.diayn.num_skills, config.diayn.num_skills);
     }
@@ -125,15 +132,7 @@ pub fn load(path: &Path, config: &Config) -> Result<Learner> {
     let c = Checkpoint::read(path)?;
     let h = header(&c, path)?;
     let name = path.display();
-    if (h.env.kind, h.env.obs_layout) != (config.env.kind, config.env.obs_layout) {
-        bail!(
-            "{name}: checkpoint is for env {} ({:?} observations), the config says {} ({:?})",
-            h.env.kind.name(),
-            h.env.obs_layout,
-            config.env.kind.name(),
-            config.env.obs_layout
-        );
-    }
+    same_env(&h, config, path, "checkpoint")?;
     if h.config.num_skills() != config.num_skills() {
         bail!("{name}: checkpoint has {} skills, the config {}", h.config.num_skills(), config.num_skills());
     }

@@ -28,8 +28,6 @@ pub struct ActorLoop {
     policy: PolicyShape,
     task: Task,
     num_skills: u32,
-    /// Fine-tuning runs one fixed skill.
-    fixed_skill: Option<u32>,
     slots: Vec<Slot>,
     rng: ChaCha8Rng,
     obs_batch: Vec<f32>,
@@ -59,7 +57,6 @@ impl ActorLoop {
             policy,
             task,
             num_skills: config.num_skills() as u32,
-            fixed_skill: None,
             slots,
             rng,
             obs_batch: vec![0.0; envs * o],
@@ -83,10 +80,9 @@ impl ActorLoop {
     }
 
     fn start_episode(&mut self, i: usize, episode_id: u64) {
-        let skill = match (self.fixed_skill, self.num_skills) {
-            (Some(z), _) => z,
-            (None, 0) => 0,
-            (None, n) => self.rng.random_range(0..n),
+        let skill = match self.num_skills {
+            0 => 0,
+            n => self.rng.random_range(0..n),
         };
         let slot = &mut self.slots[i];
         slot.env.reset(&mut slot.obs);
@@ -156,11 +152,6 @@ impl ActorLoop {
         for slot in &mut self.slots {
             slot.episode_id = base;
         }
-    }
-
-    /// Runs every env on this one skill from the next episode on (fine-tuning).
-    pub fn fix_skill(&mut self, skill: u32) {
-        self.fixed_skill = Some(skill);
     }
 }
 

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::env::{EnvKind, EnvSpec};
+use crate::env::EnvSpec;
 
 /// What the learner optimises.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -295,10 +295,6 @@ impl Config {
         }
     }
 
-    pub fn env_kind(&self) -> EnvKind {
-        self.env.kind
-    }
-
     /// The config as TOML, for the run directory.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a config always serialises")
@@ -330,6 +326,7 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError>
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::EnvKind;
 
     const MINIMAL: &str = "mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n";
 

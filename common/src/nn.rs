@@ -49,10 +49,6 @@ impl Mlp {
         ins.zip(outs)
     }
 
-    fn num_layers(&self) -> usize {
-        self.hidden.len() + 1
-    }
-
     pub fn num_params(&self) -> usize {
         self.widths().map(|(i, o)| i * o + o).sum()
     }
@@ -176,21 +172,12 @@ impl Mlp {
             }
         }
     }
-
-    /// Number of layers' weights/biases, for tests and checkpoints.
-    pub fn layer_count(&self) -> usize {
-        self.num_layers()
-    }
 }
 
 impl Cache {
     /// Output of the last forward pass, out × batch column-major.
     pub fn output(&self) -> &[f32] {
         self.acts.last().map_or(&[], |a| a.as_slice())
-    }
-
-    pub fn batch(&self) -> usize {
-        self.batch
     }
 }
 

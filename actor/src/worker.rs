@@ -1,8 +1,11 @@
 //! The actor's env loop: E environments stepped together under the skill-conditioned policy
-//! (one batched inference per step), a skill drawn per episode, every step emitted as a
-//! `Transition`. The single-process mode and the actor process run this same loop.
+//! (one batched inference per step), a skill per episode — drawn uniformly from the run's skills
+//! (`Config::actor_skills`: all of them, or the fine-tuned ones), or taken in turn in mode
+//! `distill` so every skill gets its share of the data — every step emitted as a `Transition`
+//! with the reward of that skill's task. The single-process mode and the actor process run this
+//! same loop.
 
-use common::config::Config;
+use common::config::{Config, Mode};
 use common::env::{Env, EnvError};
 use common::nn::Cache;
 use common::policy::PolicyShape;
@@ -15,6 +18,7 @@ struct Slot {
     env: Env,
     obs: Vec<f64>,
     skill: u32,
+    task: Task,
     episode_id: u64,
 }
 
@@ -26,8 +30,12 @@ pub fn env_seed(seed: u64, i: usize) -> u64 {
 pub struct ActorLoop {
     actor_id: u32,
     policy: PolicyShape,
-    task: Task,
-    num_skills: u32,
+    skills: Vec<u32>,
+    /// The task scoring each entry of `skills` (HERF: one per skill; else the config's task).
+    tasks: Vec<Task>,
+    /// Mode `distill`: skills in turn instead of at random.
+    in_turn: bool,
+    episodes_started: u64,
     slots: Vec<Slot>,
     rng: ChaCha8Rng,
     obs_batch: Vec<f32>,
@@ -38,25 +46,39 @@ pub struct ActorLoop {
 }
 
 impl ActorLoop {
-    /// `seed` should differ between actors; env resets and action noise derive from it.
+    /// `seed` should differ between actors; env resets and action noise derive from it. A
+    /// fine-tuning config must have its skill assignment filled in (`learner::skills::resolve`).
     pub fn new(config: &Config, actor_id: u32, seed: u64) -> Result<Self, EnvError> {
         let envs = config.train.envs_per_actor;
         let mut slots = Vec::with_capacity(envs);
         for i in 0..envs {
             let mut env = Env::new(&config.env)?;
             env.seed(env_seed(seed, i));
-            slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, episode_id: 0 });
+            slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, task: Task::Env, episode_id: 0 });
         }
         let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());
         let policy = PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
         let task = Task::from_name(&config.task, config.env.kind).expect("validated config");
+        let skills = config.actor_skills();
+        assert!(!skills.is_empty(), "mode {}: finetune.assignment is empty", config.mode.name());
+        let tasks = match config.mode {
+            Mode::Herf => config
+                .finetune
+                .assignment
+                .iter()
+                .map(|a| Task::from_name(&a.task, config.env.kind).expect("validated config"))
+                .collect(),
+            _ => vec![task; skills.len()],
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(7);
         let mut actor = ActorLoop {
             actor_id,
             policy,
-            task,
-            num_skills: config.num_skills() as u32,
+            in_turn: config.mode == Mode::Distill,
+            episodes_started: actor_id as u64,
+            skills,
+            tasks,
             slots,
             rng,
             obs_batch: vec![0.0; envs * o],
@@ -80,13 +102,15 @@ impl ActorLoop {
     }
 
     fn start_episode(&mut self, i: usize, episode_id: u64) {
-        let skill = match self.num_skills {
-            0 => 0,
-            n => self.rng.random_range(0..n),
+        let k = match self.in_turn {
+            true => (self.episodes_started % self.skills.len() as u64) as usize,
+            false => self.rng.random_range(0..self.skills.len()),
         };
+        self.episodes_started += 1;
         let slot = &mut self.slots[i];
         slot.env.reset(&mut slot.obs);
-        slot.skill = skill;
+        slot.skill = self.skills[k];
+        slot.task = self.tasks[k];
         slot.episode_id = episode_id;
     }
 
@@ -127,10 +151,7 @@ impl ActorLoop {
                 *d = *s as f64;
             }
             let step = slot.env.step(&self.action_f64, &mut slot.obs)?;
-            let task_reward = match self.task {
-                Task::Env => step.reward,
-                Task::Herf(h) => h.reward(slot.env.qpos_before(), slot.env.qpos(), &self.action_f64, slot.env.dt()),
-            };
+            let task_reward = slot.task.step_reward(&slot.env, step.reward, &self.action_f64);
             for (d, s) in t.next_obs[..o].iter_mut().zip(&slot.obs) {
                 *d = *s as f32;
             }

@@ -19,12 +19,45 @@ pub enum Mode {
     /// A fresh agent on a frozen, pre-trained discriminator (`retrain.discriminator`), pseudo-reward
     /// with log q clamped below at `retrain.log_q_min` (the thesis's code: −8).
     Retrain,
+    /// A fresh agent on a schedule of frozen discriminators (`curriculum.discriminators`, switched
+    /// after `curriculum.switch_epochs`), validated also on the original (`retrain.discriminator`).
+    Curriculum,
+    /// Student discriminators (`distill.widths`) learn the skills of a frozen DIAYN run
+    /// (`distill.teacher`: its policy acts, its discriminator labels); no SAC update.
+    Distill,
+    /// A pre-trained policy (`finetune.policy`) fixed to its best skill on `task`, fresh Q and V,
+    /// SAC on the task reward.
+    Finetune,
+    /// Fine-tuning on all 25 HERF tasks at once, one (possibly cloned) skill per task.
+    Herf,
 }
 
 impl Mode {
-    /// Modes whose reward is a discriminator's pseudo-reward over skills.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Sac => "sac",
+            Mode::Diayn => "diayn",
+            Mode::Retrain => "retrain",
+            Mode::Curriculum => "curriculum",
+            Mode::Distill => "distill",
+            Mode::Finetune => "finetune",
+            Mode::Herf => "herf",
+        }
+    }
+
+    /// Modes whose policy takes a one-hot skill input.
     pub fn uses_skills(self) -> bool {
-        matches!(self, Mode::Diayn | Mode::Retrain)
+        self != Mode::Sac
+    }
+
+    /// Modes whose reward is a discriminator's pseudo-reward (the rest use the task reward).
+    pub fn rewards_from_discriminator(self) -> bool {
+        matches!(self, Mode::Diayn | Mode::Retrain | Mode::Curriculum | Mode::Distill)
+    }
+
+    /// Modes that start from a pre-trained policy fixed to the skills in `finetune.assignment`.
+    pub fn fine_tunes(self) -> bool {
+        matches!(self, Mode::Finetune | Mode::Herf)
     }
 }
 
@@ -59,6 +92,83 @@ pub struct Config {
     pub train: TrainConfig,
     #[serde(default)]
     pub retrain: RetrainConfig,
+    #[serde(default)]
+    pub curriculum: CurriculumConfig,
+    #[serde(default)]
+    pub distill: DistillConfig,
+    #[serde(default)]
+    pub finetune: FinetuneConfig,
+}
+
+/// Mode `curriculum`: discriminator k shapes the reward from epoch `switch_epochs[k-1]` on.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CurriculumConfig {
+    /// Checkpoints holding a discriminator (a DIAYN run's, or a distill run's `student_w<W>.ckpt`).
+    pub discriminators: Vec<std::path::PathBuf>,
+    /// Completed epochs after which the next discriminator takes over (one fewer than stages).
+    pub switch_epochs: Vec<usize>,
+}
+
+/// Distillation targets.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Labels {
+    /// Cross-entropy on the executed skill (the thesis).
+    #[default]
+    Hard,
+    /// KL(teacher ‖ student) on the teacher's probabilities q(·|s).
+    Soft,
+}
+
+/// Mode `distill`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DistillConfig {
+    /// A DIAYN run's checkpoint: its policy generates the data, its discriminator is the teacher.
+    pub teacher: Option<std::path::PathBuf>,
+    /// One student per width, each `depth` hidden layers of that width.
+    pub widths: Vec<usize>,
+    pub depth: usize,
+    pub labels: Labels,
+    /// Samples per skill collected before the first student update (skills taken in turn).
+    pub samples_per_skill: usize,
+}
+
+impl Default for DistillConfig {
+    fn default() -> Self {
+        DistillConfig { teacher: None, widths: vec![20, 300], depth: 2, labels: Labels::Hard, samples_per_skill: 1000 }
+    }
+}
+
+/// One fine-tuned task and the policy skill that serves it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SkillAssignment {
+    pub task: String,
+    /// The skill input the task trains (a clone of `source` when `skill != source`).
+    pub skill: u32,
+    /// The pre-trained skill that scored best on the task.
+    pub source: u32,
+}
+
+/// Modes `finetune` and `herf`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FinetuneConfig {
+    /// A learner checkpoint whose policy is loaded (DIAYN, retrain or curriculum).
+    pub policy: Option<std::path::PathBuf>,
+    /// Deterministic scoring rollouts per skill when choosing the best skill.
+    pub paths_per_skill: usize,
+    /// Filled in by the launcher before the run starts (from scoring every skill); a config
+    /// that already lists it skips the scoring.
+    pub assignment: Vec<SkillAssignment>,
+}
+
+impl Default for FinetuneConfig {
+    fn default() -> Self {
+        FinetuneConfig { policy: None, paths_per_skill: 1, assignment: Vec::new() }
+    }
 }
 
 /// Mode `retrain`.
@@ -272,9 +382,7 @@ impl Config {
                 return Err(format!("{key} must be a finite non-negative number, not {v}"));
             }
         }
-        if self.mode == Mode::Retrain && self.retrain.discriminator.is_none() {
-            return Err("mode retrain needs retrain.discriminator (a DIAYN run's checkpoint)".into());
-        }
+        self.validate_mode()?;
         if self.mode.uses_skills() {
             if self.diayn.num_skills < 2 || self.diayn.num_skills > u16::MAX as usize {
                 return Err(format!("diayn.num_skills must be in 2..=65535, not {}", self.diayn.num_skills));
@@ -287,11 +395,86 @@ impl Config {
         Ok(())
     }
 
+    fn validate_mode(&self) -> Result<(), String> {
+        match self.mode {
+            Mode::Retrain if self.retrain.discriminator.is_none() => {
+                Err("mode retrain needs retrain.discriminator (a DIAYN run's checkpoint)".into())
+            }
+            Mode::Curriculum => {
+                let c = &self.curriculum;
+                if c.discriminators.is_empty() {
+                    return Err("mode curriculum needs curriculum.discriminators (one checkpoint per stage)".into());
+                }
+                if c.switch_epochs.len() + 1 != c.discriminators.len() {
+                    return Err(format!(
+                        "curriculum.switch_epochs needs {} entries for {} discriminators, not {}",
+                        c.discriminators.len() - 1,
+                        c.discriminators.len(),
+                        c.switch_epochs.len()
+                    ));
+                }
+                if c.switch_epochs.windows(2).any(|w| w[0] >= w[1]) || c.switch_epochs.first() == Some(&0) {
+                    return Err("curriculum.switch_epochs must be positive and increasing".into());
+                }
+                Ok(())
+            }
+            Mode::Distill => {
+                let d = &self.distill;
+                if d.teacher.is_none() {
+                    return Err("mode distill needs distill.teacher (a DIAYN run's checkpoint)".into());
+                }
+                if d.widths.is_empty() || d.widths.contains(&0) || d.depth == 0 {
+                    return Err("distill.widths must list positive widths and distill.depth be at least 1".into());
+                }
+                let mut w = d.widths.clone();
+                w.sort_unstable();
+                w.dedup();
+                if w.len() != d.widths.len() {
+                    return Err("distill.widths must not repeat a width".into());
+                }
+                Ok(())
+            }
+            Mode::Finetune | Mode::Herf => {
+                if self.finetune.policy.is_none() {
+                    return Err(format!("mode {} needs finetune.policy (a learner checkpoint)", self.mode.name()));
+                }
+                if self.mode == Mode::Herf && self.env.kind != crate::env::EnvKind::HalfCheetah {
+                    return Err("mode herf: the HERF tasks are defined for half_cheetah only".into());
+                }
+                if self.finetune.paths_per_skill == 0 {
+                    return Err("finetune.paths_per_skill must be at least 1".into());
+                }
+                for a in &self.finetune.assignment {
+                    if a.skill as usize >= self.diayn.num_skills || a.source as usize >= self.diayn.num_skills {
+                        return Err(format!("finetune.assignment: skill {} is not below diayn.num_skills", a.skill));
+                    }
+                    crate::tasks::Task::from_name(&a.task, self.env.kind).map_err(|e| format!("finetune: {e}"))?;
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Skills the policy is conditioned on (0 in mode `sac`: no skill input).
     pub fn num_skills(&self) -> usize {
+        if self.mode.uses_skills() { self.diayn.num_skills } else { 0 }
+    }
+
+    /// The tasks a fine-tuning run trains: `task` (finetune) or the 25 HERF tasks (herf).
+    pub fn finetune_tasks(&self) -> Vec<String> {
         match self.mode {
-            Mode::Sac => 0,
-            Mode::Diayn | Mode::Retrain => self.diayn.num_skills,
+            Mode::Herf => crate::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect(),
+            _ => vec![self.task.clone()],
+        }
+    }
+
+    /// The skills actors draw from per episode: every skill, the fine-tuned ones, or none (sac).
+    pub fn actor_skills(&self) -> Vec<u32> {
+        match self.mode {
+            Mode::Sac => vec![0],
+            Mode::Finetune | Mode::Herf => self.finetune.assignment.iter().map(|a| a.skill).collect(),
+            _ => (0..self.diayn.num_skills as u32).collect(),
         }
     }
 

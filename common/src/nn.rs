@@ -65,6 +65,15 @@ impl Mlp {
             .collect()
     }
 
+    /// Makes skill `to` act as skill `from`: copies the first-layer weight column of `from`'s
+    /// one-hot input over `to`'s (the thesis's skill cloning for the HERF benchmark).
+    pub fn copy_skill_column(&self, params: &mut [f32], from: usize, to: usize) {
+        assert!(from < self.skills && to < self.skills, "skill out of range");
+        let o = self.hidden.first().copied().unwrap_or(self.out);
+        let col = |z: usize| (self.dense_in + z) * o;
+        params.copy_within(col(from)..col(from) + o, col(to));
+    }
+
     /// Xavier-uniform weights, zero biases.
     pub fn init(&self, params: &mut [f32], rng: &mut impl Rng) {
         assert_eq!(params.len(), self.num_params());

@@ -99,6 +99,28 @@ impl Task {
             Task::Herf(t) => t.name,
         }
     }
+
+    /// This task's reward for the step `env` just took with `action`, given the env's own reward.
+    pub fn step_reward(&self, env: &crate::env::Env, env_reward: f64, action: &[f64]) -> f64 {
+        match self {
+            Task::Env => env_reward,
+            Task::Herf(h) => h.reward(env.qpos_before(), env.qpos(), action, env.dt()),
+        }
+    }
+}
+
+/// Six HERF task classes for the report's per-class curves (the thesis's Figures 12.9-12.14 show one
+/// task of each): run and flip forward and backward, stand, hop. The class of a task name.
+pub fn herf_class(name: &str) -> Option<&'static str> {
+    let t = HERF_TASKS.iter().find(|t| t.name == name)?;
+    Some(match (t.kind, t.target > 0.0) {
+        (HerfKind::Run, true) => "run forward",
+        (HerfKind::Run, false) => "run backward",
+        (HerfKind::Flip, true) => "flip forward",
+        (HerfKind::Flip, false) => "flip backward",
+        (HerfKind::Stand, _) => "stand",
+        (HerfKind::Hop, _) => "hop",
+    })
 }
 
 /// Peak |target| at v = target, slope ±1 on either side.

@@ -4,6 +4,7 @@
 mod bench_env;
 mod bench_transport;
 mod env_replay;
+mod experiment;
 mod inspect;
 mod plot;
 mod progress;
@@ -173,21 +174,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Run { config, actors, inline, run_dir, sets } => {
             let cfg = common::config::Config::load(&config, &sets)?;
             let dir = run_dir.unwrap_or_else(|| learner::run::default_run_dir(&config));
-            learner::run::prepare_run_dir(&dir, &cfg)?;
-            eprintln!("run directory: {}", dir.display());
-            let epochs = cfg.train.epochs;
-            let bar = progress::Progress::new(epochs);
-            let mut show = |m: &serde_json::Map<String, serde_json::Value>| bar.epoch(m, epochs);
-            if inline {
-                let summary = learner::run::run_inline(&cfg, &dir, &mut show)?;
-                bar.finish();
-                println!("{}", serde_json::to_string(&summary)?);
-            } else {
-                let status = supervise::run(&dir, actors, &mut show)?;
-                bar.finish();
-                anyhow::ensure!(status.success(), "learner failed ({status}); see the messages above");
-                println!("{}", std::fs::read_to_string(dir.join(learner::run::SUMMARY_FILE))?.trim());
-            }
+            experiment::run(&cfg, &dir, (!inline).then_some(actors))?;
         }
         Command::Inspect { target, json, csv, actor, skill, episode } => {
             let report = inspect::inspect(&target, &inspect::Filters { actor, skill, episode })?;

@@ -1,5 +1,5 @@
-//! The learner's state for one run: SAC, the discriminator (mode `diayn`), the replay buffer and
-//! counters, and the one-update-per-env-step rule.
+//! The learner's state for one run: SAC, what makes its reward (the objective of the mode), the
+//! replay buffer and counters, and the one-update-per-env-step rule.
 
 use common::config::{Config, Mode};
 use common::env::{act_dim, obs_dim};
@@ -7,7 +7,9 @@ use common::wire::Transition;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::diayn::{DiscStats, Discriminator};
+use crate::curriculum::Curriculum;
+use crate::diayn::{DiscStats, Discriminator, StudentStats};
+use crate::distill::Distillation;
 use crate::replay::{Batch, ReplayBuffer};
 use crate::sac::{Sac, SacLosses, SacNets, SacOptimizers};
 
@@ -27,10 +29,36 @@ pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
     rng
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct UpdateStats {
     pub sac: SacLosses,
     pub disc: Option<DiscStats>,
+    /// Mode `distill`: one entry per student.
+    pub students: Vec<StudentStats>,
+}
+
+/// Where the reward of each minibatch comes from, per mode.
+pub enum Objective {
+    /// The transitions' task reward (modes `sac`, `finetune`, `herf`).
+    Task,
+    /// DIAYN: the discriminator scores the batch, then trains on it.
+    Diayn(Discriminator),
+    /// Frozen discriminators (modes `retrain` and `curriculum`), log q clamped.
+    Frozen(Curriculum),
+    /// No SAC step: the students learn the teacher (mode `distill`).
+    Distill(Distillation),
+}
+
+impl Objective {
+    /// The discriminator that scores skills now (DIAYN's, the current stage, the teacher).
+    pub fn discriminator(&self) -> Option<&Discriminator> {
+        match self {
+            Objective::Task => None,
+            Objective::Diayn(d) => Some(d),
+            Objective::Frozen(c) => Some(&c.stages[c.current]),
+            Objective::Distill(d) => Some(&d.teacher),
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -43,7 +71,7 @@ pub struct Counters {
 pub struct Learner {
     pub config: Config,
     pub sac: Sac,
-    pub disc: Option<Discriminator>,
+    pub objective: Objective,
     pub replay: ReplayBuffer,
     pub counters: Counters,
     batch: Batch,
@@ -52,30 +80,47 @@ pub struct Learner {
 }
 
 impl Learner {
-    /// Fresh networks, seeded from the config (mode `retrain` loads its frozen discriminator).
+    /// Fresh networks, seeded from the config; what the mode builds on is loaded from its
+    /// checkpoints (frozen discriminators, a teacher, a pre-trained policy).
     pub fn new(config: &Config) -> anyhow::Result<Self> {
         let (o, a) = (obs_dim(&config.env), act_dim(config.env.kind));
         let mut rng = stream_rng(config.seed, streams::INIT);
-        let nets = SacNets::new(&config.sac, o, a, config.num_skills(), &mut rng);
-        let opt = SacOptimizers::new(&nets, config.sac.lr);
-        let disc = match config.mode {
-            Mode::Sac => None,
-            Mode::Diayn => {
-                Some(Discriminator::new(o, config.diayn.num_skills, &config.diayn.disc_hidden, config.sac.lr, &mut rng))
-            }
-            Mode::Retrain => {
-                let path = config.retrain.discriminator.as_deref().expect("validated config");
-                Some(crate::checkpoint::load_discriminator(path, config)?)
-            }
+        let mut nets = SacNets::new(&config.sac, o, a, config.num_skills(), &mut rng);
+        let objective = match config.mode {
+            Mode::Sac | Mode::Finetune | Mode::Herf => Objective::Task,
+            Mode::Diayn => Objective::Diayn(Discriminator::new(
+                o,
+                config.diayn.num_skills,
+                &config.diayn.disc_hidden,
+                config.sac.lr,
+                &mut rng,
+            )),
+            Mode::Retrain | Mode::Curriculum => Objective::Frozen(Curriculum::load(config)?),
+            Mode::Distill => Objective::Distill(Distillation::new(config, &mut rng)?),
         };
-        Ok(Self::from_parts(config, nets, opt, disc, Counters::default()))
+        let pretrained = match config.mode {
+            Mode::Distill => config.distill.teacher.as_deref(),
+            Mode::Finetune | Mode::Herf => config.finetune.policy.as_deref(),
+            _ => None,
+        };
+        if let Some(path) = pretrained {
+            nets.policy_params = crate::checkpoint::load_policy(path, config)?;
+        }
+        if config.mode.fine_tunes() {
+            if config.finetune.assignment.is_empty() {
+                anyhow::bail!("mode {}: finetune.assignment is empty (the launcher fills it in)", config.mode.name());
+            }
+            crate::skills::clone_skills(&nets.policy.net, &mut nets.policy_params, &config.finetune.assignment);
+        }
+        let opt = SacOptimizers::new(&nets, config.sac.lr);
+        Ok(Self::from_parts(config, nets, opt, objective, Counters::default()))
     }
 
     pub fn from_parts(
         config: &Config,
         nets: SacNets,
         opt: SacOptimizers,
-        disc: Option<Discriminator>,
+        objective: Objective,
         counters: Counters,
     ) -> Self {
         let (o, a) = (obs_dim(&config.env), act_dim(config.env.kind));
@@ -87,7 +132,7 @@ impl Learner {
         Learner {
             config: config.clone(),
             sac,
-            disc,
+            objective,
             replay: ReplayBuffer::new(o, a, config.sac.replay_capacity),
             counters,
             batch: Batch::default(),
@@ -101,9 +146,22 @@ impl Learner {
         self.counters.env_steps += 1;
     }
 
-    /// Gradient steps start once the buffer holds `min_replay` transitions.
+    /// Gradient steps start once the buffer holds `min_replay` transitions (mode `distill`:
+    /// `distill.samples_per_skill` per skill).
     pub fn ready(&self) -> bool {
-        self.replay.len() >= self.config.sac.min_replay
+        let min = match self.config.mode {
+            Mode::Distill => self.config.distill.samples_per_skill * self.config.diayn.num_skills,
+            _ => self.config.sac.min_replay,
+        };
+        self.replay.len() >= min.max(self.config.sac.batch_size)
+    }
+
+    /// Called after each completed epoch: moves a curriculum to its next stage when due.
+    pub fn end_epoch(&mut self) -> Option<usize> {
+        match &mut self.objective {
+            Objective::Frozen(c) => c.at_epoch(self.counters.epochs as usize),
+            _ => None,
+        }
     }
 
     /// One gradient step of every network on one minibatch.
@@ -111,28 +169,38 @@ impl Learner {
         self.replay.sample(self.config.sac.batch_size, &mut self.replay_rng, &mut self.batch);
         let batch = &self.batch;
         let pool = self.pool.as_ref();
-        let mut disc_stats = None;
-        // Mode retrain scores with a frozen discriminator; DIAYN scores, then trains it.
-        let frozen = (self.config.mode == Mode::Retrain).then(|| self.config.retrain.log_q_min());
-        let sac = match self.disc.as_mut() {
-            Some(disc) => {
-                let stats = &mut disc_stats;
+        let mut stats = UpdateStats::default();
+        let disc_stats = &mut stats.disc;
+        stats.sac = match &mut self.objective {
+            Objective::Task => self.sac.update(batch, || &batch.rewards, pool),
+            Objective::Diayn(disc) => self.sac.update(
+                batch,
+                move || {
+                    let (rewards, s) = disc.update(&batch.obs, &batch.skills);
+                    *disc_stats = Some(s);
+                    rewards
+                },
+                pool,
+            ),
+            Objective::Frozen(c) => {
+                let log_q_min = c.log_q_min;
+                let disc = c.discriminator();
                 self.sac.update(
                     batch,
                     move || {
-                        let (rewards, s) = match frozen {
-                            Some(log_q_min) => disc.score_frozen(&batch.obs, &batch.skills, log_q_min),
-                            None => disc.update(&batch.obs, &batch.skills),
-                        };
-                        *stats = Some(s);
+                        let (rewards, s) = disc.score_frozen(&batch.obs, &batch.skills, log_q_min);
+                        *disc_stats = Some(s);
                         rewards
                     },
                     pool,
                 )
             }
-            None => self.sac.update(batch, || &batch.rewards, pool),
+            Objective::Distill(d) => {
+                stats.students = d.update(&batch.obs, &batch.skills);
+                SacLosses::default()
+            }
         };
         self.counters.updates += 1;
-        UpdateStats { sac, disc: disc_stats }
+        stats
     }
 }

@@ -10,11 +10,13 @@ use common::env::EnvSpec;
 use common::nn::{Adam, Mlp};
 use serde_json::{Value, json};
 
-use crate::agent::{Counters, Learner};
+use crate::agent::{Counters, Learner, Objective};
 use crate::diayn::Discriminator;
 use crate::sac::{SacNets, SacOptimizers};
 
 const KIND: &str = "clad-learner";
+/// A discriminator on its own (a distilled student): env, skill count and widths in the header.
+const DISC_KIND: &str = "clad-discriminator";
 
 fn push_adam(c: &mut Checkpoint, name: &str, adam: &Adam) -> Value {
     c.push(format!("adam/{name}/m"), &adam.m);
@@ -36,9 +38,19 @@ pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
     c.push("v", &nets.v_params);
     c.push("v_target", &nets.v_target_params);
     adam.insert("v".into(), push_adam(&mut c, "v", &opt.v));
-    if let Some(d) = &learner.disc {
-        c.push("disc", &d.params);
-        adam.insert("disc".into(), push_adam(&mut c, "disc", &d.adam));
+    match &learner.objective {
+        Objective::Task => {}
+        Objective::Diayn(d) => {
+            c.push("disc", &d.params);
+            adam.insert("disc".into(), push_adam(&mut c, "disc", &d.adam));
+        }
+        Objective::Frozen(cur) => c.push("disc", &cur.stages[cur.current].params),
+        Objective::Distill(d) => {
+            for (w, s) in d.widths().into_iter().zip(&d.students) {
+                c.push(format!("student_w{w}"), &s.params);
+                adam.insert(format!("student_w{w}"), push_adam(&mut c, &format!("student_w{w}"), &s.adam));
+            }
+        }
     }
     c.meta.insert("kind".into(), json!(KIND));
     c.meta.insert("config".into(), serde_json::to_value(&learner.config).expect("serialisable"));
@@ -94,13 +106,13 @@ fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam
 }
 
 /// Refuses a checkpoint made for another env or observation layout.
-fn same_env(h: &Header, config: &Config, path: &Path, what: &str) -> Result<()> {
-    if (h.env.kind, h.env.obs_layout) != (config.env.kind, config.env.obs_layout) {
+fn same_env(env: &EnvSpec, config: &Config, path: &Path, what: &str) -> Result<()> {
+    if (env.kind, env.obs_layout) != (config.env.kind, config.env.obs_layout) {
         bail!(
             "{}: {what} is for env {} ({:?} observations), the config says {} ({:?})",
             path.display(),
-            h.env.kind.name(),
-            h.env.obs_layout,
+            env.kind.name(),
+            env.obs_layout,
             config.env.kind.name(),
             config.env.obs_layout
         );
@@ -108,31 +120,77 @@ fn same_env(h: &Header, config: &Config, path: &Path, what: &str) -> Result<()> 
     Ok(())
 }
 
-/// The discriminator of a DIAYN (or retrain) run's checkpoint, for a run of `config` (mode
-/// `retrain`): same env, observation layout and number of skills; its own hidden widths.
+/// Writes a discriminator on its own (mode `distill` writes one per student).
+pub fn save_discriminator(disc: &Discriminator, env: &EnvSpec, path: &Path) -> Result<()> {
+    let mut c = Checkpoint::new();
+    c.push("disc", &disc.params);
+    c.meta.insert("kind".into(), json!(DISC_KIND));
+    c.meta.insert("env".into(), serde_json::to_value(env).expect("serialisable"));
+    c.meta.insert("num_skills".into(), json!(disc.num_skills()));
+    c.meta.insert("hidden".into(), json!(disc.net.hidden));
+    c.write(path).with_context(|| format!("{}: cannot write discriminator", path.display()))
+}
+
+/// The discriminator of a DIAYN (or retrain) run's checkpoint, or a distilled student's file, for
+/// a run of `config`: same env, observation layout and number of skills; its own hidden widths.
+/// Loaded frozen (no optimiser state).
 pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator> {
     let c = Checkpoint::read(path)?;
-    let h = header(&c, path)?;
     let name = path.display();
-    if !h.config.mode.uses_skills() {
-        bail!("{name}: checkpoint of a {:?} run has no discriminator", h.config.mode);
-    }
-    same_env(&h, config, path, "discriminator")?;
-    if h.config.diayn.num_skills != config.diayn.num_skills {
-        bail!("{name}: discriminator has {} skills, the config {}", h.config.diayn.num_skills, config.diayn.num_skills);
+    let (env, num_skills, hidden): (EnvSpec, usize, Vec<usize>) = if c.meta.get("kind") == Some(&json!(DISC_KIND)) {
+        let field = |k: &str| c.meta.get(k).cloned().with_context(|| format!("{name}: header has no \"{k}\""));
+        (
+            serde_json::from_value(field("env")?).with_context(|| format!("{name}: env"))?,
+            serde_json::from_value(field("num_skills")?).with_context(|| format!("{name}: num_skills"))?,
+            serde_json::from_value(field("hidden")?).with_context(|| format!("{name}: hidden"))?,
+        )
+    } else {
+        let h = header(&c, path)?;
+        if h.config.mode != common::config::Mode::Diayn {
+            bail!("{name}: checkpoint of a {} run has no trained discriminator", h.config.mode.name());
+        }
+        (h.env, h.config.diayn.num_skills, h.config.diayn.disc_hidden)
+    };
+    same_env(&env, config, path, "discriminator")?;
+    if num_skills != config.diayn.num_skills {
+        bail!("{name}: discriminator has {num_skills} skills, the config {}", config.diayn.num_skills);
     }
     let o = common::env::obs_dim(&config.env);
-    let net = Mlp::new(o, 0, &h.config.diayn.disc_hidden, config.diayn.num_skills);
+    let net = Mlp::new(o, 0, &hidden, num_skills);
     let params = c.tensor_of_len(path, "disc", net.num_params())?;
     Ok(Discriminator::from_params(net, params, Adam::new(0, 0.0)))
 }
 
-/// Restores a learner for `config`, refusing a checkpoint whose env or network shapes differ.
+/// The policy parameters of a learner checkpoint with skills (modes `distill`, `finetune`,
+/// `herf` start from one): same env and skill count, and the config's policy shape.
+pub fn load_policy(path: &Path, config: &Config) -> Result<Vec<f32>> {
+    let c = Checkpoint::read(path)?;
+    let h = header(&c, path)?;
+    let name = path.display();
+    same_env(&h.env, config, path, "policy")?;
+    if h.config.num_skills() != config.num_skills() {
+        bail!("{name}: policy has {} skills, the config {}", h.config.num_skills(), config.num_skills());
+    }
+    if (&h.config.sac.hidden, h.config.sac.components) != (&config.sac.hidden, config.sac.components) {
+        bail!(
+            "{name}: policy is {:?} wide with {} components, the config says {:?} with {}",
+            h.config.sac.hidden,
+            h.config.sac.components,
+            config.sac.hidden,
+            config.sac.components
+        );
+    }
+    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
+    let shape = common::policy::PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
+    Ok(c.tensor_of_len(path, "policy", shape.num_params())?)
+}
+
+/// Restores a learner (modes `diayn` and `sac`) for `config`, refusing a checkpoint whose env or network shapes differ.
 pub fn load(path: &Path, config: &Config) -> Result<Learner> {
     let c = Checkpoint::read(path)?;
     let h = header(&c, path)?;
     let name = path.display();
-    same_env(&h, config, path, "checkpoint")?;
+    same_env(&h.env, config, path, "checkpoint")?;
     if h.config.num_skills() != config.num_skills() {
         bail!("{name}: checkpoint has {} skills, the config {}", h.config.num_skills(), config.num_skills());
     }
@@ -152,16 +210,17 @@ pub fn load(path: &Path, config: &Config) -> Result<Learner> {
             .collect::<Result<_>>()?,
         v: load_adam(&c, path, "v", nets.v.num_params())?,
     };
-    let disc = match config.mode {
-        common::config::Mode::Diayn | common::config::Mode::Retrain => {
+    let objective = match config.mode {
+        common::config::Mode::Diayn => {
             let net = Mlp::new(o, 0, &config.diayn.disc_hidden, config.diayn.num_skills);
             let params = c.tensor_of_len(path, "disc", net.num_params())?;
             let adam = load_adam(&c, path, "disc", net.num_params())?;
-            Some(Discriminator::from_params(net, params, adam))
+            Objective::Diayn(Discriminator::from_params(net, params, adam))
         }
-        common::config::Mode::Sac => None,
+        common::config::Mode::Sac => Objective::Task,
+        m => bail!("{name}: restoring a {} run is not supported (diayn and sac only)", m.name()),
     };
-    Ok(Learner::from_parts(config, nets, opt, disc, h.counters))
+    Ok(Learner::from_parts(config, nets, opt, objective, h.counters))
 }
 
 #[cfg(test)]
@@ -189,8 +248,11 @@ mod tests {
         let back = load(&path, &cfg).unwrap();
         assert_eq!(back.sac.nets, learner.sac.nets);
         assert_eq!(back.sac.opt, learner.sac.opt);
-        assert_eq!(back.disc.as_ref().unwrap().params, learner.disc.as_ref().unwrap().params);
-        assert_eq!(back.disc.as_ref().unwrap().adam, learner.disc.as_ref().unwrap().adam);
+        let disc = |l: &Learner| match &l.objective {
+            Objective::Diayn(d) => (d.params.clone(), d.adam.clone()),
+            _ => unreachable!("a diayn learner"),
+        };
+        assert_eq!(disc(&back), disc(&learner));
         assert_eq!(back.counters, learner.counters);
         // Same bytes when saved again: nothing is lost or reordered.
         assert_eq!(to_checkpoint(&back).to_bytes(), to_checkpoint(&learner).to_bytes());

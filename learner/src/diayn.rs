@@ -15,6 +15,7 @@ pub struct DiscStats {
     pub mean_reward: f32,
 }
 
+#[derive(Clone)]
 pub struct Discriminator {
     pub net: Mlp,
     pub params: Vec<f32>,
@@ -97,22 +98,69 @@ impl Discriminator {
         stats.mean_reward = self.rewards.iter().sum::<f32>() / n as f32;
         (&self.rewards, stats)
     }
+}
 
-    /// Pseudo-rewards log q(z|s) − log p(z) of a batch of observations (obs_dim × B) and skills;
-    /// `hits[b]` is whether q's most likely skill is the true one.
-    pub fn rewards(&self, obs: &[f32], skills: &[u16], cache: &mut Cache, out: &mut Vec<f32>, hits: &mut Vec<bool>) {
-        let n = skills.len();
+/// One student update's statistics (mode `distill`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StudentStats {
+    /// Cross-entropy on the executed skill (hard labels) or KL(teacher ‖ student) (soft labels).
+    pub loss: f32,
+    /// Fraction of the batch where the student ranks the executed skill first.
+    pub accuracy: f32,
+    /// Fraction where the student's most likely skill is the teacher's.
+    pub agreement: f32,
+}
+
+impl Discriminator {
+    /// log q(·|s) for a batch (num_skills × B, column-major) into `out`.
+    pub fn log_probabilities(&self, obs: &[f32], cache: &mut Cache, out: &mut Vec<f32>) {
+        let n = obs.len() / self.net.dense_in;
         let input = Input { dense: MatRef::from_column_major_slice(obs, self.net.dense_in, n), skills: &[] };
         self.net.forward(&self.params, input, cache);
         out.clear();
-        hits.clear();
-        let log_p_z = self.log_p_z();
-        for (logits, &z) in cache.output().chunks_exact(self.num_skills()).zip(skills) {
-            let (log_q, best) = log_softmax_at(logits, z as usize);
-            out.push(log_q - log_p_z);
-            hits.push(best == z as usize);
+        for logits in cache.output().chunks_exact(self.num_skills()) {
+            let max = logits.iter().fold(f32::NEG_INFINITY, |m, &l| m.max(l));
+            let lse = max + logits.iter().map(|l| (l - max).exp()).sum::<f32>().ln();
+            out.extend(logits.iter().map(|l| l - lse));
         }
     }
+
+    /// One distillation step towards a teacher: targets are one-hot(executed skill) (hard) or
+    /// the teacher's probabilities `teacher` (soft, num_skills × B). Both losses have the
+    /// gradient softmax(logits) − target with respect to the logits.
+    pub fn distill_step(&mut self, obs: &[f32], skills: &[u16], teacher: &[f32], soft: bool) -> StudentStats {
+        let n = skills.len();
+        let s = self.num_skills();
+        let input = Input { dense: MatRef::from_column_major_slice(obs, self.net.dense_in, n), skills: &[] };
+        self.net.forward(&self.params, input, &mut self.cache);
+        self.d_out.clear();
+        let mut stats = StudentStats::default();
+        for ((logits, &z), p_t) in self.cache.output().chunks_exact(s).zip(skills).zip(teacher.chunks_exact(s)) {
+            let (log_q_z, best) = log_softmax_at(logits, z as usize);
+            let lse = logits[z as usize] - log_q_z;
+            let teacher_best = argmax(p_t);
+            stats.accuracy += (best == z as usize) as u8 as f32 / n as f32;
+            stats.agreement += (best == teacher_best) as u8 as f32 / n as f32;
+            if soft {
+                let kl: f32 =
+                    p_t.iter().zip(logits).filter(|(p, _)| **p > 0.0).map(|(p, l)| p * (p.ln() - (l - lse))).sum();
+                stats.loss += kl / n as f32;
+            } else {
+                stats.loss -= log_q_z / n as f32;
+            }
+            for (k, (l, p)) in logits.iter().zip(p_t).enumerate() {
+                let target = if soft { *p } else { (k == z as usize) as u8 as f32 };
+                self.d_out.push(((l - lse).exp() - target) / n as f32);
+            }
+        }
+        self.net.backward(&self.params, input, &mut self.cache, &self.d_out, &mut self.grads, None);
+        self.adam.update(&mut self.params, &self.grads);
+        stats
+    }
+}
+
+pub(crate) fn argmax(v: &[f32]) -> usize {
+    v.iter().enumerate().fold((0, f32::NEG_INFINITY), |m, (k, &x)| if x > m.1 { (k, x) } else { m }).0
 }
 
 /// (log softmax(logits)[z], argmax).
@@ -162,6 +210,55 @@ mod tests {
     }
 
     #[test]
+    fn distillation_gradients_match_finite_differences() {
+        let obs: Vec<f32> = (0..3 * 6).map(|i| ((i * 7) % 5) as f32 * 0.3 - 0.6).collect();
+        let skills = [0u16, 1, 2, 3, 1, 2];
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let teacher = Discriminator::new(3, 4, &[6], 0.0, &mut rng);
+        let mut p_t = Vec::new();
+        teacher.log_probabilities(&obs, &mut Cache::default(), &mut p_t);
+        p_t.iter_mut().for_each(|p| *p = p.exp());
+        assert!(p_t.chunks_exact(4).all(|p| (p.iter().sum::<f32>() - 1.0).abs() < 1e-6));
+        for soft in [false, true] {
+            let mut student = Discriminator::new(3, 4, &[5], 0.0, &mut rng);
+            let loss = |d: &Discriminator, params: &[f32]| {
+                let mut c = Cache::default();
+                let input = Input { dense: MatRef::from_column_major_slice(&obs, 3, 6), skills: &[] };
+                d.net.forward(params, input, &mut c);
+                let mut total = 0.0f64;
+                for ((l, &z), p) in c.output().chunks_exact(4).zip(&skills).zip(p_t.chunks_exact(4)) {
+                    total -= if soft {
+                        // KL = Σ p (log p − log q); the Σ p log p term has no gradient but is in the loss.
+                        (0..4).map(|k| p[k] as f64 * (log_softmax_at(l, k).0 as f64 - (p[k] as f64).ln())).sum::<f64>()
+                    } else {
+                        log_softmax_at(l, z as usize).0 as f64
+                    } / 6.0;
+                }
+                total
+            };
+            let params = student.params.clone();
+            let stats = student.distill_step(&obs, &skills, &p_t, soft);
+            assert!((stats.loss as f64 - loss(&student, &params)).abs() < 1e-5, "soft={soft}");
+            let grads = student.grads.clone();
+            common::gradcheck::check_grads("student", &grads, &mut params.clone(), &mut |p| loss(&student, p));
+        }
+    }
+
+    #[test]
+    fn a_copy_of_the_teacher_agrees_with_it_everywhere() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let teacher = Discriminator::new(2, 3, &[4], 0.0, &mut rng);
+        let mut student = Discriminator::from_params(teacher.net.clone(), teacher.params.clone(), Adam::new(0, 0.0));
+        let obs = [0.3, -1.0, 2.0, 0.5, -0.7, 0.1];
+        let mut p_t = Vec::new();
+        teacher.log_probabilities(&obs, &mut Cache::default(), &mut p_t);
+        p_t.iter_mut().for_each(|p| *p = p.exp());
+        let stats = student.distill_step(&obs, &[0, 1, 2], &p_t, true);
+        assert_eq!(stats.agreement, 1.0);
+        assert!(stats.loss.abs() < 1e-6, "KL of identical distributions: {}", stats.loss);
+    }
+
+    #[test]
     fn frozen_scores_clamp_log_q_and_leave_the_parameters() {
         let mut rng = ChaCha8Rng::seed_from_u64(12);
         let mut d = Discriminator::new(1, 2, &[], 1e-3, &mut rng);
@@ -182,9 +279,9 @@ mod tests {
         let mut d = Discriminator::new(2, 5, &[4], 1e-3, &mut rng);
         d.params.fill(0.0); // uniform q(z|s) = 1/5: the reward is log(1/5) − log(1/5) = 0
         let mut out = Vec::new();
-        d.rewards(&[0.5, -0.5, 1.0, 2.0], &[0, 4], &mut Cache::default(), &mut out, &mut Vec::new());
-        assert_eq!(out.len(), 2);
-        assert!(out.iter().all(|r| r.abs() < 1e-6), "{out:?}");
+        d.log_probabilities(&[0.5, -0.5, 1.0, 2.0], &mut Cache::default(), &mut out);
+        assert_eq!(out.len(), 10);
+        assert!(out.iter().all(|lq| (lq - d.log_p_z()).abs() < 1e-6), "{out:?}");
         let (r, stats) = d.update(&[0.5, -0.5, 1.0, 2.0], &[0, 4]);
         assert!(r.iter().all(|r| r.abs() < 1e-6));
         assert!((stats.loss - 5f32.ln()).abs() < 1e-6);

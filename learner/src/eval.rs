@@ -1,6 +1,7 @@
 //! Validation: deterministic rollouts (the tanh of the heaviest component's mean) per skill, all
-//! skills stepped together with batched inference. Scores each episode on the task reward, the
-//! env's own reward and, given a discriminator, its pseudo-reward log q(z|s_t) − log p(z).
+//! skills stepped together with batched inference. Every episode is scored on each of the given
+//! tasks, on the env's own reward and on each given discriminator's pseudo-reward
+//! log q(z|s_t) − log p(z).
 
 use common::config::Config;
 use common::env::{Env, EnvError};
@@ -10,17 +11,29 @@ use common::tasks::Task;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::diayn::Discriminator;
+use crate::diayn::{Discriminator, argmax};
 
-/// Mean returns per skill over the validation episodes (one entry in mode `sac`).
+/// What to roll out and score.
+pub struct EvalSpec<'a> {
+    pub skills: &'a [u32],
+    pub tasks: &'a [Task],
+    pub discs: &'a [&'a Discriminator],
+    /// Episodes per skill.
+    pub episodes: usize,
+}
+
+/// Mean returns per skill (in `skills` order) over the validation episodes.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EvalResult {
-    pub task_return: Vec<f64>,
+    /// [task][skill]
+    pub task_return: Vec<Vec<f64>>,
     pub env_return: Vec<f64>,
-    /// Empty without a discriminator.
-    pub disc_return: Vec<f64>,
-    /// Fraction of validation steps where q(z|s) ranks the true skill first; NaN without one.
-    pub disc_accuracy: f64,
+    /// [disc][skill]
+    pub disc_return: Vec<Vec<f64>>,
+    /// Per disc: fraction of steps where q(z|s) ranks the true skill first.
+    pub disc_accuracy: Vec<f64>,
+    /// Per disc: fraction of steps where its most likely skill is the first disc's.
+    pub disc_agreement: Vec<f64>,
 }
 
 impl EvalResult {
@@ -29,19 +42,17 @@ impl EvalResult {
     }
 }
 
-/// Runs `config.train.eval_episodes` episodes for each of `skills`, `eval_max_steps` long at most.
+/// Runs `spec.episodes` episodes for each skill, `eval_max_steps` long at most.
 pub fn evaluate(
     config: &Config,
     policy: &PolicyShape,
     params: &[f32],
-    disc: Option<&Discriminator>,
-    skills: &[u32],
+    spec: &EvalSpec,
     seed: u64,
 ) -> Result<EvalResult, EnvError> {
-    let episodes = config.train.eval_episodes.max(1);
-    let task = Task::from_name(&config.task, config.env.kind).expect("validated config");
-    let n = skills.len() * episodes;
-    let (o, a) = (policy.obs_dim(), policy.act_dim());
+    let episodes = spec.episodes.max(1);
+    let n = spec.skills.len() * episodes;
+    let (o, a, nd) = (policy.obs_dim(), policy.act_dim(), spec.discs.len());
     let mut envs = Vec::with_capacity(n);
     let mut obs = vec![0.0f64; n * o];
     for i in 0..n {
@@ -50,13 +61,13 @@ pub fn evaluate(
         env.reset(&mut obs[i * o..][..o]);
         envs.push(env);
     }
-    let skill_of: Vec<u16> = (0..n).map(|i| skills[i / episodes] as u16).collect();
+    let skill_of: Vec<u16> = (0..n).map(|i| spec.skills[i / episodes] as u16).collect();
     let mut alive = vec![true; n];
-    let (mut task_ret, mut env_ret, mut disc_ret) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut task_ret, mut env_ret) = (vec![vec![0.0; n]; spec.tasks.len()], vec![0.0; n]);
+    let mut disc_ret = vec![vec![0.0; n]; nd];
     let (mut obs32, mut actions, mut act64) = (Vec::new(), vec![0.0f32; n * a], vec![0.0f64; a]);
-    let (mut cache, mut disc_cache, mut rewards, mut hits) =
-        (Cache::default(), Cache::default(), Vec::new(), Vec::new());
-    let (mut scored, mut correct) = (0u64, 0u64);
+    let (mut cache, mut disc_cache, mut log_q) = (Cache::default(), Cache::default(), vec![Vec::new(); nd]);
+    let (mut scored, mut correct, mut agree) = (0u64, vec![0u64; nd], vec![0u64; nd]);
     let mut unused_rng = ChaCha8Rng::seed_from_u64(0);
     for _ in 0..config.train.eval_max_steps {
         if !alive.iter().any(|&x| x) {
@@ -65,8 +76,8 @@ pub fn evaluate(
         obs32.clear();
         obs32.extend(obs.iter().map(|&v| v as f32));
         policy.act(params, &obs32, &skill_of, true, &mut unused_rng, &mut cache, &mut actions);
-        if let Some(d) = disc {
-            d.rewards(&obs32, &skill_of, &mut disc_cache, &mut rewards, &mut hits);
+        for (d, p) in spec.discs.iter().zip(&mut log_q) {
+            d.log_probabilities(&obs32, &mut disc_cache, p);
         }
         for i in 0..n {
             if !alive[i] {
@@ -76,25 +87,33 @@ pub fn evaluate(
                 *d = *s as f64;
             }
             let step = envs[i].step(&act64, &mut obs[i * o..][..o])?;
-            let env = &envs[i];
-            task_ret[i] += match task {
-                Task::Env => step.reward,
-                Task::Herf(h) => h.reward(env.qpos_before(), env.qpos(), &act64, env.dt()),
-            };
+            for (ret, task) in task_ret.iter_mut().zip(spec.tasks) {
+                ret[i] += task.step_reward(&envs[i], step.reward, &act64);
+            }
             env_ret[i] += step.reward;
-            if disc.is_some() {
-                disc_ret[i] += rewards[i] as f64;
+            if nd > 0 {
                 scored += 1;
-                correct += hits[i] as u64;
+                let z = skill_of[i] as usize;
+                let s = spec.discs[0].num_skills();
+                let first_best = argmax(&log_q[0][i * s..][..s]);
+                for (k, (d, p)) in spec.discs.iter().zip(&log_q).enumerate() {
+                    let p = &p[i * s..][..s];
+                    disc_ret[k][i] += (p[z] - d.log_p_z()) as f64;
+                    correct[k] += (argmax(p) == z) as u64;
+                    agree[k] += (argmax(p) == first_best) as u64;
+                }
             }
             alive[i] = !(step.terminated || step.truncated);
         }
     }
     let per_skill = |v: &[f64]| v.chunks(episodes).map(|c| c.iter().sum::<f64>() / episodes as f64).collect();
+    let frac = |c: &[u64]| c.iter().map(|&c| c as f64 / scored.max(1) as f64).collect();
     Ok(EvalResult {
-        task_return: per_skill(&task_ret),
+        task_return: task_ret.iter().map(|v| per_skill(v)).collect(),
         env_return: per_skill(&env_ret),
-        disc_return: if disc.is_some() { per_skill(&disc_ret) } else { Vec::new() },
-        disc_accuracy: if scored > 0 { correct as f64 / scored as f64 } else { f64::NAN },
+        disc_return: disc_ret.iter().map(|v| per_skill(v)).collect(),
+        disc_accuracy: frac(&correct),
+        disc_agreement: frac(&agree),
     })
 }
+

@@ -4,9 +4,12 @@
 pub mod agent;
 pub mod bench;
 pub mod checkpoint;
+pub mod curriculum;
 pub mod diayn;
+pub mod distill;
 pub mod eval;
 pub mod process;
 pub mod replay;
 pub mod run;
 pub mod sac;
+pub mod skills;

@@ -13,13 +13,15 @@ use std::time::Instant;
 use actor::worker::ActorLoop;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
-use common::config::Config;
+use common::config::{Config, Mode};
 use common::mcap_log::McapLog;
+use common::tasks::Task;
 use common::wire::Transition;
 use serde_json::{Map, Value, json};
 
-use crate::agent::{Learner, UpdateStats, streams};
-use crate::eval::{EvalResult, evaluate};
+use crate::agent::{Learner, Objective, UpdateStats, streams};
+use crate::diayn::Discriminator;
+use crate::eval::{EvalResult, EvalSpec, evaluate};
 
 pub const CONFIG_FILE: &str = "config.toml";
 pub const METRICS_FILE: &str = "metrics.jsonl";
@@ -37,11 +39,25 @@ pub fn prepare_run_dir(dir: &Path, config: &Config) -> Result<()> {
         .with_context(|| format!("{}: cannot write config", dir.display()))
 }
 
+/// Prepares `dir` for `config` and returns the config the run uses: fine-tuning modes get their
+/// skill assignment here (every skill scored, `skill_scores.json`), and the resolved config
+/// replaces `config.toml`, so the learner and every actor read the same assignment.
+pub fn prepare(dir: &Path, config: &Config) -> Result<Config> {
+    prepare_run_dir(dir, config)?;
+    let resolved = crate::skills::resolve(config, Some(dir))?;
+    if resolved != *config {
+        write_atomic(&dir.join(CONFIG_FILE), resolved.to_toml().as_bytes())?;
+    }
+    Ok(resolved)
+}
+
 /// Means of the update statistics over an epoch.
 #[derive(Default)]
 struct EpochStats {
     updates: u64,
     sums: [f64; 9],
+    /// Mode `distill`: (loss, accuracy, agreement) sums per student.
+    student_sums: Vec<[f64; 3]>,
     episode_returns: Vec<f64>,
 }
 
@@ -74,14 +90,30 @@ impl EpochStats {
         for (sum, v) in self.sums.iter_mut().zip(vals) {
             *sum += v as f64;
         }
+        self.student_sums.resize(s.students.len(), [0.0; 3]);
+        for (sum, st) in self.student_sums.iter_mut().zip(&s.students) {
+            for (a, v) in sum.iter_mut().zip([st.loss, st.accuracy, st.agreement]) {
+                *a += v as f64;
+            }
+        }
         self.updates += 1;
     }
 
-    fn write(&self, m: &mut Map<String, Value>, diayn: bool) {
-        let n = if diayn { STAT_NAMES.len() } else { 6 };
-        for (name, sum) in STAT_NAMES.iter().zip(self.sums).take(n) {
-            let v = if self.updates > 0 { json!(sum / self.updates as f64) } else { Value::Null };
-            m.insert((*name).into(), v);
+    fn write(&self, m: &mut Map<String, Value>, mode: Mode, student_widths: &[usize]) {
+        let mean = |sum: f64| if self.updates > 0 { json!(sum / self.updates as f64) } else { Value::Null };
+        let names = match mode {
+            Mode::Distill => &[][..],
+            m if m.rewards_from_discriminator() => &STAT_NAMES[..],
+            _ => &STAT_NAMES[..6],
+        };
+        for (name, sum) in names.iter().zip(self.sums) {
+            m.insert((*name).into(), mean(sum));
+        }
+        for (k, w) in student_widths.iter().enumerate() {
+            let sums = self.student_sums.get(k).copied().unwrap_or_default();
+            for (name, sum) in ["loss", "accuracy", "agreement"].iter().zip(sums) {
+                m.insert(format!("students/w{w}/{name}"), mean(sum));
+            }
         }
         let ret = if self.episode_returns.is_empty() {
             Value::Null
@@ -93,15 +125,65 @@ impl EpochStats {
     }
 }
 
-fn eval_fields(m: &mut Map<String, Value>, r: &EvalResult, diayn: bool) {
-    let headline = if diayn { &r.disc_return } else { &r.task_return };
-    m.insert("eval/return".into(), json!(EvalResult::mean(headline)));
-    m.insert("eval/task_return_per_skill".into(), json!(r.task_return));
-    m.insert("eval/env_return_per_skill".into(), json!(r.env_return));
-    if diayn {
-        m.insert("eval/disc_return_per_skill".into(), json!(r.disc_return));
-        m.insert("eval/disc_accuracy".into(), json!(r.disc_accuracy));
+/// Deterministic validation of the current policy, with the mode's scores as `eval/*` fields;
+/// `eval/return` is the headline: the pseudo-reward on the discriminator that shapes the reward
+/// (diayn, retrain, curriculum; distill: the teacher's), else the task return.
+fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, Value>> {
+    let config = &learner.config;
+    let fine_tuned: Vec<Task> = config
+        .finetune
+        .assignment
+        .iter()
+        .map(|a| Task::from_name(&a.task, config.env.kind))
+        .collect::<Result<_, _>>()?;
+    let tasks = match config.mode {
+        Mode::Herf => fine_tuned,
+        _ => vec![Task::from_name(&config.task, config.env.kind)?],
+    };
+    let mut discs: Vec<&Discriminator> = learner.objective.discriminator().into_iter().collect();
+    match &learner.objective {
+        Objective::Frozen(c) => discs.push(&c.original),
+        Objective::Distill(d) => discs.extend(&d.students),
+        _ => {}
     }
+    let spec = EvalSpec { skills, tasks: &tasks, discs: &discs, episodes: config.train.eval_episodes };
+    let nets = &learner.sac.nets;
+    let r = evaluate(config, &nets.policy, &nets.policy_params, &spec, seed)?;
+    let mut m = Map::new();
+    let headline = match config.mode {
+        Mode::Herf => (0..tasks.len()).map(|k| r.task_return[k][k]).collect(),
+        _ if !r.disc_return.is_empty() => r.disc_return[0].clone(),
+        _ => r.task_return[0].clone(),
+    };
+    m.insert("eval/return".into(), json!(EvalResult::mean(&headline)));
+    m.insert("eval/env_return_per_skill".into(), json!(r.env_return));
+    m.insert("eval/task_return_per_skill".into(), json!(r.task_return[0]));
+    if let Some(acc) = r.disc_accuracy.first() {
+        m.insert("eval/disc_return_per_skill".into(), json!(r.disc_return[0]));
+        m.insert("eval/disc_accuracy".into(), json!(acc));
+    }
+    match &learner.objective {
+        Objective::Frozen(c) => {
+            m.insert("eval/stage".into(), json!(c.current));
+            m.insert("eval/original_return".into(), json!(EvalResult::mean(&r.disc_return[1])));
+            m.insert("eval/original_return_per_skill".into(), json!(r.disc_return[1]));
+            m.insert("eval/original_accuracy".into(), json!(r.disc_accuracy[1]));
+        }
+        Objective::Distill(d) => {
+            for (k, w) in d.widths().into_iter().enumerate() {
+                m.insert(format!("eval/students/w{w}/return"), json!(EvalResult::mean(&r.disc_return[k + 1])));
+                m.insert(format!("eval/students/w{w}/accuracy"), json!(r.disc_accuracy[k + 1]));
+                m.insert(format!("eval/students/w{w}/agreement"), json!(r.disc_agreement[k + 1]));
+            }
+        }
+        _ => {}
+    }
+    if config.mode == Mode::Herf {
+        for (a, v) in config.finetune.assignment.iter().zip(&headline) {
+            m.insert(format!("eval/herf/{}", a.task), json!(v));
+        }
+    }
+    Ok(m)
 }
 
 /// What a finished run reports.
@@ -171,7 +253,6 @@ pub struct RunLoop {
 
 impl RunLoop {
     pub fn new(config: &Config, dir: &Path, log_mcap: bool) -> Result<Self> {
-        let diayn = config.mode.uses_skills();
         let metrics_path = dir.join(METRICS_FILE);
         let metrics = std::fs::File::create(&metrics_path).with_context(|| format!("{}", metrics_path.display()))?;
         let mcap = match log_mcap {
@@ -189,7 +270,7 @@ impl RunLoop {
             mcap,
             episodes: EpisodeTracker::default(),
             stats: EpochStats::default(),
-            skills: if diayn { (0..config.num_skills() as u32).collect() } else { vec![0] },
+            skills: config.actor_skills(),
             start: Instant::now(),
             epoch_start: Instant::now(),
             epoch_transitions: 0,
@@ -234,7 +315,6 @@ impl RunLoop {
 
     fn end_epoch(&mut self) -> Result<Map<String, Value>> {
         let config = &self.config;
-        let diayn = config.mode.uses_skills();
         let learner = &mut self.learner;
         let epoch = learner.counters.epochs as usize + 1;
         learner.counters.epochs = epoch as u64;
@@ -243,18 +323,24 @@ impl RunLoop {
         m.insert("epoch".into(), json!(epoch));
         m.insert("env_steps".into(), json!(learner.counters.env_steps));
         m.insert("updates".into(), json!(learner.counters.updates));
-        std::mem::take(&mut self.stats).write(&mut m, diayn);
+        let widths = match &learner.objective {
+            Objective::Distill(d) => d.widths(),
+            _ => Vec::new(),
+        };
+        std::mem::take(&mut self.stats).write(&mut m, config.mode, &widths);
         let last = epoch == config.train.epochs;
         if last || epoch.is_multiple_of(config.train.eval_every) {
             let seed = config.seed ^ (streams::EVAL << 40) ^ epoch as u64;
-            let nets = &learner.sac.nets;
-            let r = evaluate(config, &nets.policy, &nets.policy_params, learner.disc.as_ref(), &self.skills, seed)?;
-            eval_fields(&mut m, &r, diayn);
+            m.extend(validate(learner, &self.skills, seed)?);
             self.final_eval = m.get("eval/return").and_then(Value::as_f64);
         }
         let every = config.train.checkpoint_every;
         if last || (every > 0 && epoch.is_multiple_of(every)) {
-            crate::checkpoint::save(learner, &self.dir.join(CHECKPOINT_FILE))?;
+            save_all(learner, &self.dir)?;
+        }
+        // Validation above scored the stage that shaped this epoch; the next epoch may switch.
+        if let Some(stage) = learner.end_epoch() {
+            m.insert("curriculum/switched_to".into(), json!(stage));
         }
         m.insert("time/wall_s".into(), json!(self.start.elapsed().as_secs_f64()));
         m.insert("time/sps".into(), json!(self.epoch_transitions as f64 / train_s));
@@ -274,7 +360,7 @@ impl RunLoop {
     /// Final checkpoint (if the last epoch did not write one), MCAP closed, `summary.json` written.
     pub fn finish(mut self, actor_restarts: u64) -> Result<Summary> {
         if !self.done() {
-            crate::checkpoint::save(&self.learner, &self.dir.join(CHECKPOINT_FILE))?;
+            save_all(&self.learner, &self.dir)?;
         }
         if let Some(log) = self.mcap.take() {
             log.finish().map_err(|e| anyhow::anyhow!("{}: MCAP: {e}", self.dir.display()))?;
@@ -291,6 +377,17 @@ impl RunLoop {
         write_atomic(&self.dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
         Ok(summary)
     }
+}
+
+/// The learner checkpoint and, in mode `distill`, each student as its own discriminator file.
+fn save_all(learner: &Learner, dir: &Path) -> Result<()> {
+    crate::checkpoint::save(learner, &dir.join(CHECKPOINT_FILE))?;
+    if let Objective::Distill(d) = &learner.objective {
+        for (w, s) in d.widths().into_iter().zip(&d.students) {
+            crate::checkpoint::save_discriminator(s, &learner.config.env, &dir.join(crate::distill::student_file(w)))?;
+        }
+    }
+    Ok(())
 }
 
 /// Runs the whole config in this thread: the actor loop steps, the run loop takes each transition.

@@ -1,0 +1,73 @@
+//! Modes `retrain` and `curriculum`: frozen discriminators that take turns shaping the reward.
+//! `retrain` is the one-stage case (the original DIAYN discriminator throughout). A curriculum
+//! of k stages switches to discriminator i once `switch_epochs[i-1]` epochs are complete — the
+//! thesis's schedule is [20-wide student, original] with a switch at 500.
+
+use anyhow::Result;
+use common::config::{Config, Mode};
+
+use crate::checkpoint::load_discriminator;
+use crate::diayn::Discriminator;
+
+/// The stage that shapes the reward after `epochs_done` completed epochs.
+pub fn stage_at(switch_epochs: &[usize], epochs_done: usize) -> usize {
+    switch_epochs.iter().filter(|&&e| e <= epochs_done).count()
+}
+
+pub struct Curriculum {
+    pub stages: Vec<Discriminator>,
+    pub switch_epochs: Vec<usize>,
+    pub current: usize,
+    /// The original DIAYN discriminator every validation is also scored on.
+    pub original: Discriminator,
+    pub log_q_min: f32,
+}
+
+impl Curriculum {
+    /// Retrain: [retrain.discriminator]. Curriculum: its discriminators, validated on
+    /// `retrain.discriminator` if given, else on the last stage.
+    pub fn load(config: &Config) -> Result<Self> {
+        let (paths, switch_epochs) = match config.mode {
+            Mode::Curriculum => (config.curriculum.discriminators.clone(), config.curriculum.switch_epochs.clone()),
+            _ => (vec![config.retrain.discriminator.clone().expect("validated config")], Vec::new()),
+        };
+        let stages = paths.iter().map(|p| load_discriminator(p, config)).collect::<Result<Vec<_>>>()?;
+        let original = match &config.retrain.discriminator {
+            Some(p) if config.mode == Mode::Curriculum => load_discriminator(p, config)?,
+            _ => stages.last().expect("at least one stage").clone(),
+        };
+        Ok(Curriculum { stages, switch_epochs, current: 0, original, log_q_min: config.retrain.log_q_min() })
+    }
+
+    pub fn discriminator(&mut self) -> &mut Discriminator {
+        &mut self.stages[self.current]
+    }
+
+    /// Moves to the stage for `epochs_done`; returns the new stage index if it changed.
+    pub fn at_epoch(&mut self, epochs_done: usize) -> Option<usize> {
+        let stage = stage_at(&self.switch_epochs, epochs_done);
+        (stage != self.current).then(|| {
+            self.current = stage;
+            stage
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stages_switch_after_their_epochs() {
+        // The thesis: 500 epochs on the student, then the original.
+        assert_eq!(stage_at(&[500], 0), 0);
+        assert_eq!(stage_at(&[500], 499), 0);
+        assert_eq!(stage_at(&[500], 500), 1);
+        assert_eq!(stage_at(&[500], 1000), 1);
+        // 20 → 80 → 300 → original.
+        let sw = [100, 200, 300];
+        let stages: Vec<usize> = [0, 99, 100, 199, 200, 299, 300, 999].iter().map(|&e| stage_at(&sw, e)).collect();
+        assert_eq!(stages, [0, 0, 1, 1, 2, 2, 3, 3]);
+        assert_eq!(stage_at(&[], 5), 0);
+    }
+}

@@ -1,0 +1,145 @@
+//! Skill selection for modes `finetune` and `herf` (thesis Algorithms 2 and 6): score every skill
+//! of a pre-trained policy on every task with deterministic rollouts, give each task its best
+//! skill, and clone a skill (copy its first-layer weight column into an unused skill) when one
+//! skill is best for several tasks, so every task trains its own skill input.
+
+use std::path::Path;
+
+use anyhow::{Result, bail};
+use common::checkpoint::write_atomic;
+use common::config::{Config, SkillAssignment};
+use common::nn::Mlp;
+use common::tasks::Task;
+use serde_json::json;
+
+use crate::eval::{EvalSpec, evaluate};
+
+/// The best skill of each task (`scores[task][skill]`); ties go to the lower skill.
+pub fn best_skills(scores: &[Vec<f64>]) -> Vec<u32> {
+    scores
+        .iter()
+        .map(|row| {
+            let mut best = 0;
+            for (z, &v) in row.iter().enumerate() {
+                if v > row[best] {
+                    best = z;
+                }
+            }
+            best as u32
+        })
+        .collect()
+}
+
+/// One skill input per task: the first task (in order) whose best skill is z trains z; a later
+/// task with the same best skill gets the lowest skill nobody's best, cloned from z.
+pub fn assign(tasks: &[String], scores: &[Vec<f64>], num_skills: usize) -> Result<Vec<SkillAssignment>> {
+    let best = best_skills(scores);
+    let mut taken = vec![false; num_skills];
+    for &z in &best {
+        taken[z as usize] = true;
+    }
+    let mut free = (0..num_skills as u32).filter(|&z| !taken[z as usize]);
+    let mut used = vec![false; num_skills];
+    let mut out = Vec::with_capacity(tasks.len());
+    for (task, &source) in tasks.iter().zip(&best) {
+        let skill = if used[source as usize] {
+            match free.next() {
+                Some(z) => z,
+                None => bail!("{} tasks need {} distinct skills; the policy has {num_skills}", tasks.len(), tasks.len()),
+            }
+        } else {
+            source
+        };
+        used[skill as usize] = true;
+        out.push(SkillAssignment { task: task.clone(), skill, source });
+    }
+    Ok(out)
+}
+
+/// Applies the clones of an assignment to policy parameters.
+pub fn clone_skills(net: &Mlp, params: &mut [f32], assignment: &[SkillAssignment]) {
+    for a in assignment.iter().filter(|a| a.skill != a.source) {
+        net.copy_skill_column(params, a.source as usize, a.skill as usize);
+    }
+}
+
+/// A fine-tuning config with its assignment filled in: every skill of `finetune.policy` scored
+/// on the mode's tasks (`finetune.paths_per_skill` deterministic episodes each). The scores go to
+/// `DIR/skill_scores.json` when `dir` is given. A config with an assignment is returned as is.
+pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
+    if !config.mode.fine_tunes() || !config.finetune.assignment.is_empty() {
+        return Ok(config.clone());
+    }
+    let path = config.finetune.policy.as_deref().expect("validated config");
+    let params = crate::checkpoint::load_policy(path, config)?;
+    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
+    let policy = common::policy::PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
+    let names = config.finetune_tasks();
+    let tasks: Vec<Task> = names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?;
+    let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
+    let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes: config.finetune.paths_per_skill };
+    let seed = config.seed ^ (crate::agent::streams::EVAL << 40) ^ 0xF1;
+    let r = evaluate(config, &policy, &params, &spec, seed)?;
+    let mut resolved = config.clone();
+    resolved.finetune.assignment = assign(&names, &r.task_return, config.num_skills())?;
+    if let Some(dir) = dir {
+        let doc = json!({ "tasks": names, "scores": r.task_return, "assignment": resolved.finetune.assignment });
+        write_atomic(&dir.join("skill_scores.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    }
+    Ok(resolved)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(n: usize) -> Vec<String> {
+        (0..n).map(|i| format!("t{i}")).collect()
+    }
+
+    #[test]
+    fn best_skill_is_the_argmax_and_ties_take_the_lower_skill() {
+        let scores = vec![vec![1.0, 5.0, 3.0], vec![-2.0, -3.0, -1.0], vec![4.0, 4.0, 0.0]];
+        assert_eq!(best_skills(&scores), [1, 2, 0]);
+    }
+
+    #[test]
+    fn shared_best_skills_are_cloned_into_unused_ones() {
+        // Skill 2 is best for tasks 0, 1 and 3; skill 0 for task 2; skills 1, 3, 4 are free.
+        let scores = vec![
+            vec![0.0, 1.0, 9.0, 0.0, 0.0],
+            vec![0.0, 1.0, 8.0, 0.0, 0.0],
+            vec![7.0, 1.0, 2.0, 0.0, 0.0],
+            vec![0.0, 1.0, 3.0, 0.0, 0.0],
+        ];
+        let a = assign(&names(4), &scores, 5).unwrap();
+        let pairs: Vec<(u32, u32)> = a.iter().map(|a| (a.skill, a.source)).collect();
+        assert_eq!(pairs, [(2, 2), (1, 2), (0, 0), (3, 2)]);
+        assert_eq!(a[1].task, "t1");
+        let err = assign(&names(4), &scores, 3).unwrap_err().to_string();
+        assert_eq!(err, "4 tasks need 4 distinct skills; the policy has 3");
+    }
+
+    #[test]
+    fn a_cloned_skill_acts_exactly_like_its_source() {
+        use common::policy::PolicyShape;
+        use rand::SeedableRng;
+        let policy = PolicyShape::new(3, 4, 2, &[8], 2);
+        let mut params = vec![0.0; policy.num_params()];
+        policy.net.init(&mut params, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1));
+        let assignment = [SkillAssignment { task: "t".into(), skill: 3, source: 1 }];
+        let act = |params: &[f32], z: u16| {
+            let mut out = vec![0.0; 2];
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+            policy.act(params, &[0.2, -0.4, 0.9], &[z], true, &mut rng, &mut Default::default(), &mut out);
+            out
+        };
+        assert_ne!(act(&params, 3), act(&params, 1));
+        let before = params.clone();
+        clone_skills(&policy.net, &mut params, &assignment);
+        assert_eq!(act(&params, 3), act(&params, 1));
+        assert_eq!(act(&params, 0), act(&before, 0));
+        let changed = params.iter().zip(&before).filter(|(a, b)| a != b).count();
+        assert!(changed > 0 && changed <= 8, "only skill 3's column of 8 weights changes: {changed}");
+    }
+}

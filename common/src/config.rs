@@ -416,6 +416,9 @@ impl Config {
                 if c.switch_epochs.windows(2).any(|w| w[0] >= w[1]) || c.switch_epochs.first() == Some(&0) {
                     return Err("curriculum.switch_epochs must be positive and increasing".into());
                 }
+                if let Some(&e) = c.switch_epochs.last().filter(|&&e| e >= self.train.epochs) {
+                    return Err(format!("curriculum.switch_epochs: {e} is not below train.epochs ({})", self.train.epochs));
+                }
                 Ok(())
             }
             Mode::Distill => {

@@ -6,8 +6,10 @@ mod bench_transport;
 mod env_replay;
 mod experiment;
 mod inspect;
+mod pipeline;
 mod plot;
 mod progress;
+mod report;
 mod supervise;
 
 use std::path::PathBuf;
@@ -42,6 +44,27 @@ enum Command {
         /// Override a config value, e.g. --set sac.alpha=0.2 --set train.epochs=5.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
+    },
+    /// The thesis's chain per seed (DIAYN, distill, profile, retrain, curriculum, distilled-only,
+    /// fine-tuning, HERF), resuming at the first missing stage; writes DIR/report.md.
+    Pipeline {
+        /// A pipeline config (see configs/quickstart.toml): an experiment config plus [pipeline].
+        config: PathBuf,
+        /// Seeds to run instead of pipeline.seeds, e.g. --seeds 0,1.
+        #[arg(long, value_delimiter = ',')]
+        seeds: Option<Vec<u64>>,
+        /// Where the stages go (default: runs/<config name>); reused to resume.
+        #[arg(long)]
+        run_dir: Option<PathBuf>,
+        /// Run only these stages (their inputs must be finished), e.g. --only retrain,distill.
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+    },
+    /// Rewrite a pipeline's report.md and plots from what its stages have written so far.
+    Report {
+        config: PathBuf,
+        #[arg(long)]
+        run_dir: Option<PathBuf>,
     },
     /// What a run's MCAP log holds: channels, transitions per actor, episodes, skills, policy lag.
     Inspect {
@@ -121,6 +144,12 @@ enum Command {
     },
 }
 
+/// `runs/<config name>`: a pipeline's default directory (stable, so a rerun resumes).
+fn pipeline_dir(config: &std::path::Path) -> PathBuf {
+    let stem = config.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "pipeline".into());
+    PathBuf::from("runs").join(stem)
+}
+
 fn parse_env(name: &str) -> Result<EnvKind, String> {
     EnvKind::from_name(name).map_err(|e| e.to_string())
 }
@@ -175,6 +204,16 @@ fn run(command: Command) -> anyhow::Result<()> {
             let cfg = common::config::Config::load(&config, &sets)?;
             let dir = run_dir.unwrap_or_else(|| learner::run::default_run_dir(&config));
             experiment::run(&cfg, &dir, (!inline).then_some(actors))?;
+        }
+        Command::Pipeline { config, seeds, run_dir, only } => {
+            let p = pipeline::Pipeline::load(&config, seeds)?;
+            p.run(&run_dir.unwrap_or_else(|| pipeline_dir(&config)), &only)?;
+        }
+        Command::Report { config, run_dir } => {
+            let p = pipeline::Pipeline::load(&config, None)?;
+            let root = run_dir.unwrap_or_else(|| pipeline_dir(&config));
+            anyhow::ensure!(root.is_dir(), "{}: no such pipeline directory", root.display());
+            println!("{}", report::write(&root, &p)?.display());
         }
         Command::Inspect { target, json, csv, actor, skill, episode } => {
             let report = inspect::inspect(&target, &inspect::Filters { actor, skill, episode })?;

@@ -20,6 +20,8 @@ pub struct EvalSpec<'a> {
     pub discs: &'a [&'a Discriminator],
     /// Episodes per skill.
     pub episodes: usize,
+    /// Keep every observation the rollouts visit (`EvalResult::visited`).
+    pub record: bool,
 }
 
 /// Mean returns per skill (in `skills` order) over the validation episodes.
@@ -34,6 +36,9 @@ pub struct EvalResult {
     pub disc_accuracy: Vec<f64>,
     /// Per disc: fraction of steps where its most likely skill is the first disc's.
     pub disc_agreement: Vec<f64>,
+    /// With `EvalSpec::record`: per rollout (skill-major, `episodes` per skill), the observations
+    /// it acted on, concatenated.
+    pub visited: Vec<Vec<f32>>,
 }
 
 impl EvalResult {
@@ -69,6 +74,7 @@ pub fn evaluate(
     let (mut cache, mut disc_cache, mut log_q) = (Cache::default(), Cache::default(), vec![Vec::new(); nd]);
     let (mut scored, mut correct, mut agree) = (0u64, vec![0u64; nd], vec![0u64; nd]);
     let mut unused_rng = ChaCha8Rng::seed_from_u64(0);
+    let mut visited = vec![Vec::new(); if spec.record { n } else { 0 }];
     for _ in 0..config.train.eval_max_steps {
         if !alive.iter().any(|&x| x) {
             break;
@@ -82,6 +88,9 @@ pub fn evaluate(
         for i in 0..n {
             if !alive[i] {
                 continue;
+            }
+            if spec.record {
+                visited[i].extend_from_slice(&obs32[i * o..][..o]);
             }
             for (d, s) in act64.iter_mut().zip(&actions[i * a..][..a]) {
                 *d = *s as f64;
@@ -114,6 +123,7 @@ pub fn evaluate(
         disc_return: disc_ret.iter().map(|v| per_skill(v)).collect(),
         disc_accuracy: frac(&correct),
         disc_agreement: frac(&agree),
+        visited,
     })
 }
 

@@ -9,6 +9,7 @@ pub mod diayn;
 pub mod distill;
 pub mod eval;
 pub mod process;
+pub mod profile;
 pub mod replay;
 pub mod run;
 pub mod sac;

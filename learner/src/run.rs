@@ -146,7 +146,7 @@ fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, 
         Objective::Distill(d) => discs.extend(&d.students),
         _ => {}
     }
-    let spec = EvalSpec { skills, tasks: &tasks, discs: &discs, episodes: config.train.eval_episodes };
+    let spec = EvalSpec { skills, tasks: &tasks, discs: &discs, episodes: config.train.eval_episodes, record: false };
     let nets = &learner.sac.nets;
     let r = evaluate(config, &nets.policy, &nets.policy_params, &spec, seed)?;
     let mut m = Map::new();

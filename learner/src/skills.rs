@@ -77,7 +77,7 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
     let names = config.finetune_tasks();
     let tasks: Vec<Task> = names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?;
     let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
-    let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes: config.finetune.paths_per_skill };
+    let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes: config.finetune.paths_per_skill, record: false };
     let seed = config.seed ^ (crate::agent::streams::EVAL << 40) ^ 0xF1;
     let r = evaluate(config, &policy, &params, &spec, seed)?;
     let mut resolved = config.clone();

@@ -1,0 +1,447 @@
+//! `launcher pipeline CONFIG`: the thesis's chain for every seed, one run directory per stage
+//! under `DIR/seed<S>/`:
+//!
+//! ```text
+//! diayn ─┬─ distill ─┬─ curriculum (students → original) ─┬─ finetune_<agent>, herf_<agent>
+//!        │           ├─ distilled  (one student only)     │
+//!        │           └─ profile    (reward profiles)      │
+//!        └─ retrain  (original, fresh agent) ─────────────┘
+//! ```
+//!
+//! The config is an experiment config (the DIAYN stage's) plus a `[pipeline]` section; each stage
+//! is that config with a few keys overridden. A stage whose directory holds `summary.json` and
+//! the same config is reused, so a stopped pipeline resumes at the first missing stage; an
+//! unfinished stage directory is moved aside (`<stage>.incomplete-<unix time>`), never deleted.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use common::checkpoint::write_atomic;
+use common::config::Config;
+use learner::run::{CHECKPOINT_FILE, CONFIG_FILE, SUMMARY_FILE};
+use serde::Deserialize;
+
+/// The `[pipeline]` section.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineConfig {
+    pub seeds: Vec<u64>,
+    /// Actor processes per run; 0 runs each stage inline (one process, bit-identical per seed).
+    #[serde(default)]
+    pub actors: u32,
+    /// Student widths the curriculum climbs, in order, before the original discriminator
+    /// (the thesis: [20]; a multi-level curriculum: [20, 80, 300]). Each must be a distilled width.
+    #[serde(default = "default_curriculum_widths")]
+    pub curriculum_widths: Vec<usize>,
+    /// Epochs after which the curriculum moves to its next discriminator (one per student).
+    pub switch_epochs: Vec<usize>,
+    /// The student the `distilled` stage trains on alone (default: the first curriculum width).
+    pub distilled_width: Option<usize>,
+    /// The task of the `finetune_*` stages ("env" = the env's own reward, or a HERF task name).
+    #[serde(default = "default_task")]
+    pub finetune_task: String,
+    /// Whose policies are fine-tuned: any of diayn, retrain, curriculum, distilled.
+    #[serde(default = "default_finetune_agents")]
+    pub finetune_agents: Vec<String>,
+    /// Whose policies run the HERF benchmark (half_cheetah only; empty to skip).
+    #[serde(default = "default_herf_agents")]
+    pub herf_agents: Vec<String>,
+    /// α of the fresh agents (retrain, curriculum, distilled) and of fine-tuning (the thesis: 1.0).
+    #[serde(default = "one")]
+    pub retrain_alpha: f32,
+    #[serde(default = "one")]
+    pub finetune_alpha: f32,
+    /// Epochs per stage kind (diayn, distill, retrain, curriculum, distilled, finetune, herf);
+    /// a kind not listed keeps `train.epochs`.
+    #[serde(default)]
+    pub epochs: BTreeMap<String, usize>,
+    /// Extra `key=value` overrides per stage kind, e.g. `herf = ["train.eval_every=50"]`.
+    #[serde(default)]
+    pub set: BTreeMap<String, Vec<String>>,
+    #[serde(default)]
+    pub profile: learner::profile::ProfileSpec,
+}
+
+fn default_curriculum_widths() -> Vec<usize> {
+    vec![20]
+}
+fn default_task() -> String {
+    "env".into()
+}
+fn default_finetune_agents() -> Vec<String> {
+    ["diayn", "retrain", "curriculum"].map(String::from).to_vec()
+}
+fn default_herf_agents() -> Vec<String> {
+    ["diayn", "curriculum"].map(String::from).to_vec()
+}
+fn one() -> f32 {
+    1.0
+}
+
+const KINDS: [&str; 8] = ["diayn", "distill", "profile", "retrain", "curriculum", "distilled", "finetune", "herf"];
+const AGENTS: [&str; 4] = ["diayn", "retrain", "curriculum", "distilled"];
+
+/// A pipeline file: the base experiment config and its `[pipeline]` section.
+pub struct Pipeline {
+    pub path: PathBuf,
+    /// The config without `[pipeline]`, as TOML text, with `mode = "diayn"`.
+    base: String,
+    pub base_config: Config,
+    pub settings: PipelineConfig,
+}
+
+/// One stage of one seed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stage {
+    /// Directory name under `seed<S>/`: `diayn`, `finetune_retrain`, ...
+    pub name: String,
+    /// Key of `[pipeline.epochs]` and `[pipeline.set]`: `finetune` for `finetune_retrain`.
+    pub kind: &'static str,
+    /// Stages whose outputs this one reads.
+    pub needs: Vec<String>,
+}
+
+impl Pipeline {
+    pub fn load(path: &Path, seeds: Option<Vec<u64>>) -> Result<Self> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).with_context(|| format!("{name}: cannot read"))?;
+        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            anyhow::anyhow!("{name}: not valid TOML: {}", e.message())
+        })?;
+        let Some(section) = table.remove("pipeline") else {
+            bail!("{name}: no [pipeline] section (see configs/quickstart.toml)");
+        };
+        let mut settings: PipelineConfig = serde_path_to_error::deserialize(section).map_err(|e| {
+            let key = match e.path().to_string() {
+                root if root == "." => String::new(),
+                key => format!(".{key}"),
+            };
+            anyhow::anyhow!("{name}: pipeline{key}: {}", e.into_inner().message())
+        })?;
+        if let Some(seeds) = seeds {
+            settings.seeds = seeds;
+        }
+        match table.get("mode").and_then(|m| m.as_str()) {
+            None | Some("diayn") => {}
+            Some(other) => bail!("{name}: mode: a pipeline config describes the DIAYN stage (mode = \"diayn\"), not {other}"),
+        }
+        table.insert("mode".into(), "diayn".into());
+        let base = toml::to_string(&table).expect("a TOML table serialises");
+        let base_config = Config::parse(&base, &name, &[])?;
+        let pipeline = Pipeline { path: path.to_path_buf(), base, base_config, settings };
+        pipeline.validate().map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
+        Ok(pipeline)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let s = &self.settings;
+        let distilled = &self.base_config.distill.widths;
+        if s.seeds.is_empty() {
+            return Err("pipeline.seeds must list at least one seed".into());
+        }
+        if let Some(w) = s.curriculum_widths.iter().chain(&s.distilled_width).find(|w| !distilled.contains(w)) {
+            return Err(format!("pipeline: width {w} is not one of distill.widths {distilled:?}"));
+        }
+        if s.curriculum_widths.is_empty() {
+            return Err("pipeline.curriculum_widths must list at least one student width".into());
+        }
+        if s.switch_epochs.len() != s.curriculum_widths.len() {
+            return Err(format!(
+                "pipeline.switch_epochs needs one entry per curriculum width ({}), not {}",
+                s.curriculum_widths.len(),
+                s.switch_epochs.len()
+            ));
+        }
+        if let Some(a) = s.finetune_agents.iter().chain(&s.herf_agents).find(|a| !AGENTS.contains(&a.as_str())) {
+            return Err(format!("pipeline: agent {a} is not one of {AGENTS:?}"));
+        }
+        if let Some(k) = s.epochs.keys().chain(s.set.keys()).find(|k| !KINDS.contains(&k.as_str()) || *k == "profile") {
+            return Err(format!("pipeline: stage kind {k} is not one of {:?}", &KINDS[..]));
+        }
+        if s.actors > 16 {
+            return Err("pipeline.actors must be at most 16".into());
+        }
+        // Every stage's config must be valid before anything runs.
+        let root = Path::new("DIR");
+        for stage in self.stages() {
+            if stage.kind != "profile" {
+                self.stage_config(root, s.seeds[0], &stage).map_err(|e| format!("stage {}: {e:#}", stage.name))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Every stage of a seed, each after the stages it needs.
+    pub fn stages(&self) -> Vec<Stage> {
+        let s = &self.settings;
+        let stage = |name: &str, kind, needs: &[&str]| Stage {
+            name: name.to_string(),
+            kind,
+            needs: needs.iter().map(|n| n.to_string()).collect(),
+        };
+        let mut out = vec![
+            stage("diayn", "diayn", &[]),
+            stage("distill", "distill", &["diayn"]),
+            stage("profile", "profile", &["diayn", "distill"]),
+            stage("retrain", "retrain", &["diayn"]),
+            stage("curriculum", "curriculum", &["diayn", "distill"]),
+            stage("distilled", "distilled", &["diayn", "distill"]),
+        ];
+        for (kind, agents) in [("finetune", &s.finetune_agents), ("herf", &s.herf_agents)] {
+            if kind == "herf" && self.base_config.env.kind != common::env::EnvKind::HalfCheetah {
+                continue;
+            }
+            for a in agents {
+                out.push(stage(&format!("{kind}_{a}"), kind, &[a.as_str()]));
+            }
+        }
+        out
+    }
+
+    /// The experiment config of a run stage of `seed` with its outputs under `root`.
+    pub fn stage_config(&self, root: &Path, seed: u64, stage: &Stage) -> Result<Config> {
+        let s = &self.settings;
+        let dir = seed_dir(root, seed);
+        let path = |stage: &str, file: &str| toml_string(&dir.join(stage).join(file));
+        let original = path("diayn", CHECKPOINT_FILE);
+        let student = |w: usize| path("distill", &learner::distill::student_file(w));
+        let mut sets = vec![format!("seed={seed}")];
+        if let Some(e) = s.epochs.get(stage.kind) {
+            sets.push(format!("train.epochs={e}"));
+        }
+        let fresh_agent = |sets: &mut Vec<String>| {
+            sets.push(format!("retrain.discriminator={original}"));
+            sets.push(format!("sac.alpha={}", s.retrain_alpha));
+        };
+        match stage.kind {
+            "diayn" => {}
+            "distill" => sets.extend(["mode=\"distill\"".into(), format!("distill.teacher={original}")]),
+            "retrain" => {
+                sets.push("mode=\"retrain\"".into());
+                fresh_agent(&mut sets);
+            }
+            "curriculum" | "distilled" => {
+                let widths = match stage.kind {
+                    "curriculum" => s.curriculum_widths.clone(),
+                    _ => vec![s.distilled_width.unwrap_or(s.curriculum_widths[0])],
+                };
+                let mut discs: Vec<String> = widths.into_iter().map(student).collect();
+                let switches = match stage.kind {
+                    "curriculum" => {
+                        discs.push(original.clone());
+                        s.switch_epochs.clone()
+                    }
+                    _ => Vec::new(),
+                };
+                sets.push("mode=\"curriculum\"".into());
+                sets.push(format!("curriculum.discriminators=[{}]", discs.join(", ")));
+                sets.push(format!("curriculum.switch_epochs={switches:?}"));
+                fresh_agent(&mut sets);
+            }
+            "finetune" | "herf" => {
+                let agent = &stage.needs[0];
+                sets.push(format!("mode=\"{}\"", stage.kind));
+                sets.push(format!("finetune.policy={}", path(agent, CHECKPOINT_FILE)));
+                sets.push(format!("sac.alpha={}", s.finetune_alpha));
+                if stage.kind == "finetune" {
+                    sets.push(format!("task={}", toml_string(Path::new(&s.finetune_task))));
+                }
+            }
+            other => bail!("stage {other} has no experiment config"),
+        }
+        sets.extend(s.set.get(stage.kind).into_iter().flatten().cloned());
+        Ok(Config::parse(&self.base, &self.path.display().to_string(), &sets)?)
+    }
+
+    /// Runs every stage of every seed that is not already done (or only the stages in `only`),
+    /// then writes the report.
+    pub fn run(&self, root: &Path, only: &[String]) -> Result<()> {
+        let stages = self.stages();
+        if let Some(name) = only.iter().find(|n| !stages.iter().any(|s| &s.name == *n)) {
+            let names: Vec<&str> = stages.iter().map(|s| s.name.as_str()).collect();
+            bail!("--only {name}: no such stage; stages are {}", names.join(", "));
+        }
+        std::fs::create_dir_all(root).with_context(|| format!("{}: cannot create", root.display()))?;
+        let copy = std::fs::read(&self.path)?;
+        write_atomic(&root.join("pipeline.toml"), &copy)?;
+        for &seed in &self.settings.seeds {
+            for stage in stages.iter().filter(|s| only.is_empty() || only.contains(&s.name)) {
+                self.run_stage(root, seed, stage)?;
+            }
+        }
+        let report = crate::report::write(root, self)?;
+        eprintln!("pipeline: report at {}", report.display());
+        Ok(())
+    }
+
+    fn run_stage(&self, root: &Path, seed: u64, stage: &Stage) -> Result<()> {
+        let dir = seed_dir(root, seed).join(&stage.name);
+        for need in &stage.needs {
+            let needed = seed_dir(root, seed).join(need);
+            if !needed.join(SUMMARY_FILE).exists() {
+                bail!("seed {seed} stage {}: needs stage {need} finished in {}", stage.name, needed.display());
+            }
+        }
+        if stage.kind == "profile" {
+            return self.run_profile(root, seed, &dir);
+        }
+        let config = self.stage_config(root, seed, stage)?;
+        if finished(&dir, &config)? {
+            eprintln!("pipeline: seed {seed} {}: done, reused", stage.name);
+            return Ok(());
+        }
+        eprintln!("pipeline: seed {seed} {}: running {} epochs", stage.name, config.train.epochs);
+        let actors = (self.settings.actors > 0).then_some(self.settings.actors);
+        crate::experiment::run(&config, &dir, actors).with_context(|| format!("seed {seed} stage {}", stage.name))
+    }
+
+    /// Reward profiles of the original discriminator and every student (thesis Figure 12.2).
+    fn run_profile(&self, root: &Path, seed: u64, dir: &Path) -> Result<()> {
+        let seed_dir = seed_dir(root, seed);
+        let config = self.stage_config(root, seed, &self.stages()[0])?;
+        let mut discs = vec![("original".to_string(), seed_dir.join("diayn").join(CHECKPOINT_FILE))];
+        for &w in &config.distill.widths {
+            discs.push((format!("w{w}"), seed_dir.join("distill").join(learner::distill::student_file(w))));
+        }
+        let input = learner::profile::ProfileInput {
+            config,
+            policy: seed_dir.join("diayn").join(CHECKPOINT_FILE),
+            discriminators: discs,
+            spec: self.settings.profile.clone(),
+        };
+        if learner::profile::finished(dir, &input)? {
+            eprintln!("pipeline: seed {seed} profile: done, reused");
+            return Ok(());
+        }
+        move_aside(dir)?;
+        eprintln!("pipeline: seed {seed} profile: scoring {} lines", input.spec.pairs);
+        learner::profile::run(&input, dir)
+    }
+}
+
+pub fn seed_dir(root: &Path, seed: u64) -> PathBuf {
+    root.join(format!("seed{seed}"))
+}
+
+/// A path as a TOML string literal, for `--set`.
+fn toml_string(path: &Path) -> String {
+    toml::Value::String(path.display().to_string()).to_string()
+}
+
+/// Whether `dir` holds a finished run of `config`. A finished run of another config is an error
+/// (it is the user's data); an unfinished one is moved aside.
+fn finished(dir: &Path, config: &Config) -> Result<bool> {
+    if !dir.exists() {
+        return Ok(false);
+    }
+    if !dir.join(SUMMARY_FILE).exists() {
+        move_aside(dir)?;
+        return Ok(false);
+    }
+    let found = Config::load(&dir.join(CONFIG_FILE), &[])?;
+    let (want, have) = (comparable(config), comparable(&found));
+    if want != have {
+        let (w, h) = (want.to_toml(), have.to_toml());
+        let diff = w.lines().zip(h.lines()).find(|(a, b)| a != b).map(|(a, b)| format!(" (wants `{a}`, has `{b}`)"));
+        bail!(
+            "{}: finished with a different config{}; move it away or use another --run-dir",
+            dir.display(),
+            diff.unwrap_or_default()
+        );
+    }
+    Ok(true)
+}
+
+/// What must match for a finished run to be reused: not the thread count (results do not depend
+/// on it) nor the skill assignment the run filled in itself.
+fn comparable(config: &Config) -> Config {
+    let mut c = config.clone();
+    c.train.threads = 1;
+    c.finetune.assignment.clear();
+    c
+}
+
+/// Renames an unfinished stage directory to `<name>.incomplete-<unix time>`.
+fn move_aside(dir: &Path) -> Result<()> {
+    if !dir.exists() {
+        return Ok(());
+    }
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let aside = dir.with_file_name(format!("{name}.incomplete-{secs}"));
+    std::fs::rename(dir, &aside).with_context(|| format!("{}: cannot move aside", dir.display()))?;
+    eprintln!("pipeline: moved unfinished {} to {}", dir.display(), aside.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(text: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("pipeline-unit-{}-{}", std::process::id(), text.len()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("p.toml");
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    const BASE: &str = "seed = 0\n[env]\nkind = \"half_cheetah\"\n[train]\nepochs = 10\n";
+
+    #[test]
+    fn stage_configs_chain_the_checkpoints() {
+        let text = format!(
+            "{BASE}[pipeline]\nseeds = [4]\ncurriculum_widths = [20, 300]\nswitch_epochs = [3, 6]\n\
+             finetune_agents = [\"retrain\"]\nherf_agents = []\n[pipeline.epochs]\nfinetune = 2\n\
+             [pipeline.set]\nretrain = [\"train.eval_every=5\"]\n"
+        );
+        let p = Pipeline::load(&write(&text), None).unwrap();
+        let names: Vec<String> = p.stages().into_iter().map(|s| s.name).collect();
+        assert_eq!(names, ["diayn", "distill", "profile", "retrain", "curriculum", "distilled", "finetune_retrain"]);
+        let root = Path::new("out");
+        let config = |name: &str| {
+            let stage = p.stages().into_iter().find(|s| s.name == name).unwrap();
+            p.stage_config(root, 4, &stage).unwrap()
+        };
+        let original = PathBuf::from("out/seed4/diayn/checkpoint.ckpt");
+        let c = config("curriculum");
+        assert_eq!(c.seed, 4);
+        assert_eq!(
+            c.curriculum.discriminators,
+            [
+                PathBuf::from("out/seed4/distill/student_w20.ckpt"),
+                PathBuf::from("out/seed4/distill/student_w300.ckpt"),
+                original.clone()
+            ]
+        );
+        assert_eq!(c.curriculum.switch_epochs, [3, 6]);
+        assert_eq!((c.sac.alpha, c.train.epochs), (1.0, 10));
+        let d = config("distilled");
+        assert_eq!(d.curriculum.discriminators, [PathBuf::from("out/seed4/distill/student_w20.ckpt")]);
+        assert!(d.curriculum.switch_epochs.is_empty());
+        assert_eq!(d.retrain.discriminator.as_ref(), Some(&original));
+        assert_eq!(config("retrain").train.eval_every, 5);
+        let f = config("finetune_retrain");
+        assert_eq!(f.finetune.policy, Some(PathBuf::from("out/seed4/retrain/checkpoint.ckpt")));
+        assert_eq!((f.train.epochs, f.task.as_str(), f.sac.alpha), (2, "env", 1.0));
+        assert_eq!(config("diayn").sac.alpha, 0.1);
+    }
+
+    #[test]
+    fn bad_pipelines_are_one_line_errors() {
+        let cases = [
+            ("", "no [pipeline] section"),
+            ("[pipeline]\nseeds = [0]\nswitch_epochs = []\n", "pipeline.switch_epochs needs one entry per curriculum width (1), not 0"),
+            ("[pipeline]\nseeds = [0]\nswitch_epochs = [2]\ncurriculum_widths = [30]\n", "width 30 is not one of distill.widths [20, 300]"),
+            ("[pipeline]\nseeds = [0]\nswitch_epochs = [2]\nherf_agents = [\"sac\"]\n", "agent sac is not one of"),
+            ("[pipeline]\nseeds = [0]\nswitch_epochs = [2]\nswitch = 3\n", "pipeline.switch: unknown field `switch`"),
+            ("[pipeline]\nseeds = [0]\nswitch_epochs = [20]\n", "stage curriculum: "),
+        ];
+        for (extra, want) in cases {
+            let err = Pipeline::load(&write(&format!("{BASE}{extra}")), None).err().unwrap().to_string();
+            assert!(err.contains(want), "{err}");
+            assert!(!err.contains('\n'), "{err}");
+        }
+    }
+}

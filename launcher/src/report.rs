@@ -1,0 +1,524 @@
+//! `DIR/report.md` of a pipeline: the thesis's tables from each stage's final validation, and
+//! SVG plots next to it. Stages not (yet) run show as "—", so a report can be written at any time.
+//!
+//! Every headline is a validation return on the ORIGINAL discriminator (the sum over an episode
+//! of log q(z|s) − log p(z), mean over skills), so DIAYN, retrained, curriculum and distilled-only
+//! agents are compared on one scale, as in the thesis's Figures 12.4 and 12.5.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use plotters::prelude::*;
+use serde_json::{Map, Value};
+
+use crate::pipeline::{Pipeline, seed_dir};
+
+type Row = Map<String, Value>;
+
+/// The per-epoch metrics of a run directory (none if it has not written any).
+pub fn read_metrics(dir: &Path) -> Result<Vec<Row>> {
+    let path = dir.join(learner::run::METRICS_FILE);
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
+    text.lines()
+        .enumerate()
+        .map(|(i, l)| match serde_json::from_str(l) {
+            Ok(Value::Object(m)) => Ok(m),
+            _ => anyhow::bail!("{}: line {} is not a JSON object", path.display(), i + 1),
+        })
+        .collect()
+}
+
+/// The last value of `key` in a run's metrics.
+fn last(rows: &[Row], key: &str) -> Option<f64> {
+    rows.iter().rev().find_map(|r| r.get(key)?.as_f64())
+}
+
+/// (epoch, value) of every row that has `key`.
+fn curve(rows: &[Row], key: &str) -> Vec<(f64, f64)> {
+    rows.iter().filter_map(|r| Some((r.get("epoch")?.as_f64()?, r.get(key)?.as_f64()?))).collect()
+}
+
+/// The final numbers of one seed.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SeedResults {
+    pub seed: u64,
+    pub diayn: Option<f64>,
+    pub retrained: Option<f64>,
+    pub curriculum: Option<f64>,
+    /// The distilled-only agent on the original discriminator, and on its own student.
+    pub distilled_original: Option<f64>,
+    pub distilled_score: Option<f64>,
+    /// (width, validation accuracy, agreement with the teacher).
+    pub students: Vec<(usize, Option<f64>, Option<f64>)>,
+    /// (agent, first validation, final validation) of each fine-tuning stage.
+    pub finetune: Vec<(String, Option<f64>, Option<f64>)>,
+    /// (agent, class → final mean return) of each HERF stage.
+    pub herf: Vec<(String, BTreeMap<String, f64>)>,
+}
+
+fn pct(from: Option<f64>, to: Option<f64>) -> Option<f64> {
+    match (from, to) {
+        (Some(a), Some(b)) if a != 0.0 => Some(100.0 * (b - a) / a.abs()),
+        _ => None,
+    }
+}
+
+fn cell(v: Option<f64>) -> String {
+    v.map_or("—".into(), |v| format!("{v:.1}"))
+}
+
+fn mean(vals: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let v: Vec<f64> = vals.flatten().collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// HERF class means of a run's last validation.
+pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
+    let mut sums: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    for (key, v) in row {
+        let (Some(task), Some(v)) = (key.strip_prefix("eval/herf/"), v.as_f64()) else { continue };
+        if let Some(class) = common::tasks::herf_class(task) {
+            let e = sums.entry(class.to_string()).or_default();
+            *e = (e.0 + v, e.1 + 1);
+        }
+    }
+    sums.into_iter().map(|(k, (s, n))| (k, s / n as f64)).collect()
+}
+
+/// The report's tables (markdown) from the seeds' final numbers.
+pub fn tables(seeds: &[SeedResults]) -> String {
+    let mut out = String::new();
+    let avg = |f: &dyn Fn(&SeedResults) -> Option<f64>| mean(seeds.iter().map(f));
+    out.push_str("## Retraining on the original discriminator (thesis Fig. 12.4 / 12.7)\n\n");
+    out.push_str("| seed | DIAYN | discriminator-retrained | curriculum | increase (curriculum vs retrained) |\n");
+    out.push_str("|---|---|---|---|---|\n");
+    for s in seeds {
+        let inc = pct(s.retrained, s.curriculum);
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} |",
+            s.seed,
+            cell(s.diayn),
+            cell(s.retrained),
+            cell(s.curriculum),
+            inc.map_or("—".into(), |v| format!("{v:+.1} %"))
+        );
+    }
+    let (r, c) = (avg(&|s| s.retrained), avg(&|s| s.curriculum));
+    let _ = writeln!(
+        out,
+        "| mean | {} | {} | {} | {} |\n",
+        cell(avg(&|s| s.diayn)),
+        cell(r),
+        cell(c),
+        pct(r, c).map_or("—".into(), |v| format!("{v:+.1} %"))
+    );
+    out.push_str("## Distilled-only vs curriculum (thesis Fig. 12.5)\n\n");
+    out.push_str("| seed | distilled only (original disc.) | curriculum (original disc.) | increase | distilled score (own student) |\n");
+    out.push_str("|---|---|---|---|---|\n");
+    for s in seeds {
+        let inc = pct(s.distilled_original, s.curriculum);
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} |",
+            s.seed,
+            cell(s.distilled_original),
+            cell(s.curriculum),
+            inc.map_or("—".into(), |v| format!("{v:+.1} %")),
+            cell(s.distilled_score)
+        );
+    }
+    out.push('\n');
+    out.push_str("## Distillation: students on the DIAYN policy's validation rollouts\n\n");
+    out.push_str("| seed | width | accuracy (executed skill) | agreement with teacher |\n|---|---|---|---|\n");
+    let frac = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.3}"));
+    for s in seeds {
+        for (w, acc, agree) in &s.students {
+            let _ = writeln!(out, "| {} | {w} | {} | {} |", s.seed, frac(*acc), frac(*agree));
+        }
+    }
+    out.push('\n');
+    if seeds.iter().any(|s| !s.finetune.is_empty()) {
+        out.push_str("## Fine-tuning on the task (best skill, fresh Q/V)\n\n");
+        out.push_str("| seed | pre-trained agent | first validation | final validation |\n|---|---|---|---|\n");
+        for s in seeds {
+            for (agent, first, fin) in &s.finetune {
+                let _ = writeln!(out, "| {} | {agent} | {} | {} |", s.seed, cell(*first), cell(*fin));
+            }
+        }
+        out.push('\n');
+    }
+    if seeds.iter().any(|s| !s.herf.is_empty()) {
+        let classes: Vec<String> = {
+            let mut c: Vec<String> = seeds.iter().flat_map(|s| s.herf.iter().flat_map(|h| h.1.keys().cloned())).collect();
+            c.sort();
+            c.dedup();
+            c
+        };
+        out.push_str("## HERF: final mean return per task class\n\n");
+        let _ = writeln!(out, "| seed | agent | {} |", classes.join(" | "));
+        let _ = writeln!(out, "|---|---|{}", "---|".repeat(classes.len()));
+        for s in seeds {
+            for (agent, by_class) in &s.herf {
+                let vals: Vec<String> = classes.iter().map(|c| cell(by_class.get(c).copied())).collect();
+                let _ = writeln!(out, "| {} | {agent} | {} |", s.seed, vals.join(" | "));
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Every stage's metrics of one seed, by stage name.
+fn load_seed(root: &Path, seed: u64, pipeline: &Pipeline) -> Result<BTreeMap<String, Vec<Row>>> {
+    let mut out = BTreeMap::new();
+    for stage in pipeline.stages() {
+        let rows = read_metrics(&seed_dir(root, seed).join(&stage.name))?;
+        out.insert(stage.name, rows);
+    }
+    Ok(out)
+}
+
+fn results(seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeline: &Pipeline) -> SeedResults {
+    let rows = |name: &str| runs.get(name).map(Vec::as_slice).unwrap_or(&[]);
+    let widths = &pipeline.base_config.distill.widths;
+    let s = &pipeline.settings;
+    SeedResults {
+        seed,
+        diayn: last(rows("diayn"), "eval/return"),
+        retrained: last(rows("retrain"), "eval/return"),
+        curriculum: last(rows("curriculum"), "eval/original_return"),
+        distilled_original: last(rows("distilled"), "eval/original_return"),
+        distilled_score: last(rows("distilled"), "eval/return"),
+        students: widths
+            .iter()
+            .map(|w| {
+                let d = rows("distill");
+                (*w, last(d, &format!("eval/students/w{w}/accuracy")), last(d, &format!("eval/students/w{w}/agreement")))
+            })
+            .collect(),
+        finetune: s
+            .finetune_agents
+            .iter()
+            .map(|a| {
+                let r = rows(&format!("finetune_{a}"));
+                let first = r.iter().find_map(|m| m.get("eval/return")?.as_f64());
+                (a.clone(), first, last(r, "eval/return"))
+            })
+            .filter(|(_, first, _)| first.is_some())
+            .collect(),
+        herf: s
+            .herf_agents
+            .iter()
+            .filter_map(|a| {
+                let r = rows(&format!("herf_{a}"));
+                let row = r.iter().rev().find(|m| m.contains_key("eval/return"))?;
+                Some((a.clone(), herf_classes(row)))
+            })
+            .collect(),
+    }
+}
+
+/// Writes `ROOT/report.md` and its plots; returns the report's path.
+pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
+    let seeds = &pipeline.settings.seeds;
+    let runs: Vec<BTreeMap<String, Vec<Row>>> =
+        seeds.iter().map(|&s| load_seed(root, s, pipeline)).collect::<Result<_>>()?;
+    let per_seed: Vec<SeedResults> = seeds.iter().zip(&runs).map(|(&s, r)| results(s, r, pipeline)).collect();
+    let mut md = String::from("# Pipeline report\n\n");
+    let _ = writeln!(
+        md,
+        "Config: `{}` · env {} · seeds {:?} · generated by `launcher pipeline`.\n",
+        pipeline.path.display(),
+        pipeline.base_config.env.kind.name(),
+        seeds
+    );
+    md.push_str(&stage_table(root, seeds, pipeline));
+    md.push_str(&tables(&per_seed));
+    md.push_str("## Plots\n\n");
+    for (file, caption) in plots(root, seeds, &runs, pipeline)? {
+        let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
+    }
+    let path = root.join("report.md");
+    common::checkpoint::write_atomic(&path, md.as_bytes())?;
+    Ok(path)
+}
+
+/// Which stages ran, for how long.
+fn stage_table(root: &Path, seeds: &[u64], pipeline: &Pipeline) -> String {
+    let mut out = String::from("## Stages\n\n| seed | stage | epochs | env steps | wall (min) |\n|---|---|---|---|---|\n");
+    for &seed in seeds {
+        for stage in pipeline.stages().iter().filter(|s| s.kind != "profile") {
+            let rows = read_metrics(&seed_dir(root, seed).join(&stage.name)).unwrap_or_default();
+            let Some(lastrow) = rows.last() else { continue };
+            let get = |k: &str| lastrow.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+            let _ = writeln!(
+                out,
+                "| {seed} | {} | {} | {} | {:.1} |",
+                stage.name,
+                get("epoch"),
+                get("env_steps"),
+                get("time/wall_s") / 60.0
+            );
+        }
+    }
+    out.push('\n');
+    out
+}
+
+/// One labelled quantity over seeds: a curve per seed.
+struct Series {
+    label: String,
+    per_seed: Vec<Vec<(f64, f64)>>,
+}
+
+/// Mean over seeds at each x every seed has, with the min and max.
+fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64, f64)> {
+    let mut at: BTreeMap<i64, Vec<f64>> = BTreeMap::new();
+    for c in per_seed.iter().filter(|c| !c.is_empty()) {
+        for &(x, y) in c {
+            at.entry(x.round() as i64).or_default().push(y);
+        }
+    }
+    let n = per_seed.iter().filter(|c| !c.is_empty()).count();
+    at.into_iter()
+        .filter(|(_, ys)| ys.len() == n)
+        .map(|(x, ys)| {
+            let m = ys.iter().sum::<f64>() / ys.len() as f64;
+            let lo = ys.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (x as f64, m, lo, hi)
+        })
+        .collect()
+}
+
+/// A panel of mean lines with shaded min/max envelopes; returns false if there was nothing to draw.
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, title: &str, x_desc: &str, series: &[Series]) -> Result<bool>
+where
+    DB::ErrorType: 'static,
+{
+    let env: Vec<(String, Vec<(f64, f64, f64, f64)>)> =
+        series.iter().map(|s| (s.label.clone(), envelope(&s.per_seed))).filter(|(_, e)| !e.is_empty()).collect();
+    if env.is_empty() {
+        return Ok(false);
+    }
+    let pts = env.iter().flat_map(|(_, e)| e.iter());
+    let (x0, x1, y0, y1) = pts.fold((f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+        (a.0.min(p.0), a.1.max(p.0), a.2.min(p.2), a.3.max(p.3))
+    });
+    let pad = ((y1 - y0) * 0.05).max(1e-6);
+    let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
+    let mut chart = ChartBuilder::on(area)
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .caption(title, ("sans-serif", 16))
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    chart.configure_mesh().x_desc(x_desc).draw().map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    for (i, (label, e)) in env.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        let band: Vec<(f64, f64)> =
+            e.iter().map(|p| (p.0, p.3)).chain(e.iter().rev().map(|p| (p.0, p.2))).collect();
+        chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.15).filled()))).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+        chart
+            .draw_series(LineSeries::new(e.iter().map(|p| (p.0, p.1)), color.stroke_width(2)))
+            .map_err(|e| anyhow::anyhow!("plot: {e}"))?
+            .label(label.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    Ok(true)
+}
+
+/// Draws `panels` (title, series) into one SVG, one panel per row; returns whether any was drawn.
+fn svg(path: &Path, title: &str, x_desc: &str, panels: &[(String, Vec<Series>)]) -> Result<bool> {
+    let root = SVGBackend::new(path, (900, 40 + 320 * panels.len().max(1) as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    let root = root.titled(title, ("sans-serif", 20)).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    let mut any = false;
+    for (area, (t, series)) in root.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
+        any |= draw_panel(area, t, x_desc, series)?;
+    }
+    root.present().with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(any)
+}
+
+/// Every plot of the report that has data: (file name, caption).
+fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pipeline) -> Result<Vec<(String, String)>> {
+    let curves = |stage: &str, key: &str| -> Vec<Vec<(f64, f64)>> {
+        runs.iter().map(|r| r.get(stage).map(|rows| curve(rows, key)).unwrap_or_default()).collect()
+    };
+    let series = |label: &str, stage: &str, key: &str| Series { label: label.into(), per_seed: curves(stage, key) };
+    let seeds_note = format!("seeds {seeds:?}; line = mean, band = min..max over seeds");
+    let mut out = Vec::new();
+    let mut emit = |file: &str, caption: String, title: &str, x: &str, panels: Vec<(String, Vec<Series>)>| -> Result<()> {
+        let path = root.join(file);
+        if svg(&path, title, x, &panels)? {
+            out.push((file.to_string(), caption));
+        } else {
+            let _ = std::fs::remove_file(&path);
+        }
+        Ok(())
+    };
+    emit(
+        "validation.svg",
+        format!("Validation return on the original discriminator (Fig. 12.3/12.6), {seeds_note}"),
+        "validation return on the original discriminator",
+        "epoch",
+        vec![(
+            "sum of log q(z|s) - log p(z), mean over skills".into(),
+            vec![
+                series("DIAYN", "diayn", "eval/return"),
+                series("retrained", "retrain", "eval/return"),
+                series("curriculum", "curriculum", "eval/original_return"),
+                series("distilled only", "distilled", "eval/original_return"),
+            ],
+        )],
+    )?;
+    let widths = &pipeline.base_config.distill.widths;
+    emit(
+        "distill.svg",
+        format!("Distillation: student accuracy and agreement with the teacher, {seeds_note}"),
+        "distillation",
+        "epoch",
+        vec![
+            ("validation accuracy".into(), widths.iter().map(|w| series(&format!("w{w}"), "distill", &format!("eval/students/w{w}/accuracy"))).collect()),
+            ("validation agreement with the teacher".into(), widths.iter().map(|w| series(&format!("w{w}"), "distill", &format!("eval/students/w{w}/agreement"))).collect()),
+        ],
+    )?;
+    // Per-skill reward over epochs (Fig. 12.1), first seed: one curve per skill.
+    let per_skill = |stage: &str, key: &str| -> Vec<Series> {
+        let rows = runs.first().and_then(|r| r.get(stage)).map(Vec::as_slice).unwrap_or(&[]);
+        let skills = rows.iter().rev().find_map(|m| m.get(key)?.as_array().map(Vec::len)).unwrap_or(0);
+        (0..skills)
+            .map(|z| Series {
+                label: format!("skill {z}"),
+                per_seed: vec![rows
+                    .iter()
+                    .filter_map(|m| Some((m.get("epoch")?.as_f64()?, m.get(key)?.as_array()?.get(z)?.as_f64()?)))
+                    .collect()],
+            })
+            .collect()
+    };
+    emit(
+        "skills.svg",
+        format!("Per-skill validation reward on the original discriminator (Fig. 12.1), seed {}", seeds[0]),
+        "per-skill reward",
+        "epoch",
+        vec![
+            ("DIAYN".into(), per_skill("diayn", "eval/disc_return_per_skill")),
+            ("curriculum".into(), per_skill("curriculum", "eval/original_return_per_skill")),
+        ],
+    )?;
+    let profile_path = seed_dir(root, seeds[0]).join("profile").join(learner::profile::CSV_FILE);
+    if let Ok(text) = std::fs::read_to_string(&profile_path) {
+        let p = learner::profile::Profile::from_csv(&text, &profile_path)?;
+        let band = |k: usize, sign: f64| -> Vec<(f64, f64)> {
+            p.distance.iter().zip(&p.mean[k]).zip(&p.std[k]).map(|((d, m), s)| (*d, m + sign * s)).collect()
+        };
+        // Mean ± std as the envelope: three "seeds" (mean−std, mean, mean+std) give the band.
+        let series: Vec<Series> = (0..p.names.len())
+            .map(|k| Series { label: p.names[k].clone(), per_seed: vec![band(k, -1.0), band(k, 0.0), band(k, 1.0)] })
+            .collect();
+        emit(
+            "profile.svg",
+            format!("Reward profiles (Fig. 12.2), seed {}: mean ± std over {} lines", seeds[0], pipeline.settings.profile.pairs),
+            "reward along lines from random initial states to high-reward states",
+            "% of the distance to the goal left",
+            vec![("clamp(log q(z_goal|x), -8) - log p(z)".into(), series)],
+        )?;
+    }
+    let s = &pipeline.settings;
+    emit(
+        "finetune.svg",
+        format!("Fine-tuning on task {} by pre-trained agent, {seeds_note}", s.finetune_task),
+        "fine-tuning",
+        "epoch",
+        vec![(
+            format!("validation return on {}", s.finetune_task),
+            s.finetune_agents.iter().map(|a| series(a, &format!("finetune_{a}"), "eval/return")).collect(),
+        )],
+    )?;
+    let classes = ["run forward", "run backward", "flip forward", "flip backward", "stand", "hop"];
+    let herf_class_curve = |stage: &str, class: &str| -> Vec<Vec<(f64, f64)>> {
+        runs.iter()
+            .map(|r| {
+                r.get(stage)
+                    .map(|rows| {
+                        rows.iter()
+                            .filter(|m| m.contains_key("eval/return"))
+                            .filter_map(|m| Some((m.get("epoch")?.as_f64()?, *herf_classes(m).get(class)?)))
+                            .collect()
+                    })
+                    .unwrap_or_default()
+            })
+            .collect()
+    };
+    emit(
+        "herf.svg",
+        format!("HERF benchmark per task class (Fig. 12.8-12.14), {seeds_note}"),
+        "HERF: mean validation return of the class's tasks",
+        "epoch",
+        classes
+            .iter()
+            .map(|c| {
+                let series = s.herf_agents.iter().map(|a| Series { label: a.clone(), per_seed: herf_class_curve(&format!("herf_{a}"), c) });
+                (c.to_string(), series.collect())
+            })
+            .collect(),
+    )?;
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_from_fixed_numbers() {
+        let seeds = [
+            SeedResults {
+                seed: 0,
+                diayn: Some(3806.0),
+                retrained: Some(2000.0),
+                curriculum: Some(2500.0),
+                distilled_original: Some(1000.0),
+                distilled_score: Some(150.0),
+                students: vec![(20, Some(0.5), Some(0.625))],
+                finetune: vec![("retrain".into(), Some(-10.0), Some(120.0))],
+                herf: vec![("diayn".into(), BTreeMap::from([("hop".into(), 7.3)]))],
+            },
+            SeedResults { seed: 1, diayn: Some(3000.0), retrained: Some(-500.0), curriculum: Some(500.0), ..Default::default() },
+        ];
+        let t = tables(&seeds);
+        assert!(t.contains("| 0 | 3806.0 | 2000.0 | 2500.0 | +25.0 % |\n"), "{t}");
+        assert!(t.contains("| 1 | 3000.0 | -500.0 | 500.0 | +200.0 % |\n"), "{t}");
+        assert!(t.contains("| mean | 3403.0 | 750.0 | 1500.0 | +100.0 % |\n"), "{t}");
+        assert!(t.contains("| 0 | 1000.0 | 2500.0 | +150.0 % | 150.0 |\n"), "{t}");
+        assert!(t.contains("| 1 | — | 500.0 | — | — |\n"), "{t}");
+        assert!(t.contains("| 0 | 20 | 0.500 | 0.625 |\n"), "{t}");
+        assert!(t.contains("| 0 | retrain | -10.0 | 120.0 |\n"), "{t}");
+        assert!(t.contains("| seed | agent | hop |\n|---|---|---|\n| 0 | diayn | 7.3 |\n"), "{t}");
+    }
+
+    #[test]
+    fn herf_classes_average_their_tasks() {
+        let row: Row = serde_json::from_str(r#"{"eval/herf/run+2": 1.0, "eval/herf/run+4": 3.0, "eval/herf/hop-60": -1.0, "eval/return": 9}"#).unwrap();
+        let c = herf_classes(&row);
+        assert_eq!(c, BTreeMap::from([("run forward".to_string(), 2.0), ("hop".to_string(), -1.0)]));
+    }
+
+    #[test]
+    fn envelopes_keep_the_epochs_every_seed_has() {
+        let e = envelope(&[vec![(1.0, 2.0), (2.0, 4.0)], vec![(1.0, 6.0)], vec![]]);
+        assert_eq!(e, [(1.0, 4.0, 2.0, 6.0)]);
+    }
+}

@@ -1,0 +1,252 @@
+//! Reward profiles (thesis Figure 12.2): how each discriminator's reward rises along straight
+//! lines in observation space from random initial states to high-reward states. High-reward
+//! states are the `high_per_skill` observations of each skill's deterministic rollout of the
+//! DIAYN policy that the original discriminator scores highest; each line is rewarded for the
+//! goal's skill: clamp(log q(z_goal|x), log_q_min) − log p(z) at `points` evenly spaced x.
+//! A flatter, earlier-rising profile is a reward that is easier to climb.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use common::checkpoint::write_atomic;
+use common::config::Config;
+use common::env::Env;
+use common::nn::Cache;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use crate::diayn::Discriminator;
+use crate::eval::{EvalSpec, evaluate};
+
+pub const CSV_FILE: &str = "profile.csv";
+pub const JSON_FILE: &str = "profile.json";
+
+/// Sizes of the profile (the thesis's values by default).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProfileSpec {
+    pub random_states: usize,
+    pub high_per_skill: usize,
+    pub pairs: usize,
+    pub points: usize,
+}
+
+impl Default for ProfileSpec {
+    fn default() -> Self {
+        ProfileSpec { random_states: 1000, high_per_skill: 5, pairs: 1000, points: 100 }
+    }
+}
+
+/// Everything a profile is computed from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ProfileInput {
+    /// The DIAYN run's config (env, policy shape, skills, log q clamp, seed).
+    pub config: Config,
+    /// Checkpoint whose policy finds the high-reward states.
+    pub policy: PathBuf,
+    /// (name, checkpoint) per discriminator; the first is the original and picks the goals.
+    pub discriminators: Vec<(String, PathBuf)>,
+    pub spec: ProfileSpec,
+}
+
+impl ProfileInput {
+    fn describe(&self) -> serde_json::Value {
+        json!({
+            "config": self.config.to_toml(),
+            "policy": self.policy,
+            "discriminators": self.discriminators,
+            "spec": self.spec,
+        })
+    }
+}
+
+/// Mean and std of each discriminator's reward at each point, over all lines.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Profile {
+    pub names: Vec<String>,
+    /// Percent of the start-to-goal distance still to go at each point (100 … 0).
+    pub distance: Vec<f64>,
+    /// [disc][point]
+    pub mean: Vec<Vec<f64>>,
+    pub std: Vec<Vec<f64>>,
+}
+
+/// `points` evenly spaced observations from `start` to `goal` (both included), appended to `out`
+/// column-major (one observation after the other).
+pub fn line_points(start: &[f32], goal: &[f32], points: usize, out: &mut Vec<f32>) {
+    for k in 0..points {
+        let t = if points > 1 { k as f32 / (points - 1) as f32 } else { 1.0 };
+        out.extend(start.iter().zip(goal).map(|(s, g)| s + (g - s) * t));
+    }
+}
+
+/// Percent of the distance to the goal left at point k of `points`.
+pub fn distance_left(k: usize, points: usize) -> f64 {
+    if points > 1 { 100.0 * (1.0 - k as f64 / (points - 1) as f64) } else { 0.0 }
+}
+
+/// Indices of the `n` largest values (ties to the earlier index), largest first.
+fn top_n(values: &[f32], n: usize) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..values.len()).collect();
+    idx.sort_by(|&a, &b| values[b].total_cmp(&values[a]).then(a.cmp(&b)));
+    idx.truncate(n);
+    idx
+}
+
+pub fn compute(input: &ProfileInput) -> Result<Profile> {
+    let (config, spec) = (&input.config, &input.spec);
+    anyhow::ensure!(spec.random_states > 0 && spec.high_per_skill > 0 && spec.pairs > 0 && spec.points > 1,
+        "profile: random_states, high_per_skill and pairs must be positive and points at least 2");
+    let discs: Vec<Discriminator> = input
+        .discriminators
+        .iter()
+        .map(|(_, path)| crate::checkpoint::load_discriminator(path, config))
+        .collect::<Result<_>>()?;
+    let params = crate::checkpoint::load_policy(&input.policy, config)?;
+    let o = common::env::obs_dim(&config.env);
+    let policy = common::policy::PolicyShape::new(
+        o,
+        config.num_skills(),
+        common::env::act_dim(config.env.kind),
+        &config.sac.hidden,
+        config.sac.components,
+    );
+    let seed = config.seed ^ 0x9E0F_11E5;
+    let mut starts = Vec::with_capacity(spec.random_states * o);
+    let mut obs = vec![0.0f64; o];
+    let mut env = Env::new(&config.env)?;
+    for i in 0..spec.random_states {
+        env.seed(seed.wrapping_add(i as u64));
+        env.reset(&mut obs);
+        starts.extend(obs.iter().map(|&v| v as f32));
+    }
+    // High-reward states: each skill's best-scored observations on the original discriminator.
+    let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
+    let rollouts = EvalSpec { skills: &skills, tasks: &[], discs: &[], episodes: 1, record: true };
+    let visited = evaluate(config, &policy, &params, &rollouts, seed)?.visited;
+    let (log_q_min, s) = (config.retrain.log_q_min(), config.num_skills());
+    let (mut cache, mut log_q) = (Cache::default(), Vec::new());
+    let mut goals: Vec<(u32, Vec<f32>)> = Vec::new();
+    for (&z, states) in skills.iter().zip(&visited) {
+        discs[0].log_probabilities(states, &mut cache, &mut log_q);
+        let scores: Vec<f32> = log_q.chunks_exact(s).map(|p| p[z as usize].max(log_q_min)).collect();
+        for i in top_n(&scores, spec.high_per_skill) {
+            goals.push((z, states[i * o..][..o].to_vec()));
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut sum, mut sum_sq) = (vec![vec![0.0f64; spec.points]; discs.len()], vec![vec![0.0f64; spec.points]; discs.len()]);
+    let mut line = Vec::with_capacity(spec.points * o);
+    for _ in 0..spec.pairs {
+        let start = &starts[rng.random_range(0..spec.random_states) * o..][..o];
+        let (z, goal) = &goals[rng.random_range(0..goals.len())];
+        line.clear();
+        line_points(start, goal, spec.points, &mut line);
+        for (k, d) in discs.iter().enumerate() {
+            d.log_probabilities(&line, &mut cache, &mut log_q);
+            for (j, p) in log_q.chunks_exact(s).enumerate() {
+                let r = (p[*z as usize].max(log_q_min) - d.log_p_z()) as f64;
+                sum[k][j] += r;
+                sum_sq[k][j] += r * r;
+            }
+        }
+    }
+    let n = spec.pairs as f64;
+    let mean: Vec<Vec<f64>> = sum.iter().map(|row| row.iter().map(|v| v / n).collect()).collect();
+    let std = sum_sq
+        .iter()
+        .zip(&mean)
+        .map(|(sq, m)| sq.iter().zip(m).map(|(q, m)| (q / n - m * m).max(0.0).sqrt()).collect())
+        .collect();
+    Ok(Profile {
+        names: input.discriminators.iter().map(|(n, _)| n.clone()).collect(),
+        distance: (0..spec.points).map(|k| distance_left(k, spec.points)).collect(),
+        mean,
+        std,
+    })
+}
+
+impl Profile {
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from("discriminator,point,distance_left_pct,mean,std\n");
+        for (k, name) in self.names.iter().enumerate() {
+            for (j, d) in self.distance.iter().enumerate() {
+                out.push_str(&format!("{name},{j},{d},{},{}\n", self.mean[k][j], self.std[k][j]));
+            }
+        }
+        out
+    }
+
+    /// Reads back what `to_csv` wrote.
+    pub fn from_csv(text: &str, path: &Path) -> Result<Profile> {
+        let mut p = Profile { names: Vec::new(), distance: Vec::new(), mean: Vec::new(), std: Vec::new() };
+        for (i, line) in text.lines().enumerate().skip(1) {
+            let bad = || format!("{}: line {}: expected discriminator,point,distance,mean,std", path.display(), i + 1);
+            let f: Vec<&str> = line.split(',').collect();
+            anyhow::ensure!(f.len() == 5, bad());
+            let num = |s: &str| s.parse::<f64>().with_context(bad);
+            if p.names.last().map(String::as_str) != Some(f[0]) {
+                p.names.push(f[0].to_string());
+                p.mean.push(Vec::new());
+                p.std.push(Vec::new());
+            }
+            if p.names.len() == 1 {
+                p.distance.push(num(f[2])?);
+            }
+            p.mean.last_mut().expect("pushed").push(num(f[3])?);
+            p.std.last_mut().expect("pushed").push(num(f[4])?);
+        }
+        Ok(p)
+    }
+}
+
+/// Whether `dir` holds the profile of exactly `input`.
+pub fn finished(dir: &Path, input: &ProfileInput) -> Result<bool> {
+    let Ok(text) = std::fs::read_to_string(dir.join(JSON_FILE)) else { return Ok(false) };
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+    Ok(doc.get("input") == Some(&input.describe()) && dir.join(CSV_FILE).exists())
+}
+
+/// Computes the profile and writes `DIR/profile.csv` and `DIR/profile.json` (inputs, wall time).
+pub fn run(input: &ProfileInput, dir: &Path) -> Result<()> {
+    let start = std::time::Instant::now();
+    let profile = compute(input)?;
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    write_atomic(&dir.join(CSV_FILE), profile.to_csv().as_bytes())?;
+    let doc = json!({ "input": input.describe(), "wall_s": start.elapsed().as_secs_f64() });
+    write_atomic(&dir.join(JSON_FILE), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_run_evenly_from_start_to_goal() {
+        let mut out = Vec::new();
+        line_points(&[0.0, 10.0], &[3.0, 4.0], 4, &mut out);
+        assert_eq!(out, [0.0, 10.0, 1.0, 8.0, 2.0, 6.0, 3.0, 4.0]);
+        let d: Vec<f64> = (0..5).map(|k| distance_left(k, 5)).collect();
+        assert_eq!(d, [100.0, 75.0, 50.0, 25.0, 0.0]);
+    }
+
+    #[test]
+    fn high_states_are_the_top_scores_ties_first_come() {
+        assert_eq!(top_n(&[1.0, 5.0, 3.0, 5.0, -8.0], 3), [1, 3, 2]);
+        assert_eq!(top_n(&[2.0], 5), [0]);
+    }
+
+    #[test]
+    fn csv_round_trips() {
+        let p = Profile {
+            names: vec!["original".into(), "w20".into()],
+            distance: vec![100.0, 0.0],
+            mean: vec![vec![-1.5, 2.0], vec![0.25, 3.0]],
+            std: vec![vec![0.5, 0.0], vec![1.0, 0.125]],
+        };
+        assert_eq!(Profile::from_csv(&p.to_csv(), Path::new("p.csv")).unwrap(), p);
+    }
+}

@@ -1,0 +1,220 @@
+//! `launcher pipeline`: every stage and mode at a tiny budget (diayn, distill, profile, retrain,
+//! a 2-stage curriculum, distilled-only, finetune, herf), the report, resuming, and refusing to
+//! reuse a stage made with another config; then the fine-tuning modes with 2 actor processes.
+
+use std::path::{Path, PathBuf};
+
+use integration_tests::launcher;
+use serde_json::Value;
+
+const TINY_PIPELINE: &str = r#"
+mode = "diayn"
+seed = 0
+[env]
+kind = "half_cheetah"
+[sac]
+hidden = [32, 32]
+batch_size = 32
+min_replay = 64
+[diayn]
+num_skills = 25
+disc_hidden = [32]
+[distill]
+widths = [8, 16]
+samples_per_skill = 8
+[train]
+epochs = 4
+steps_per_epoch = 200
+eval_every = 2
+eval_max_steps = 40
+checkpoint_every = 2
+[pipeline]
+seeds = [5]
+switch_epochs = [2]
+curriculum_widths = [8]
+finetune_agents = ["retrain", "curriculum"]
+herf_agents = ["distilled"]
+[pipeline.epochs]
+distill = 3
+finetune = 2
+herf = 2
+[pipeline.profile]
+random_states = 10
+high_per_skill = 2
+pairs = 20
+points = 5
+"#;
+
+const STAGES: [(&str, u64); 9] = [
+    ("diayn", 800),
+    ("distill", 600),
+    ("retrain", 800),
+    ("curriculum", 800),
+    ("distilled", 800),
+    ("finetune_retrain", 400),
+    ("finetune_curriculum", 400),
+    ("herf_distilled", 400),
+    ("profile", 0),
+];
+
+fn scratch() -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pipeline-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn last_metrics(dir: &Path) -> Value {
+    let text = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    serde_json::from_str(text.lines().last().unwrap()).unwrap()
+}
+
+fn pipeline(config: &Path, dir: &Path) -> (bool, String) {
+    let out = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
+    (out.status.success(), String::from_utf8(out.stderr).unwrap())
+}
+
+#[test]
+fn pipeline_runs_every_stage_resumes_and_reports() {
+    let root = scratch();
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, TINY_PIPELINE).unwrap();
+    let dir = root.join("p");
+    let (ok, stderr) = pipeline(&config, &dir);
+    assert!(ok, "{stderr}");
+    let seed = dir.join("seed5");
+    for (stage, transitions) in STAGES.iter().filter(|(_, t)| *t > 0) {
+        let s = json(&seed.join(stage).join("summary.json"));
+        assert_eq!(s["transitions_inserted"], *transitions, "{stage}");
+        assert_eq!(s["dropped"], 0, "{stage}");
+    }
+    // Distillation: 25 skills × 8 samples before the first student step, then one per transition.
+    assert_eq!(json(&seed.join("distill/summary.json"))["updates"], 600 - 200 + 1);
+    let d = last_metrics(&seed.join("distill"));
+    for w in [8, 16] {
+        let acc = d[format!("eval/students/w{w}/accuracy")].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&acc), "{acc}");
+    }
+    assert!(seed.join("distill/student_w8.ckpt").exists() && seed.join("distill/student_w16.ckpt").exists());
+    // The curriculum switched to the original after epoch 2 and was scored on it throughout.
+    let c = std::fs::read_to_string(seed.join("curriculum/metrics.jsonl")).unwrap();
+    let rows: Vec<Value> = c.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows[1]["curriculum/switched_to"], 1);
+    assert_eq!((rows[1]["eval/stage"].clone(), rows[3]["eval/stage"].clone()), (0.into(), 1.into()));
+    assert_eq!(rows[3]["eval/return"], rows[3]["eval/original_return"], "stage 1 is the original");
+    assert_eq!(last_metrics(&seed.join("distilled"))["eval/stage"], 0);
+    // Fine-tuning trains the best-scored skill; HERF gives each of its 25 tasks its own skill.
+    let scores = json(&seed.join("finetune_retrain/skill_scores.json"));
+    let row: Vec<f64> = scores["scores"][0].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let best = (0..row.len()).fold(0, |b, z| if row[z] > row[b] { z } else { b });
+    assert_eq!(scores["assignment"][0]["skill"], best);
+    let herf = json(&seed.join("herf_distilled/skill_scores.json"));
+    let mut skills: Vec<u64> = herf["assignment"].as_array().unwrap().iter().map(|a| a["skill"].as_u64().unwrap()).collect();
+    skills.sort_unstable();
+    skills.dedup();
+    assert_eq!(skills.len(), 25);
+    assert_eq!(last_metrics(&seed.join("herf_distilled")).as_object().unwrap().keys().filter(|k| k.starts_with("eval/herf/")).count(), 25);
+    // Reward profiles: a row per discriminator (original + 2 students) and point.
+    let csv = std::fs::read_to_string(seed.join("profile/profile.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3 * 5);
+    assert!(csv.lines().nth(1).unwrap().starts_with("original,0,100,"));
+    // The report has every table and its plots.
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    for heading in ["## Retraining on the original discriminator", "## Distilled-only vs curriculum", "## Distillation", "## Fine-tuning", "## HERF"] {
+        assert!(report.contains(heading), "{heading}\n{report}");
+    }
+    for svg in ["validation.svg", "distill.svg", "skills.svg", "profile.svg", "finetune.svg", "herf.svg"] {
+        assert!(report.contains(&format!("]({svg})")), "{svg}");
+        assert!(std::fs::read_to_string(dir.join(svg)).unwrap().starts_with("<svg"), "{svg}");
+    }
+    let retrain = last_metrics(&seed.join("retrain"))["eval/return"].as_f64().unwrap();
+    assert!(report.contains(&format!("| {retrain:.1} |")), "{report}");
+
+    // A second run reuses everything.
+    let before = std::fs::read_to_string(seed.join("retrain/metrics.jsonl")).unwrap();
+    let (ok, stderr) = pipeline(&config, &dir);
+    assert!(ok, "{stderr}");
+    assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
+    assert_eq!(std::fs::read_to_string(seed.join("retrain/metrics.jsonl")).unwrap(), before);
+
+    // An unfinished stage is moved aside and run again; nothing else reruns.
+    std::fs::remove_file(seed.join("finetune_curriculum/summary.json")).unwrap();
+    let (ok, stderr) = pipeline(&config, &dir);
+    assert!(ok, "{stderr}");
+    assert_eq!(stderr.matches("done, reused").count(), STAGES.len() - 1, "{stderr}");
+    let aside: Vec<String> = std::fs::read_dir(&seed)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("finetune_curriculum.incomplete-"))
+        .collect();
+    assert_eq!(aside.len(), 1, "{aside:?}");
+    assert!(seed.join("finetune_curriculum/summary.json").exists());
+
+    // A finished stage made with another config is the user's data: refused, untouched.
+    let changed = root.join("changed.toml");
+    std::fs::write(&changed, TINY_PIPELINE.replace("finetune = 2", "finetune = 3")).unwrap();
+    let (ok, stderr) = pipeline(&changed, &dir);
+    assert!(!ok);
+    let line = stderr.lines().last().unwrap();
+    assert_eq!(
+        line,
+        format!(
+            "error: {}: finished with a different config (wants `epochs = 3`, has `epochs = 2`); move it away or use another --run-dir",
+            seed.join("finetune_retrain").display()
+        )
+    );
+    assert!(seed.join("finetune_retrain/summary.json").exists());
+
+    // The fine-tuning modes with 2 actor processes: each actor acts only with assigned skills.
+    let herf_dist = root.join("herf_actors");
+    let policy = seed.join("curriculum/checkpoint.ckpt");
+    let experiment = root.join("experiment.toml");
+    std::fs::write(&experiment, TINY_PIPELINE.split("[pipeline]").next().unwrap()).unwrap();
+    let out = launcher(&[
+        "run",
+        experiment.to_str().unwrap(),
+        "--actors",
+        "2",
+        "--run-dir",
+        herf_dist.to_str().unwrap(),
+        "--set",
+        "mode=herf",
+        "--set",
+        &format!("finetune.policy={}", policy.display()),
+        "--set",
+        "train.epochs=2",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = json(&herf_dist.join("summary.json"));
+    assert_eq!(s["transitions_inserted"], 400);
+    assert_eq!(s["per_actor"].as_object().unwrap().len(), 2);
+    assert_eq!(s["dropped"], 0);
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn bad_pipeline_configs_fail_with_one_line() {
+    let root = scratch().with_extension("bad");
+    std::fs::create_dir_all(&root).unwrap();
+    let cases = [
+        (TINY_PIPELINE.replace("switch_epochs = [2]", "switch_epochs = [2, 3]"), "pipeline.switch_epochs needs one entry per curriculum width (1), not 2"),
+        (TINY_PIPELINE.replace("[pipeline]\n", ""), "pipeline: missing field `seeds`"),
+        (TINY_PIPELINE.replace("[pipeline.epochs]", "[pipeline.epochs]\nprofile = 3"), "stage kind profile is not one of"),
+        (TINY_PIPELINE.replace("mode = \"diayn\"", "mode = \"retrain\""), "a pipeline config describes the DIAYN stage"),
+    ];
+    for (text, want) in cases {
+        let config = root.join("bad.toml");
+        std::fs::write(&config, text).unwrap();
+        let dir = root.join("p");
+        let (ok, stderr) = pipeline(&config, &dir);
+        assert!(!ok);
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        assert!(stderr.contains(want), "{stderr}");
+        assert!(!dir.exists(), "a bad pipeline config creates nothing");
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}

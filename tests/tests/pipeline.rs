@@ -193,6 +193,52 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert_eq!(s["transitions_inserted"], 400);
     assert_eq!(s["per_actor"].as_object().unwrap().len(), 2);
     assert_eq!(s["dropped"], 0);
+    // Soft-label distillation with 2 actor processes.
+    let soft = root.join("soft_actors");
+    let teacher = seed.join("diayn/checkpoint.ckpt");
+    let out = launcher(&[
+        "run",
+        experiment.to_str().unwrap(),
+        "--actors",
+        "2",
+        "--run-dir",
+        soft.to_str().unwrap(),
+        "--set",
+        "mode=distill",
+        "--set",
+        "distill.labels=soft",
+        "--set",
+        &format!("distill.teacher={}", teacher.display()),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(json(&soft.join("summary.json"))["updates"], 800 - 200 + 1);
+    let loss = last_metrics(&soft)["students/w8/loss"].as_f64().unwrap();
+    assert!(loss.is_finite() && loss >= 0.0, "KL is non-negative: {loss}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn ant_pipeline_has_every_stage_but_herf() {
+    let root = scratch().with_extension("ant");
+    std::fs::create_dir_all(&root).unwrap();
+    let config = root.join("ant.toml");
+    let text = TINY_PIPELINE.replace("kind = \"half_cheetah\"", "kind = \"ant\"").replace("[train]\nepochs = 4", "[train]\nepochs = 2");
+    std::fs::write(&config, text.replace("switch_epochs = [2]", "switch_epochs = [1]")).unwrap();
+    let dir = root.join("p");
+    let (ok, stderr) = pipeline(&config, &dir);
+    assert!(ok, "{stderr}");
+    let mut stages: Vec<String> = std::fs::read_dir(dir.join("seed5"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    stages.sort();
+    let want = ["curriculum", "diayn", "distill", "distilled", "finetune_curriculum", "finetune_retrain", "profile", "retrain"];
+    assert_eq!(stages, want);
+    for stage in want.iter().filter(|s| **s != "profile") {
+        assert!(dir.join("seed5").join(stage).join("summary.json").exists(), "{stage}");
+    }
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("env ant") && !report.contains("## HERF"), "{report}");
     std::fs::remove_dir_all(&root).unwrap();
 }
 

@@ -26,7 +26,8 @@ pub enum Mode {
     /// (`distill.teacher`: its policy acts, its discriminator labels); no SAC update.
     Distill,
     /// A pre-trained policy (`finetune.policy`) fixed to its best skill on `task`, fresh Q and V,
-    /// SAC on the task reward.
+    /// SAC on the task reward. Without `finetune.policy`: a randomly initialised agent (the
+    /// thesis's baseline), task k on skill k.
     Finetune,
     /// Fine-tuning on all 25 HERF tasks at once, one (possibly cloned) skill per task.
     Herf,
@@ -156,7 +157,8 @@ pub struct SkillAssignment {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FinetuneConfig {
-    /// A learner checkpoint whose policy is loaded (DIAYN, retrain or curriculum).
+    /// A learner checkpoint whose policy is loaded (DIAYN, retrain or curriculum); none = a
+    /// randomly initialised policy (the baseline).
     pub policy: Option<std::path::PathBuf>,
     /// Deterministic scoring rollouts per skill when choosing the best skill.
     pub paths_per_skill: usize,
@@ -438,9 +440,6 @@ impl Config {
                 Ok(())
             }
             Mode::Finetune | Mode::Herf => {
-                if self.finetune.policy.is_none() {
-                    return Err(format!("mode {} needs finetune.policy (a learner checkpoint)", self.mode.name()));
-                }
                 if self.mode == Mode::Herf && self.env.kind != crate::env::EnvKind::HalfCheetah {
                     return Err("mode herf: the HERF tasks are defined for half_cheetah only".into());
                 }

@@ -6,6 +6,7 @@
 //!        │           ├─ distilled  (one student only)     │
 //!        │           └─ profile    (reward profiles)      │
 //!        └─ retrain  (original, fresh agent) ─────────────┘
+//!                                          (agent random: no input, a fresh policy)
 //! ```
 //!
 //! The config is an experiment config (the DIAYN stage's) plus a `[pipeline]` section; each stage
@@ -41,7 +42,8 @@ pub struct PipelineConfig {
     /// The task of the `finetune_*` stages ("env" = the env's own reward, or a HERF task name).
     #[serde(default = "default_task")]
     pub finetune_task: String,
-    /// Whose policies are fine-tuned: any of diayn, retrain, curriculum, distilled.
+    /// Whose policies are fine-tuned: any of diayn, retrain, curriculum, distilled, and random
+    /// (a randomly initialised agent, the baseline).
     #[serde(default = "default_finetune_agents")]
     pub finetune_agents: Vec<String>,
     /// Whose policies run the HERF benchmark (half_cheetah only; empty to skip).
@@ -70,17 +72,17 @@ fn default_task() -> String {
     "env".into()
 }
 fn default_finetune_agents() -> Vec<String> {
-    ["diayn", "retrain", "curriculum"].map(String::from).to_vec()
+    ["diayn", "retrain", "curriculum", "random"].map(String::from).to_vec()
 }
 fn default_herf_agents() -> Vec<String> {
-    ["diayn", "curriculum"].map(String::from).to_vec()
+    ["diayn", "retrain", "curriculum", "random"].map(String::from).to_vec()
 }
 fn one() -> f32 {
     1.0
 }
 
 const KINDS: [&str; 8] = ["diayn", "distill", "profile", "retrain", "curriculum", "distilled", "finetune", "herf"];
-const AGENTS: [&str; 4] = ["diayn", "retrain", "curriculum", "distilled"];
+const AGENTS: [&str; 5] = ["diayn", "retrain", "curriculum", "distilled", "random"];
 
 /// A pipeline file: the base experiment config and its `[pipeline]` section.
 pub struct Pipeline {
@@ -193,7 +195,8 @@ impl Pipeline {
                 continue;
             }
             for a in agents {
-                out.push(stage(&format!("{kind}_{a}"), kind, &[a.as_str()]));
+                let needs: &[&str] = if a == "random" { &[] } else { &[a.as_str()] };
+                out.push(stage(&format!("{kind}_{a}"), kind, needs));
             }
         }
         out
@@ -240,9 +243,10 @@ impl Pipeline {
                 fresh_agent(&mut sets);
             }
             "finetune" | "herf" => {
-                let agent = &stage.needs[0];
                 sets.push(format!("mode=\"{}\"", stage.kind));
-                sets.push(format!("finetune.policy={}", path(agent, CHECKPOINT_FILE)));
+                if let Some(agent) = stage.needs.first() {
+                    sets.push(format!("finetune.policy={}", path(agent, CHECKPOINT_FILE)));
+                }
                 sets.push(format!("sac.alpha={}", s.finetune_alpha));
                 if stage.kind == "finetune" {
                     sets.push(format!("task={}", toml_string(Path::new(&s.finetune_task))));
@@ -426,6 +430,24 @@ mod tests {
         assert_eq!(f.finetune.policy, Some(PathBuf::from("out/seed4/retrain/checkpoint.ckpt")));
         assert_eq!((f.train.epochs, f.task.as_str(), f.sac.alpha), (2, "env", 1.0));
         assert_eq!(config("diayn").sac.alpha, 0.1);
+    }
+
+    #[test]
+    fn every_shipped_config_loads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+        files.extend(std::fs::read_dir(dir.join("thesis")).unwrap().map(|e| e.unwrap().path()));
+        let mut pipelines = 0;
+        for path in files.iter().filter(|p| p.extension().is_some_and(|e| e == "toml")) {
+            if std::fs::read_to_string(path).unwrap().contains("[pipeline]") {
+                let p = Pipeline::load(path, None).unwrap_or_else(|e| panic!("{e:#}"));
+                assert!(p.stages().len() >= 8, "{}", path.display());
+                pipelines += 1;
+            } else {
+                Config::load(path, &[]).unwrap_or_else(|e| panic!("{e}"));
+            }
+        }
+        assert_eq!(pipelines, 4, "quickstart, evidence and the two thesis configs");
     }
 
     #[test]

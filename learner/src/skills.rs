@@ -65,16 +65,28 @@ pub fn clone_skills(net: &Mlp, params: &mut [f32], assignment: &[SkillAssignment
 
 /// A fine-tuning config with its assignment filled in: every skill of `finetune.policy` scored
 /// on the mode's tasks (`finetune.paths_per_skill` deterministic episodes each). The scores go to
-/// `DIR/skill_scores.json` when `dir` is given. A config with an assignment is returned as is.
+/// `DIR/skill_scores.json` when `dir` is given. A config with an assignment is returned as is;
+/// without `finetune.policy` (a random initialisation) task k gets skill k.
 pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
     if !config.mode.fine_tunes() || !config.finetune.assignment.is_empty() {
         return Ok(config.clone());
     }
-    let path = config.finetune.policy.as_deref().expect("validated config");
+    let names = config.finetune_tasks();
+    let Some(path) = config.finetune.policy.as_deref() else {
+        // A randomly initialised policy has no skills to score: task k trains skill k.
+        if names.len() > config.num_skills() {
+            bail!("{} tasks need {} distinct skills; the policy has {}", names.len(), names.len(), config.num_skills());
+        }
+        let mut resolved = config.clone();
+        resolved.finetune.assignment = (0..names.len() as u32)
+            .zip(names)
+            .map(|(z, task)| SkillAssignment { task, skill: z, source: z })
+            .collect();
+        return Ok(resolved);
+    };
     let params = crate::checkpoint::load_policy(path, config)?;
     let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
     let policy = common::policy::PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
-    let names = config.finetune_tasks();
     let tasks: Vec<Task> = names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?;
     let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
     let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes: config.finetune.paths_per_skill, record: false };

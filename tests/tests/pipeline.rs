@@ -33,7 +33,7 @@ seeds = [5]
 switch_epochs = [2]
 curriculum_widths = [8]
 finetune_agents = ["retrain", "curriculum"]
-herf_agents = ["distilled"]
+herf_agents = ["distilled", "random"]
 [pipeline.epochs]
 distill = 3
 finetune = 2
@@ -45,7 +45,7 @@ pairs = 20
 points = 5
 "#;
 
-const STAGES: [(&str, u64); 9] = [
+const STAGES: [(&str, u64); 10] = [
     ("diayn", 800),
     ("distill", 600),
     ("retrain", 800),
@@ -54,6 +54,7 @@ const STAGES: [(&str, u64); 9] = [
     ("finetune_retrain", 400),
     ("finetune_curriculum", 400),
     ("herf_distilled", 400),
+    ("herf_random", 400),
     ("profile", 0),
 ];
 
@@ -117,6 +118,10 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     skills.sort_unstable();
     skills.dedup();
     assert_eq!(skills.len(), 25);
+    // The randomly initialised baseline trains task k on skill k, without scoring.
+    let random = std::fs::read_to_string(seed.join("herf_random/config.toml")).unwrap();
+    assert!(random.contains("task = \"run+8\"\nskill = 0\nsource = 0\n"), "{random}");
+    assert!(!random.contains("policy =") && !seed.join("herf_random/skill_scores.json").exists());
     assert_eq!(last_metrics(&seed.join("herf_distilled")).as_object().unwrap().keys().filter(|k| k.starts_with("eval/herf/")).count(), 25);
     // Reward profiles: a row per discriminator (original + 2 students) and point.
     let csv = std::fs::read_to_string(seed.join("profile/profile.csv")).unwrap();

@@ -7,7 +7,7 @@ L=target/release/launcher
 C=configs/evidence_half_cheetah.toml
 D=runs/evidence
 $L pipeline $C --run-dir $D --only diayn
-( $L pipeline $C --run-dir $D --only retrain,distilled,herf_curriculum > $D/a.log 2>&1 ) &
-( $L pipeline $C --run-dir $D --only distill,profile,curriculum,finetune_diayn,finetune_retrain,finetune_curriculum,herf_diayn > $D/b.log 2>&1 ) &
+( $L pipeline $C --run-dir $D --only retrain,distilled,finetune_retrain,herf_retrain,herf_random > $D/a.log 2>&1 ) &
+( $L pipeline $C --run-dir $D --only distill,profile,curriculum,finetune_random,finetune_diayn,herf_diayn,finetune_curriculum,herf_curriculum > $D/b.log 2>&1 ) &
 wait
 $L report $C --run-dir $D

@@ -158,8 +158,9 @@ impl Pipeline {
         if let Some(a) = s.finetune_agents.iter().chain(&s.herf_agents).find(|a| !AGENTS.contains(&a.as_str())) {
             return Err(format!("pipeline: agent {a} is not one of {AGENTS:?}"));
         }
-        if let Some(k) = s.epochs.keys().chain(s.set.keys()).find(|k| !KINDS.contains(&k.as_str()) || *k == "profile") {
-            return Err(format!("pipeline: stage kind {k} is not one of {:?}", &KINDS[..]));
+        let run_kinds: Vec<&str> = KINDS.into_iter().filter(|k| *k != "profile").collect();
+        if let Some(k) = s.epochs.keys().chain(s.set.keys()).find(|k| !run_kinds.contains(&k.as_str())) {
+            return Err(format!("pipeline: stage kind {k} is not one of {run_kinds:?}"));
         }
         if s.actors > 16 {
             return Err("pipeline.actors must be at most 16".into());

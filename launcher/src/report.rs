@@ -323,18 +323,23 @@ where
         let band: Vec<(f64, f64)> =
             e.iter().map(|p| (p.0, p.3)).chain(e.iter().rev().map(|p| (p.0, p.2))).collect();
         chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.15).filled()))).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
-        chart
+        let line = chart
             .draw_series(LineSeries::new(e.iter().map(|p| (p.0, p.1)), color.stroke_width(2)))
-            .map_err(|e| anyhow::anyhow!("plot: {e}"))?
-            .label(label.clone())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+            .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+        if !label.is_empty() {
+            line.label(label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    // Unlabelled series (one per skill) get no legend.
+    if env.iter().any(|(label, _)| !label.is_empty()) {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    }
     Ok(true)
 }
 
@@ -381,6 +386,12 @@ fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeli
                 series("curriculum", "curriculum", "eval/original_return"),
                 series("distilled only", "distilled", "eval/original_return"),
             ],
+        ), (
+            "on the discriminator that shapes the reward (curriculum: the current stage)".into(),
+            vec![
+                series("curriculum", "curriculum", "eval/return"),
+                series("distilled only", "distilled", "eval/return"),
+            ],
         )],
     )?;
     let widths = &pipeline.base_config.distill.widths;
@@ -400,7 +411,7 @@ fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeli
         let skills = rows.iter().rev().find_map(|m| m.get(key)?.as_array().map(Vec::len)).unwrap_or(0);
         (0..skills)
             .map(|z| Series {
-                label: format!("skill {z}"),
+                label: String::new(),
                 per_seed: vec![rows
                     .iter()
                     .filter_map(|m| Some((m.get("epoch")?.as_f64()?, m.get(key)?.as_array()?.get(z)?.as_f64()?)))
@@ -410,11 +421,12 @@ fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeli
     };
     emit(
         "skills.svg",
-        format!("Per-skill validation reward on the original discriminator (Fig. 12.1), seed {}", seeds[0]),
-        "per-skill reward",
+        format!("Per-skill validation return on the original discriminator (Fig. 12.1), seed {}, one line per skill", seeds[0]),
+        "per-skill validation return on the original discriminator",
         "epoch",
         vec![
             ("DIAYN".into(), per_skill("diayn", "eval/disc_return_per_skill")),
+            ("retrained".into(), per_skill("retrain", "eval/disc_return_per_skill")),
             ("curriculum".into(), per_skill("curriculum", "eval/original_return_per_skill")),
         ],
     )?;

@@ -58,10 +58,21 @@ pub struct SeedResults {
     pub herf: Vec<(String, BTreeMap<String, f64>)>,
 }
 
-fn pct(from: Option<f64>, to: Option<f64>) -> Option<f64> {
+/// The thesis's % increase, 100·(to − from)/|from|; "n/m" (not meaningful) when |from| is below
+/// 1 % of the largest possible return, where any difference becomes thousands of percent.
+fn increase(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
     match (from, to) {
-        (Some(a), Some(b)) if a != 0.0 => Some(100.0 * (b - a) / a.abs()),
-        _ => None,
+        (Some(a), Some(_)) if a.abs() < 0.01 * max_return => "n/m".into(),
+        (Some(a), Some(b)) => format!("{:+.1} %", 100.0 * (b - a) / a.abs()),
+        _ => "—".into(),
+    }
+}
+
+/// The difference as a share of the largest possible return (T·ln S: log q = 0 at every step).
+fn gain(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
+    match (from, to) {
+        (Some(a), Some(b)) => format!("{:+.1} %", 100.0 * (b - a) / max_return),
+        _ => "—".into(),
     }
 }
 
@@ -87,46 +98,49 @@ pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
     sums.into_iter().map(|(k, (s, n))| (k, s / n as f64)).collect()
 }
 
-/// The report's tables (markdown) from the seeds' final numbers.
-pub fn tables(seeds: &[SeedResults]) -> String {
+/// The report's tables (markdown) from the seeds' final numbers; `max_return` is the largest
+/// possible validation return on a discriminator (episode length × ln(number of skills)).
+pub fn tables(seeds: &[SeedResults], max_return: f64) -> String {
     let mut out = String::new();
     let avg = |f: &dyn Fn(&SeedResults) -> Option<f64>| mean(seeds.iter().map(f));
     out.push_str("## Retraining on the original discriminator (thesis Fig. 12.4 / 12.7)\n\n");
-    out.push_str("| seed | DIAYN | discriminator-retrained | curriculum | increase (curriculum vs retrained) |\n");
-    out.push_str("|---|---|---|---|---|\n");
+    let _ = writeln!(out, "Largest possible return: {max_return:.1}.\n");
+    out.push_str("| seed | DIAYN | discriminator-retrained | curriculum | increase (curriculum vs retrained) | gain (% of largest) |\n");
+    out.push_str("|---|---|---|---|---|---|\n");
     for s in seeds {
-        let inc = pct(s.retrained, s.curriculum);
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |",
             s.seed,
             cell(s.diayn),
             cell(s.retrained),
             cell(s.curriculum),
-            inc.map_or("—".into(), |v| format!("{v:+.1} %"))
+            increase(s.retrained, s.curriculum, max_return),
+            gain(s.retrained, s.curriculum, max_return)
         );
     }
     let (r, c) = (avg(&|s| s.retrained), avg(&|s| s.curriculum));
     let _ = writeln!(
         out,
-        "| mean | {} | {} | {} | {} |\n",
+        "| mean | {} | {} | {} | {} | {} |\n",
         cell(avg(&|s| s.diayn)),
         cell(r),
         cell(c),
-        pct(r, c).map_or("—".into(), |v| format!("{v:+.1} %"))
+        increase(r, c, max_return),
+        gain(r, c, max_return)
     );
     out.push_str("## Distilled-only vs curriculum (thesis Fig. 12.5)\n\n");
-    out.push_str("| seed | distilled only (original disc.) | curriculum (original disc.) | increase | distilled score (own student) |\n");
-    out.push_str("|---|---|---|---|---|\n");
+    out.push_str("| seed | distilled only (original disc.) | curriculum (original disc.) | increase | gain (% of largest) | distilled score (own student) |\n");
+    out.push_str("|---|---|---|---|---|---|\n");
     for s in seeds {
-        let inc = pct(s.distilled_original, s.curriculum);
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |",
             s.seed,
             cell(s.distilled_original),
             cell(s.curriculum),
-            inc.map_or("—".into(), |v| format!("{v:+.1} %")),
+            increase(s.distilled_original, s.curriculum, max_return),
+            gain(s.distilled_original, s.curriculum, max_return),
             cell(s.distilled_score)
         );
     }
@@ -236,7 +250,9 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
         seeds
     );
     md.push_str(&stage_table(root, seeds, pipeline));
-    md.push_str(&tables(&per_seed));
+    let c = &pipeline.base_config;
+    let max_return = c.train.eval_max_steps as f64 * (c.diayn.num_skills as f64).ln();
+    md.push_str(&tables(&per_seed, max_return));
     md.push_str("## Plots\n\n");
     for (file, caption) in plots(root, seeds, &runs, pipeline)? {
         let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
@@ -508,14 +524,24 @@ mod tests {
                 finetune: vec![("retrain".into(), Some(-10.0), Some(120.0))],
                 herf: vec![("diayn".into(), BTreeMap::from([("hop".into(), 7.3)]))],
             },
-            SeedResults { seed: 1, diayn: Some(3000.0), retrained: Some(-500.0), curriculum: Some(500.0), ..Default::default() },
+            SeedResults {
+                seed: 1,
+                diayn: Some(3000.0),
+                retrained: Some(-500.0),
+                curriculum: Some(500.0),
+                distilled_original: Some(10.0),
+                ..Default::default()
+            },
+            SeedResults { seed: 2, ..Default::default() },
         ];
-        let t = tables(&seeds);
-        assert!(t.contains("| 0 | 3806.0 | 2000.0 | 2500.0 | +25.0 % |\n"), "{t}");
-        assert!(t.contains("| 1 | 3000.0 | -500.0 | 500.0 | +200.0 % |\n"), "{t}");
-        assert!(t.contains("| mean | 3403.0 | 750.0 | 1500.0 | +100.0 % |\n"), "{t}");
-        assert!(t.contains("| 0 | 1000.0 | 2500.0 | +150.0 % | 150.0 |\n"), "{t}");
-        assert!(t.contains("| 1 | — | 500.0 | — | — |\n"), "{t}");
+        let t = tables(&seeds, 5000.0);
+        assert!(t.contains("| 0 | 3806.0 | 2000.0 | 2500.0 | +25.0 % | +10.0 % |\n"), "{t}");
+        assert!(t.contains("| 1 | 3000.0 | -500.0 | 500.0 | +200.0 % | +20.0 % |\n"), "{t}");
+        assert!(t.contains("| mean | 3403.0 | 750.0 | 1500.0 | +100.0 % | +15.0 % |\n"), "{t}");
+        assert!(t.contains("| 0 | 1000.0 | 2500.0 | +150.0 % | +30.0 % | 150.0 |\n"), "{t}");
+        // |10| is below 1 % of 5000: the thesis's ratio would be meaningless.
+        assert!(t.contains("| 1 | 10.0 | 500.0 | n/m | +9.8 % | — |\n"), "{t}");
+        assert!(t.contains("| 2 | — | — | — | — | — |\n"), "{t}");
         assert!(t.contains("| 0 | 20 | 0.500 | 0.625 |\n"), "{t}");
         assert!(t.contains("| 0 | retrain | -10.0 | 120.0 |\n"), "{t}");
         assert!(t.contains("| seed | agent | hop |\n|---|---|---|\n| 0 | diayn | 7.3 |\n"), "{t}");

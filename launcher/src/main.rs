@@ -131,6 +131,9 @@ enum Command {
     BenchActor {
         #[arg(long, default_value_t = 20_000)]
         steps: usize,
+        /// Envs per actor to measure, e.g. --envs 64,256.
+        #[arg(long, value_delimiter = ',', default_value = "1,4,16,64")]
+        envs: Vec<usize>,
     },
     /// Full DIAYN learner updates per second with the thesis's shapes.
     BenchLearner {
@@ -277,9 +280,10 @@ fn run(command: Command) -> anyhow::Result<()> {
                 r.broadcast_ms
             );
         }
-        Command::BenchActor { steps } => {
+        Command::BenchActor { steps, envs } => {
+            anyhow::ensure!(envs.iter().all(|&e| e > 0), "--envs must be positive");
             let config = learner::bench::diayn_config(1, 1);
-            for envs in [1, 4, 16, 64] {
+            for envs in envs {
                 // Best of 3 alternating measurements each: the machine is shared and noisy.
                 let (mut with, mut raw) = (0.0f64, 0.0f64);
                 for _ in 0..3 {

@@ -131,7 +131,7 @@ pub fn save_discriminator(disc: &Discriminator, env: &EnvSpec, path: &Path) -> R
     c.write(path).with_context(|| format!("{}: cannot write discriminator", path.display()))
 }
 
-/// The discriminator of a DIAYN (or retrain) run's checkpoint, or a distilled student's file, for
+/// The discriminator of a DIAYN run's checkpoint, or a distilled student's file, for
 /// a run of `config`: same env, observation layout and number of skills; its own hidden widths.
 /// Loaded frozen (no optimiser state).
 pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator> {

@@ -267,5 +267,17 @@ fn bad_pipeline_configs_fail_with_one_line() {
         assert!(stderr.contains(want), "{stderr}");
         assert!(!dir.exists(), "a bad pipeline config creates nothing");
     }
+    // A stage whose inputs are missing, and a stage that does not exist.
+    let config = root.join("good.toml");
+    std::fs::write(&config, TINY_PIPELINE).unwrap();
+    let dir = root.join("p");
+    for (only, want) in [
+        ("curriculum", format!("error: seed 5 stage curriculum: needs stage diayn finished in {}", dir.join("seed5/diayn").display())),
+        ("curricula", "error: --only curricula: no such stage; stages are diayn, distill, profile, retrain, curriculum, distilled, finetune_retrain, finetune_curriculum, herf_distilled, herf_random".into()),
+    ] {
+        let out = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--only", only]);
+        assert_eq!(out.status.code(), Some(1));
+        assert_eq!(String::from_utf8(out.stderr).unwrap().trim_end(), want);
+    }
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -1,7 +1,12 @@
 //! The actor process of the distributed mode: runs the env loop with the newest weights the
 //! learner broadcast and sends every transition over iceoryx2 (waiting whenever the learner's
 //! queue for it is full). Exits on SIGINT/SIGTERM.
+//!
+//! With `CLAD_SEND_LOG=FILE` set, every transition iceoryx2 has accepted is appended to FILE as
+//! `actor episode step`, one write per line, so a test can compare what an actor killed with
+//! SIGKILL had handed over with what reached the learner.
 
+use std::io::Write;
 use std::path::Path;
 use std::time::Duration;
 
@@ -27,6 +32,16 @@ pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, incarnation: u32) -
             return Ok(());
         }
     };
+    let mut send_log = match std::env::var_os("CLAD_SEND_LOG") {
+        Some(path) => Some(
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&path)
+                .map_err(|e| format!("CLAD_SEND_LOG {}: {e}", Path::new(&path).display()))?,
+        ),
+        None => None,
+    };
     let mut fresh = Vec::with_capacity(actor.num_envs());
     loop {
         if let Some(v) = ports.newest_weights(&mut params)? {
@@ -36,6 +51,10 @@ pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, incarnation: u32) -
         actor.step(&params, version, |t| fresh.push(*t)).map_err(|e| e.to_string())?;
         for t in &fresh {
             ports.send(t)?;
+            if let Some(log) = &mut send_log {
+                let line = format!("{} {} {}\n", t.actor_id, t.episode_id, t.step);
+                log.write_all(line.as_bytes()).map_err(|e| format!("CLAD_SEND_LOG: {e}"))?;
+            }
         }
         if ports.node.wait(Duration::ZERO).is_err() {
             return Ok(());

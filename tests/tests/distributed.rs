@@ -148,6 +148,7 @@ fn start_long_run(root: &Path, dir: &Path, epochs: usize) -> std::process::Child
     let config = write_config(root, &text);
     let child = Command::new(binary("launcher"))
         .args(run_args(&config, dir.to_str().unwrap(), "2"))
+        .env("CLAD_SEND_LOG", root.join("sent.log"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -195,6 +196,29 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
         .expect("transitions from the restarted actor");
     assert_eq!(first_restarted[3], "0", "its first transition starts an episode");
     assert!(first_restarted[9].parse::<u64>().unwrap() > 0, "late-joining actor got the current weights");
+
+    // Every transition the killed incarnation had handed to iceoryx2 (its send log) reached the
+    // learner and the MCAP file, including those still queued when it died. The log line is
+    // written after the send, so the MCAP file may hold one more than the log.
+    let key = |episode: &str, step: &str| (episode.parse::<u64>().unwrap(), step.parse::<u64>().unwrap());
+    let sent: std::collections::BTreeSet<(u64, u64)> = std::fs::read_to_string(root.join("sent.log"))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(' ').collect::<Vec<_>>())
+        .filter(|f| f[0] == "0" && f[1].parse::<u64>().unwrap() >> 32 == 0)
+        .map(|f| key(f[1], f[2]))
+        .collect();
+    let logged: std::collections::BTreeSet<(u64, u64)> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[2].parse::<u64>().unwrap() >> 32 == 0)
+        .map(|f| key(f[2], f[3]))
+        .collect();
+    assert!(sent.len() > 100, "the killed actor had sent {} transitions", sent.len());
+    let lost: Vec<_> = sent.difference(&logged).collect();
+    assert!(lost.is_empty(), "{} of {} sent transitions never arrived: {:?}", lost.len(), sent.len(), &lost[..lost.len().min(5)]);
+    assert!(logged.len() - sent.len() <= 1, "{} arrived, {} logged as sent", logged.len(), sent.len());
     std::fs::remove_dir_all(&root).unwrap();
 }
 

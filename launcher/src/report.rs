@@ -249,7 +249,7 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
         pipeline.base_config.env.kind.name(),
         seeds
     );
-    md.push_str(&stage_table(root, seeds, pipeline));
+    md.push_str(&stage_table(seeds, &runs, pipeline));
     let c = &pipeline.base_config;
     let max_return = c.train.eval_max_steps as f64 * (c.diayn.num_skills as f64).ln();
     md.push_str(&tables(&per_seed, max_return));
@@ -263,12 +263,11 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
 }
 
 /// Which stages ran, for how long.
-fn stage_table(root: &Path, seeds: &[u64], pipeline: &Pipeline) -> String {
+fn stage_table(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pipeline) -> String {
     let mut out = String::from("## Stages\n\n| seed | stage | epochs | env steps | wall (min) |\n|---|---|---|---|---|\n");
-    for &seed in seeds {
+    for (&seed, seed_runs) in seeds.iter().zip(runs) {
         for stage in pipeline.stages().iter().filter(|s| s.kind != "profile") {
-            let rows = read_metrics(&seed_dir(root, seed).join(&stage.name)).unwrap_or_default();
-            let Some(lastrow) = rows.last() else { continue };
+            let Some(lastrow) = seed_runs.get(&stage.name).and_then(|rows| rows.last()) else { continue };
             let get = |k: &str| lastrow.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
             let _ = writeln!(
                 out,

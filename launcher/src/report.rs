@@ -289,8 +289,12 @@ struct Series {
     per_seed: Vec<Vec<(f64, f64)>>,
 }
 
-/// Mean over seeds at each x every seed has, with the min and max.
-fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Vec<(f64, f64, f64, f64)> {
+/// (x, mean, min, max) over seeds at each x.
+type Envelope = Vec<(f64, f64, f64, f64)>;
+
+/// Mean over seeds at each x every seed has (x rounded to an integer: epochs, percent), with the
+/// min and max.
+fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
     let mut at: BTreeMap<i64, Vec<f64>> = BTreeMap::new();
     for c in per_seed.iter().filter(|c| !c.is_empty()) {
         for &(x, y) in c {
@@ -314,7 +318,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>
 where
     DB::ErrorType: 'static,
 {
-    let env: Vec<(String, Vec<(f64, f64, f64, f64)>)> =
+    let env: Vec<(String, Envelope)> =
         series.iter().map(|s| (s.label.clone(), envelope(&s.per_seed))).filter(|(_, e)| !e.is_empty()).collect();
     if env.is_empty() {
         return Ok(false);

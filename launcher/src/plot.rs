@@ -12,17 +12,21 @@ struct Run {
     rows: Vec<serde_json::Map<String, Value>>,
 }
 
-fn load(dir: &Path) -> Result<Run> {
-    let path = dir.join("metrics.jsonl");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let rows = text
-        .lines()
+/// The lines of a `metrics.jsonl` file, each one JSON object.
+pub fn parse_metrics(text: &str, path: &Path) -> Result<Vec<serde_json::Map<String, Value>>> {
+    text.lines()
         .enumerate()
         .map(|(i, l)| match serde_json::from_str(l) {
             Ok(Value::Object(m)) => Ok(m),
             _ => bail!("{}: line {} is not a JSON object", path.display(), i + 1),
         })
-        .collect::<Result<Vec<_>>>()?;
+        .collect()
+}
+
+fn load(dir: &Path) -> Result<Run> {
+    let path = dir.join("metrics.jsonl");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let rows = parse_metrics(&text, &path)?;
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap_or_default();
     let seed = config.lines().find_map(|l| l.strip_prefix("seed = ")).unwrap_or("?").to_string();
     let wall = rows.last().and_then(|r| r.get("time/wall_s")).and_then(Value::as_f64).unwrap_or(f64::NAN);

@@ -21,13 +21,7 @@ type Row = Map<String, Value>;
 pub fn read_metrics(dir: &Path) -> Result<Vec<Row>> {
     let path = dir.join(learner::run::METRICS_FILE);
     let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
-    text.lines()
-        .enumerate()
-        .map(|(i, l)| match serde_json::from_str(l) {
-            Ok(Value::Object(m)) => Ok(m),
-            _ => anyhow::bail!("{}: line {} is not a JSON object", path.display(), i + 1),
-        })
-        .collect()
+    crate::plot::parse_metrics(&text, &path)
 }
 
 /// The last value of `key` in a run's metrics.
@@ -76,6 +70,11 @@ fn gain(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
     }
 }
 
+/// The "increase | gain" cells of a comparison row.
+fn comparison(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
+    format!("{} | {}", increase(from, to, max_return), gain(from, to, max_return))
+}
+
 fn cell(v: Option<f64>) -> String {
     v.map_or("—".into(), |v| format!("{v:.1}"))
 }
@@ -110,24 +109,22 @@ pub fn tables(seeds: &[SeedResults], max_return: f64) -> String {
     for s in seeds {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} |",
             s.seed,
             cell(s.diayn),
             cell(s.retrained),
             cell(s.curriculum),
-            increase(s.retrained, s.curriculum, max_return),
-            gain(s.retrained, s.curriculum, max_return)
+            comparison(s.retrained, s.curriculum, max_return)
         );
     }
     let (r, c) = (avg(&|s| s.retrained), avg(&|s| s.curriculum));
     let _ = writeln!(
         out,
-        "| mean | {} | {} | {} | {} | {} |\n",
+        "| mean | {} | {} | {} | {} |\n",
         cell(avg(&|s| s.diayn)),
         cell(r),
         cell(c),
-        increase(r, c, max_return),
-        gain(r, c, max_return)
+        comparison(r, c, max_return)
     );
     out.push_str("## Distilled-only vs curriculum (thesis Fig. 12.5)\n\n");
     out.push_str("| seed | distilled only (original disc.) | curriculum (original disc.) | increase | gain (% of largest) | distilled score (own student) |\n");
@@ -135,12 +132,11 @@ pub fn tables(seeds: &[SeedResults], max_return: f64) -> String {
     for s in seeds {
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} |",
             s.seed,
             cell(s.distilled_original),
             cell(s.curriculum),
-            increase(s.distilled_original, s.curriculum, max_return),
-            gain(s.distilled_original, s.curriculum, max_return),
+            comparison(s.distilled_original, s.curriculum, max_return),
             cell(s.distilled_score)
         );
     }

@@ -107,9 +107,10 @@ pub fn evaluate(
                 let first_best = argmax(&log_q[0][i * s..][..s]);
                 for (k, (d, p)) in spec.discs.iter().zip(&log_q).enumerate() {
                     let p = &p[i * s..][..s];
+                    let best = argmax(p);
                     disc_ret[k][i] += (p[z] - d.log_p_z()) as f64;
-                    correct[k] += (argmax(p) == z) as u64;
-                    agree[k] += (argmax(p) == first_best) as u64;
+                    correct[k] += (best == z) as u64;
+                    agree[k] += (best == first_best) as u64;
                 }
             }
             alive[i] = !(step.terminated || step.truncated);

@@ -74,6 +74,16 @@ fn last_metrics(dir: &Path) -> Value {
     serde_json::from_str(text.lines().last().unwrap()).unwrap()
 }
 
+/// `launcher run CONFIG --actors 2 --run-dir DIR --set ...`, which must succeed.
+fn run_with_actors(config: &Path, dir: &Path, sets: &[String]) {
+    let mut args = vec!["run", config.to_str().unwrap(), "--actors", "2", "--run-dir", dir.to_str().unwrap()];
+    for set in sets {
+        args.extend(["--set", set.as_str()]);
+    }
+    let out = launcher(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
 fn pipeline(config: &Path, dir: &Path) -> (bool, String) {
     let out = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
     (out.status.success(), String::from_utf8(out.stderr).unwrap())
@@ -179,21 +189,8 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     let policy = seed.join("curriculum/checkpoint.ckpt");
     let experiment = root.join("experiment.toml");
     std::fs::write(&experiment, TINY_PIPELINE.split("[pipeline]").next().unwrap()).unwrap();
-    let out = launcher(&[
-        "run",
-        experiment.to_str().unwrap(),
-        "--actors",
-        "2",
-        "--run-dir",
-        herf_dist.to_str().unwrap(),
-        "--set",
-        "mode=herf",
-        "--set",
-        &format!("finetune.policy={}", policy.display()),
-        "--set",
-        "train.epochs=2",
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let sets = ["mode=herf".into(), format!("finetune.policy={}", policy.display()), "train.epochs=2".into()];
+    run_with_actors(&experiment, &herf_dist, &sets);
     let s = json(&herf_dist.join("summary.json"));
     assert_eq!(s["transitions_inserted"], 400);
     assert_eq!(s["per_actor"].as_object().unwrap().len(), 2);
@@ -201,21 +198,8 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     // Soft-label distillation with 2 actor processes.
     let soft = root.join("soft_actors");
     let teacher = seed.join("diayn/checkpoint.ckpt");
-    let out = launcher(&[
-        "run",
-        experiment.to_str().unwrap(),
-        "--actors",
-        "2",
-        "--run-dir",
-        soft.to_str().unwrap(),
-        "--set",
-        "mode=distill",
-        "--set",
-        "distill.labels=soft",
-        "--set",
-        &format!("distill.teacher={}", teacher.display()),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let sets = ["mode=distill".into(), "distill.labels=soft".into(), format!("distill.teacher={}", teacher.display())];
+    run_with_actors(&experiment, &soft, &sets);
     assert_eq!(json(&soft.join("summary.json"))["updates"], 800 - 200 + 1);
     let loss = last_metrics(&soft)["students/w8/loss"].as_f64().unwrap();
     assert!(loss.is_finite() && loss >= 0.0, "KL is non-negative: {loss}");

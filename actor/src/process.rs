@@ -23,6 +23,9 @@ pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, incarnation: u32) -
     let seed = config.seed ^ ((actor_id as u64) << 20) ^ ((incarnation as u64) << 40) ^ 0xac70;
     let mut actor = ActorLoop::new(&config, actor_id, seed).map_err(|e| e.to_string())?;
     actor.set_episode_base((incarnation as u64) << 32);
+    if incarnation > 0 {
+        actor.skip_random_steps();
+    }
     let mut params = Vec::new();
     let mut version = loop {
         if let Some(v) = ports.newest_weights(&mut params)? {

@@ -36,6 +36,8 @@ pub struct ActorLoop {
     /// Mode `distill`: skills in turn instead of at random.
     in_turn: bool,
     episodes_started: u64,
+    /// Transitions still to act uniformly at random (`sac.random_steps`).
+    random_left: usize,
     slots: Vec<Slot>,
     rng: ChaCha8Rng,
     obs_batch: Vec<f32>,
@@ -77,6 +79,7 @@ impl ActorLoop {
             policy,
             in_turn: config.mode == Mode::Distill,
             episodes_started: actor_id as u64,
+            random_left: config.sac.random_steps,
             skills,
             tasks,
             slots,
@@ -91,6 +94,11 @@ impl ActorLoop {
             actor.start_episode(i, 0);
         }
         Ok(actor)
+    }
+
+    /// A restarted actor process acts with the policy from its first step.
+    pub fn skip_random_steps(&mut self) {
+        self.random_left = 0;
     }
 
     pub fn policy(&self) -> &PolicyShape {
@@ -124,15 +132,20 @@ impl ActorLoop {
             }
             self.skill_batch[i] = slot.skill as u16;
         }
-        self.policy.act(
-            params,
-            &self.obs_batch,
-            &self.skill_batch,
-            false,
-            &mut self.rng,
-            &mut self.cache,
-            &mut self.actions,
-        );
+        if self.random_left > 0 {
+            self.random_left = self.random_left.saturating_sub(self.slots.len());
+            self.actions.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0));
+        } else {
+            self.policy.act(
+                params,
+                &self.obs_batch,
+                &self.skill_batch,
+                false,
+                &mut self.rng,
+                &mut self.cache,
+                &mut self.actions,
+            );
+        }
 
         for i in 0..self.slots.len() {
             let mut t = Transition {
@@ -213,5 +226,32 @@ mod tests {
             assert!(ts.iter().all(|t| t.actor_id == 3 && t.policy_version == 9 && t.skill < 50));
             assert!(ts.iter().all(|t| t.action[..6].iter().all(|a| a.abs() <= 1.0)));
         }
+    }
+
+    #[test]
+    fn random_steps_act_uniformly_whatever_the_policy() {
+        let cfg = Config::parse(&format!("{}random_steps = 6\n", config(2).to_toml()), "t", &[]);
+        let cfg = cfg.unwrap_or_else(|_| {
+            let mut c = config(2);
+            c.sac.random_steps = 6;
+            c
+        });
+        assert_eq!(cfg.sac.random_steps, 6);
+        let actions = |init_seed: u64| {
+            let mut actor = ActorLoop::new(&cfg, 0, 42).unwrap();
+            let mut params = vec![0.0; actor.policy().num_params()];
+            actor.policy().net.init(&mut params, &mut ChaCha8Rng::seed_from_u64(init_seed));
+            let mut seen = Vec::new();
+            for _ in 0..4 {
+                actor.step(&params, 0, |t| seen.push(t.action[..6].to_vec())).unwrap();
+            }
+            seen
+        };
+        let (a, b) = (actions(0), actions(1));
+        // 2 envs: 3 steps × 2 transitions at random, the same for any policy; then the policy's own.
+        assert_eq!(a[..6], b[..6]);
+        assert_ne!(a[6..], b[6..]);
+        assert!(a[..6].iter().flatten().all(|v| v.abs() <= 1.0));
+        assert!(a[..6].iter().flatten().any(|v| v.abs() > 0.9), "uniform over [−1, 1], not a narrow policy");
     }
 }

@@ -193,19 +193,84 @@ fn default_task() -> String {
     "env".into()
 }
 
-/// SAC v1 as DIAYN used it.
+/// Which SAC: the thesis's v1 (a V network bootstraps Q) or v2 (twin target Q's, no V).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SacForm {
+    /// Haarnoja et al. 2018a, as DIAYN's code runs it: y = r + γ(1 − d)·V̄(s'),
+    /// V(s) ← min Q(s, a) − α log π(a|s), a Polyak target V.
+    V1,
+    /// Haarnoja et al. 2018b (CleanRL's form): y = r + γ(1 − d)·(min_i Q̄_i(s', a') − α log π(a'|s')),
+    /// a' ~ π(·|s'), a Polyak target per Q; no V network. Needs the reparameterised policy loss.
+    V2,
+}
+
+/// The entropy scale α: a fixed number, or `"auto"` — log α learned by Adam (rate `sac.lr`) so the
+/// policy's entropy tracks `sac.target_entropy` (Haarnoja et al. 2018b), starting at α = 1.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Alpha {
+    Fixed(f32),
+    Auto,
+}
+
+impl Serialize for Alpha {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Alpha::Fixed(a) => s.serialize_f32(*a),
+            Alpha::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Alpha {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visit;
+        impl serde::de::Visitor<'_> for Visit {
+            type Value = Alpha;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number or \"auto\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<Alpha, E> {
+                Ok(Alpha::Fixed(v as f32))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Alpha, E> {
+                Ok(Alpha::Fixed(v as f32))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Alpha, E> {
+                Ok(Alpha::Fixed(v as f32))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Alpha, E> {
+                match v {
+                    "auto" => Ok(Alpha::Auto),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(Visit)
+    }
+}
+
+/// SAC; the defaults are v1 as DIAYN used it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SacConfig {
+    pub form: SacForm,
     /// Discount γ.
     pub gamma: f32,
     /// Polyak rate of the target V network.
     pub tau: f32,
-    /// Adam learning rate of every network.
+    /// Adam learning rate of the critics (Q, V) and of log α.
     pub lr: f32,
+    /// Adam learning rate of the policy (none: `lr`).
+    pub policy_lr: Option<f32>,
     pub batch_size: usize,
-    /// Entropy scale α (0.1 for DIAYN, 1.0 for fine-tuning and retraining).
-    pub alpha: f32,
+    /// Entropy scale α (0.1 for DIAYN, 1.0 for fine-tuning and retraining), or "auto".
+    pub alpha: Alpha,
+    /// The entropy `alpha = "auto"` aims at (none: −|A|, the action dimension).
+    pub target_entropy: Option<f32>,
+    /// Policy (and V, α) steps only every k-th update, k of them at once (TD3's delay as CleanRL
+    /// runs it: the same number of policy steps, on fresher critics).
+    pub policy_every: usize,
     /// Hidden widths of the policy, Q and V networks.
     pub hidden: Vec<usize>,
     /// Mixture components K of the GMM policy.
@@ -218,16 +283,29 @@ pub struct SacConfig {
     pub replay_capacity: usize,
     /// No gradient steps before the replay buffer holds this many transitions.
     pub min_replay: usize,
+    /// Each actor loop's first `random_steps` actions are uniform in [−1, 1]^A instead of the
+    /// policy's (a restarted actor process does not repeat them).
+    pub random_steps: usize,
+}
+
+impl SacConfig {
+    pub fn policy_lr(&self) -> f32 {
+        self.policy_lr.unwrap_or(self.lr)
+    }
 }
 
 impl Default for SacConfig {
     fn default() -> Self {
         SacConfig {
+            form: SacForm::V1,
             gamma: 0.99,
             tau: 0.01,
             lr: 3e-4,
+            policy_lr: None,
             batch_size: 128,
-            alpha: 0.1,
+            alpha: Alpha::Fixed(0.1),
+            target_entropy: None,
+            policy_every: 1,
             hidden: vec![300, 300],
             components: 4,
             reg: 1e-3,
@@ -235,6 +313,7 @@ impl Default for SacConfig {
             policy_loss: PolicyLoss::LikelihoodRatio,
             replay_capacity: 1_000_000,
             min_replay: 1000,
+            random_steps: 0,
         }
     }
 }
@@ -347,6 +426,7 @@ impl Config {
             ("train.threads", self.train.threads),
             ("train.envs_per_actor", self.train.envs_per_actor),
             ("train.weights_every", self.train.weights_every),
+            ("sac.policy_every", s.policy_every),
         ];
         if let Some((key, _)) = positive.iter().find(|(_, v)| *v == 0) {
             return Err(format!("{key} must be at least 1"));
@@ -374,9 +454,20 @@ impl Config {
                 return Err(format!("{key} must be in [0, 1], not {v}"));
             }
         }
+        if s.form == SacForm::V2 && s.policy_loss != PolicyLoss::Reparameterized {
+            return Err("sac.form = \"v2\" needs sac.policy_loss = \"reparameterized\" (it has no V baseline)".into());
+        }
+        if let Some(h) = s.target_entropy.filter(|h| !h.is_finite()) {
+            return Err(format!("sac.target_entropy must be a finite number, not {h}"));
+        }
+        let alpha = match s.alpha {
+            Alpha::Fixed(a) => a,
+            Alpha::Auto => 0.0,
+        };
         for (key, v) in [
             ("sac.lr", s.lr),
-            ("sac.alpha", s.alpha),
+            ("sac.policy_lr", s.policy_lr()),
+            ("sac.alpha", alpha),
             ("sac.reg", s.reg),
             ("env.reward_scale", self.env.reward_scale as f32),
         ] {
@@ -520,7 +611,7 @@ mod tests {
         let c = Config::parse(MINIMAL, "t.toml", &[]).unwrap();
         assert_eq!(c.sac, SacConfig::default());
         assert_eq!((c.sac.gamma, c.sac.tau, c.sac.lr, c.sac.batch_size), (0.99, 0.01, 3e-4, 128));
-        assert_eq!((c.sac.alpha, c.sac.components, c.sac.q_nets), (0.1, 4, 1));
+        assert_eq!((c.sac.alpha, c.sac.components, c.sac.q_nets), (Alpha::Fixed(0.1), 4, 1));
         assert_eq!(c.diayn.num_skills, 50);
         assert_eq!(c.num_skills(), 50);
         assert_eq!(c.train.steps_per_epoch, 1000);
@@ -539,7 +630,7 @@ mod tests {
         let sets = ["sac.alpha=0.2", "train.epochs=7", "env.kind=ant", "sac.hidden=[64, 32]", "task=\"env\""]
             .map(String::from);
         let c = Config::parse(MINIMAL, "t.toml", &sets).unwrap();
-        assert_eq!(c.sac.alpha, 0.2);
+        assert_eq!(c.sac.alpha, Alpha::Fixed(0.2));
         assert_eq!(c.train.epochs, 7);
         assert_eq!(c.env.kind, EnvKind::Ant);
         assert_eq!(c.sac.hidden, vec![64, 32]);
@@ -550,7 +641,7 @@ mod tests {
         let err = Config::parse(MINIMAL, "t.toml", &["sac.q_nets=3".into()]).unwrap_err().to_string();
         assert_eq!(err, "t.toml: sac.q_nets must be 1 or 2, not 3");
         let err = Config::parse(MINIMAL, "t.toml", &["sac.alpha=fast".into()]).unwrap_err().to_string();
-        assert!(err.starts_with("t.toml: sac.alpha: invalid type: string \"fast\", expected f32"), "{err}");
+        assert!(err.starts_with("t.toml: sac.alpha: invalid value: string \"fast\", expected a number or \"auto\""), "{err}");
         let err = Config::parse(MINIMAL, "t.toml", &["nonsense".into()]).unwrap_err().to_string();
         assert_eq!(err, "--set nonsense: expected key=value");
         let err = Config::parse("mode = \"diayn\"\n[env]\nkind = \"walker\"\n", "t.toml", &[]).unwrap_err().to_string();
@@ -566,5 +657,15 @@ mod tests {
     fn round_trips_through_toml() {
         let c = Config::parse(MINIMAL, "t.toml", &["sac.alpha=0.25".into()]).unwrap();
         assert_eq!(Config::parse(&c.to_toml(), "copy.toml", &[]).unwrap(), c);
+        let sets = ["sac.alpha=auto", "sac.form=v2", "sac.policy_loss=reparameterized", "sac.policy_lr=3e-4"];
+        let c = Config::parse(MINIMAL, "t.toml", &sets.map(String::from)).unwrap();
+        assert_eq!((c.sac.alpha, c.sac.form, c.sac.policy_lr()), (Alpha::Auto, SacForm::V2, 3e-4));
+        assert_eq!(Config::parse(&c.to_toml(), "copy.toml", &[]).unwrap(), c);
+    }
+
+    #[test]
+    fn v2_needs_the_reparameterised_loss() {
+        let err = Config::parse(MINIMAL, "t.toml", &["sac.form=v2".into()]).unwrap_err().to_string();
+        assert_eq!(err, "t.toml: sac.form = \"v2\" needs sac.policy_loss = \"reparameterized\" (it has no V baseline)");
     }
 }

@@ -383,6 +383,7 @@ fn move_aside(dir: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use common::config::Alpha;
 
     fn write(text: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("pipeline-unit-{}-{}", std::process::id(), text.len()));
@@ -421,7 +422,7 @@ mod tests {
             ]
         );
         assert_eq!(c.curriculum.switch_epochs, [3, 6]);
-        assert_eq!((c.sac.alpha, c.train.epochs), (1.0, 10));
+        assert_eq!((c.sac.alpha, c.train.epochs), (Alpha::Fixed(1.0), 10));
         let d = config("distilled");
         assert_eq!(d.curriculum.discriminators, [PathBuf::from("out/seed4/distill/student_w20.ckpt")]);
         assert!(d.curriculum.switch_epochs.is_empty());
@@ -429,8 +430,8 @@ mod tests {
         assert_eq!(config("retrain").train.eval_every, 5);
         let f = config("finetune_retrain");
         assert_eq!(f.finetune.policy, Some(PathBuf::from("out/seed4/retrain/checkpoint.ckpt")));
-        assert_eq!((f.train.epochs, f.task.as_str(), f.sac.alpha), (2, "env", 1.0));
-        assert_eq!(config("diayn").sac.alpha, 0.1);
+        assert_eq!((f.train.epochs, f.task.as_str(), f.sac.alpha), (2, "env", Alpha::Fixed(1.0)));
+        assert_eq!(config("diayn").sac.alpha, Alpha::Fixed(0.1));
     }
 
     #[test]

@@ -112,7 +112,7 @@ impl Learner {
             }
             crate::skills::clone_skills(&nets.policy.net, &mut nets.policy_params, &config.finetune.assignment);
         }
-        let opt = SacOptimizers::new(&nets, config.sac.lr);
+        let opt = SacOptimizers::new(&nets, &config.sac);
         Ok(Self::from_parts(config, nets, opt, objective, Counters::default()))
     }
 
@@ -126,7 +126,8 @@ impl Learner {
         let (o, a) = (obs_dim(&config.env), act_dim(config.env.kind));
         // Streams continue where a resumed run left off: reseed with the update count.
         let replay_rng = stream_rng(config.seed ^ counters.updates, streams::REPLAY);
-        let sac = Sac::new(&config.sac, nets, opt, config.seed ^ counters.updates ^ (streams::POLICY_UPDATE << 32));
+        let mut sac = Sac::new(&config.sac, nets, opt, config.seed ^ counters.updates ^ (streams::POLICY_UPDATE << 32));
+        sac.updates = counters.updates;
         let pool = (config.train.threads > 1)
             .then(|| rayon::ThreadPoolBuilder::new().num_threads(config.train.threads).build().expect("thread pool"));
         Learner {

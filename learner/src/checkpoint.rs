@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
-use common::config::Config;
+use common::config::{Alpha, Config, SacForm};
 use common::env::EnvSpec;
 use common::nn::{Adam, Mlp};
 use serde_json::{Value, json};
@@ -35,9 +35,22 @@ pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
         c.push(format!("q{i}"), q);
         adam.insert(format!("q{i}"), push_adam(&mut c, &format!("q{i}"), a));
     }
-    c.push("v", &nets.v_params);
-    c.push("v_target", &nets.v_target_params);
-    adam.insert("v".into(), push_adam(&mut c, "v", &opt.v));
+    match learner.config.sac.form {
+        SacForm::V1 => {
+            c.push("v", &nets.v_params);
+            c.push("v_target", &nets.v_target_params);
+            adam.insert("v".into(), push_adam(&mut c, "v", &opt.v));
+        }
+        SacForm::V2 => {
+            for (i, t) in nets.q_target_params.iter().enumerate() {
+                c.push(format!("q{i}_target"), t);
+            }
+        }
+    }
+    if learner.config.sac.alpha == Alpha::Auto {
+        c.push("log_alpha", &[nets.log_alpha]);
+        adam.insert("log_alpha".into(), push_adam(&mut c, "log_alpha", &opt.alpha));
+    }
     match &learner.objective {
         Objective::Task => {}
         Objective::Diayn(d) => {
@@ -201,15 +214,27 @@ pub fn load(path: &Path, config: &Config) -> Result<Learner> {
     for (i, q) in nets.q_params.iter_mut().enumerate() {
         *q = c.tensor_of_len(path, &format!("q{i}"), nets.q.num_params())?;
     }
-    nets.v_params = c.tensor_of_len(path, "v", nets.v.num_params())?;
-    nets.v_target_params = c.tensor_of_len(path, "v_target", nets.v.num_params())?;
-    let opt = SacOptimizers {
-        policy: load_adam(&c, path, "policy", nets.policy.num_params())?,
-        q: (0..nets.q_params.len())
-            .map(|i| load_adam(&c, path, &format!("q{i}"), nets.q.num_params()))
-            .collect::<Result<_>>()?,
-        v: load_adam(&c, path, "v", nets.v.num_params())?,
-    };
+    let mut opt = SacOptimizers::new(&nets, &config.sac);
+    opt.policy = load_adam(&c, path, "policy", nets.policy.num_params())?;
+    opt.q = (0..nets.q_params.len())
+        .map(|i| load_adam(&c, path, &format!("q{i}"), nets.q.num_params()))
+        .collect::<Result<_>>()?;
+    match config.sac.form {
+        SacForm::V1 => {
+            nets.v_params = c.tensor_of_len(path, "v", nets.v.num_params())?;
+            nets.v_target_params = c.tensor_of_len(path, "v_target", nets.v.num_params())?;
+            opt.v = load_adam(&c, path, "v", nets.v.num_params())?;
+        }
+        SacForm::V2 => {
+            for (i, t) in nets.q_target_params.iter_mut().enumerate() {
+                *t = c.tensor_of_len(path, &format!("q{i}_target"), nets.q.num_params())?;
+            }
+        }
+    }
+    if config.sac.alpha == Alpha::Auto {
+        nets.log_alpha = c.tensor_of_len(path, "log_alpha", 1)?[0];
+        opt.alpha = load_adam(&c, path, "log_alpha", 1)?;
+    }
     let objective = match config.mode {
         common::config::Mode::Diayn => {
             let net = Mlp::new(o, 0, &config.diayn.disc_hidden, config.diayn.num_skills);
@@ -266,6 +291,30 @@ mod tests {
         let wide = config(&DIAYN.replace("hidden = [8]", "hidden = [9]"));
         let err = load(&path, &wide).err().unwrap().to_string();
         assert!(err.ends_with("tensor \"policy\" has 636 values, this config needs 709"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn v2_with_learned_alpha_round_trips() {
+        let text = DIAYN.replace(
+            "[sac]\n",
+            "[sac]\nform = \"v2\"\nalpha = \"auto\"\npolicy_loss = \"reparameterized\"\nq_nets = 2\n",
+        );
+        let cfg = config(&text);
+        let mut learner = Learner::new(&cfg).unwrap();
+        for k in 0..6 {
+            learner.insert(&common::wire::Transition { skill: k % 3, ..Default::default() });
+        }
+        learner.update();
+        assert_ne!(learner.sac.nets.log_alpha, 0.0);
+        let dir = std::env::temp_dir().join(format!("learner-ckpt-v2-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.ckpt");
+        save(&learner, &path).unwrap();
+        let back = load(&path, &cfg).unwrap();
+        assert_eq!(back.sac.nets, learner.sac.nets);
+        assert_eq!(back.sac.opt, learner.sac.opt);
+        assert_eq!(back.sac.updates, 1);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

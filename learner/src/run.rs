@@ -55,19 +55,20 @@ pub fn prepare(dir: &Path, config: &Config) -> Result<Config> {
 #[derive(Default)]
 struct EpochStats {
     updates: u64,
-    sums: [f64; 9],
+    sums: [f64; 10],
     /// Mode `distill`: (loss, accuracy, agreement) sums per student.
     student_sums: Vec<[f64; 3]>,
     episode_returns: Vec<f64>,
 }
 
-const STAT_NAMES: [&str; 9] = [
+const STAT_NAMES: [&str; 10] = [
     "losses/qf_loss",
     "losses/vf_loss",
     "losses/policy_loss",
     "charts/entropy",
     "charts/q_mean",
     "charts/v_mean",
+    "charts/alpha",
     "losses/disc_loss",
     "charts/disc_accuracy",
     "charts/pseudo_reward",
@@ -83,6 +84,7 @@ impl EpochStats {
             s.sac.entropy,
             s.sac.q_mean,
             s.sac.v_mean,
+            s.sac.alpha,
             d.loss,
             d.accuracy,
             d.mean_reward,
@@ -104,7 +106,7 @@ impl EpochStats {
         let names = match mode {
             Mode::Distill => &[][..],
             m if m.rewards_from_discriminator() => &STAT_NAMES[..],
-            _ => &STAT_NAMES[..6],
+            _ => &STAT_NAMES[..7],
         };
         for (name, sum) in names.iter().zip(self.sums) {
             m.insert((*name).into(), mean(sum));

@@ -1,19 +1,26 @@
-//! Soft Actor-Critic v1 as DIAYN used it (haarnoja/sac): a GMM policy, Q network(s), a V network
-//! and its Polyak target.
+//! Soft Actor-Critic with a GMM policy head: v1 as DIAYN used it (haarnoja/sac: Q network(s), a V
+//! network and its Polyak target) or v2 (twin Q's and their Polyak targets, no V), with a fixed or
+//! learned entropy scale α.
 //!
 //! One update, in the order of the math (all losses use the parameters from before the update,
 //! as the reference's single TensorFlow step does):
-//! 1. critic: y = r + γ(1 − d)·V_target(s'),  L_Q = ½·mean((Q(s, a) − y)²) for each Q
-//! 2. actor:  a ~ π(·|s) (no reparameterisation), log π with the tanh correction,
-//!    q_new = min_i Q_i(s, a),  L_V = ½·mean((V(s) − (q_new − α log π))²)
-//!    L_π = mean(log π · sg(α log π − q_new + V(s))) + reg    (likelihood-ratio, the default)
-//!    or L_π = mean(α log π − Q(s, ã)) + reg with ã reparameterised (option)
-//! 3. Adam on every network, then V_target ← (1 − τ)·V_target + τ·V.
+//! 1. critic: v1: y = r + γ(1 − d)·V_target(s');
+//!    v2: y = r + γ(1 − d)·(min_i Q_target_i(s', a') − α log π(a'|s')), a' ~ π(·|s');
+//!    L_Q = ½·mean((Q(s, a) − y)²) for each Q
+//! 2. actor:  a ~ π(·|s), log π with the tanh correction, q_new = min_i Q_i(s, a),
+//!    v1: L_V = ½·mean((V(s) − (q_new − α log π))²)
+//!    L_π = mean(log π · sg(α log π − q_new + V(s))) + reg    (likelihood-ratio, v1's default)
+//!    or L_π = mean(α log π − Q(s, ã)) + reg with ã reparameterised
+//!    α = "auto": L_α = −α·mean(log π + H_target), on log α
+//! 3. Adam on every network, then the targets (V or each Q) ← (1 − τ)·target + τ·net.
+//!
+//! With `policy_every = k`, step 2 runs only on every k-th update, k times in a row (the first
+//! beside the critic step, the others after it, on the updated networks), as CleanRL delays it.
 //!
 //! The critic and actor halves only read shared parameters, so with 2 threads they run at once
 //! and give bit-identical results to 1 thread.
 
-use common::config::{PolicyLoss, SacConfig};
+use common::config::{Alpha, PolicyLoss, SacConfig, SacForm};
 use common::gmm::{squash, squash_correction_grad};
 use common::nn::{Adam, Cache, Input, Mlp, polyak};
 use common::policy::PolicyShape;
@@ -30,9 +37,14 @@ pub struct SacNets {
     pub policy_params: Vec<f32>,
     pub q: Mlp,
     pub q_params: Vec<Vec<f32>>,
+    /// v2: the Polyak target of each Q (v1: none).
+    pub q_target_params: Vec<Vec<f32>>,
     pub v: Mlp,
+    /// v1's V and its target (v2: empty).
     pub v_params: Vec<f32>,
     pub v_target_params: Vec<f32>,
+    /// `alpha = "auto"`: the learned log α (starts at 0, α = 1); unused otherwise.
+    pub log_alpha: f32,
 }
 
 impl SacNets {
@@ -46,9 +58,30 @@ impl SacNets {
             p
         };
         let policy_params = init(&policy.net, rng);
-        let q_params = (0..cfg.q_nets).map(|_| init(&q, rng)).collect();
-        let v_params = init(&v, rng);
-        SacNets { v_target_params: v_params.clone(), policy, policy_params, q, q_params, v, v_params }
+        let q_params: Vec<Vec<f32>> = (0..cfg.q_nets).map(|_| init(&q, rng)).collect();
+        let (q_target_params, v_params) = match cfg.form {
+            SacForm::V1 => (Vec::new(), init(&v, rng)),
+            SacForm::V2 => (q_params.clone(), Vec::new()),
+        };
+        SacNets {
+            v_target_params: v_params.clone(),
+            policy,
+            policy_params,
+            q,
+            q_params,
+            q_target_params,
+            v,
+            v_params,
+            log_alpha: 0.0,
+        }
+    }
+
+    /// The entropy scale the next update uses.
+    pub fn alpha(&self, cfg: &SacConfig) -> f32 {
+        match cfg.alpha {
+            Alpha::Fixed(a) => a,
+            Alpha::Auto => self.log_alpha.exp(),
+        }
     }
 }
 
@@ -58,14 +91,19 @@ pub struct SacOptimizers {
     pub policy: Adam,
     pub q: Vec<Adam>,
     pub v: Adam,
+    /// log α's (one value; none unless `alpha = "auto"`).
+    pub alpha: Adam,
 }
 
 impl SacOptimizers {
-    pub fn new(nets: &SacNets, lr: f32) -> Self {
+    /// The policy at `cfg.policy_lr()`, the critics and log α at `cfg.lr`.
+    pub fn new(nets: &SacNets, cfg: &SacConfig) -> Self {
+        let lr = cfg.lr;
         SacOptimizers {
-            policy: Adam::new(nets.policy_params.len(), lr),
+            policy: Adam::new(nets.policy_params.len(), cfg.policy_lr()),
             q: nets.q_params.iter().map(|p| Adam::new(p.len(), lr)).collect(),
             v: Adam::new(nets.v_params.len(), lr),
+            alpha: Adam::new(if cfg.alpha == Alpha::Auto { 1 } else { 0 }, lr),
         }
     }
 }
@@ -80,12 +118,19 @@ pub struct SacLosses {
     pub entropy: f32,
     pub q_mean: f32,
     pub v_mean: f32,
+    /// The α this update used.
+    pub alpha: f32,
 }
 
 /// Buffers of the critic half.
-#[derive(Default)]
 struct CriticWork {
+    /// v2: samples a' ~ π(·|s').
+    rng: ChaCha8Rng,
     v_target: Cache,
+    pi_next: Cache,
+    next_obs_act: Vec<f32>,
+    next_log_pi: Vec<f32>,
+    q_next: Vec<Cache>,
     q: Vec<Cache>,
     targets: Vec<f32>,
     d_out: Vec<f32>,
@@ -113,22 +158,37 @@ struct ActorWork {
     q_scratch_grads: Vec<f32>,
     pi_grads: Vec<f32>,
     v_grads: Vec<f32>,
+    /// d L_α / d log α.
+    alpha_grad: f32,
 }
 
 pub struct Sac {
     pub cfg: SacConfig,
     pub nets: SacNets,
     pub opt: SacOptimizers,
+    /// Updates taken (decides the policy's turn under `policy_every`); a resumed run sets it.
+    pub updates: u64,
     critic: CriticWork,
     actor: ActorWork,
+    /// The actor half's losses from its last turn, reported on the updates between turns.
+    last_actor: SacLosses,
 }
 
 impl Sac {
     pub fn new(cfg: &SacConfig, nets: SacNets, opt: SacOptimizers, seed: u64) -> Self {
+        let mut critic_rng = ChaCha8Rng::seed_from_u64(seed);
+        critic_rng.set_stream(1);
         let critic = CriticWork {
+            rng: critic_rng,
+            v_target: Cache::default(),
+            pi_next: Cache::default(),
+            next_obs_act: Vec::new(),
+            next_log_pi: Vec::new(),
+            q_next: vec![Cache::default(); nets.q_params.len()],
             q: vec![Cache::default(); nets.q_params.len()],
+            targets: Vec::new(),
+            d_out: Vec::new(),
             grads: nets.q_params.iter().map(|p| vec![0.0; p.len()]).collect(),
-            ..Default::default()
         };
         let actor = ActorWork {
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -150,8 +210,9 @@ impl Sac {
             q_scratch_grads: vec![0.0; nets.q.num_params()],
             pi_grads: vec![0.0; nets.policy_params.len()],
             v_grads: vec![0.0; nets.v_params.len()],
+            alpha_grad: 0.0,
         };
-        Sac { cfg: cfg.clone(), nets, opt, critic, actor }
+        Sac { cfg: cfg.clone(), nets, opt, updates: 0, critic, actor, last_actor: SacLosses::default() }
     }
 
     /// One gradient step of Q, V and the policy on `batch`, with `rewards` (one per sample).
@@ -162,37 +223,81 @@ impl Sac {
         rewards: impl FnOnce() -> &'r [f32] + Send,
         pool: Option<&rayon::ThreadPool>,
     ) -> SacLosses {
-        let Sac { cfg, nets, opt, critic, actor } = self;
-        let (critic_side, mut actor_side) =
-            (|| critic.grads(cfg, nets, batch, rewards()), || actor.grads(cfg, nets, batch));
-        let ((q_loss, q_mean), mut losses) = match pool {
+        let Sac { cfg, nets, opt, updates, critic, actor, last_actor } = self;
+        let alpha = nets.alpha(cfg);
+        let actor_turn = updates.is_multiple_of(cfg.policy_every as u64);
+        let (critic_side, mut actor_side) = (
+            || critic.grads(cfg, nets, batch, rewards(), alpha),
+            || actor_turn.then(|| actor.grads(cfg, nets, batch, alpha)),
+        );
+        let ((q_loss, q_mean), losses) = match pool {
             Some(pool) => pool.join(critic_side, actor_side),
             None => (critic_side(), actor_side()),
         };
+
+        apply(cfg, nets, opt, Some(&*critic), actor_turn.then_some(&*actor), pool);
+        let mut losses = match losses {
+            Some(mut l) => {
+                // The delayed policy's other turns, on the updated networks.
+                for _ in 1..cfg.policy_every {
+                    l = actor.grads(cfg, nets, batch, nets.alpha(cfg));
+                    apply(cfg, nets, opt, None, Some(&*actor), None);
+                }
+                *last_actor = l;
+                l
+            }
+            None => *last_actor,
+        };
+        polyak(&mut nets.v_target_params, &nets.v_params, cfg.tau);
+        for (t, q) in nets.q_target_params.iter_mut().zip(&nets.q_params) {
+            polyak(t, q, cfg.tau);
+        }
+        *updates += 1;
         losses.q_loss = q_loss;
         losses.q_mean = q_mean;
+        losses.alpha = alpha;
+        losses
+    }
+}
 
-        let SacNets { policy_params, q_params, v_params, v_target_params, .. } = nets;
-        let mut apply_critic = || {
-            for ((p, adam), g) in q_params.iter_mut().zip(&mut opt.q).zip(&critic.grads) {
+/// Adam steps from the gradients of the critic half (Q) and of the actor half (policy, V, log α),
+/// the two at once on `pool`.
+fn apply(
+    cfg: &SacConfig,
+    nets: &mut SacNets,
+    opt: &mut SacOptimizers,
+    critic: Option<&CriticWork>,
+    actor: Option<&ActorWork>,
+    pool: Option<&rayon::ThreadPool>,
+) {
+    let SacNets { policy_params, q_params, v_params, log_alpha, .. } = nets;
+    let SacOptimizers { policy: opt_policy, q: opt_q, v: opt_v, alpha: opt_alpha } = opt;
+    let apply_critic = || {
+        if let Some(critic) = critic {
+            for ((p, adam), g) in q_params.iter_mut().zip(opt_q).zip(&critic.grads) {
                 adam.update(p, g);
             }
-        };
-        let mut apply_actor = || {
-            opt.policy.update(policy_params, &actor.pi_grads);
-            opt.v.update(v_params, &actor.v_grads);
-            polyak(v_target_params, v_params, cfg.tau);
-        };
-        match pool {
-            Some(pool) => {
-                pool.join(apply_critic, apply_actor);
+        }
+    };
+    let mut apply_actor = || {
+        if let Some(actor) = actor {
+            opt_policy.update(policy_params, &actor.pi_grads);
+            if cfg.form == SacForm::V1 {
+                opt_v.update(v_params, &actor.v_grads);
             }
-            None => {
-                apply_critic();
-                apply_actor();
+            if cfg.alpha == Alpha::Auto {
+                opt_alpha.update(std::slice::from_mut(log_alpha), &[actor.alpha_grad]);
             }
         }
-        losses
+    };
+    match pool {
+        Some(pool) => {
+            pool.join(apply_critic, apply_actor);
+        }
+        None => {
+            apply_critic();
+            apply_actor();
+        }
     }
 }
 
@@ -202,13 +307,24 @@ fn input<'a>(dense: &'a [f32], rows: usize, skills: &'a [u16]) -> Input<'a> {
 
 impl CriticWork {
     /// Q gradients into `self.grads`; returns (L_Q summed over Q nets, mean Q of the first).
-    fn grads(&mut self, cfg: &SacConfig, nets: &SacNets, batch: &Batch, rewards: &[f32]) -> (f32, f32) {
+    fn grads(&mut self, cfg: &SacConfig, nets: &SacNets, batch: &Batch, rewards: &[f32], alpha: f32) -> (f32, f32) {
         let n = batch.len();
         let (o, a) = (batch.obs_dim, batch.act_dim);
-        nets.v.forward(&nets.v_target_params, input(&batch.next_obs, o, &batch.skills), &mut self.v_target);
+        let next_in = input(&batch.next_obs, o, &batch.skills);
         self.targets.clear();
-        for ((r, d), v) in rewards.iter().zip(&batch.dones).zip(self.v_target.output()) {
-            self.targets.push(r + cfg.gamma * (1.0 - d) * v);
+        match cfg.form {
+            SacForm::V1 => {
+                nets.v.forward(&nets.v_target_params, next_in, &mut self.v_target);
+                for ((r, d), v) in rewards.iter().zip(&batch.dones).zip(self.v_target.output()) {
+                    self.targets.push(r + cfg.gamma * (1.0 - d) * v);
+                }
+            }
+            SacForm::V2 => {
+                self.next_soft_values(nets, batch, alpha);
+                for ((r, d), v) in rewards.iter().zip(&batch.dones).zip(&self.next_log_pi) {
+                    self.targets.push(r + cfg.gamma * (1.0 - d) * v);
+                }
+            }
         }
         let (mut loss, mut q_mean) = (0.0, 0.0);
         for (i, (params, cache)) in nets.q_params.iter().zip(&mut self.q).enumerate() {
@@ -226,11 +342,39 @@ impl CriticWork {
         }
         (loss, q_mean)
     }
+
+    /// v2: min_i Q_target_i(s', a') − α log π(a'|s') with a' ~ π(·|s'), into `next_log_pi`.
+    fn next_soft_values(&mut self, nets: &SacNets, batch: &Batch, alpha: f32) {
+        let (n, o, a) = (batch.len(), batch.obs_dim, batch.act_dim);
+        let gmm = nets.policy.gmm;
+        let out_dim = gmm.out_dim();
+        nets.policy.net.forward(&nets.policy_params, input(&batch.next_obs, o, &batch.skills), &mut self.pi_next);
+        self.next_log_pi.clear();
+        self.next_obs_act.clear();
+        let (mut x, mut act) = ([0f32; 32], [0f32; 32]);
+        let (x, act) = (&mut x[..a], &mut act[..a]);
+        for b in 0..n {
+            let out = &self.pi_next.output()[b * out_dim..][..out_dim];
+            gmm.sample(out, &mut self.rng, x);
+            let corr = squash(x, act);
+            self.next_log_pi.push(gmm.log_prob(out, x, None, None) - corr);
+            self.next_obs_act.extend_from_slice(&batch.next_obs[b * o..][..o]);
+            self.next_obs_act.extend_from_slice(act);
+        }
+        let next_in = input(&self.next_obs_act, o + a, &batch.skills);
+        for (params, cache) in nets.q_target_params.iter().zip(&mut self.q_next) {
+            nets.q.forward(params, next_in, cache);
+        }
+        for b in 0..n {
+            let q_min = self.q_next.iter().map(|c| c.output()[b]).fold(f32::INFINITY, f32::min);
+            self.next_log_pi[b] = q_min - alpha * self.next_log_pi[b];
+        }
+    }
 }
 
 impl ActorWork {
     /// Policy and V gradients into `pi_grads` and `v_grads`.
-    fn grads(&mut self, cfg: &SacConfig, nets: &SacNets, batch: &Batch) -> SacLosses {
+    fn grads(&mut self, cfg: &SacConfig, nets: &SacNets, batch: &Batch, alpha: f32) -> SacLosses {
         let n = batch.len();
         let (o, a) = (batch.obs_dim, batch.act_dim);
         let gmm = nets.policy.gmm;
@@ -277,16 +421,21 @@ impl ActorWork {
             self.q_min.push(q);
             self.q_argmin.push(i);
         }
-        nets.v.forward(&nets.v_params, obs_in, &mut self.v);
-
-        // V loss.
-        let alpha = cfg.alpha;
+        let v1 = cfg.form == SacForm::V1;
         let mut losses = SacLosses::default();
-        self.d_v.clear();
-        for b in 0..n {
-            let err = self.v.output()[b] - (self.q_min[b] - alpha * self.log_pi[b]);
-            losses.v_loss += 0.5 * err * err / n as f32;
-            self.d_v.push(err / n as f32);
+        if v1 {
+            nets.v.forward(&nets.v_params, obs_in, &mut self.v);
+            self.d_v.clear();
+            for b in 0..n {
+                let err = self.v.output()[b] - (self.q_min[b] - alpha * self.log_pi[b]);
+                losses.v_loss += 0.5 * err * err / n as f32;
+                self.d_v.push(err / n as f32);
+            }
+        }
+        if cfg.alpha == Alpha::Auto {
+            let target = cfg.target_entropy.unwrap_or(-(a as f32));
+            let mean_gap = self.log_pi.iter().map(|l| l + target).sum::<f32>() / n as f32;
+            self.alpha_grad = -alpha * mean_gap;
         }
 
         // Policy loss.
@@ -304,7 +453,7 @@ impl ActorWork {
                     }
                 }
             }
-            PolicyLoss::Reparameterized => self.reparameterized_grads(cfg, nets, batch, &mut losses),
+            PolicyLoss::Reparameterized => self.reparameterized_grads(nets, batch, alpha, &mut losses),
         }
         let reg_scale = cfg.reg / (n * gmm.k * a) as f32;
         let mut reg = 0.0;
@@ -316,20 +465,20 @@ impl ActorWork {
 
         let pi_cache = &mut self.pi;
         nets.policy.net.backward(&nets.policy_params, obs_in, pi_cache, &self.d_pi, &mut self.pi_grads, None);
-        nets.v.backward(&nets.v_params, obs_in, &mut self.v, &self.d_v, &mut self.v_grads, None);
-
         losses.entropy = -self.log_pi.iter().sum::<f32>() / n as f32;
-        losses.v_mean = self.v.output().iter().sum::<f32>() / n as f32;
+        if v1 {
+            nets.v.backward(&nets.v_params, obs_in, &mut self.v, &self.d_v, &mut self.v_grads, None);
+            losses.v_mean = self.v.output().iter().sum::<f32>() / n as f32;
+        }
         losses
     }
 
     /// d/d(policy output) of mean(α log π(ã) − min_i Q_i(s, ã)), ã = tanh(μ_c + σ_c ε).
-    fn reparameterized_grads(&mut self, cfg: &SacConfig, nets: &SacNets, batch: &Batch, losses: &mut SacLosses) {
+    fn reparameterized_grads(&mut self, nets: &SacNets, batch: &Batch, alpha: f32, losses: &mut SacLosses) {
         let n = batch.len();
         let (o, a) = (batch.obs_dim, batch.act_dim);
         let gmm = nets.policy.gmm;
         let out_dim = gmm.out_dim();
-        let alpha = cfg.alpha;
         // dQ/da through each sample's minimising Q network.
         self.d_q_input.resize((o + a) * n, 0.0);
         let mut dq_da = vec![0f32; n * a];
@@ -388,23 +537,30 @@ mod tests {
     const SKILLS: usize = 2;
     const N: usize = 5;
 
-    fn setup(policy_loss: PolicyLoss, q_nets: usize) -> (Sac, Batch, Vec<f32>) {
-        let cfg = SacConfig {
+    fn small(policy_loss: PolicyLoss, q_nets: usize) -> SacConfig {
+        SacConfig {
             hidden: vec![6, 5],
             components: 2,
             q_nets,
             batch_size: N,
-            alpha: 0.3,
+            alpha: Alpha::Fixed(0.3),
             reg: 0.1,
             policy_loss,
             ..SacConfig::default()
-        };
+        }
+    }
+
+    fn setup(policy_loss: PolicyLoss, q_nets: usize) -> (Sac, Batch, Vec<f32>) {
+        setup_with(small(policy_loss, q_nets))
+    }
+
+    fn setup_with(cfg: SacConfig) -> (Sac, Batch, Vec<f32>) {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let nets = SacNets::new(&cfg, O, A, SKILLS, &mut rng);
-        let opt = SacOptimizers::new(&nets, 0.0);
+        let opt = SacOptimizers::new(&nets, &SacConfig { lr: 0.0, ..cfg.clone() });
         let mut sac = Sac::new(&cfg, nets, opt, 12);
-        // Distinct target V so the critic test sees a real bootstrap term.
-        for p in &mut sac.nets.v_target_params {
+        // Distinct targets so the critic tests see a real bootstrap term.
+        for p in sac.nets.v_target_params.iter_mut().chain(sac.nets.q_target_params.iter_mut().flatten()) {
             *p += 0.05;
         }
         let mut replay = ReplayBuffer::new(O, A, 100);
@@ -431,7 +587,7 @@ mod tests {
     fn q_loss_gradient_matches_finite_differences() {
         for q_nets in [1, 2] {
             let (mut sac, batch, rewards) = setup(PolicyLoss::LikelihoodRatio, q_nets);
-            let (loss, _) = sac.critic.grads(&sac.cfg, &sac.nets, &batch, &rewards);
+            let (loss, _) = sac.critic.grads(&sac.cfg, &sac.nets, &batch, &rewards, sac.nets.alpha(&sac.cfg));
             let nets = &sac.nets;
             let vt = forward(&nets.v, &nets.v_target_params, &batch.next_obs, O, &batch.skills);
             let y: Vec<f32> = (0..N).map(|b| rewards[b] + 0.99 * (1.0 - batch.dones[b]) * vt[b]).collect();
@@ -471,8 +627,8 @@ mod tests {
     #[test]
     fn v_and_likelihood_ratio_policy_gradients_match_finite_differences() {
         let (mut sac, batch, _) = setup(PolicyLoss::LikelihoodRatio, 2);
-        let losses = sac.actor.grads(&sac.cfg, &sac.nets, &batch);
-        let (nets, actor, alpha) = (&sac.nets, &sac.actor, sac.cfg.alpha);
+        let losses = sac.actor.grads(&sac.cfg, &sac.nets, &batch, 0.3);
+        let (nets, actor, alpha) = (&sac.nets, &sac.actor, 0.3);
         let v_targets: Vec<f32> = (0..N).map(|b| actor.q_min[b] - alpha * actor.log_pi[b]).collect();
         let v_loss = |p: &[f32]| {
             let v = forward(&nets.v, p, &batch.obs, O, &batch.skills);
@@ -495,8 +651,8 @@ mod tests {
     #[test]
     fn reparameterized_policy_gradient_matches_finite_differences() {
         let (mut sac, batch, _) = setup(PolicyLoss::Reparameterized, 1);
-        let losses = sac.actor.grads(&sac.cfg, &sac.nets, &batch);
-        let (nets, actor, alpha) = (&sac.nets, &sac.actor, sac.cfg.alpha);
+        let losses = sac.actor.grads(&sac.cfg, &sac.nets, &batch, 0.3);
+        let (nets, actor, alpha) = (&sac.nets, &sac.actor, 0.3);
         let gmm = nets.policy.gmm;
         let (s, od) = (2 * A + 1, gmm.out_dim());
         // Recover each sample's noise ε from x = μ_c + σ_c ε.
@@ -535,7 +691,7 @@ mod tests {
     fn two_threads_give_bit_identical_updates() {
         let run = |threads: usize| {
             let (mut sac, batch, rewards) = setup(PolicyLoss::LikelihoodRatio, 2);
-            sac.opt = SacOptimizers::new(&sac.nets, 1e-3);
+            sac.opt = SacOptimizers::new(&sac.nets, &SacConfig { lr: 1e-3, ..sac.cfg.clone() });
             let pool = (threads > 1).then(|| rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap());
             let losses: Vec<SacLosses> = (0..5).map(|_| sac.update(&batch, || &rewards, pool.as_ref())).collect();
             (losses, sac.nets)
@@ -545,5 +701,79 @@ mod tests {
         assert_eq!(l1, l2);
         assert_eq!(n1, n2);
         assert_ne!(n1.policy_params, setup(PolicyLoss::LikelihoodRatio, 2).0.nets.policy_params);
+    }
+
+    fn v2(alpha: Alpha) -> SacConfig {
+        SacConfig { form: SacForm::V2, alpha, ..small(PolicyLoss::Reparameterized, 2) }
+    }
+
+    #[test]
+    fn v2_bootstraps_from_the_target_qs_at_a_sampled_next_action() {
+        let (mut sac, batch, rewards) = setup_with(v2(Alpha::Fixed(0.3)));
+        assert!(sac.nets.v_params.is_empty() && sac.nets.q_target_params.len() == 2);
+        let mut rng = sac.critic.rng.clone();
+        let (loss, _) = sac.critic.grads(&sac.cfg, &sac.nets, &batch, &rewards, 0.3);
+        // The same a' drawn again, scored on its own.
+        let nets = &sac.nets;
+        let gmm = nets.policy.gmm;
+        let out = forward(&nets.policy.net, &nets.policy_params, &batch.next_obs, O, &batch.skills);
+        let y: Vec<f32> = (0..N)
+            .map(|b| {
+                let (o, mut x, mut act) = (&out[b * gmm.out_dim()..][..gmm.out_dim()], [0f32; A], [0f32; A]);
+                gmm.sample(o, &mut rng, &mut x);
+                let log_pi = gmm.log_prob(o, &x, None, None) - squash(&x, &mut act);
+                let sa: Vec<f32> = batch.next_obs[b * O..][..O].iter().chain(&act).copied().collect();
+                let skill = &batch.skills[b..b + 1];
+                let q = nets.q_target_params.iter().map(|p| forward(&nets.q, p, &sa, O + A, skill)[0]);
+                rewards[b] + 0.99 * (1.0 - batch.dones[b]) * (q.fold(f32::INFINITY, f32::min) - 0.3 * log_pi)
+            })
+            .collect();
+        let q_loss = |p: &[f32]| {
+            let q = forward(&nets.q, p, &batch.obs_act, O + A, &batch.skills);
+            q.iter().zip(&y).map(|(q, y)| 0.5 * ((q - y) as f64).powi(2) / N as f64).sum::<f64>()
+        };
+        let total: f64 = nets.q_params.iter().map(|p| q_loss(p)).sum();
+        assert!((total - loss as f64).abs() < 1e-5, "{total} vs {loss}");
+        for (i, g) in sac.critic.grads.iter().enumerate() {
+            check_grads(&format!("q{i}"), g, &mut nets.q_params[i].clone(), &mut |p| q_loss(p));
+        }
+    }
+
+    #[test]
+    fn auto_alpha_steps_log_alpha_against_the_entropy_gap() {
+        for (target, direction) in [(-100.0, -1.0), (100.0, 1.0)] {
+            let cfg = SacConfig { lr: 0.01, target_entropy: Some(target), ..v2(Alpha::Auto) };
+            let (mut sac, batch, rewards) = setup_with(cfg.clone());
+            sac.opt = SacOptimizers::new(&sac.nets, &cfg);
+            let losses = sac.update(&batch, || &rewards, None);
+            assert_eq!(losses.alpha, 1.0);
+            // d/d log α of −α·mean(log π + H) at α = 1, and Adam's first step is lr·sign(−grad).
+            let gap = -losses.entropy + target;
+            assert!((sac.actor.alpha_grad - -gap).abs() < 1e-4 * gap.abs());
+            assert!((sac.nets.log_alpha - direction * 0.01).abs() < 1e-6, "{}", sac.nets.log_alpha);
+            let log_alpha = sac.nets.log_alpha;
+            assert_eq!(sac.update(&batch, || &rewards, None).alpha, log_alpha.exp(), "the next update uses the new α");
+        }
+    }
+
+    #[test]
+    fn delayed_policy_takes_two_steps_every_second_update() {
+        let cfg = SacConfig { lr: 1e-3, policy_every: 2, ..v2(Alpha::Fixed(0.3)) };
+        let (mut sac, batch, rewards) = setup_with(cfg.clone());
+        sac.opt = SacOptimizers::new(&sac.nets, &cfg);
+        let before = sac.nets.clone();
+        let steps = |s: &Sac| (s.opt.q[0].step, s.opt.policy.step);
+        let first = sac.update(&batch, || &rewards, None);
+        assert_eq!(steps(&sac), (1, 2));
+        let after_turn = sac.nets.clone();
+        assert_ne!(after_turn.policy_params, before.policy_params);
+        let second = sac.update(&batch, || &rewards, None);
+        assert_eq!(steps(&sac), (2, 2));
+        assert_eq!(sac.nets.policy_params, after_turn.policy_params, "no policy step between turns");
+        assert_ne!(sac.nets.q_params, after_turn.q_params);
+        assert_ne!(sac.nets.q_target_params, after_turn.q_target_params, "targets follow every update");
+        assert_eq!((second.policy_loss, second.entropy), (first.policy_loss, first.entropy));
+        sac.update(&batch, || &rewards, None);
+        assert_eq!(steps(&sac), (3, 4));
     }
 }

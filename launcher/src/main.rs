@@ -2,6 +2,7 @@
 //! `common` and `actor` libraries.
 
 mod bench_env;
+mod bench_learning;
 mod bench_transport;
 mod env_replay;
 mod experiment;
@@ -93,6 +94,35 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         #[arg(long, default_value = "")]
+        title: String,
+    },
+    /// SAC learning over seeds beside a peer's: runs CONFIG for each seed (inline, --jobs at once)
+    /// into OUT/runs/LABEL/, takes --peer CSVs into OUT/peers/, writes OUT/README.md and curves.svg.
+    BenchLearning {
+        /// An experiment config to run (none: only rewrite the report from what OUT holds).
+        config: Option<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// The arm's name (default: the config's file name).
+        #[arg(long)]
+        label: Option<String>,
+        #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+        seeds: Vec<u64>,
+        /// Env steps per run (sets train.epochs; default: the config's).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Runs at once (one core each).
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// A peer's per-episode CSVs for --seeds, in order: LABEL=FILE,FILE,... (scripts/peers/).
+        #[arg(long = "peer", value_name = "LABEL=CSV,...")]
+        peers: Vec<String>,
+        /// The arm the table's ratio divides by (e.g. the peer's label).
+        #[arg(long)]
+        reference: Option<String>,
+        #[arg(long, default_value = "SAC learning")]
         title: String,
     },
     /// Random-policy episodes on one env; prints env steps/s and episode returns.
@@ -231,6 +261,24 @@ fn run(command: Command) -> anyhow::Result<()> {
             if report.json()["complete"] == false {
                 eprintln!("warning: the MCAP file is truncated; the numbers above cover what was recovered");
             }
+        }
+        Command::BenchLearning { config, out, label, seeds, steps, jobs, mut sets, peers, reference, title } => {
+            for p in &peers {
+                bench_learning::take_peer(&out, p, &seeds)?;
+            }
+            if let Some(config) = config {
+                if let Some(steps) = steps {
+                    let cfg = common::config::Config::load(&config, &sets)?;
+                    let per_epoch = cfg.train.steps_per_epoch;
+                    anyhow::ensure!(steps > 0 && steps % per_epoch == 0, "--steps must be a positive multiple of train.steps_per_epoch ({per_epoch})");
+                    sets.push(format!("train.epochs={}", steps / per_epoch));
+                }
+                let label = label.unwrap_or_else(|| {
+                    config.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into())
+                });
+                bench_learning::run_seeds(&config, &label, &seeds, &sets, jobs, &out)?;
+            }
+            println!("{}", bench_learning::write_report(&out, &title, reference.as_deref())?.display());
         }
         Command::Plot { run_dirs, metrics, out, title } => plot::plot(&run_dirs, &metrics, &out, &title)?,
         Command::Rollout { env, episodes, seed, variant } => {

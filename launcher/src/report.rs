@@ -280,9 +280,9 @@ fn stage_table(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pi
 }
 
 /// One labelled quantity over seeds: a curve per seed.
-struct Series {
-    label: String,
-    per_seed: Vec<Vec<(f64, f64)>>,
+pub struct Series {
+    pub label: String,
+    pub per_seed: Vec<Vec<(f64, f64)>>,
 }
 
 /// (x, mean, min, max) over seeds at each x.
@@ -359,7 +359,7 @@ where
 }
 
 /// Draws `panels` (title, series) into one SVG, one panel per row; returns whether any was drawn.
-fn svg(path: &Path, title: &str, x_desc: &str, panels: &[(String, Vec<Series>)]) -> Result<bool> {
+pub fn svg(path: &Path, title: &str, x_desc: &str, panels: &[(String, Vec<Series>)]) -> Result<bool> {
     let root = SVGBackend::new(path, (900, 40 + 320 * panels.len().max(1) as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     let root = root.titled(title, ("sans-serif", 20)).map_err(|e| anyhow::anyhow!("plot: {e}"))?;

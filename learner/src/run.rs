@@ -124,6 +124,7 @@ impl EpochStats {
         };
         m.insert("charts/episodic_return".into(), ret);
         m.insert("charts/episodes".into(), json!(self.episode_returns.len()));
+        m.insert("charts/episode_returns".into(), json!(self.episode_returns));
     }
 }
 

@@ -1,0 +1,335 @@
+//! `launcher bench-learning`: how fast SAC learns, over seeds, beside a peer's own code.
+//!
+//! It runs one experiment config (mode `sac`) for every seed as inline runs, up to `--jobs` at once,
+//! into `OUT/runs/<label>/seed<S>/` (a finished run is reused), takes a peer's per-episode CSVs
+//! (`step,episodic_return,seconds`, as `scripts/peers/cleanrl_sac.sh` writes them) into
+//! `OUT/peers/<label>/seed<S>.csv`, and writes from everything under OUT a table
+//! (`OUT/README.md`) and the training-return curves (`OUT/curves.svg`: mean and min/max over seeds
+//! per bin of 1/20 of the steps, 5000 at 100 k). Training return = the undiscounted return of each finished training episode.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+use anyhow::{Context, Result, bail};
+use serde_json::Value;
+
+use crate::plot::parse_metrics;
+use crate::report::{Series, svg};
+
+/// The x resolution of the curves and of the table's "return at N steps": 1/20 of the longest
+/// run, in whole thousands.
+fn bin_of(arms: &[Arm]) -> u64 {
+    let steps = arms.iter().flat_map(|a| a.seeds.iter().map(|s| s.steps)).max().unwrap_or(0);
+    (steps / 20 / 1000).max(1) * 1000
+}
+/// The table's headline: mean return of each seed's last this many training episodes.
+const LAST_EPISODES: usize = 10;
+
+/// One seed's training: every finished episode as (env steps at its end, return), and wall-clock.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeedCurve {
+    pub seed: u64,
+    pub episodes: Vec<(u64, f64)>,
+    pub steps: u64,
+    pub wall_s: f64,
+}
+
+impl SeedCurve {
+    /// Mean return of the episodes ending in (end − bin, end].
+    fn at(&self, end: u64, bin: u64) -> Option<f64> {
+        mean(self.episodes.iter().filter(|(s, _)| *s > end.saturating_sub(bin) && *s <= end).map(|e| e.1))
+    }
+
+    fn last(&self, n: usize) -> Option<f64> {
+        mean(self.episodes.iter().rev().take(n).map(|e| e.1))
+    }
+
+    fn binned(&self, bin: u64) -> Vec<(f64, f64)> {
+        (1..=self.steps / bin).filter_map(|b| Some(((b * bin) as f64, self.at(b * bin, bin)?))).collect()
+    }
+}
+
+fn mean(vals: impl Iterator<Item = f64>) -> Option<f64> {
+    let (sum, n) = vals.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| sum / n as f64)
+}
+
+/// An arm of the comparison: ours (a config) or a peer, over seeds.
+#[derive(Clone, Debug)]
+pub struct Arm {
+    pub label: String,
+    pub peer: bool,
+    pub seeds: Vec<SeedCurve>,
+}
+
+fn seed_of(name: &str, prefix: &str) -> Option<u64> {
+    name.strip_prefix(prefix)?.trim_end_matches(".csv").parse().ok()
+}
+
+/// A finished run's episodes from `metrics.jsonl` (`charts/episode_returns` per epoch; older
+/// runs with one episode per epoch: `charts/episodic_return`).
+pub fn read_run(dir: &Path, seed: u64) -> Result<SeedCurve> {
+    let path = dir.join(learner::run::METRICS_FILE);
+    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let rows = parse_metrics(&text, &path)?;
+    let mut episodes = Vec::new();
+    for row in &rows {
+        let steps = row.get("env_steps").and_then(Value::as_u64).unwrap_or(0);
+        match row.get("charts/episode_returns").and_then(Value::as_array) {
+            Some(list) => episodes.extend(list.iter().filter_map(Value::as_f64).map(|r| (steps, r))),
+            None => match (row.get("charts/episodes").and_then(Value::as_u64), row.get("charts/episodic_return")) {
+                (Some(1), Some(r)) => episodes.extend(r.as_f64().map(|r| (steps, r))),
+                (Some(0), _) | (None, _) => {}
+                (Some(n), _) => bail!("{}: {n} episodes in one epoch but no charts/episode_returns", path.display()),
+            },
+        }
+    }
+    let last = rows.last();
+    Ok(SeedCurve {
+        seed,
+        episodes,
+        steps: last.and_then(|r| r.get("env_steps")).and_then(Value::as_u64).unwrap_or(0),
+        wall_s: last.and_then(|r| r.get("time/wall_s")).and_then(Value::as_f64).unwrap_or(f64::NAN),
+    })
+}
+
+/// A peer's CSV: a header, then `step,episodic_return,seconds` per finished episode.
+pub fn read_peer_csv(path: &Path, seed: u64) -> Result<SeedCurve> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut episodes = Vec::new();
+    let mut wall_s = f64::NAN;
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let bad = || format!("{}: line {} is not step,episodic_return,seconds", path.display(), i + 1);
+        let mut f = line.split(',');
+        let (Some(step), Some(ret), Some(secs), None) = (f.next(), f.next(), f.next(), f.next()) else { bail!(bad()) };
+        let step: u64 = step.trim().parse().with_context(bad)?;
+        let ret: f64 = ret.trim().parse().with_context(bad)?;
+        wall_s = secs.trim().parse().with_context(bad)?;
+        episodes.push((step, ret));
+    }
+    if episodes.is_empty() {
+        bail!("{}: no episodes", path.display());
+    }
+    let steps = episodes.last().map(|e| e.0).unwrap_or(0);
+    Ok(SeedCurve { seed, episodes, steps, wall_s })
+}
+
+/// Every arm under `out`: `runs/<label>/seed<S>/` with a summary (finished), `peers/<label>/seed<S>.csv`.
+pub fn read_arms(out: &Path) -> Result<Vec<Arm>> {
+    let mut arms = Vec::new();
+    for (sub, peer) in [("peers", true), ("runs", false)] {
+        let Ok(labels) = std::fs::read_dir(out.join(sub)) else { continue };
+        let mut labels: Vec<PathBuf> = labels.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
+        labels.sort();
+        for dir in labels {
+            let label = dir.file_name().unwrap_or_default().to_string_lossy().into_owned();
+            let mut seeds = Vec::new();
+            let mut entries: Vec<PathBuf> = std::fs::read_dir(&dir)?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+            entries.sort();
+            for p in entries {
+                let name = p.file_name().unwrap_or_default().to_string_lossy().into_owned();
+                let Some(seed) = seed_of(&name, "seed") else { continue };
+                if peer {
+                    seeds.push(read_peer_csv(&p, seed)?);
+                } else if p.join(learner::run::SUMMARY_FILE).is_file() {
+                    seeds.push(read_run(&p, seed)?);
+                }
+            }
+            seeds.sort_by_key(|s| s.seed);
+            if !seeds.is_empty() {
+                arms.push(Arm { label, peer, seeds });
+            }
+        }
+    }
+    Ok(arms)
+}
+
+fn cell(v: Option<f64>) -> String {
+    v.map(|v| format!("{v:.0}")).unwrap_or_else(|| "—".into())
+}
+
+/// The table: per arm and seed count, mean over seeds of the return near 25/50/100 % of the
+/// steps and of the last episodes (with min..max over seeds), the ratio to `reference`, and time.
+pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
+    let steps = arms.iter().flat_map(|a| a.seeds.iter().map(|s| s.steps)).max().unwrap_or(0);
+    let bin = bin_of(arms);
+    let marks: Vec<u64> = [4, 2, 1].iter().map(|d| (steps / d / bin * bin).max(bin)).collect();
+    let last = |a: &Arm| mean(a.seeds.iter().filter_map(|s| s.last(LAST_EPISODES)));
+    let reference = reference.and_then(|r| arms.iter().find(|a| a.label == r)).and_then(last);
+    let mut t = format!(
+        "| arm | seeds | return at {} | last {LAST_EPISODES} episodes: mean (min..max over seeds) | ratio | min per run | env steps/s |\n|---|---|---|---|---|---|---|\n",
+        marks.iter().map(|m| format!("{} k", m / 1000)).collect::<Vec<_>>().join(" / ")
+    );
+    for a in arms {
+        let at: Vec<String> = marks.iter().map(|&m| cell(mean(a.seeds.iter().filter_map(|s| s.at(m, bin))))).collect();
+        let lasts: Vec<f64> = a.seeds.iter().filter_map(|s| s.last(LAST_EPISODES)).collect();
+        let lo = lasts.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = lasts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let ratio = match (last(a), reference) {
+            (Some(x), Some(r)) if r != 0.0 => format!("{:.2}×", x / r),
+            _ => "—".into(),
+        };
+        let wall = mean(a.seeds.iter().map(|s| s.wall_s).filter(|w| w.is_finite()));
+        let sps = mean(a.seeds.iter().filter(|s| s.wall_s > 0.0).map(|s| s.steps as f64 / s.wall_s));
+        let seeds: Vec<String> = a.seeds.iter().map(|s| s.seed.to_string()).collect();
+        t += &format!(
+            "| {}{} | {} | {} | {} ({}..{}) | {ratio} | {} | {} |\n",
+            a.label,
+            if a.peer { " (peer)" } else { "" },
+            seeds.join(","),
+            at.join(" / "),
+            cell(last(a)),
+            cell(Some(lo).filter(|v| v.is_finite())),
+            cell(Some(hi).filter(|v| v.is_finite())),
+            wall.map(|w| format!("{:.1}", w / 60.0)).unwrap_or_else(|| "—".into()),
+            cell(sps),
+        );
+    }
+    t
+}
+
+/// `OUT/README.md` and `OUT/curves.svg` from what OUT holds.
+pub fn write_report(out: &Path, title: &str, reference: Option<&str>) -> Result<PathBuf> {
+    let arms = read_arms(out)?;
+    if arms.is_empty() {
+        bail!("{}: no finished runs or peer CSVs", out.display());
+    }
+    let bin = bin_of(&arms);
+    let series: Vec<Series> = arms
+        .iter()
+        .map(|a| Series {
+            label: format!("{}{} ({} seeds)", a.label, if a.peer { " (peer)" } else { "" }, a.seeds.len()),
+            per_seed: a.seeds.iter().map(|s| s.binned(bin)).collect(),
+        })
+        .collect();
+    let caption = format!("training return, mean and min/max over seeds, per {} k steps", bin / 1000);
+    svg(&out.join("curves.svg"), title, "env steps", &[(caption, series)])?;
+    let reference_line = match reference {
+        Some(r) => format!("Ratio: each arm's mean of the last {LAST_EPISODES} episodes over that of `{r}`.\n"),
+        None => String::new(),
+    };
+    let text = format!(
+        "# {title}\n\nWritten by `launcher bench-learning` (see BENCHMARKS.md). Return at N k = mean over seeds of the \
+         training episodes ending in the {} k steps up to N k. {reference_line}Wall-clock and env steps/s are as \
+         measured in these runs (the machine may have run other jobs beside them).\n\n{}\n![curves](curves.svg)\n",
+        bin / 1000,
+        table(&arms, reference)
+    );
+    let path = out.join("README.md");
+    std::fs::write(&path, text).with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(path)
+}
+
+/// Copies a peer's CSVs (`LABEL=FILE[,FILE...]`, one per seed in `seeds` order) into OUT/peers.
+pub fn take_peer(out: &Path, spec: &str, seeds: &[u64]) -> Result<()> {
+    let (label, files) = spec.split_once('=').with_context(|| format!("--peer {spec}: expected LABEL=CSV[,CSV...]"))?;
+    let files: Vec<&str> = files.split(',').collect();
+    if files.len() != seeds.len() {
+        bail!("--peer {label}: {} files for {} seeds", files.len(), seeds.len());
+    }
+    let dir = out.join("peers").join(label);
+    std::fs::create_dir_all(&dir)?;
+    for (file, seed) in files.iter().zip(seeds) {
+        read_peer_csv(Path::new(file), *seed)?;
+        std::fs::copy(file, dir.join(format!("seed{seed}.csv"))).with_context(|| format!("{file}: cannot copy"))?;
+    }
+    Ok(())
+}
+
+/// Runs `config` for every seed not finished under OUT/runs/<label>, `jobs` at a time, each as
+/// `launcher run --inline` in its own process (a run that fails is reported with its log).
+pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], jobs: usize, out: &Path) -> Result<()> {
+    common::config::Config::load(config, sets)?;
+    let exe = std::env::current_exe().context("cannot find the launcher binary")?;
+    let root = out.join("runs").join(label);
+    std::fs::create_dir_all(&root)?;
+    let mut pending: Vec<u64> = Vec::new();
+    for &seed in seeds {
+        let dir = root.join(format!("seed{seed}"));
+        if dir.join(learner::run::SUMMARY_FILE).is_file() {
+            eprintln!("{label} seed {seed}: finished, reused");
+        } else if dir.exists() {
+            bail!("{}: an unfinished run; remove it to run seed {seed} again", dir.display());
+        } else {
+            pending.push(seed);
+        }
+    }
+    let mut running: Vec<(u64, Child)> = Vec::new();
+    let mut failed = Vec::new();
+    while !pending.is_empty() || !running.is_empty() {
+        while running.len() < jobs.max(1) && !pending.is_empty() {
+            let seed = pending.remove(0);
+            let dir = root.join(format!("seed{seed}"));
+            let log = std::fs::File::create(root.join(format!("seed{seed}.log")))?;
+            let mut cmd = Command::new(&exe);
+            cmd.arg("run").arg(config).arg("--inline").arg("--run-dir").arg(&dir);
+            cmd.args(["--set", &format!("seed={seed}"), "--set", "train.log_mcap=false"]);
+            for s in sets {
+                cmd.args(["--set", s]);
+            }
+            let child = cmd.stdout(Stdio::null()).stderr(log).spawn().context("cannot start launcher run")?;
+            eprintln!("{label} seed {seed}: started");
+            running.push((seed, child));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        let mut still = Vec::new();
+        for (seed, mut child) in running {
+            match child.try_wait()? {
+                None => still.push((seed, child)),
+                Some(status) if status.success() => eprintln!("{label} seed {seed}: done"),
+                Some(status) => {
+                    eprintln!("{label} seed {seed}: failed ({status}); see {}", root.join(format!("seed{seed}.log")).display());
+                    failed.push(seed);
+                }
+            }
+        }
+        running = still;
+    }
+    if !failed.is_empty() {
+        bail!("{label}: seeds {failed:?} failed");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn curve(seed: u64, rets: &[f64]) -> SeedCurve {
+        let episodes = rets.iter().enumerate().map(|(i, r)| ((i as u64 + 1) * 1000, *r)).collect();
+        SeedCurve { seed, episodes, steps: rets.len() as u64 * 1000, wall_s: 100.0 }
+    }
+
+    #[test]
+    fn bins_last_episodes_and_ratio() {
+        // 20 episodes of 1000 steps: returns 1..=20 and twice that.
+        let a: Vec<f64> = (1..=20).map(f64::from).collect();
+        let b: Vec<f64> = a.iter().map(|v| v * 2.0).collect();
+        let ours = Arm { label: "ours".into(), peer: false, seeds: vec![curve(0, &a), curve(1, &a)] };
+        let peer = Arm { label: "peer".into(), peer: true, seeds: vec![curve(0, &b)] };
+        // Episodes ending in (5 k, 10 k]: returns 6..=10.
+        assert_eq!(ours.seeds[0].at(10_000, 5000), Some(8.0));
+        assert_eq!(ours.seeds[0].last(10), Some(15.5));
+        assert_eq!(ours.seeds[0].binned(5000), vec![(5000.0, 3.0), (10000.0, 8.0), (15000.0, 13.0), (20000.0, 18.0)]);
+        // 20 k steps: bins of 1 k, marks at 5, 10 and 20 k.
+        let t = table(&[peer, ours], Some("peer"));
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines[0].split('|').nth(3).unwrap().trim(), "return at 5 k / 10 k / 20 k");
+        assert_eq!(lines[2], "| peer (peer) | 0 | 10 / 20 / 40 | 31 (31..31) | 1.00× | 1.7 | 200 |");
+        assert_eq!(lines[3], "| ours | 0,1 | 5 / 10 / 20 | 16 (16..16) | 0.50× | 1.7 | 200 |");
+    }
+
+    #[test]
+    fn peer_csv_errors_name_the_line() {
+        let dir = std::env::temp_dir().join(format!("bench-learning-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("p.csv");
+        std::fs::write(&path, "step,episodic_return,seconds\n1000,-3.5,1.0\n2000,4.0,2.5\n").unwrap();
+        let c = read_peer_csv(&path, 7).unwrap();
+        assert_eq!((c.seed, c.episodes, c.steps, c.wall_s), (7, vec![(1000, -3.5), (2000, 4.0)], 2000, 2.5));
+        std::fs::write(&path, "step,episodic_return,seconds\n1000,x,1.0\n").unwrap();
+        let err = read_peer_csv(&path, 0).unwrap_err().to_string();
+        assert!(err.ends_with("p.csv: line 2 is not step,episodic_return,seconds"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

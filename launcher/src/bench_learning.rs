@@ -44,6 +44,15 @@ impl SeedCurve {
         mean(self.episodes.iter().rev().take(n).map(|e| e.1))
     }
 
+    /// The first `steps` env steps only; the wall-clock of the whole run no longer applies.
+    fn truncate(&mut self, steps: u64) {
+        if self.steps > steps {
+            self.episodes.retain(|e| e.0 <= steps);
+            self.steps = steps;
+            self.wall_s = f64::NAN;
+        }
+    }
+
     fn binned(&self, bin: u64) -> Vec<(f64, f64)> {
         (1..=self.steps / bin).filter_map(|b| Some(((b * bin) as f64, self.at(b * bin, bin)?))).collect()
     }
@@ -188,9 +197,12 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
     t
 }
 
-/// `OUT/README.md` and `OUT/curves.svg` from what OUT holds.
-pub fn write_report(out: &Path, title: &str, reference: Option<&str>) -> Result<PathBuf> {
-    let arms = read_arms(out)?;
+/// `OUT/README.md` and `OUT/curves.svg` from what OUT holds, every run cut at `horizon` steps.
+pub fn write_report(out: &Path, title: &str, reference: Option<&str>, horizon: Option<u64>) -> Result<PathBuf> {
+    let mut arms = read_arms(out)?;
+    if let Some(h) = horizon {
+        arms.iter_mut().flat_map(|a| a.seeds.iter_mut()).for_each(|s| s.truncate(h));
+    }
     if arms.is_empty() {
         bail!("{}: no finished runs or peer CSVs", out.display());
     }
@@ -208,8 +220,12 @@ pub fn write_report(out: &Path, title: &str, reference: Option<&str>) -> Result<
         Some(r) => format!("Ratio: each arm's mean of the last {LAST_EPISODES} episodes over that of `{r}`.\n"),
         None => String::new(),
     };
+    let cut = match horizon {
+        Some(h) => format!("Every run is cut at {} k env steps (no wall-clock then). ", h / 1000),
+        None => String::new(),
+    };
     let text = format!(
-        "# {title}\n\nWritten by `launcher bench-learning` (see BENCHMARKS.md). Return at N k = mean over seeds of the \
+        "# {title}\n\nWritten by `launcher bench-learning` (see BENCHMARKS.md). {cut}Return at N k = mean over seeds of the \
          training episodes ending in the {} k steps up to N k. {reference_line}Wall-clock and env steps/s are as \
          measured in these runs (the machine may have run other jobs beside them).\n\n{}\n![curves](curves.svg)\n",
         bin / 1000,

@@ -124,6 +124,9 @@ enum Command {
         reference: Option<String>,
         #[arg(long, default_value = "SAC learning")]
         title: String,
+        /// Cut every run at this many env steps in the table and curves.
+        #[arg(long)]
+        horizon: Option<u64>,
     },
     /// Random-policy episodes on one env; prints env steps/s and episode returns.
     Rollout {
@@ -262,7 +265,7 @@ fn run(command: Command) -> anyhow::Result<()> {
                 eprintln!("warning: the MCAP file is truncated; the numbers above cover what was recovered");
             }
         }
-        Command::BenchLearning { config, out, label, seeds, steps, jobs, mut sets, peers, reference, title } => {
+        Command::BenchLearning { config, out, label, seeds, steps, jobs, mut sets, peers, reference, title, horizon } => {
             for p in &peers {
                 bench_learning::take_peer(&out, p, &seeds)?;
             }
@@ -278,7 +281,7 @@ fn run(command: Command) -> anyhow::Result<()> {
                 });
                 bench_learning::run_seeds(&config, &label, &seeds, &sets, jobs, &out)?;
             }
-            println!("{}", bench_learning::write_report(&out, &title, reference.as_deref())?.display());
+            println!("{}", bench_learning::write_report(&out, &title, reference.as_deref(), horizon)?.display());
         }
         Command::Plot { run_dirs, metrics, out, title } => plot::plot(&run_dirs, &metrics, &out, &title)?,
         Command::Rollout { env, episodes, seed, variant } => {

@@ -88,6 +88,29 @@ fn same_seed_same_metrics_and_checkpoint() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
+#[test]
+fn diayn_on_sac_v2_with_learned_alpha_is_the_same_on_two_threads() {
+    let root = scratch("v2");
+    let config = root.join("tiny.toml");
+    let v2 = "[sac]\nform = \"v2\"\nalpha = \"auto\"\npolicy_loss = \"reparameterized\"\nq_nets = 2\npolicy_every = 2\nrandom_steps = 100";
+    std::fs::write(&config, TINY_DIAYN.replace("[sac]", v2)).unwrap();
+    let (a, b) = (root.join("a"), root.join("b"));
+    for (dir, extra) in [(&a, &[][..]), (&b, &["--set", "train.threads=2"][..])] {
+        let out = run(&config, dir, extra);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let ma = metrics(&a);
+    assert_eq!(ma, metrics(&b), "2 threads must match 1 thread");
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["updates"], 600 - 64 + 1);
+    // α starts at 1 and falls while the policy's entropy is above −|A| = −6.
+    let alpha: Vec<f64> = ma.iter().map(|m| m["charts/alpha"].as_f64().unwrap()).collect();
+    assert!(alpha[0] < 1.0 && alpha.windows(2).all(|w| w[1] < w[0]), "{alpha:?}");
+    assert!(ma.iter().all(|m| m["charts/entropy"].as_f64().unwrap() > -6.0));
+    assert!(ma.iter().all(|m| m["charts/v_mean"] == 0.0 && m["losses/vf_loss"] == 0.0), "v2 has no V");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
 fn fails(args: &[&str]) -> String {
     let out = launcher(args);
     let stderr = String::from_utf8(out.stderr).unwrap();

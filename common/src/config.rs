@@ -25,8 +25,8 @@ pub enum Mode {
     /// Student discriminators (`distill.widths`) learn the skills of a frozen DIAYN run
     /// (`distill.teacher`: its policy acts, its discriminator labels); no SAC update.
     Distill,
-    /// A pre-trained policy (`finetune.policy`) fixed to its best skill on `task`, fresh Q and V,
-    /// SAC on the task reward. Without `finetune.policy`: a randomly initialised agent (the
+    /// A pre-trained policy (`finetune.policy`) fixed to its best skill on `task`, its critics
+    /// loaded too (`finetune.load_critics`), SAC on the task reward. Without `finetune.policy`: a randomly initialised agent (the
     /// thesis's baseline), task k on skill k.
     Finetune,
     /// Fine-tuning on all 25 HERF tasks at once, one (possibly cloned) skill per task.
@@ -165,11 +165,17 @@ pub struct FinetuneConfig {
     /// Filled in by the launcher before the run starts (from scoring every skill); a config
     /// that already lists it skips the scoring.
     pub assignment: Vec<SkillAssignment>,
+    /// Also load the checkpoint's critics (Q, and V with its target or the Q targets), their
+    /// skill columns cloned like the policy's: what the thesis's code does (CLAD-pytorch
+    /// `utils/algo_selector.py` loads the whole state dict for DIAYN_finetune and HERF). false =
+    /// fresh critics, the thesis text's algorithm and haarnoja/sac's `use_pretrained_values = False`.
+    /// Adam states and the replay buffer start fresh either way.
+    pub load_critics: bool,
 }
 
 impl Default for FinetuneConfig {
     fn default() -> Self {
-        FinetuneConfig { policy: None, paths_per_skill: 1, assignment: Vec::new() }
+        FinetuneConfig { policy: None, paths_per_skill: 1, assignment: Vec::new(), load_critics: true }
     }
 }
 

@@ -105,12 +105,15 @@ impl Learner {
         };
         if let Some(path) = pretrained {
             nets.policy_params = crate::checkpoint::load_policy(path, config)?;
+            if config.mode.fine_tunes() && config.finetune.load_critics {
+                crate::checkpoint::load_critics(path, config, &mut nets)?;
+            }
         }
         if config.mode.fine_tunes() {
             if config.finetune.assignment.is_empty() {
                 anyhow::bail!("mode {}: finetune.assignment is empty (the launcher fills it in)", config.mode.name());
             }
-            crate::skills::clone_skills(&nets.policy.net, &mut nets.policy_params, &config.finetune.assignment);
+            crate::skills::clone_skills(&mut nets, &config.finetune.assignment);
         }
         let opt = SacOptimizers::new(&nets, &config.sac);
         Ok(Self::from_parts(config, nets, opt, objective, Counters::default()))

@@ -198,6 +198,46 @@ pub fn load_policy(path: &Path, config: &Config) -> Result<Vec<f32>> {
     Ok(c.tensor_of_len(path, "policy", shape.num_params())?)
 }
 
+/// The critics of a learner checkpoint (Q's; v1: V and its target; v2: the Q targets) into
+/// `nets`, for a fine-tuning run of `config`: same env, skills, widths, SAC form and Q count.
+pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<()> {
+    let c = Checkpoint::read(path)?;
+    let h = header(&c, path)?;
+    let name = path.display();
+    same_env(&h.env, config, path, "critics")?;
+    let (have, want) = (&h.config.sac, &config.sac);
+    if h.config.num_skills() != config.num_skills() || (have.form, have.q_nets, &have.hidden) != (want.form, want.q_nets, &want.hidden)
+    {
+        bail!(
+            "{name}: critics are {:?} with {} Q net(s) {:?} wide for {} skills, the config wants {:?} with {} {:?} for {} \
+             (or set finetune.load_critics = false)",
+            have.form,
+            have.q_nets,
+            have.hidden,
+            h.config.num_skills(),
+            want.form,
+            want.q_nets,
+            want.hidden,
+            config.num_skills()
+        );
+    }
+    for (i, q) in nets.q_params.iter_mut().enumerate() {
+        *q = c.tensor_of_len(path, &format!("q{i}"), nets.q.num_params())?;
+    }
+    match config.sac.form {
+        SacForm::V1 => {
+            nets.v_params = c.tensor_of_len(path, "v", nets.v.num_params())?;
+            nets.v_target_params = c.tensor_of_len(path, "v_target", nets.v.num_params())?;
+        }
+        SacForm::V2 => {
+            for (i, t) in nets.q_target_params.iter_mut().enumerate() {
+                *t = c.tensor_of_len(path, &format!("q{i}_target"), nets.q.num_params())?;
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Restores a learner (modes `diayn` and `sac`) for `config`, refusing a checkpoint whose env or network shapes differ.
 pub fn load(path: &Path, config: &Config) -> Result<Learner> {
     let c = Checkpoint::read(path)?;
@@ -315,6 +355,41 @@ mod tests {
         assert_eq!(back.sac.nets, learner.sac.nets);
         assert_eq!(back.sac.opt, learner.sac.opt);
         assert_eq!(back.sac.updates, 1);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn fine_tuning_loads_the_critics_with_cloned_skill_columns() {
+        let mut learner = Learner::new(&config(DIAYN)).unwrap();
+        for k in 0..6 {
+            learner.insert(&common::wire::Transition { skill: k % 3, ..Default::default() });
+        }
+        learner.update();
+        let dir = std::env::temp_dir().join(format!("learner-ckpt-critics-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("diayn.ckpt");
+        save(&learner, &path).unwrap();
+        let finetune = |extra: &str, finetune_extra: &str| {
+            let text = DIAYN.replace("mode = \"diayn\"", "mode = \"finetune\"").replace("[sac]\n", &format!("[sac]\n{extra}"));
+            let section = format!(
+                "[finetune]\npolicy = {:?}\nassignment = [{{ task = \"env\", skill = 2, source = 0 }}]\n{finetune_extra}",
+                path.to_str().unwrap()
+            );
+            Config::parse(&format!("{text}{section}"), "t", &[]).map(|c| Learner::new(&c))
+        };
+        let mut expected = learner.sac.nets.clone();
+        crate::skills::clone_skills(&mut expected, &[common::config::SkillAssignment { task: "env".into(), skill: 2, source: 0 }]);
+        let loaded = finetune("", "").unwrap().unwrap();
+        assert_eq!(loaded.sac.nets, expected, "policy, Q, V and V target from the checkpoint, skill 0 cloned into 2");
+        assert_eq!(loaded.sac.opt, crate::sac::SacOptimizers::new(&loaded.sac.nets, &loaded.config.sac), "fresh Adam");
+        assert_eq!(loaded.replay.len(), 0);
+
+        let fresh = finetune("", "load_critics = false\n").unwrap().unwrap();
+        assert_eq!(fresh.sac.nets.policy_params, expected.policy_params);
+        assert_ne!(fresh.sac.nets.q_params, expected.q_params, "fresh critics");
+        assert_ne!(fresh.sac.nets.v_params, expected.v_params);
+        let err = finetune("q_nets = 2\n", "").unwrap().err().unwrap().to_string();
+        assert!(err.ends_with("critics are V1 with 1 Q net(s) [8] wide for 3 skills, the config wants V1 with 2 [8] for 3 (or set finetune.load_critics = false)"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -8,11 +8,11 @@ use std::path::Path;
 use anyhow::{Result, bail};
 use common::checkpoint::write_atomic;
 use common::config::{Config, SkillAssignment};
-use common::nn::Mlp;
 use common::tasks::Task;
 use serde_json::json;
 
 use crate::eval::{EvalSpec, evaluate};
+use crate::sac::SacNets;
 
 /// The best skill of each task (`scores[task][skill]`); ties go to the lower skill.
 pub fn best_skills(scores: &[Vec<f64>]) -> Vec<u32> {
@@ -56,10 +56,19 @@ pub fn assign(tasks: &[String], scores: &[Vec<f64>], num_skills: usize) -> Resul
     Ok(out)
 }
 
-/// Applies the clones of an assignment to policy parameters.
-pub fn clone_skills(net: &Mlp, params: &mut [f32], assignment: &[SkillAssignment]) {
+/// Applies the clones of an assignment to every network that takes the skill: the policy, the
+/// Q's and their targets, V and its target (CLAD-pytorch `algos/diayn_herf.py` copies the
+/// column in the policy, Q and V).
+pub fn clone_skills(nets: &mut SacNets, assignment: &[SkillAssignment]) {
     for a in assignment.iter().filter(|a| a.skill != a.source) {
-        net.copy_skill_column(params, a.source as usize, a.skill as usize);
+        let (from, to) = (a.source as usize, a.skill as usize);
+        nets.policy.net.copy_skill_column(&mut nets.policy_params, from, to);
+        for q in nets.q_params.iter_mut().chain(&mut nets.q_target_params) {
+            nets.q.copy_skill_column(q, from, to);
+        }
+        for v in [&mut nets.v_params, &mut nets.v_target_params].into_iter().filter(|v| !v.is_empty()) {
+            nets.v.copy_skill_column(v, from, to);
+        }
     }
 }
 
@@ -133,25 +142,46 @@ mod tests {
     }
 
     #[test]
-    fn a_cloned_skill_acts_exactly_like_its_source() {
-        use common::policy::PolicyShape;
+    fn a_cloned_skill_acts_and_is_valued_exactly_like_its_source() {
+        use common::config::{SacConfig, SacForm};
+        use common::nn::{Cache, Input};
         use rand::SeedableRng;
-        let policy = PolicyShape::new(3, 4, 2, &[8], 2);
-        let mut params = vec![0.0; policy.num_params()];
-        policy.net.init(&mut params, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1));
-        let assignment = [SkillAssignment { task: "t".into(), skill: 3, source: 1 }];
-        let act = |params: &[f32], z: u16| {
-            let mut out = vec![0.0; 2];
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-            policy.act(params, &[0.2, -0.4, 0.9], &[z], true, &mut rng, &mut Default::default(), &mut out);
-            out
-        };
-        assert_ne!(act(&params, 3), act(&params, 1));
-        let before = params.clone();
-        clone_skills(&policy.net, &mut params, &assignment);
-        assert_eq!(act(&params, 3), act(&params, 1));
-        assert_eq!(act(&params, 0), act(&before, 0));
-        let changed = params.iter().zip(&before).filter(|(a, b)| a != b).count();
-        assert!(changed > 0 && changed <= 8, "only skill 3's column of 8 weights changes: {changed}");
+        for form in [SacForm::V1, SacForm::V2] {
+            let cfg = SacConfig { hidden: vec![8], components: 2, q_nets: 2, form, ..SacConfig::default() };
+            let mut nets = SacNets::new(&cfg, 3, 2, 4, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1));
+            let assignment = [SkillAssignment { task: "t".into(), skill: 3, source: 1 }];
+            let obs = [0.2f32, -0.4, 0.9];
+            let act = |nets: &SacNets, z: u16| {
+                let mut out = vec![0.0; 2];
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+                nets.policy.act(&nets.policy_params, &obs, &[z], true, &mut rng, &mut Default::default(), &mut out);
+                out
+            };
+            let value = |net: &common::nn::Mlp, params: &[f32], dense: &[f32], z: u16| {
+                let mut c = Cache::default();
+                let skills = [z];
+                net.forward(params, Input { dense: faer::MatRef::from_column_major_slice(dense, dense.len(), 1), skills: &skills }, &mut c);
+                c.output()[0]
+            };
+            // Every net that takes the skill: (net, params, its dense input).
+            let critics = |n: &SacNets| -> Vec<(common::nn::Mlp, Vec<f32>, Vec<f32>)> {
+                let sa = [0.2f32, -0.4, 0.9, 0.5, -0.1].to_vec();
+                let qs = n.q_params.iter().chain(&n.q_target_params).map(|p| (n.q.clone(), p.clone(), sa.clone()));
+                let vs = [&n.v_params, &n.v_target_params].into_iter().filter(|p| !p.is_empty());
+                qs.chain(vs.map(|p| (n.v.clone(), p.clone(), obs.to_vec()))).collect()
+            };
+            assert_eq!(critics(&nets).len(), 4, "two Q's and their targets (v2), or two Q's, V and V target (v1)");
+            assert_ne!(act(&nets, 3), act(&nets, 1));
+            let before = nets.clone();
+            clone_skills(&mut nets, &assignment);
+            assert_eq!(act(&nets, 3), act(&nets, 1));
+            assert_eq!(act(&nets, 0), act(&before, 0));
+            for ((net, p, x), (_, p0, _)) in critics(&nets).iter().zip(critics(&before)) {
+                assert_eq!(value(net, p, x, 3), value(net, p, x, 1));
+                assert_eq!(value(net, p, x, 2), value(net, &p0, x, 2));
+                let changed = p.iter().zip(&p0).filter(|(a, b)| a != b).count();
+                assert!(changed > 0 && changed <= 8, "only skill 3's column of 8 weights changes: {changed}");
+            }
+        }
     }
 }

@@ -160,7 +160,8 @@ pub struct FinetuneConfig {
     /// A learner checkpoint whose policy is loaded (DIAYN, retrain or curriculum); none = a
     /// randomly initialised policy (the baseline).
     pub policy: Option<std::path::PathBuf>,
-    /// Deterministic scoring rollouts per skill when choosing the best skill.
+    /// Deterministic scoring rollouts per skill when choosing the best skill (2: CLAD-pytorch's
+    /// `num_runs` in `configs/mode/finetune.yaml` and `herf.yaml`).
     pub paths_per_skill: usize,
     /// Filled in by the launcher before the run starts (from scoring every skill); a config
     /// that already lists it skips the scoring.
@@ -175,7 +176,7 @@ pub struct FinetuneConfig {
 
 impl Default for FinetuneConfig {
     fn default() -> Self {
-        FinetuneConfig { policy: None, paths_per_skill: 1, assignment: Vec::new(), load_critics: true }
+        FinetuneConfig { policy: None, paths_per_skill: 2, assignment: Vec::new(), load_critics: true }
     }
 }
 

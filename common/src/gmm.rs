@@ -39,7 +39,8 @@ impl Gmm {
         out[k * self.stride()].max(LOG_W_MIN)
     }
 
-    fn mu<'a>(&self, out: &'a [f32], k: usize) -> &'a [f32] {
+    /// Component k's mean (before the squash).
+    pub fn mu<'a>(&self, out: &'a [f32], k: usize) -> &'a [f32] {
         &out[k * self.stride() + 1..][..self.act_dim]
     }
 

@@ -105,8 +105,12 @@ impl Learner {
         };
         if let Some(path) = pretrained {
             nets.policy_params = crate::checkpoint::load_policy(path, config)?;
-            if config.mode.fine_tunes() && config.finetune.load_critics {
+            // Distill: the teacher's critic picks its deterministic validation actions.
+            if config.mode == Mode::Distill {
                 crate::checkpoint::load_critics(path, config, &mut nets)?;
+            } else if config.mode.fine_tunes() && config.finetune.load_critics {
+                crate::checkpoint::load_critics(path, config, &mut nets)
+                    .map_err(|e| anyhow::anyhow!("{e} (or set finetune.load_critics = false)"))?;
             }
         }
         if config.mode.fine_tunes() {

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
-use common::config::{Alpha, Config, SacForm};
+use common::config::{Alpha, Config, SacConfig, SacForm};
 use common::env::EnvSpec;
 use common::nn::{Adam, Mlp};
 use serde_json::{Value, json};
@@ -209,8 +209,7 @@ pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<
     if h.config.num_skills() != config.num_skills() || (have.form, have.q_nets, &have.hidden) != (want.form, want.q_nets, &want.hidden)
     {
         bail!(
-            "{name}: critics are {:?} with {} Q net(s) {:?} wide for {} skills, the config wants {:?} with {} {:?} for {} \
-             (or set finetune.load_critics = false)",
+            "{name}: critics are {:?} with {} Q net(s) {:?} wide for {} skills, the config wants {:?} with {} {:?} for {}",
             have.form,
             have.q_nets,
             have.hidden,
@@ -236,6 +235,21 @@ pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<
         }
     }
     Ok(())
+}
+
+/// The policy (shaped as `config` says) and the critics (shaped as the checkpoint's own run) of a
+/// learner checkpoint: an agent to roll out deterministically.
+pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
+    let policy_params = load_policy(path, config)?;
+    let h = header(&Checkpoint::read(path)?, path)?;
+    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
+    let own = SacConfig { hidden: config.sac.hidden.clone(), components: config.sac.components, ..h.config.sac.clone() };
+    let mut nets = SacNets::new(&own, o, a, config.num_skills(), &mut crate::agent::stream_rng(0, 0));
+    nets.policy_params = policy_params;
+    let mut own_config = config.clone();
+    own_config.sac = own;
+    load_critics(path, &own_config, &mut nets)?;
+    Ok(nets)
 }
 
 /// Restores a learner (modes `diayn` and `sac`) for `config`, refusing a checkpoint whose env or network shapes differ.

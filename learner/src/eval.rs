@@ -1,15 +1,13 @@
-//! Validation: deterministic rollouts (the tanh of the heaviest component's mean) per skill, all
-//! skills stepped together with batched inference. Every episode is scored on each of the given
+//! Validation: deterministic rollouts per skill (the component mean the agent's critic values
+//! most, `PolicyShape::act_greedy`), all skills stepped together with batched inference. Every episode is scored on each of the given
 //! tasks, on the env's own reward and on each given discriminator's pseudo-reward
 //! log q(z|s_t) − log p(z).
 
 use common::config::Config;
 use common::env::{Env, EnvError};
 use common::nn::Cache;
-use common::policy::PolicyShape;
+use common::policy::{Critic, GreedyScratch, PolicyShape};
 use common::tasks::Task;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 use crate::diayn::{Discriminator, argmax};
 
@@ -22,6 +20,8 @@ pub struct EvalSpec<'a> {
     pub episodes: usize,
     /// Keep every observation the rollouts visit (`EvalResult::visited`).
     pub record: bool,
+    /// The agent's Q networks, which choose among the component means (none: the heaviest).
+    pub critic: Option<Critic<'a>>,
 }
 
 /// Mean returns per skill (in `skills` order) over the validation episodes.
@@ -73,7 +73,7 @@ pub fn evaluate(
     let (mut obs32, mut actions, mut act64) = (Vec::new(), vec![0.0f32; n * a], vec![0.0f64; a]);
     let (mut cache, mut disc_cache, mut log_q) = (Cache::default(), Cache::default(), vec![Vec::new(); nd]);
     let (mut scored, mut correct, mut agree) = (0u64, vec![0u64; nd], vec![0u64; nd]);
-    let mut unused_rng = ChaCha8Rng::seed_from_u64(0);
+    let mut scratch = GreedyScratch::default();
     let mut visited = vec![Vec::new(); if spec.record { n } else { 0 }];
     for _ in 0..config.train.eval_max_steps {
         if !alive.iter().any(|&x| x) {
@@ -81,7 +81,7 @@ pub fn evaluate(
         }
         obs32.clear();
         obs32.extend(obs.iter().map(|&v| v as f32));
-        policy.act(params, &obs32, &skill_of, true, &mut unused_rng, &mut cache, &mut actions);
+        policy.act_greedy(params, &obs32, &skill_of, spec.critic, &mut cache, &mut scratch, &mut actions);
         for (d, p) in spec.discs.iter().zip(&mut log_q) {
             d.log_probabilities(&obs32, &mut disc_cache, p);
         }

@@ -104,15 +104,8 @@ pub fn compute(input: &ProfileInput) -> Result<Profile> {
         .iter()
         .map(|(_, path)| crate::checkpoint::load_discriminator(path, config))
         .collect::<Result<_>>()?;
-    let params = crate::checkpoint::load_policy(&input.policy, config)?;
+    let agent = crate::checkpoint::load_agent(&input.policy, config)?;
     let o = common::env::obs_dim(&config.env);
-    let policy = common::policy::PolicyShape::new(
-        o,
-        config.num_skills(),
-        common::env::act_dim(config.env.kind),
-        &config.sac.hidden,
-        config.sac.components,
-    );
     let seed = config.seed ^ 0x9E0F_11E5;
     let mut starts = Vec::with_capacity(spec.random_states * o);
     let mut obs = vec![0.0f64; o];
@@ -124,8 +117,9 @@ pub fn compute(input: &ProfileInput) -> Result<Profile> {
     }
     // High-reward states: each skill's best-scored observations on the original discriminator.
     let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
-    let rollouts = EvalSpec { skills: &skills, tasks: &[], discs: &[], episodes: 1, record: true };
-    let visited = evaluate(config, &policy, &params, &rollouts, seed)?.visited;
+    let critic = Some(common::policy::Critic { net: &agent.q, params: &agent.q_params });
+    let rollouts = EvalSpec { skills: &skills, tasks: &[], discs: &[], episodes: 1, record: true, critic };
+    let visited = evaluate(config, &agent.policy, &agent.policy_params, &rollouts, seed)?.visited;
     let (log_q_min, s) = (config.retrain.log_q_min(), config.num_skills());
     let (mut cache, mut log_q) = (Cache::default(), Vec::new());
     let mut goals: Vec<(u32, Vec<f32>)> = Vec::new();

@@ -149,8 +149,10 @@ fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, 
         Objective::Distill(d) => discs.extend(&d.students),
         _ => {}
     }
-    let spec = EvalSpec { skills, tasks: &tasks, discs: &discs, episodes: config.train.eval_episodes, record: false };
     let nets = &learner.sac.nets;
+    let critic = Some(common::policy::Critic { net: &nets.q, params: &nets.q_params });
+    let spec =
+        EvalSpec { skills, tasks: &tasks, discs: &discs, episodes: config.train.eval_episodes, record: false, critic };
     let r = evaluate(config, &nets.policy, &nets.policy_params, &spec, seed)?;
     let mut m = Map::new();
     let headline = match config.mode {

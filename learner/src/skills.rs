@@ -93,14 +93,15 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
             .collect();
         return Ok(resolved);
     };
-    let params = crate::checkpoint::load_policy(path, config)?;
-    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
-    let policy = common::policy::PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
+    // The loaded agent's own critic picks its deterministic actions.
+    let agent = crate::checkpoint::load_agent(path, config)?;
+    let critic = Some(common::policy::Critic { net: &agent.q, params: &agent.q_params });
     let tasks: Vec<Task> = names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?;
     let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
-    let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes: config.finetune.paths_per_skill, record: false };
+    let episodes = config.finetune.paths_per_skill;
+    let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes, record: false, critic };
     let seed = config.seed ^ (crate::agent::streams::EVAL << 40) ^ 0xF1;
-    let r = evaluate(config, &policy, &params, &spec, seed)?;
+    let r = evaluate(config, &agent.policy, &agent.policy_params, &spec, seed)?;
     let mut resolved = config.clone();
     resolved.finetune.assignment = assign(&names, &r.task_return, config.num_skills())?;
     if let Some(dir) = dir {

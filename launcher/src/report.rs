@@ -2,8 +2,9 @@
 //! SVG plots next to it. Stages not (yet) run show as "—", so a report can be written at any time.
 //!
 //! Every headline is a validation return on the ORIGINAL discriminator (the sum over an episode
-//! of log q(z|s) − log p(z), mean over skills), so DIAYN, retrained, curriculum and distilled-only
-//! agents are compared on one scale, as in the thesis's Figures 12.4 and 12.5.
+//! of max(log q(z|s'), −8) − log p(z) on each next observation s', mean over skills — how the
+//! thesis's code validates), so DIAYN, retrained, curriculum and distilled-only agents are
+//! compared on one scale, as in the thesis's Figures 12.4 and 12.5.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -394,7 +395,7 @@ fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeli
         "validation return on the original discriminator",
         "epoch",
         vec![(
-            "sum of log q(z|s) - log p(z), mean over skills".into(),
+            "sum of max(log q(z|s'), -8) - log p(z), mean over skills".into(),
             vec![
                 series("DIAYN", "diayn", "eval/return"),
                 series("retrained", "retrain", "eval/return"),

@@ -165,6 +165,7 @@ fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, 
     m.insert("eval/task_return_per_skill".into(), json!(r.task_return[0]));
     if let Some(acc) = r.disc_accuracy.first() {
         m.insert("eval/disc_return_per_skill".into(), json!(r.disc_return[0]));
+        m.insert("eval/disc_return_unclamped".into(), json!(EvalResult::mean(&r.disc_return_unclamped[0])));
         m.insert("eval/disc_accuracy".into(), json!(acc));
     }
     match &learner.objective {

@@ -217,7 +217,7 @@ pub fn write_report(out: &Path, title: &str, reference: Option<&str>, horizon: O
     let caption = format!("training return, mean and min/max over seeds, per {} k steps", bin / 1000);
     svg(&out.join("curves.svg"), title, "env steps", &[(caption, series)])?;
     let reference_line = match reference {
-        Some(r) => format!("Ratio: each arm's mean of the last {LAST_EPISODES} episodes over that of `{r}`.\n"),
+        Some(r) => format!("Ratio: each arm's mean of the last {LAST_EPISODES} episodes over that of `{r}`. "),
         None => String::new(),
     };
     let cut = match horizon {

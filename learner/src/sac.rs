@@ -129,7 +129,7 @@ struct CriticWork {
     v_target: Cache,
     pi_next: Cache,
     next_obs_act: Vec<f32>,
-    next_log_pi: Vec<f32>,
+    next_values: Vec<f32>,
     q_next: Vec<Cache>,
     q: Vec<Cache>,
     targets: Vec<f32>,
@@ -183,7 +183,7 @@ impl Sac {
             v_target: Cache::default(),
             pi_next: Cache::default(),
             next_obs_act: Vec::new(),
-            next_log_pi: Vec::new(),
+            next_values: Vec::new(),
             q_next: vec![Cache::default(); nets.q_params.len()],
             q: vec![Cache::default(); nets.q_params.len()],
             targets: Vec::new(),
@@ -321,7 +321,7 @@ impl CriticWork {
             }
             SacForm::V2 => {
                 self.next_soft_values(nets, batch, alpha);
-                for ((r, d), v) in rewards.iter().zip(&batch.dones).zip(&self.next_log_pi) {
+                for ((r, d), v) in rewards.iter().zip(&batch.dones).zip(&self.next_values) {
                     self.targets.push(r + cfg.gamma * (1.0 - d) * v);
                 }
             }
@@ -343,13 +343,13 @@ impl CriticWork {
         (loss, q_mean)
     }
 
-    /// v2: min_i Q_target_i(s', a') − α log π(a'|s') with a' ~ π(·|s'), into `next_log_pi`.
+    /// v2: the soft values min_i Q_target_i(s', a') − α log π(a'|s'), a' ~ π(·|s'), into `next_values`.
     fn next_soft_values(&mut self, nets: &SacNets, batch: &Batch, alpha: f32) {
         let (n, o, a) = (batch.len(), batch.obs_dim, batch.act_dim);
         let gmm = nets.policy.gmm;
         let out_dim = gmm.out_dim();
         nets.policy.net.forward(&nets.policy_params, input(&batch.next_obs, o, &batch.skills), &mut self.pi_next);
-        self.next_log_pi.clear();
+        self.next_values.clear();
         self.next_obs_act.clear();
         let (mut x, mut act) = ([0f32; 32], [0f32; 32]);
         let (x, act) = (&mut x[..a], &mut act[..a]);
@@ -357,7 +357,7 @@ impl CriticWork {
             let out = &self.pi_next.output()[b * out_dim..][..out_dim];
             gmm.sample(out, &mut self.rng, x);
             let corr = squash(x, act);
-            self.next_log_pi.push(gmm.log_prob(out, x, None, None) - corr);
+            self.next_values.push(gmm.log_prob(out, x, None, None) - corr);
             self.next_obs_act.extend_from_slice(&batch.next_obs[b * o..][..o]);
             self.next_obs_act.extend_from_slice(act);
         }
@@ -367,7 +367,7 @@ impl CriticWork {
         }
         for b in 0..n {
             let q_min = self.q_next.iter().map(|c| c.output()[b]).fold(f32::INFINITY, f32::min);
-            self.next_log_pi[b] = q_min - alpha * self.next_log_pi[b];
+            self.next_values[b] = q_min - alpha * self.next_values[b];
         }
     }
 }

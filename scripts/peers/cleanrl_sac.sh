@@ -11,6 +11,10 @@
 # on one thread and writes one line per finished training episode: step,episodic_return,seconds.
 set -euo pipefail
 env_id=$1 seed=$2 steps=$3 out=$4
+if [ -s "$out" ]; then
+    echo "$out exists; remove it to run this peer again" >&2
+    exit 1
+fi
 peer_dir=${PEER_DIR:-/tmp/clad-peers}
 commit=fe8d8a03c41a7ef5b523e2e354bd01c363e786bb
 mkdir -p "$peer_dir"

@@ -1,14 +1,18 @@
 //! `launcher bench-learning`: how fast SAC learns, over seeds, beside a peer's own code.
 //!
 //! It runs one experiment config (mode `sac`) for every seed as inline runs, up to `--jobs` at once,
-//! into `OUT/runs/<label>/seed<S>/` (a finished run is reused), takes a peer's per-episode CSVs
+//! into `OUT/runs/<label>/seed<S>/` (a finished run is reused; an unfinished one is moved aside to
+//! `seed<S>.incomplete-<unix time>` and run again), takes a peer's per-episode CSVs
 //! (`step,episodic_return,seconds`, as `scripts/peers/cleanrl_sac.sh` writes them) into
 //! `OUT/peers/<label>/seed<S>.csv`, and writes from everything under OUT a table
 //! (`OUT/README.md`) and the training-return curves (`OUT/curves.svg`: mean and min/max over seeds
 //! per bin of 1/20 of the steps, 5000 at 100 k). Training return = the undiscounted return of each finished training episode.
 
 use std::path::{Path, PathBuf};
+use std::os::unix::process::CommandExt;
 use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result, bail};
 use serde_json::Value;
@@ -253,7 +257,8 @@ pub fn take_peer(out: &Path, spec: &str, seeds: &[u64]) -> Result<()> {
 }
 
 /// Runs `config` for every seed not finished under OUT/runs/<label>, `jobs` at a time, each as
-/// `launcher run --inline` in its own process (a run that fails is reported with its log).
+/// `launcher run --inline` in its own process (a run that fails is reported with its log). On
+/// SIGINT/SIGTERM the runs are stopped and left unfinished; the runs die with this process too.
 pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], jobs: usize, out: &Path) -> Result<()> {
     common::config::Config::load(config, sets)?;
     let exe = std::env::current_exe().context("cannot find the launcher binary")?;
@@ -264,15 +269,31 @@ pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], job
         let dir = root.join(format!("seed{seed}"));
         if dir.join(learner::run::SUMMARY_FILE).is_file() {
             eprintln!("{label} seed {seed}: finished, reused");
-        } else if dir.exists() {
-            bail!("{}: an unfinished run; remove it to run seed {seed} again", dir.display());
-        } else {
-            pending.push(seed);
+            continue;
         }
+        if dir.exists() {
+            let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+            let aside = root.join(format!("seed{seed}.incomplete-{secs}"));
+            std::fs::rename(&dir, &aside).with_context(|| format!("{}: cannot move aside", dir.display()))?;
+            eprintln!("{label} seed {seed}: unfinished run moved to {}", aside.display());
+        }
+        pending.push(seed);
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("cannot install signal handlers")?;
     }
     let mut running: Vec<(u64, Child)> = Vec::new();
     let mut failed = Vec::new();
     while !pending.is_empty() || !running.is_empty() {
+        if stop.load(Ordering::Relaxed) {
+            for (_, child) in &mut running {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+            let seeds: Vec<u64> = running.iter().map(|r| r.0).collect();
+            bail!("{label}: interrupted; seeds {seeds:?} stopped unfinished (a rerun starts them again)");
+        }
         while running.len() < jobs.max(1) && !pending.is_empty() {
             let seed = pending.remove(0);
             let dir = root.join(format!("seed{seed}"));
@@ -282,6 +303,13 @@ pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], job
             cmd.args(["--set", &format!("seed={seed}"), "--set", "train.log_mcap=false"]);
             for s in sets {
                 cmd.args(["--set", s]);
+            }
+            // SAFETY: prctl(2) in the child before exec; it only sets the child's own death signal.
+            unsafe {
+                cmd.pre_exec(|| {
+                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+                    Ok(())
+                });
             }
             let child = cmd.stdout(Stdio::null()).stderr(log).spawn().context("cannot start launcher run")?;
             eprintln!("{label} seed {seed}: started");

@@ -69,13 +69,79 @@ fn runs_seeds_beside_a_peer_and_reuses_finished_ones() {
     assert!(err.contains("tiny seed 1: finished, reused") && err.contains("tiny seed 2: finished, reused"), "{err}");
     assert_eq!(std::fs::metadata(&summary).unwrap().modified().unwrap(), before);
 
-    // A run directory without a summary (a killed run) is refused, not overwritten.
+    // A run directory without a summary (a killed run) is moved aside and run again.
     std::fs::create_dir_all(out.join("runs/tiny/seed3")).unwrap();
     let mut a = args("3");
     a.truncate(a.len() - 2);
-    let refused = run(&a);
-    assert_eq!(refused.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&refused.stderr);
-    assert!(err.trim_end().ends_with("runs/tiny/seed3: an unfinished run; remove it to run seed 3 again"), "{err}");
+    let rerun = run(&a);
+    assert!(rerun.status.success(), "{}", String::from_utf8_lossy(&rerun.stderr));
+    let err = String::from_utf8_lossy(&rerun.stderr);
+    assert!(err.contains("tiny seed 3: unfinished run moved to"), "{err}");
+    assert!(out.join("runs/tiny/seed3/summary.json").is_file());
+    let aside: Vec<_> = std::fs::read_dir(out.join("runs/tiny"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("seed3.incomplete-"))
+        .collect();
+    assert_eq!(aside.len(), 1);
+    let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
+    assert!(readme.contains("| tiny | 1,2,3 | "), "the aside directory is not an arm's seed: {readme}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Processes whose command line mentions `needle`, other than this test.
+fn processes_with(needle: &str) -> Vec<String> {
+    let me = std::process::id().to_string();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().chars().all(|c| c.is_ascii_digit()))
+        .filter(|e| e.file_name().to_string_lossy() != me)
+        .filter_map(|e| std::fs::read(e.path().join("cmdline")).ok())
+        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
+        .filter(|c| c.contains(needle))
+        .collect()
+}
+
+#[test]
+fn sigint_and_sigkill_stop_every_run() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let root = std::env::temp_dir().join(format!("bench-learning-signals-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, TINY).unwrap();
+    for (signal, expect_code) in [("INT", Some(1)), ("KILL", None)] {
+        let out = root.join(format!("out{signal}"));
+        let mut child = Command::new(integration_tests::binary("launcher"))
+            .args(["bench-learning", config.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .args(["--seeds", "1,2", "--steps", "500000", "--jobs", "2"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Both runs started: their metrics files exist.
+        let start = Instant::now();
+        while !(1..=2).all(|s| out.join(format!("runs/tiny/seed{s}/config.toml")).is_file()) {
+            assert!(start.elapsed() < Duration::from_secs(60), "runs did not start");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        assert_eq!(processes_with(out.to_str().unwrap()).len(), 3, "the launcher and two runs");
+        assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), expect_code);
+        if signal == "INT" {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            assert!(err.contains("error: tiny: interrupted; seeds [1, 2] stopped unfinished"), "{err}");
+        }
+        let start = Instant::now();
+        while !processes_with(out.to_str().unwrap()).is_empty() {
+            assert!(start.elapsed() < Duration::from_secs(5), "runs outlived the launcher: {:?}", processes_with(out.to_str().unwrap()));
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        assert!(!out.join("runs/tiny/seed1/summary.json").exists(), "a stopped run is not finished");
+    }
     std::fs::remove_dir_all(&root).unwrap();
 }

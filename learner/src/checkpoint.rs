@@ -312,18 +312,24 @@ mod tests {
 
     const DIAYN: &str = "mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n[sac]\nhidden = [8]\nmin_replay = 4\nbatch_size = 4\n[diayn]\nnum_skills = 3\ndisc_hidden = [5]\n";
 
-    #[test]
-    fn save_load_round_trip_and_mismatches() {
-        let cfg = config(DIAYN);
-        let mut learner = Learner::new(&cfg).unwrap();
+    /// A learner of `cfg` after one update, saved as DIR/a.ckpt in a fresh DIR named after `name`.
+    fn saved_after_one_update(cfg: &Config, name: &str) -> (Learner, std::path::PathBuf, std::path::PathBuf) {
+        let mut learner = Learner::new(cfg).unwrap();
         for k in 0..6 {
             learner.insert(&common::wire::Transition { skill: k % 3, ..Default::default() });
         }
         learner.update();
-        let dir = std::env::temp_dir().join(format!("learner-ckpt-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("learner-ckpt-{name}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.ckpt");
         save(&learner, &path).unwrap();
+        (learner, dir, path)
+    }
+
+    #[test]
+    fn save_load_round_trip_and_mismatches() {
+        let cfg = config(DIAYN);
+        let (learner, dir, path) = saved_after_one_update(&cfg, "round-trip");
         let back = load(&path, &cfg).unwrap();
         assert_eq!(back.sac.nets, learner.sac.nets);
         assert_eq!(back.sac.opt, learner.sac.opt);
@@ -355,16 +361,8 @@ mod tests {
             "[sac]\nform = \"v2\"\nalpha = \"auto\"\npolicy_loss = \"reparameterized\"\nq_nets = 2\n",
         );
         let cfg = config(&text);
-        let mut learner = Learner::new(&cfg).unwrap();
-        for k in 0..6 {
-            learner.insert(&common::wire::Transition { skill: k % 3, ..Default::default() });
-        }
-        learner.update();
+        let (learner, dir, path) = saved_after_one_update(&cfg, "v2");
         assert_ne!(learner.sac.nets.log_alpha, 0.0);
-        let dir = std::env::temp_dir().join(format!("learner-ckpt-v2-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("a.ckpt");
-        save(&learner, &path).unwrap();
         let back = load(&path, &cfg).unwrap();
         assert_eq!(back.sac.nets, learner.sac.nets);
         assert_eq!(back.sac.opt, learner.sac.opt);
@@ -374,15 +372,7 @@ mod tests {
 
     #[test]
     fn fine_tuning_loads_the_critics_with_cloned_skill_columns() {
-        let mut learner = Learner::new(&config(DIAYN)).unwrap();
-        for k in 0..6 {
-            learner.insert(&common::wire::Transition { skill: k % 3, ..Default::default() });
-        }
-        learner.update();
-        let dir = std::env::temp_dir().join(format!("learner-ckpt-critics-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("diayn.ckpt");
-        save(&learner, &path).unwrap();
+        let (learner, dir, path) = saved_after_one_update(&config(DIAYN), "critics");
         let finetune = |extra: &str, finetune_extra: &str| {
             let text = DIAYN.replace("mode = \"diayn\"", "mode = \"finetune\"").replace("[sac]\n", &format!("[sac]\n{extra}"));
             let section = format!(

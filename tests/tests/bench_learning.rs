@@ -19,13 +19,19 @@ eval_episodes = 1
 checkpoint_every = 0
 "#;
 
-#[test]
-fn runs_seeds_beside_a_peer_and_reuses_finished_ones() {
-    let root = std::env::temp_dir().join(format!("bench-learning-test-{}", std::process::id()));
+/// A fresh scratch directory named after `name`, with TINY written in it as tiny.toml.
+fn scratch_with_tiny_config(name: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let root = std::env::temp_dir().join(format!("bench-learning-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(&root).unwrap();
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY).unwrap();
+    (root, config)
+}
+
+#[test]
+fn runs_seeds_beside_a_peer_and_reuses_finished_ones() {
+    let (root, config) = scratch_with_tiny_config("test");
     let peer: Vec<String> = (1..=2)
         .map(|s| {
             let p = root.join(format!("peer{s}.csv"));
@@ -107,11 +113,7 @@ fn processes_with(needle: &str) -> Vec<String> {
 fn sigint_and_sigkill_stop_every_run() {
     use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
-    let root = std::env::temp_dir().join(format!("bench-learning-signals-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(&root).unwrap();
-    let config = root.join("tiny.toml");
-    std::fs::write(&config, TINY).unwrap();
+    let (root, config) = scratch_with_tiny_config("signals");
     for (signal, expect_code) in [("INT", Some(1)), ("KILL", None)] {
         let out = root.join(format!("out{signal}"));
         let mut child = Command::new(integration_tests::binary("launcher"))

@@ -339,6 +339,17 @@ impl Default for DiaynConfig {
     }
 }
 
+/// How a GMM policy acts deterministically.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EvalAction {
+    /// The component mean the agent's Q values most (CLAD-pytorch `policies/gmm_policy.py`,
+    /// haarnoja/sac `sac/policies/gmm.py`); the heaviest component where there is no Q.
+    ArgmaxQ,
+    /// The heaviest component's mean (this project before 2026-12-14), for A/B runs.
+    Heaviest,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
@@ -351,6 +362,8 @@ pub struct TrainConfig {
     pub eval_episodes: usize,
     /// Cut validation episodes at this many steps (1000 = the env's time limit).
     pub eval_max_steps: u32,
+    /// The deterministic action of validation, skill scoring and profiles.
+    pub eval_action: EvalAction,
     /// Write a checkpoint every this many epochs (and after the last); 0 = only at the end.
     pub checkpoint_every: usize,
     /// Threads for the learner update (1 or 2 are useful on this machine).
@@ -371,6 +384,7 @@ impl Default for TrainConfig {
             eval_every: 1,
             eval_episodes: 1,
             eval_max_steps: 1000,
+            eval_action: EvalAction::ArgmaxQ,
             checkpoint_every: 10,
             threads: 1,
             envs_per_actor: 1,

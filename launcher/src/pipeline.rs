@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
-use common::config::Config;
+use common::config::{Alpha, Config};
 use learner::run::{CHECKPOINT_FILE, CONFIG_FILE, SUMMARY_FILE};
 use serde::Deserialize;
 
@@ -49,11 +49,14 @@ pub struct PipelineConfig {
     /// Whose policies run the HERF benchmark (half_cheetah only; empty to skip).
     #[serde(default = "default_herf_agents")]
     pub herf_agents: Vec<String>,
-    /// α of the fresh agents (retrain, curriculum, distilled) and of fine-tuning (the thesis: 1.0).
+    /// α of the fresh agents (retrain, curriculum, distilled) (the thesis: 1.0).
     #[serde(default = "one")]
     pub retrain_alpha: f32,
-    #[serde(default = "one")]
-    pub finetune_alpha: f32,
+    /// α of fine-tuning and HERF: the thesis's 1.0, or "auto" (learned toward
+    /// `sac.target_entropy`, beyond the thesis: at 1.0 and reward scale 1 a fine-tuned policy
+    /// stays near its largest entropy for the first hundreds of epochs, docs/evidence/finetune_ab).
+    #[serde(default = "alpha_one")]
+    pub finetune_alpha: Alpha,
     /// Epochs per stage kind (diayn, distill, retrain, curriculum, distilled, finetune, herf);
     /// a kind not listed keeps `train.epochs`.
     #[serde(default)]
@@ -63,6 +66,8 @@ pub struct PipelineConfig {
     pub set: BTreeMap<String, Vec<String>>,
     #[serde(default)]
     pub profile: learner::profile::ProfileSpec,
+    /// Printed at the top of the report: what this budget can and cannot show.
+    pub note: Option<String>,
 }
 
 fn default_curriculum_widths() -> Vec<usize> {
@@ -79,6 +84,9 @@ fn default_herf_agents() -> Vec<String> {
 }
 fn one() -> f32 {
     1.0
+}
+fn alpha_one() -> Alpha {
+    Alpha::Fixed(1.0)
 }
 
 const KINDS: [&str; 8] = ["diayn", "distill", "profile", "retrain", "curriculum", "distilled", "finetune", "herf"];
@@ -248,7 +256,10 @@ impl Pipeline {
                 if let Some(agent) = stage.needs.first() {
                     sets.push(format!("finetune.policy={}", path(agent, CHECKPOINT_FILE)));
                 }
-                sets.push(format!("sac.alpha={}", s.finetune_alpha));
+                sets.push(match s.finetune_alpha {
+                    Alpha::Fixed(a) => format!("sac.alpha={a}"),
+                    Alpha::Auto => "sac.alpha=\"auto\"".into(),
+                });
                 if stage.kind == "finetune" {
                     sets.push(format!("task={}", toml_string(Path::new(&s.finetune_task))));
                 }
@@ -432,6 +443,26 @@ mod tests {
         assert_eq!(f.finetune.policy, Some(PathBuf::from("out/seed4/retrain/checkpoint.ckpt")));
         assert_eq!((f.train.epochs, f.task.as_str(), f.sac.alpha), (2, "env", Alpha::Fixed(1.0)));
         assert_eq!(config("diayn").sac.alpha, Alpha::Fixed(0.1));
+    }
+
+    #[test]
+    fn finetune_alpha_may_be_learned_and_herf_set_apart() {
+        let text = format!(
+            "{BASE}[pipeline]\nseeds = [0]\nswitch_epochs = [3]\nfinetune_alpha = \"auto\"\n\
+             finetune_agents = [\"diayn\"]\nherf_agents = [\"diayn\"]\n\
+             [pipeline.set]\nherf = [\"sac.alpha=1.0\", \"finetune.load_critics=false\"]\n"
+        );
+        let p = Pipeline::load(&write(&text), None).unwrap();
+        let config = |name: &str| {
+            let stage = p.stages().into_iter().find(|s| s.name == name).unwrap();
+            p.stage_config(Path::new("out"), 0, &stage).unwrap()
+        };
+        let (f, h) = (config("finetune_diayn"), config("herf_diayn"));
+        assert_eq!((f.sac.alpha, f.finetune.load_critics), (Alpha::Auto, true));
+        assert_eq!((h.sac.alpha, h.finetune.load_critics), (Alpha::Fixed(1.0), false));
+        let bad = format!("{BASE}[pipeline]\nseeds = [0]\nswitch_epochs = [3]\nfinetune_alpha = \"high\"\n");
+        let err = Pipeline::load(&write(&bad), None).err().unwrap().to_string();
+        assert!(err.contains("pipeline.finetune_alpha: invalid value: string \"high\", expected a number or \"auto\""), "{err}");
     }
 
     #[test]

@@ -40,6 +40,8 @@ fn curve(rows: &[Row], key: &str) -> Vec<(f64, f64)> {
 pub struct SeedResults {
     pub seed: u64,
     pub diayn: Option<f64>,
+    /// How often DIAYN's discriminator names the executed skill on its final validation.
+    pub diayn_accuracy: Option<f64>,
     pub retrained: Option<f64>,
     pub curriculum: Option<f64>,
     /// The distilled-only agent on the original discriminator, and on its own student.
@@ -47,10 +49,44 @@ pub struct SeedResults {
     pub distilled_score: Option<f64>,
     /// (width, validation accuracy, agreement with the teacher).
     pub students: Vec<(usize, Option<f64>, Option<f64>)>,
-    /// (agent, first validation, final validation) of each fine-tuning stage.
-    pub finetune: Vec<(String, Option<f64>, Option<f64>)>,
-    /// (agent, class → final mean return) of each HERF stage.
-    pub herf: Vec<(String, BTreeMap<String, f64>)>,
+    pub finetune: Vec<Finetuned>,
+    pub herf: Vec<Benchmarked>,
+}
+
+/// One fine-tuning stage: its skill's return when it was selected (`skill_scores.json`; none for
+/// a random initialisation) and its validations.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Finetuned {
+    pub agent: String,
+    pub selection: Option<f64>,
+    pub first: Option<f64>,
+    /// The best validation after the first.
+    pub best_later: Option<f64>,
+    pub last: Option<f64>,
+}
+
+/// One HERF stage: the mean over its tasks of the selected skills' returns, the lowest
+/// validation mean in the first 20 epochs (where the old code collapsed), the final mean and its
+/// class means.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Benchmarked {
+    pub agent: String,
+    pub selection: Option<f64>,
+    pub lowest_first_20: Option<f64>,
+    pub last: Option<f64>,
+    pub classes: BTreeMap<String, f64>,
+}
+
+/// The mean over tasks of each task's selected skill's return, from `DIR/skill_scores.json`.
+pub fn selection_mean(dir: &Path) -> Option<f64> {
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("skill_scores.json")).ok()?).ok()?;
+    let (scores, assignment) = (doc.get("scores")?.as_array()?, doc.get("assignment")?.as_array()?);
+    let picked: Vec<f64> = scores
+        .iter()
+        .zip(assignment)
+        .map(|(row, a)| row.get(a.get("source")?.as_u64()? as usize)?.as_f64())
+        .collect::<Option<_>>()?;
+    mean(picked.into_iter().map(Some))
 }
 
 /// The thesis's % increase, 100·(to − from)/|from|; "n/m" (not meaningful) when |from| is below
@@ -100,9 +136,18 @@ pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
 
 /// The report's tables (markdown) from the seeds' final numbers; `max_return` is the largest
 /// possible validation return on a discriminator (episode length × ln(number of skills)).
-pub fn tables(seeds: &[SeedResults], max_return: f64) -> String {
+/// `starts` says how the fine-tuning and the HERF agents started ("fresh Q/V, α = 1").
+pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[String; 2]) -> String {
     let mut out = String::new();
     let avg = |f: &dyn Fn(&SeedResults) -> Option<f64>| mean(seeds.iter().map(f));
+    let frac = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.3}"));
+    out.push_str("## DIAYN's discriminator on its validation rollouts\n\n");
+    let _ = writeln!(out, "How often q(z|s') ranks the executed skill first (chance: {:.3}).\n", chance);
+    out.push_str("| seed | accuracy |\n|---|---|\n");
+    for s in seeds {
+        let _ = writeln!(out, "| {} | {} |", s.seed, frac(s.diayn_accuracy));
+    }
+    out.push('\n');
     out.push_str("## Retraining on the original discriminator (thesis Fig. 12.4 / 12.7)\n\n");
     let _ = writeln!(out, "Largest possible return: {max_return:.1}.\n");
     out.push_str("| seed | DIAYN | discriminator-retrained | curriculum | increase (curriculum vs retrained) | gain (% of largest) |\n");
@@ -144,7 +189,6 @@ pub fn tables(seeds: &[SeedResults], max_return: f64) -> String {
     out.push('\n');
     out.push_str("## Distillation: students on the DIAYN policy's validation rollouts\n\n");
     out.push_str("| seed | width | accuracy (executed skill) | agreement with teacher |\n|---|---|---|---|\n");
-    let frac = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.3}"));
     for s in seeds {
         for (w, acc, agree) in &s.students {
             let _ = writeln!(out, "| {} | {w} | {} | {} |", s.seed, frac(*acc), frac(*agree));
@@ -152,18 +196,28 @@ pub fn tables(seeds: &[SeedResults], max_return: f64) -> String {
     }
     out.push('\n');
     if seeds.iter().any(|s| !s.finetune.is_empty()) {
-        out.push_str("## Fine-tuning on the task (best skill, fresh Q/V)\n\n");
-        out.push_str("| seed | pre-trained agent | first validation | final validation |\n|---|---|---|---|\n");
+        let _ = writeln!(out, "## Fine-tuning on the task (best skill; {})\n", starts[0]);
+        out.push_str("| seed | pre-trained agent | at selection | first validation | best later validation | final validation |\n|---|---|---|---|---|---|\n");
         for s in seeds {
-            for (agent, first, fin) in &s.finetune {
-                let _ = writeln!(out, "| {} | {agent} | {} | {} |", s.seed, cell(*first), cell(*fin));
+            for f in &s.finetune {
+                let cells = [f.selection, f.first, f.best_later, f.last].map(cell);
+                let _ = writeln!(out, "| {} | {} | {} |", s.seed, f.agent, cells.join(" | "));
             }
         }
         out.push('\n');
     }
     if seeds.iter().any(|s| !s.herf.is_empty()) {
+        let _ = writeln!(out, "## HERF: mean return over the 25 tasks ({})\n", starts[1]);
+        out.push_str("| seed | agent | at selection | lowest in epochs 1-20 | final |\n|---|---|---|---|---|\n");
+        for s in seeds {
+            for h in &s.herf {
+                let cells = [h.selection, h.lowest_first_20, h.last].map(cell);
+                let _ = writeln!(out, "| {} | {} | {} |", s.seed, h.agent, cells.join(" | "));
+            }
+        }
+        out.push('\n');
         let classes: Vec<String> = {
-            let mut c: Vec<String> = seeds.iter().flat_map(|s| s.herf.iter().flat_map(|h| h.1.keys().cloned())).collect();
+            let mut c: Vec<String> = seeds.iter().flat_map(|s| s.herf.iter().flat_map(|h| h.classes.keys().cloned())).collect();
             c.sort();
             c.dedup();
             c
@@ -172,9 +226,9 @@ pub fn tables(seeds: &[SeedResults], max_return: f64) -> String {
         let _ = writeln!(out, "| seed | agent | {} |", classes.join(" | "));
         let _ = writeln!(out, "|---|---|{}", "---|".repeat(classes.len()));
         for s in seeds {
-            for (agent, by_class) in &s.herf {
-                let vals: Vec<String> = classes.iter().map(|c| cell(by_class.get(c).copied())).collect();
-                let _ = writeln!(out, "| {} | {agent} | {} |", s.seed, vals.join(" | "));
+            for h in &s.herf {
+                let vals: Vec<String> = classes.iter().map(|c| cell(h.classes.get(c).copied())).collect();
+                let _ = writeln!(out, "| {} | {} | {} |", s.seed, h.agent, vals.join(" | "));
             }
         }
         out.push('\n');
@@ -192,13 +246,14 @@ fn load_seed(root: &Path, seed: u64, pipeline: &Pipeline) -> Result<BTreeMap<Str
     Ok(out)
 }
 
-fn results(seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeline: &Pipeline) -> SeedResults {
+fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeline: &Pipeline) -> SeedResults {
     let rows = |name: &str| runs.get(name).map(Vec::as_slice).unwrap_or(&[]);
     let widths = &pipeline.base_config.distill.widths;
     let s = &pipeline.settings;
     SeedResults {
         seed,
         diayn: last(rows("diayn"), "eval/return"),
+        diayn_accuracy: last(rows("diayn"), "eval/disc_accuracy"),
         retrained: last(rows("retrain"), "eval/return"),
         curriculum: last(rows("curriculum"), "eval/original_return"),
         distilled_original: last(rows("distilled"), "eval/original_return"),
@@ -213,20 +268,34 @@ fn results(seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeline: &Pipeline) ->
         finetune: s
             .finetune_agents
             .iter()
-            .map(|a| {
-                let r = rows(&format!("finetune_{a}"));
-                let first = r.iter().find_map(|m| m.get("eval/return")?.as_f64());
-                (a.clone(), first, last(r, "eval/return"))
+            .filter_map(|a| {
+                let stage = format!("finetune_{a}");
+                let evals: Vec<f64> = rows(&stage).iter().filter_map(|m| m.get("eval/return")?.as_f64()).collect();
+                let (&first, later) = evals.split_first()?;
+                Some(Finetuned {
+                    agent: a.clone(),
+                    selection: selection_mean(&seed_dir.join(&stage)),
+                    first: Some(first),
+                    best_later: later.iter().copied().reduce(f64::max),
+                    last: evals.last().copied(),
+                })
             })
-            .filter(|(_, first, _)| first.is_some())
             .collect(),
         herf: s
             .herf_agents
             .iter()
             .filter_map(|a| {
-                let r = rows(&format!("herf_{a}"));
+                let stage = format!("herf_{a}");
+                let r = rows(&stage);
                 let row = r.iter().rev().find(|m| m.contains_key("eval/return"))?;
-                Some((a.clone(), herf_classes(row)))
+                let early = curve(r, "eval/return").into_iter().filter(|&(e, _)| e <= 20.0).map(|(_, v)| v);
+                Some(Benchmarked {
+                    agent: a.clone(),
+                    selection: selection_mean(&seed_dir.join(&stage)),
+                    lowest_first_20: early.reduce(f64::min),
+                    last: row.get("eval/return").and_then(Value::as_f64),
+                    classes: herf_classes(row),
+                })
             })
             .collect(),
     }
@@ -237,8 +306,14 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     let seeds = &pipeline.settings.seeds;
     let runs: Vec<BTreeMap<String, Vec<Row>>> =
         seeds.iter().map(|&s| load_seed(root, s, pipeline)).collect::<Result<_>>()?;
-    let per_seed: Vec<SeedResults> = seeds.iter().zip(&runs).map(|(&s, r)| results(s, r, pipeline)).collect();
+    let per_seed: Vec<SeedResults> = seeds.iter().zip(&runs).map(|(&s, r)| results(&seed_dir(root, s), s, r, pipeline)).collect();
     let mut md = String::from("# Pipeline report\n\n");
+    if let Some(note) = &pipeline.settings.note {
+        for line in note.trim().lines() {
+            let _ = writeln!(md, "> {}", line.trim());
+        }
+        md.push('\n');
+    }
     let _ = writeln!(
         md,
         "Config: `{}` · env {} · seeds {:?} · generated by `launcher pipeline`.\n",
@@ -249,7 +324,8 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     md.push_str(&stage_table(seeds, &runs, pipeline));
     let c = &pipeline.base_config;
     let max_return = c.train.eval_max_steps as f64 * (c.diayn.num_skills as f64).ln();
-    md.push_str(&tables(&per_seed, max_return));
+    let notes = [finetune_start(root, pipeline, "finetune"), finetune_start(root, pipeline, "herf")];
+    md.push_str(&tables(&per_seed, max_return, 1.0 / c.diayn.num_skills as f64, &notes));
     md.push_str("## Plots\n\n");
     for (file, caption) in plots(root, seeds, &runs, pipeline)? {
         let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
@@ -257,6 +333,20 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     let path = root.join("report.md");
     common::checkpoint::write_atomic(&path, md.as_bytes())?;
     Ok(path)
+}
+
+/// How the stages of `kind` (finetune or herf) start, from the first one's config, for the
+/// table headings.
+fn finetune_start(root: &Path, pipeline: &Pipeline, kind: &str) -> String {
+    let stage = pipeline.stages().into_iter().find(|s| s.kind == kind);
+    let Some(config) = stage.and_then(|st| pipeline.stage_config(root, pipeline.settings.seeds[0], &st).ok()) else {
+        return String::new();
+    };
+    let critics = if config.finetune.load_critics { "Q/V loaded with the policy" } else { "fresh Q/V" };
+    match config.sac.alpha {
+        common::config::Alpha::Fixed(a) => format!("{critics}, α = {a}"),
+        common::config::Alpha::Auto => format!("{critics}, α learned"),
+    }
 }
 
 /// Which stages ran, for how long.
@@ -516,13 +606,26 @@ mod tests {
             SeedResults {
                 seed: 0,
                 diayn: Some(3806.0),
+                diayn_accuracy: Some(0.4),
                 retrained: Some(2000.0),
                 curriculum: Some(2500.0),
                 distilled_original: Some(1000.0),
                 distilled_score: Some(150.0),
                 students: vec![(20, Some(0.5), Some(0.625))],
-                finetune: vec![("retrain".into(), Some(-10.0), Some(120.0))],
-                herf: vec![("diayn".into(), BTreeMap::from([("hop".into(), 7.3)]))],
+                finetune: vec![Finetuned {
+                    agent: "retrain".into(),
+                    selection: Some(-3.0),
+                    first: Some(-10.0),
+                    best_later: Some(150.0),
+                    last: Some(120.0),
+                }],
+                herf: vec![Benchmarked {
+                    agent: "diayn".into(),
+                    selection: Some(40.0),
+                    lowest_first_20: Some(20.5),
+                    last: Some(7.3),
+                    classes: BTreeMap::from([("hop".into(), 7.3)]),
+                }],
             },
             SeedResults {
                 seed: 1,
@@ -534,7 +637,7 @@ mod tests {
             },
             SeedResults { seed: 2, ..Default::default() },
         ];
-        let t = tables(&seeds, 5000.0);
+        let t = tables(&seeds, 5000.0, 0.02, &["fresh Q/V, α = 1".into(), "Q/V loaded with the policy, α learned".into()]);
         assert!(t.contains("| 0 | 3806.0 | 2000.0 | 2500.0 | +25.0 % | +10.0 % |\n"), "{t}");
         assert!(t.contains("| 1 | 3000.0 | -500.0 | 500.0 | +200.0 % | +20.0 % |\n"), "{t}");
         assert!(t.contains("| mean | 3403.0 | 750.0 | 1500.0 | +100.0 % | +15.0 % |\n"), "{t}");
@@ -543,8 +646,25 @@ mod tests {
         assert!(t.contains("| 1 | 10.0 | 500.0 | n/m | +9.8 % | — |\n"), "{t}");
         assert!(t.contains("| 2 | — | — | — | — | — |\n"), "{t}");
         assert!(t.contains("| 0 | 20 | 0.500 | 0.625 |\n"), "{t}");
-        assert!(t.contains("| 0 | retrain | -10.0 | 120.0 |\n"), "{t}");
+        assert!(t.contains("(chance: 0.020).\n\n| seed | accuracy |\n|---|---|\n| 0 | 0.400 |\n| 1 | — |\n"), "{t}");
+        assert!(t.contains("## Fine-tuning on the task (best skill; fresh Q/V, α = 1)\n"), "{t}");
+        assert!(t.contains("| 0 | retrain | -3.0 | -10.0 | 150.0 | 120.0 |\n"), "{t}");
+        assert!(t.contains("## HERF: mean return over the 25 tasks (Q/V loaded with the policy, α learned)\n"), "{t}");
+        assert!(t.contains("| 0 | diayn | 40.0 | 20.5 | 7.3 |\n"), "{t}");
         assert!(t.contains("| seed | agent | hop |\n|---|---|---|\n| 0 | diayn | 7.3 |\n"), "{t}");
+    }
+
+    #[test]
+    fn selection_is_the_mean_of_each_tasks_source_skill() {
+        let dir = std::env::temp_dir().join(format!("report-selection-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let doc = r#"{"tasks": ["a", "b"], "scores": [[1.0, 5.0, 2.0], [4.0, 0.5, 9.0]],
+            "assignment": [{"task": "a", "skill": 1, "source": 1}, {"task": "b", "skill": 0, "source": 1}]}"#;
+        std::fs::write(dir.join("skill_scores.json"), doc).unwrap();
+        // Task b trains a clone of skill 1 in slot 0: its selection value is skill 1's 0.5.
+        assert_eq!(selection_mean(&dir), Some((5.0 + 0.5) / 2.0));
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(selection_mean(&dir), None);
     }
 
     #[test]

@@ -81,6 +81,7 @@ pub fn evaluate(
     let (mut cache, mut disc_cache, mut log_q) = (Cache::default(), Cache::default(), vec![Vec::new(); nd]);
     let (mut scored, mut correct, mut agree) = (0u64, vec![0u64; nd], vec![0u64; nd]);
     let mut scratch = GreedyScratch::default();
+    let critic = spec.critic.filter(|_| config.train.eval_action == common::config::EvalAction::ArgmaxQ);
     let mut visited = vec![Vec::new(); if spec.record { n } else { 0 }];
     for _ in 0..config.train.eval_max_steps {
         if !alive.iter().any(|&x| x) {
@@ -88,7 +89,7 @@ pub fn evaluate(
         }
         obs32.clear();
         obs32.extend(obs.iter().map(|&v| v as f32));
-        policy.act_greedy(params, &obs32, &skill_of, spec.critic, &mut cache, &mut scratch, &mut actions);
+        policy.act_greedy(params, &obs32, &skill_of, critic, &mut cache, &mut scratch, &mut actions);
         for (d, p) in spec.discs.iter().zip(&mut log_q) {
             d.log_probabilities(&obs32, &mut disc_cache, p);
         }
@@ -203,5 +204,30 @@ mod tests {
         assert!((r.disc_return[0][0] - clamped).abs() < 1e-4, "{} vs {clamped}", r.disc_return[0][0]);
         assert!((r.disc_return_unclamped[0][0] - raw).abs() < 1e-4, "{} vs {raw}", r.disc_return_unclamped[0][0]);
         assert!((clamped - raw).abs() > 1e-2, "the two scores differ here");
+    }
+
+    /// `train.eval_action = "heaviest"` ignores the critic: the same rollouts as no critic at all;
+    /// the default acts by the critic, and here that changes the returns.
+    #[test]
+    fn eval_action_chooses_between_the_critic_and_the_heaviest_component() {
+        let text = "mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n[sac]\nhidden = [8]\n[diayn]\nnum_skills = 3\n[train]\neval_max_steps = 20\n";
+        let mut config = Config::parse(text, "t", &[]).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let policy = PolicyShape::new(17, 3, 6, &[8], 4);
+        let mut params = vec![0.0; policy.num_params()];
+        policy.net.init(&mut params, &mut rng);
+        let q = common::nn::Mlp::new(23, 3, &[8], 1);
+        let mut q_params = vec![0.0; q.num_params()];
+        q.init(&mut q_params, &mut rng);
+        let qs = [q_params];
+        let run = |config: &Config, critic: Option<common::policy::Critic>| {
+            let spec = EvalSpec { skills: &[0, 1, 2], tasks: &[], discs: &[], episodes: 1, record: false, critic };
+            evaluate(config, &policy, &params, &spec, 5).unwrap().env_return
+        };
+        let critic = || Some(common::policy::Critic { net: &q, params: &qs });
+        let (by_critic, heaviest) = (run(&config, critic()), run(&config, None));
+        assert_ne!(by_critic, heaviest);
+        config.train.eval_action = common::config::EvalAction::Heaviest;
+        assert_eq!(run(&config, critic()), heaviest);
     }
 }

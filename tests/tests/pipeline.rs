@@ -34,6 +34,9 @@ switch_epochs = [2]
 curriculum_widths = [8]
 finetune_agents = ["retrain", "curriculum"]
 herf_agents = ["distilled", "random"]
+note = """
+A tiny budget: the machinery, not the thesis's numbers.
+Second line."""
 [pipeline.epochs]
 distill = 3
 finetune = 2
@@ -148,6 +151,18 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     }
     let retrain = last_metrics(&seed.join("retrain"))["eval/return"].as_f64().unwrap();
     assert!(report.contains(&format!("| {retrain:.1} |")), "{report}");
+    assert!(report.starts_with("# Pipeline report\n\n> A tiny budget: the machinery, not the thesis's numbers.\n> Second line.\n\n"), "{report}");
+    // HERF's table starts from the selected skills' mean return (each task's source skill).
+    let picked: Vec<f64> = herf["assignment"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+        .map(|(i, a)| herf["scores"][i][a["source"].as_u64().unwrap() as usize].as_f64().unwrap())
+        .collect();
+    let selection = picked.iter().sum::<f64>() / 25.0;
+    assert!(report.contains(&format!("| 5 | distilled | {selection:.1} |")), "{selection}\n{report}");
+    assert!(report.contains("## Fine-tuning on the task (best skill; Q/V loaded with the policy, α = 1)"), "{report}");
 
     // A second run reuses everything.
     let before = std::fs::read_to_string(seed.join("retrain/metrics.jsonl")).unwrap();

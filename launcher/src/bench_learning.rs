@@ -144,7 +144,7 @@ pub fn read_arms(out: &Path) -> Result<Vec<Arm>> {
                 let Some(seed) = seed_of(&name, "seed") else { continue };
                 if peer {
                     seeds.push(read_peer_csv(&p, seed)?);
-                } else if p.join(learner::run::SUMMARY_FILE).is_file() {
+                } else if learner::run::ended(&p, None) == Some(learner::run::Status::Finished) {
                     seeds.push(read_run(&p, seed)?);
                 }
             }
@@ -260,14 +260,15 @@ pub fn take_peer(out: &Path, spec: &str, seeds: &[u64]) -> Result<()> {
 /// `launcher run --inline` in its own process (a run that fails is reported with its log). On
 /// SIGINT/SIGTERM the runs are stopped and left unfinished; the runs die with this process too.
 pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], jobs: usize, out: &Path) -> Result<()> {
-    common::config::Config::load(config, sets)?;
+    let c = common::config::Config::load(config, sets)?;
+    let target = (c.train.epochs * c.train.steps_per_epoch) as u64;
     let exe = std::env::current_exe().context("cannot find the launcher binary")?;
     let root = out.join("runs").join(label);
     std::fs::create_dir_all(&root)?;
     let mut pending: Vec<u64> = Vec::new();
     for &seed in seeds {
         let dir = root.join(format!("seed{seed}"));
-        if dir.join(learner::run::SUMMARY_FILE).is_file() {
+        if learner::run::ended(&dir, Some(target)) == Some(learner::run::Status::Finished) {
             eprintln!("{label} seed {seed}: finished, reused");
             continue;
         }

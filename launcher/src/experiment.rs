@@ -1,33 +1,43 @@
 //! One experiment run, as `launcher run` and every pipeline stage do it: prepare the run
 //! directory (fine-tuning modes score their skills here), then run inline or with N actor
-//! processes, showing progress.
+//! processes, showing progress. A run stopped by Ctrl-C/SIGTERM returns `stop::Interrupted`.
 
 use std::path::Path;
 
 use anyhow::Result;
 use common::config::Config;
 
-use crate::{progress, supervise};
+use crate::{progress, stop, supervise};
 
 /// `actors = None` runs everything in this process (`--inline`).
 pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
+    let stop = stop::flag()?;
     let config = learner::run::prepare(dir, config)?;
     eprintln!("run directory: {}", dir.display());
     let epochs = config.train.epochs;
     let bar = progress::Progress::new(epochs);
     let mut show = |m: &serde_json::Map<String, serde_json::Value>| bar.epoch(m, epochs);
-    match actors {
+    let status = match actors {
         None => {
-            let summary = learner::run::run_inline(&config, dir, &mut show)?;
+            let summary = learner::run::run_inline(&config, dir, &mut show, stop)?;
             bar.finish();
             println!("{}", serde_json::to_string(&summary)?);
+            summary.status
         }
         Some(n) => {
             let status = supervise::run(dir, n, &mut show)?;
             bar.finish();
             anyhow::ensure!(status.success(), "learner failed ({status}); see the messages above");
-            println!("{}", std::fs::read_to_string(dir.join(learner::run::SUMMARY_FILE))?.trim());
+            let text = std::fs::read_to_string(dir.join(learner::run::SUMMARY_FILE))?;
+            println!("{}", text.trim());
+            let summary: serde_json::Value = serde_json::from_str(&text)?;
+            serde_json::from_value(summary["status"].clone())?
         }
+    };
+    if status == learner::run::Status::Interrupted {
+        let signal = stop::requested().unwrap_or(signal_hook::consts::SIGTERM);
+        let hint = format!("{} holds its last checkpoint and summary.json with status \"interrupted\"", dir.display());
+        return Err(stop::Interrupted { what: "the run".into(), hint, signal }.into());
     }
     Ok(())
 }

@@ -11,6 +11,7 @@ mod pipeline;
 mod plot;
 mod progress;
 mod report;
+mod stop;
 mod supervise;
 
 use std::path::PathBuf;
@@ -229,7 +230,10 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            match e.downcast_ref::<stop::Interrupted>() {
+                Some(i) => ExitCode::from(i.exit_code()),
+                None => ExitCode::FAILURE,
+            }
         }
     }
 }

@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
 use common::config::{Alpha, Config};
-use learner::run::{CHECKPOINT_FILE, CONFIG_FILE, SUMMARY_FILE};
+use learner::run::{CHECKPOINT_FILE, CONFIG_FILE};
 use serde::Deserialize;
 
 /// The `[pipeline]` section.
@@ -281,8 +281,14 @@ impl Pipeline {
         std::fs::create_dir_all(root).with_context(|| format!("{}: cannot create", root.display()))?;
         let copy = std::fs::read(&self.path)?;
         write_atomic(&root.join("pipeline.toml"), &copy)?;
+        crate::stop::flag()?;
         for &seed in &self.settings.seeds {
             for stage in stages.iter().filter(|s| only.is_empty() || only.contains(&s.name)) {
+                if let Some(signal) = crate::stop::requested() {
+                    let what = format!("the pipeline (before seed {seed} stage {})", stage.name);
+                    let hint = "the same command runs what is left".to_string();
+                    return Err(crate::stop::Interrupted { what, hint, signal }.into());
+                }
                 self.run_stage(root, seed, stage)?;
             }
         }
@@ -295,7 +301,10 @@ impl Pipeline {
         let dir = seed_dir(root, seed).join(&stage.name);
         for need in &stage.needs {
             let needed = seed_dir(root, seed).join(need);
-            if !needed.join(SUMMARY_FILE).exists() {
+            let need_stage = self.stages().into_iter().find(|s| &s.name == need).expect("needs name stages");
+            let c = self.stage_config(root, seed, &need_stage)?;
+            let target = (c.train.epochs * c.train.steps_per_epoch) as u64;
+            if learner::run::ended(&needed, Some(target)) != Some(learner::run::Status::Finished) {
                 bail!("seed {seed} stage {}: needs stage {need} finished in {}", stage.name, needed.display());
             }
         }
@@ -351,7 +360,8 @@ fn finished(dir: &Path, config: &Config) -> Result<bool> {
     if !dir.exists() {
         return Ok(false);
     }
-    if !dir.join(SUMMARY_FILE).exists() {
+    let target = (config.train.epochs * config.train.steps_per_epoch) as u64;
+    if learner::run::ended(dir, Some(target)) != Some(learner::run::Status::Finished) {
         move_aside(dir)?;
         return Ok(false);
     }

@@ -6,8 +6,7 @@
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
@@ -59,10 +58,7 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
     let ns = format!("{}-{nanos}", std::process::id());
 
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, stop.clone()).context("cannot install signal handlers")?;
-    }
+    let stop = crate::stop::flag()?;
     let mut learner = Command::new(&learner_bin)
         .args(["--run-dir", &dir.display().to_string(), "--namespace", &ns, "--actors", &actors.to_string()])
         .stdin(Stdio::null())

@@ -4,7 +4,8 @@
 //!
 //! Run directory: `config.toml` (the resolved config), `metrics.jsonl` (one object per epoch),
 //! `checkpoint.ckpt` (latest), `transitions.mcap` (every accepted transition, if
-//! `train.log_mcap`), `summary.json` (at the end).
+//! `train.log_mcap`), `summary.json` (at the end, `status` finished, or interrupted when a stop
+//! was requested before the last epoch).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -192,9 +193,20 @@ fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, 
     Ok(m)
 }
 
-/// What a finished run reports.
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    /// Every configured transition was taken.
+    Finished,
+    /// Stopped early on request (SIGINT/SIGTERM): checkpoint and MCAP as far as it got.
+    Interrupted,
+}
+
+/// What an ended run reports.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Summary {
+    pub status: Status,
     pub transitions_inserted: u64,
     pub updates: u64,
     /// Transitions known to be missing: gaps in the step numbers of an actor's episodes.
@@ -204,6 +216,18 @@ pub struct Summary {
     pub final_eval_return: Option<f64>,
     /// Transitions inserted per actor id.
     pub per_actor: std::collections::BTreeMap<u32, u64>,
+}
+
+/// How the run in `dir` ended, from its `summary.json`: none if it has none (still running,
+/// killed, or never started). A summary from before `status` existed was written at the end or
+/// on a stop request: finished if it inserted `target` transitions (any, when `target` is none).
+pub fn ended(dir: &Path, target: Option<u64>) -> Option<Status> {
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(SUMMARY_FILE)).ok()?).ok()?;
+    match summary.get("status") {
+        Some(s) => serde_json::from_value(s.clone()).ok(),
+        None if target.is_none_or(|t| summary["transitions_inserted"].as_u64() == Some(t)) => Some(Status::Finished),
+        None => Some(Status::Interrupted),
+    }
 }
 
 /// Follows every (actor, env) episode through its transitions: returns of finished episodes, and
@@ -365,13 +389,15 @@ impl RunLoop {
 
     /// Final checkpoint (if the last epoch did not write one), MCAP closed, `summary.json` written.
     pub fn finish(mut self, actor_restarts: u64) -> Result<Summary> {
-        if !self.done() {
+        let status = if self.done() { Status::Finished } else { Status::Interrupted };
+        if status == Status::Interrupted {
             save_all(&self.learner, &self.dir)?;
         }
         if let Some(log) = self.mcap.take() {
             log.finish().map_err(|e| anyhow::anyhow!("{}: MCAP: {e}", self.dir.display()))?;
         }
         let summary = Summary {
+            status,
             transitions_inserted: self.learner.counters.env_steps,
             updates: self.learner.counters.updates,
             dropped: self.episodes.dropped,
@@ -397,11 +423,17 @@ fn save_all(learner: &Learner, dir: &Path) -> Result<()> {
 }
 
 /// Runs the whole config in this thread: the actor loop steps, the run loop takes each transition.
-pub fn run_inline(config: &Config, dir: &Path, progress: &mut dyn FnMut(&Map<String, Value>)) -> Result<Summary> {
+/// Once `stop` is set the run ends at the next env step, `Status::Interrupted`.
+pub fn run_inline(
+    config: &Config,
+    dir: &Path,
+    progress: &mut dyn FnMut(&Map<String, Value>),
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<Summary> {
     let mut run = RunLoop::new(config, dir, config.train.log_mcap)?;
     let mut actor = ActorLoop::new(config, 0, config.seed ^ (streams::ACTOR << 40))?;
     let mut fresh = Vec::with_capacity(actor.num_envs());
-    while !run.done() {
+    while !run.done() && !stop.load(std::sync::atomic::Ordering::Relaxed) {
         fresh.clear();
         let version = run.version();
         actor.step(&run.learner.sac.nets.policy_params, version, |t| fresh.push(*t))?;

@@ -263,22 +263,31 @@ fn bad_config_fails_fast_without_starting_processes() {
 }
 
 #[test]
-fn sigterm_stops_the_run_cleanly() {
-    let root = scratch("term");
-    let dir = root.join("run");
-    let child = start_long_run(&root, &dir, 200);
-    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
-    let out = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    assert!(stderr.contains("launcher: stopping (final checkpoint, MCAP finished)"), "{stderr}");
-    // Stopped early, with everything on disk and consistent.
+fn sigint_and_sigterm_stop_the_run_cleanly_and_say_so() {
+    for (signal, code) in [("TERM", 143), ("INT", 130)] {
+        let root = scratch(&format!("stop{signal}"));
+        let dir = root.join("run");
+        let child = start_long_run(&root, &dir, 200);
+        assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{stderr}");
+        assert!(stderr.contains("launcher: stopping (final checkpoint, MCAP finished)"), "{stderr}");
+        assert!(stderr.contains(&format!("error: the run was interrupted by SIG{signal}; ")), "{stderr}");
+        stopped_early_and_consistent(&dir);
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+}
+
+/// A stopped run: summary.json says interrupted, and the MCAP log, the checkpoint and the summary
+/// agree.
+fn stopped_early_and_consistent(dir: &Path) {
     let summary = json_file(&dir.join("summary.json"));
+    assert_eq!(summary["status"], "interrupted");
     let inserted = summary["transitions_inserted"].as_u64().unwrap();
     assert!((300..60_000).contains(&inserted), "{inserted}");
     let report = inspect(&dir);
     assert_eq!(report["complete"], true, "MCAP finished properly");
     assert_eq!(report["transitions"], inserted);
     assert!(dir.join("checkpoint.ckpt").exists());
-    std::fs::remove_dir_all(&root).unwrap();
 }

@@ -191,3 +191,47 @@ fn retrain_trains_a_fresh_agent_on_the_frozen_discriminator() {
     assert_eq!(last, format!("error: {}: discriminator has 5 skills, the config 6", teacher.display()));
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// Ctrl-C or SIGTERM in the middle of an inline run: it stops at the next env step with a
+/// checkpoint, a complete MCAP log and summary.json marked interrupted, and exits 128 + signal,
+/// so nobody mistakes it for a finished run.
+#[test]
+fn a_signal_ends_an_inline_run_interrupted_with_its_exit_code() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let root = scratch("signal");
+    let config = root.join("long.toml");
+    std::fs::write(&config, TINY_DIAYN.replace("epochs = 3", "epochs = 500")).unwrap();
+    for (signal, code) in [("INT", 130), ("TERM", 143)] {
+        let dir = root.join(signal);
+        let child = Command::new(integration_tests::binary("launcher"))
+            .args(["run", config.to_str().unwrap(), "--inline", "--run-dir", dir.to_str().unwrap()])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        while std::fs::read_to_string(dir.join("metrics.jsonl")).map_or(0, |t| t.lines().count()) < 1 {
+            assert!(start.elapsed() < Duration::from_secs(60), "no epoch finished");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{stderr}");
+        let want = format!(
+            "error: the run was interrupted by SIG{signal}; {} holds its last checkpoint and summary.json with status \"interrupted\"\n",
+            dir.display()
+        );
+        assert!(stderr.ends_with(&want), "{stderr}");
+        let summary: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["status"], "interrupted");
+        let inserted = summary["transitions_inserted"].as_u64().unwrap();
+        assert!((200..500 * 200).contains(&inserted), "{inserted}");
+        assert!(dir.join("checkpoint.ckpt").is_file());
+        let inspect = launcher(&["inspect", dir.to_str().unwrap(), "--json"]);
+        let report: Value = serde_json::from_slice(&inspect.stdout).unwrap();
+        assert_eq!((report["complete"].clone(), report["transitions"].as_u64()), (Value::Bool(true), Some(inserted)));
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}

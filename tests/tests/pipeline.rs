@@ -280,3 +280,61 @@ fn bad_pipeline_configs_fail_with_one_line() {
     }
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// Ctrl-C (or SIGTERM) in the middle of a stage, inline or with actor processes: the pipeline
+/// stops there with exit code 130 (143), runs no later stage, and its rerun redoes the cut stage
+/// (moved aside, as summary.json says "interrupted") instead of reusing it.
+#[test]
+fn a_signal_stops_the_pipeline_and_the_cut_stage_is_not_reused() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let root = scratch().with_extension("signal");
+    std::fs::create_dir_all(&root).unwrap();
+    for actors in [0, 2] {
+        let config = root.join(format!("long{actors}.toml"));
+        let text = TINY_PIPELINE.replace("seeds = [5]", &format!("seeds = [5]\nactors = {actors}"));
+        std::fs::write(&config, text.replace("[pipeline.epochs]", "[pipeline.epochs]\ndiayn = 400")).unwrap();
+        let dir = root.join(format!("p{actors}"));
+        let diayn = dir.join("seed5/diayn");
+        // Starts the pipeline, waits for the DIAYN stage's first epoch, stops it with `signal`.
+        let moved_aside = || {
+            std::fs::read_dir(dir.join("seed5"))
+                .into_iter()
+                .flatten()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("diayn.incomplete-"))
+                .collect::<Vec<PathBuf>>()
+        };
+        let stop_during_diayn = |signal: &str, aside: usize| {
+            let child = Command::new(integration_tests::binary("launcher"))
+                .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()])
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            let start = Instant::now();
+            while moved_aside().len() < aside
+                || std::fs::read_to_string(diayn.join("metrics.jsonl")).map_or(0, |t| t.lines().count()) < 1
+            {
+                assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch");
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
+            let out = child.wait_with_output().unwrap();
+            (out.status.code(), String::from_utf8(out.stderr).unwrap())
+        };
+        let (code, stderr) = stop_during_diayn("INT", 0);
+        assert_eq!(code, Some(130), "{stderr}");
+        assert!(stderr.contains("error: seed 5 stage diayn: the run was interrupted by SIGINT; "), "{stderr}");
+        assert_eq!(json(&diayn.join("summary.json"))["status"], "interrupted");
+        assert!(!dir.join("seed5/distill").exists() && !dir.join("seed5/retrain").exists(), "no later stage ran");
+
+        let (code, stderr) = stop_during_diayn("TERM", 1);
+        assert_eq!(code, Some(143), "{stderr}");
+        assert!(!stderr.contains("reused") && stderr.contains("pipeline: moved unfinished"), "{stderr}");
+        let aside = moved_aside();
+        assert_eq!(aside.len(), 1, "{aside:?}");
+        assert_eq!(json(&aside[0].join("summary.json"))["status"], "interrupted");
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}

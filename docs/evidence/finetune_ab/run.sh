@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# How docs/evidence/finetune_ab/ was made (2026-12-14, 2 cores, two stages at a time; ~2 h 30 min).
+# Run from the repository root after `cargo build --release --bins`.
+set -euo pipefail
+L=target/release/launcher
+E=docs/evidence/finetune_ab
+A=runs/finetune_ab/thesis_recipe   # the chain's stages live here; the other arms link to them
+mkdir -p $A
+
+# The pre-trained agents (seed 2, 100 epochs per agent stage).
+$L pipeline $E/chain.toml --run-dir $A --only diayn
+$L pipeline $E/thesis_recipe.toml --run-dir $A --only retrain,distill,curriculum,profile
+
+# Arm "thesis recipe". The DIAYN agent's two stages ran 300 epochs.
+sed -e 's/^finetune = 200/finetune = 300/' -e 's/^herf = 100/herf = 300/' $E/thesis_recipe.toml > /tmp/thesis_recipe_300.toml
+$L pipeline /tmp/thesis_recipe_300.toml --run-dir $A --only finetune_diayn,herf_diayn
+$L pipeline $E/thesis_recipe.toml --run-dir $A \
+  --only finetune_random,herf_random,finetune_retrain,herf_retrain,finetune_curriculum,herf_curriculum
+
+# Arms "fresh critics" and "learned α" on the same checkpoints.
+for arm in fresh_critics learned_alpha; do
+  mkdir -p runs/finetune_ab/$arm/seed2
+  for s in diayn distill retrain curriculum; do ln -sfn "$PWD/$A/seed2/$s" runs/finetune_ab/$arm/seed2/$s; done
+done
+$L pipeline $E/fresh_critics.toml --run-dir runs/finetune_ab/fresh_critics \
+  --only herf_diayn,finetune_diayn,herf_retrain,finetune_retrain,herf_curriculum,finetune_curriculum
+$L pipeline $E/learned_alpha.toml --run-dir runs/finetune_ab/learned_alpha \
+  --only finetune_diayn,finetune_retrain,finetune_curriculum,finetune_random
+
+# What the HERF dip is made of: the thesis-recipe HERF stage of the DIAYN agent, one change each.
+H=$A/seed2/herf_diayn/config.toml   # its skill assignment is filled in: no rescoring
+D=runs/finetune_ab/diagnostics
+$L run --inline $H --run-dir $D/frozen --set train.epochs=5 --set sac.lr=0.0 --set sac.policy_lr=0.0 --set train.eval_episodes=4
+$L run --inline $H --run-dir $D/policy_frozen --set train.epochs=10 --set sac.policy_lr=0.0
+$L run --inline $H --run-dir $D/critics_frozen --set train.epochs=10 --set sac.lr=0.0 --set sac.policy_lr=0.0003
+$L run --inline $H --run-dir $D/heaviest_action --set train.epochs=20 --set train.eval_action=heaviest
+$L run --inline $H --run-dir $D/alpha_0.1 --set train.epochs=20 --set sac.alpha=0.1
+$L run --inline $H --run-dir $D/alpha_learned --set train.epochs=20 --set sac.alpha=auto
+$L run --inline $H --run-dir $D/policy_lr_3e-5 --set train.epochs=20 --set sac.policy_lr=0.00003
+$L run --inline $H --run-dir $D/envs_25 --set train.epochs=20 --set train.envs_per_actor=25
+
+# Skill selection by argmax-Q against the heaviest component (no training: 100 steps < min_replay).
+for stage in finetune_diayn finetune_retrain finetune_curriculum herf_diayn herf_retrain herf_curriculum; do
+  agent=${stage#*_}
+  # The stage's config without its assignment, pointed at the agent's checkpoint: scored afresh.
+  sed -e '/^\[\[finetune.assignment\]\]/,$d' -e "s#seed2/diayn/checkpoint#seed2/$agent/checkpoint#" \
+    $A/seed2/${stage%_*}_diayn/config.toml > /tmp/$stage.toml
+  for act in argmax_q heaviest; do
+    $L run --inline /tmp/$stage.toml --run-dir $D/selection_${stage}_$act \
+      --set train.epochs=1 --set train.steps_per_epoch=100 --set train.eval_action=$act
+  done
+done
+
+for arm in thesis_recipe fresh_critics learned_alpha; do $L report $E/$arm.toml --run-dir runs/finetune_ab/$arm; done

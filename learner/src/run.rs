@@ -30,12 +30,23 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.ckpt";
 pub const SUMMARY_FILE: &str = "summary.json";
 pub const MCAP_FILE: &str = "transitions.mcap";
 
-/// Creates `dir` (which must not exist or be empty) and writes the resolved config into it.
+/// Creates `dir` (which must not exist or be empty) and writes the resolved config into it. The
+/// directory is claimed by creating its `config.toml` exclusively, so of two runs started on one
+/// directory at once exactly one gets it.
 pub fn prepare_run_dir(dir: &Path, config: &Config) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        bail!("{}: exists and is not a directory; pass a new --run-dir", dir.display());
+    }
+    let not_empty = || anyhow::anyhow!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());
     if dir.exists() && std::fs::read_dir(dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
-        bail!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());
+        return Err(not_empty());
     }
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create run directory", dir.display()))?;
+    match std::fs::OpenOptions::new().write(true).create_new(true).open(dir.join(CONFIG_FILE)) {
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Err(not_empty()),
+        Err(e) => return Err(e).with_context(|| format!("{}: cannot write config", dir.display())),
+    }
     write_atomic(&dir.join(CONFIG_FILE), config.to_toml().as_bytes())
         .with_context(|| format!("{}: cannot write config", dir.display()))
 }

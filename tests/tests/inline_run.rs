@@ -142,6 +142,10 @@ fn bad_configs_and_used_run_dirs_fail_with_one_line() {
     let err = fails(&["run", g, "--inline", "--run-dir", dir.to_str().unwrap()]);
     assert_eq!(err, format!("error: {}: run directory exists and is not empty; pass a new --run-dir", dir.display()));
     assert_eq!(std::fs::read_to_string(dir.join("keep.txt")).unwrap(), "data");
+    let file = root.join("a_file");
+    std::fs::write(&file, "x").unwrap();
+    let err = fails(&["run", g, "--inline", "--run-dir", file.to_str().unwrap()]);
+    assert_eq!(err, format!("error: {}: exists and is not a directory; pass a new --run-dir", file.display()));
     let missing = root.join("missing.toml");
     let m = missing.to_str().unwrap();
     assert_eq!(
@@ -232,6 +236,38 @@ fn a_signal_ends_an_inline_run_interrupted_with_its_exit_code() {
         let inspect = launcher(&["inspect", dir.to_str().unwrap(), "--json"]);
         let report: Value = serde_json::from_slice(&inspect.stdout).unwrap();
         assert_eq!((report["complete"].clone(), report["transitions"].as_u64()), (Value::Bool(true), Some(inserted)));
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Two runs started on one new directory at the same moment: exactly one gets it, the other fails
+/// with one line and writes nothing there (the directory is claimed by creating config.toml
+/// exclusively).
+#[test]
+fn of_two_runs_on_one_directory_exactly_one_runs() {
+    use std::process::{Command, Stdio};
+    let root = scratch("race");
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, TINY_DIAYN.replace("epochs = 3", "epochs = 1")).unwrap();
+    for trial in 0..30 {
+        let dir = root.join(format!("r{trial}"));
+        let spawn = || {
+            Command::new(integration_tests::binary("launcher"))
+                .args(["run", config.to_str().unwrap(), "--inline", "--run-dir", dir.to_str().unwrap()])
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        };
+        let (a, b) = (spawn(), spawn());
+        let outs = [a.wait_with_output().unwrap(), b.wait_with_output().unwrap()];
+        let codes: Vec<Option<i32>> = outs.iter().map(|o| o.status.code()).collect();
+        assert!(codes.contains(&Some(0)) && codes.contains(&Some(1)), "trial {trial}: {codes:?}");
+        let loser = outs.iter().find(|o| o.status.code() == Some(1)).unwrap();
+        let err = String::from_utf8_lossy(&loser.stderr);
+        assert_eq!(err, format!("error: {}: run directory exists and is not empty; pass a new --run-dir\n", dir.display()));
+        let lines = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().count();
+        assert_eq!(lines, 1, "trial {trial}: one run's epoch only");
     }
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -394,6 +394,13 @@ impl Default for TrainConfig {
     }
 }
 
+/// The widest layer a config may ask for.
+pub const MAX_WIDTH: usize = 4096;
+/// The most skills a config may ask for (the thesis: 50; each is a one-hot input of every net).
+pub const MAX_SKILLS: usize = 1024;
+/// The largest minibatch.
+pub const MAX_BATCH: usize = 65536;
+
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("{path}: cannot read: {reason}")]
@@ -439,6 +446,9 @@ impl Config {
     fn validate(&self) -> Result<(), String> {
         let s = &self.sac;
         let positive = [
+            ("train.epochs", self.train.epochs),
+            ("train.eval_episodes", self.train.eval_episodes),
+            ("train.eval_max_steps", self.train.eval_max_steps as usize),
             ("sac.batch_size", s.batch_size),
             ("sac.components", s.components),
             ("sac.replay_capacity", s.replay_capacity),
@@ -460,6 +470,17 @@ impl Config {
         }
         if s.hidden.is_empty() || s.hidden.contains(&0) {
             return Err("sac.hidden must list positive widths".into());
+        }
+        // Checked before anything is allocated: a mistyped width would otherwise abort the run
+        // with an allocation failure after creating its directory.
+        let widths = [("sac.hidden", &s.hidden), ("diayn.disc_hidden", &self.diayn.disc_hidden), ("distill.widths", &self.distill.widths)];
+        for (key, list) in widths {
+            if let Some(w) = list.iter().find(|&&w| w > MAX_WIDTH) {
+                return Err(format!("{key}: width {w} is above {MAX_WIDTH} (one {MAX_WIDTH}-wide layer already holds 16 M weights)"));
+            }
+        }
+        if s.batch_size > MAX_BATCH {
+            return Err(format!("sac.batch_size must be at most {MAX_BATCH}, not {}", s.batch_size));
         }
         if s.min_replay < s.batch_size {
             return Err(format!(
@@ -498,12 +519,15 @@ impl Config {
         }
         self.validate_mode()?;
         if self.mode.uses_skills() {
-            if self.diayn.num_skills < 2 || self.diayn.num_skills > u16::MAX as usize {
-                return Err(format!("diayn.num_skills must be in 2..=65535, not {}", self.diayn.num_skills));
+            if !(2..=MAX_SKILLS).contains(&self.diayn.num_skills) {
+                return Err(format!("diayn.num_skills must be in 2..={MAX_SKILLS}, not {}", self.diayn.num_skills));
             }
             if self.diayn.disc_hidden.contains(&0) {
                 return Err("diayn.disc_hidden must list positive widths".into());
             }
+        }
+        if let Some(m) = self.retrain.log_q_min.filter(|m| !m.is_finite() || *m > 0.0) {
+            return Err(format!("retrain.log_q_min must be a finite number at most 0 (a log-probability), not {m}"));
         }
         crate::tasks::Task::from_name(&self.task, self.env.kind).map_err(|e| format!("task: {e}"))?;
         Ok(())
@@ -672,6 +696,21 @@ mod tests {
         let err =
             Config::parse(MINIMAL, "t.toml", &["task=run+8".into(), "env.kind=ant".into()]).unwrap_err().to_string();
         assert_eq!(err, "t.toml: task: task run+8 is defined for half_cheetah only, not ant");
+        // Values whose structure is valid but that would crash, hang or poison a run.
+        let cases = [
+            ("sac.hidden=[100000,100000]", "sac.hidden: width 100000 is above 4096 (one 4096-wide layer already holds 16 M weights)"),
+            ("diayn.disc_hidden=[300,5000]", "diayn.disc_hidden: width 5000 is above 4096 (one 4096-wide layer already holds 16 M weights)"),
+            ("train.epochs=0", "train.epochs must be at least 1"),
+            ("train.eval_max_steps=0", "train.eval_max_steps must be at least 1"),
+            ("retrain.log_q_min=nan", "retrain.log_q_min must be a finite number at most 0 (a log-probability), not NaN"),
+            ("retrain.log_q_min=2.0", "retrain.log_q_min must be a finite number at most 0 (a log-probability), not 2"),
+            ("diayn.num_skills=65535", "diayn.num_skills must be in 2..=1024, not 65535"),
+            ("sac.batch_size=1000000", "sac.batch_size must be at most 65536, not 1000000"),
+        ];
+        for (set, want) in cases {
+            let err = Config::parse(MINIMAL, "t.toml", &[set.into()]).unwrap_err().to_string();
+            assert_eq!(err, format!("t.toml: {want}"), "{set}");
+        }
     }
 
     #[test]

@@ -257,7 +257,7 @@ fn bad_config_fails_fast_without_starting_processes() {
     let out = launcher(&run_args(&config, dir.to_str().unwrap(), "2"));
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(out.status.code(), Some(1));
-    assert_eq!(stderr.trim_end(), format!("error: {config}: diayn.num_skills must be in 2..=65535, not 1"));
+    assert_eq!(stderr.trim_end(), format!("error: {config}: diayn.num_skills must be in 2..=1024, not 1"));
     assert!(!dir.exists(), "the config is checked before any directory or process is made");
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -1,7 +1,8 @@
 //! The distributed `launcher run`: starts the learner and N actor processes under a per-run
 //! iceoryx2 namespace, shows progress from the learner's per-epoch lines, restarts dead actors
 //! (with backoff, up to a limit), forwards Ctrl-C/SIGTERM to the learner so it finishes cleanly,
-//! and exits non-zero if the learner fails.
+//! and exits non-zero if the learner fails or no actor is left. Every child gets SIGTERM when the
+//! launcher dies (even by SIGKILL), so none outlives it.
 
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
@@ -31,9 +32,22 @@ struct ActorSlot {
     restart_at: Option<Instant>,
 }
 
+/// `cmd`'s process gets SIGTERM when the launcher dies: the learner then finishes cleanly (final
+/// checkpoint, summary marked interrupted) and actors release their shared memory.
+fn die_with_launcher(cmd: &mut Command) -> &mut Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: prctl(2) in the child before exec; it only sets the child's own death signal.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            Ok(())
+        })
+    }
+}
+
 fn spawn_actor(bin: &Path, dir: &Path, ns: &str, id: u32, incarnation: u32) -> Result<Child> {
     let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join(format!("actor{id}.log")))?;
-    Command::new(bin)
+    die_with_launcher(&mut Command::new(bin))
         .args(["--run-dir", &dir.display().to_string(), "--namespace", ns])
         .args(["--actor-id", &id.to_string(), "--incarnation", &incarnation.to_string()])
         .stdin(Stdio::null())
@@ -59,7 +73,7 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
     let ns = format!("{}-{nanos}", std::process::id());
 
     let stop = crate::stop::flag()?;
-    let mut learner = Command::new(&learner_bin)
+    let mut learner = die_with_launcher(&mut Command::new(&learner_bin))
         .args(["--run-dir", &dir.display().to_string(), "--namespace", &ns, "--actors", &actors.to_string()])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -81,6 +95,7 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
     }
     let mut total_restarts = 0u64;
     let mut stop_sent = false;
+    let mut no_actor_left = false;
     let status = loop {
         while let Ok(line) = rx.try_recv() {
             if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
@@ -125,6 +140,13 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
                 slot.child = Some(spawn_actor(&actor_bin, dir, &ns, id as u32, slot.restarts)?);
             }
         }
+        let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none();
+        if !stop_sent && !slots.is_empty() && slots.iter().all(gone) {
+            eprintln!("launcher: no actor left (each reached its restart limit {MAX_RESTARTS}); stopping the learner");
+            terminate(&learner);
+            stop_sent = true;
+            no_actor_left = true;
+        }
         std::thread::sleep(Duration::from_millis(20));
     };
     while let Ok(line) = rx.recv_timeout(Duration::from_millis(200)) {
@@ -141,6 +163,12 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
     }
     common::transport::remove_stale_resources();
     record_restarts(dir, total_restarts)?;
+    if no_actor_left {
+        bail!(
+            "every actor failed {MAX_RESTARTS} restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
+            dir.display()
+        );
+    }
     Ok(status)
 }
 

@@ -3,6 +3,7 @@
 //! runs the same `RunLoop` as the single-process mode and broadcasts the policy every
 //! `train.weights_every` updates. Each epoch's metrics go to stdout as one JSON line.
 
+use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -35,7 +36,9 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
             continue;
         };
         if let Some(m) = run.accept(&t)? {
-            println!("{}", serde_json::Value::Object(m));
+            // The launcher reads these lines; if it is gone (a broken pipe) the run goes on until
+            // its parent-death SIGTERM stops it cleanly.
+            let _ = writeln!(std::io::stdout(), "{}", serde_json::Value::Object(m));
         }
         if run.version() - published >= config.train.weights_every as u64 {
             published = run.version();

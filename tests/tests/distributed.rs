@@ -291,3 +291,70 @@ fn stopped_early_and_consistent(dir: &Path) {
     assert_eq!(report["transitions"], inserted);
     assert!(dir.join("checkpoint.ckpt").exists());
 }
+
+/// Command lines of the processes that mention `needle` (this test's own excluded).
+fn processes_with(needle: &str) -> Vec<String> {
+    let me = std::process::id().to_string();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().chars().all(|c| c.is_ascii_digit()) && e.file_name().to_string_lossy() != me)
+        .filter_map(|e| std::fs::read(e.path().join("cmdline")).ok())
+        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
+        .filter(|c| c.contains(needle))
+        .collect()
+}
+
+/// SIGKILL of the launcher: the learner and the actors get SIGTERM from the kernel (parent-death
+/// signal) and stop within seconds; the learner still writes its checkpoint and an interrupted
+/// summary, and no shared-memory file of the run is left in /dev/shm.
+#[test]
+fn sigkill_of_the_launcher_takes_every_child_down_cleanly() {
+    let root = scratch("kill-launcher");
+    let dir = root.join("run");
+    let mut child = start_long_run(&root, &dir, 200);
+    let needle = dir.to_str().unwrap().to_string();
+    let learner = processes_with(&needle).into_iter().find(|c| c.contains("--namespace") && c.contains("--actors")).unwrap();
+    let ns = learner.split_whitespace().skip_while(|a| *a != "--namespace").nth(1).unwrap().to_string();
+    assert_eq!(processes_with(&needle).len(), 4, "launcher, learner, 2 actors");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(wait_for(Duration::from_secs(10), || processes_with(&needle).is_empty()), "{:?}", processes_with(&needle));
+    let summary = json_file(&dir.join("summary.json"));
+    assert_eq!(summary["status"], "interrupted");
+    assert!(dir.join("checkpoint.ckpt").is_file());
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(&ns))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// With one actor that keeps dying, the run ends once its restarts are used up: a one-line error
+/// and a non-zero exit, not a launcher waiting forever.
+#[test]
+fn a_run_whose_actors_all_fail_ends_with_an_error() {
+    let root = scratch("no-actor");
+    let dir = root.join("run");
+    let config = write_config(&root, &TINY.replace("epochs = 3", "epochs = 200"));
+    // An actor binary that cannot start its env: a model path that does not exist.
+    let out = Command::new(binary("launcher"))
+        .args(run_args(&config, dir.to_str().unwrap(), "1"))
+        .args(["--set", "env.model_path=\"/nonexistent/half_cheetah.xml\""])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("launcher: actor 0 exited"), "{stderr}");
+    let last = stderr.lines().last().unwrap();
+    assert_eq!(
+        last,
+        format!(
+            "error: every actor failed 5 restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
+            dir.display()
+        )
+    );
+    std::fs::remove_dir_all(&root).unwrap();
+}

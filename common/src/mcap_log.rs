@@ -78,6 +78,14 @@ impl McapLog {
         }
     }
 
+    /// The writer's error if it has stopped early (e.g. the disk is full); the log is then closed.
+    pub fn check(&mut self) -> Result<(), String> {
+        if self.thread.as_ref().is_some_and(|t| t.is_finished()) {
+            self.close()?;
+        }
+        Ok(())
+    }
+
     /// Writes everything queued, the summary and the footer; returns the transitions written.
     pub fn finish(mut self) -> Result<u64, String> {
         self.close()
@@ -99,7 +107,16 @@ impl Drop for McapLog {
 }
 
 fn writer_loop(file: File, rx: Receiver<Record>) -> Result<u64, String> {
-    let err = |e: mcap::McapError| e.to_string();
+    // The mcap crate's I/O error hides its cause (e.g. ENOSPC) in `source()`: name it.
+    let err = |e: mcap::McapError| {
+        let mut text = e.to_string();
+        let mut cause = std::error::Error::source(&e);
+        while let Some(c) = cause {
+            text = format!("{text}: {c}");
+            cause = c.source();
+        }
+        text
+    };
     let options = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .compression_threads(0)

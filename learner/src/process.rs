@@ -35,7 +35,11 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
             std::thread::sleep(Duration::from_micros(100));
             continue;
         };
-        if let Some(m) = run.accept(&t)? {
+        let accepted = match run.accept(&t) {
+            Ok(m) => m,
+            Err(e) => return Err(run.fail(e)),
+        };
+        if let Some(m) = accepted {
             // The launcher reads these lines; if it is gone (a broken pipe) the run goes on until
             // its parent-death SIGTERM stops it cleanly.
             let _ = writeln!(std::io::stdout(), "{}", serde_json::Value::Object(m));

@@ -212,12 +212,16 @@ pub enum Status {
     Finished,
     /// Stopped early on request (SIGINT/SIGTERM): checkpoint and MCAP as far as it got.
     Interrupted,
+    /// Stopped by an error (`error` in the summary), e.g. a full disk.
+    Failed,
 }
 
 /// What an ended run reports.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Summary {
     pub status: Status,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
     pub transitions_inserted: u64,
     pub updates: u64,
     /// Transitions known to be missing: gaps in the step numbers of an actor's episodes.
@@ -387,9 +391,10 @@ impl RunLoop {
         m.insert("time/sps".into(), json!(self.epoch_transitions as f64 / train_s));
         m.insert("time/ups".into(), json!((learner.counters.updates - self.updates_before) as f64 / train_s));
         let line = Value::Object(m.clone()).to_string();
-        writeln!(self.metrics, "{line}")?;
-        self.metrics.flush()?;
-        if let Some(log) = &self.mcap {
+        let metrics_path = || self.dir.join(METRICS_FILE).display().to_string();
+        writeln!(self.metrics, "{line}").and_then(|_| self.metrics.flush()).with_context(metrics_path)?;
+        if let Some(log) = &mut self.mcap {
+            log.check().map_err(|e| anyhow::anyhow!("{}: MCAP log: {e}", self.dir.join(MCAP_FILE).display()))?;
             log.metrics(line);
         }
         self.epoch_transitions = 0;
@@ -409,6 +414,7 @@ impl RunLoop {
         }
         let summary = Summary {
             status,
+            error: None,
             transitions_inserted: self.learner.counters.env_steps,
             updates: self.learner.counters.updates,
             dropped: self.episodes.dropped,
@@ -419,6 +425,31 @@ impl RunLoop {
         };
         write_atomic(&self.dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
         Ok(summary)
+    }
+}
+
+impl RunLoop {
+    /// After `error` stopped the run: closes the MCAP log and writes summary.json with status
+    /// failed, as far as the disk allows (a full disk may refuse both); returns `error`.
+    pub fn fail(mut self, error: anyhow::Error) -> anyhow::Error {
+        if let Some(log) = self.mcap.take() {
+            let _ = log.finish();
+        }
+        let summary = Summary {
+            status: Status::Failed,
+            error: Some(format!("{error:#}")),
+            transitions_inserted: self.learner.counters.env_steps,
+            updates: self.learner.counters.updates,
+            dropped: self.episodes.dropped,
+            actor_restarts: 0,
+            wall_s: self.start.elapsed().as_secs_f64(),
+            final_eval_return: self.final_eval,
+            per_actor: std::mem::take(&mut self.episodes.per_actor),
+        };
+        if let Ok(text) = serde_json::to_string_pretty(&summary) {
+            let _ = write_atomic(&self.dir.join(SUMMARY_FILE), text.as_bytes());
+        }
+        error
     }
 }
 
@@ -447,13 +478,17 @@ pub fn run_inline(
     while !run.done() && !stop.load(std::sync::atomic::Ordering::Relaxed) {
         fresh.clear();
         let version = run.version();
-        actor.step(&run.learner.sac.nets.policy_params, version, |t| fresh.push(*t))?;
+        if let Err(e) = actor.step(&run.learner.sac.nets.policy_params, version, |t| fresh.push(*t)) {
+            return Err(run.fail(e.into()));
+        }
         for t in &fresh {
             if run.done() {
                 break;
             }
-            if let Some(m) = run.accept(t)? {
-                progress(&m);
+            match run.accept(t) {
+                Ok(Some(m)) => progress(&m),
+                Ok(None) => {}
+                Err(e) => return Err(run.fail(e)),
             }
         }
     }

@@ -271,3 +271,46 @@ fn of_two_runs_on_one_directory_exactly_one_runs() {
     }
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// A tmpfs of `kib` KiB mounted at `dir` for the test's lifetime (the tests run as root in CI).
+struct TinyDisk(PathBuf);
+
+impl TinyDisk {
+    fn mount(dir: &Path, kib: u32) -> TinyDisk {
+        std::fs::create_dir_all(dir).unwrap();
+        let out = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={kib}k"), "tmpfs", dir.to_str().unwrap()])
+            .output()
+            .expect("cannot run mount");
+        assert!(out.status.success(), "this test needs root to mount a small tmpfs: {}", String::from_utf8_lossy(&out.stderr));
+        TinyDisk(dir.to_path_buf())
+    }
+}
+
+impl Drop for TinyDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount").arg(&self.0).status();
+    }
+}
+
+/// A disk that fills during a run: the run stops at the next epoch with one error line naming
+/// the cause (no space left) and exit code 1, instead of training on without its log.
+#[test]
+fn a_full_disk_stops_the_run_with_the_cause() {
+    let root = scratch("full");
+    let disk = TinyDisk::mount(&root.join("disk"), 600);
+    let config = root.join("long.toml");
+    std::fs::write(&config, TINY_DIAYN.replace("epochs = 3", "epochs = 400").replace("checkpoint_every = 1", "checkpoint_every = 1000")).unwrap();
+    let dir = disk.0.join("run");
+    let start = std::time::Instant::now();
+    let out = run(&config, &dir, &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let last = stderr.lines().last().unwrap();
+    assert!(last.starts_with("error: ") && last.contains("No space left on device (os error 28)"), "{stderr}");
+    let epochs = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap_or_default().lines().count();
+    assert!(epochs < 400, "stopped early: {epochs} epochs");
+    assert!(start.elapsed() < std::time::Duration::from_secs(120));
+    drop(disk);
+    std::fs::remove_dir_all(&root).unwrap();
+}

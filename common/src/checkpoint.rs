@@ -3,9 +3,11 @@
 //!
 //! Layout: `CLADCKPT` (8 bytes) · format version (u32 LE) · header length (u64 LE) · header
 //! (UTF-8 JSON, with `"tensors": [{"name", "len"}, ...]`) · the tensors' f32 LE values in that
-//! order. Readers check every length against the file's real size before allocating, so a
-//! truncated or foreign file is an error, never a panic or a huge allocation. Writes go to a
-//! temporary file that is renamed over the target, so a crash never leaves half a checkpoint.
+//! order · (format 2) the CRC-32 (u32 LE) of every byte before it. Readers check every length
+//! against the file's real size before allocating, so a truncated or foreign file is an error,
+//! never a panic or a huge allocation, and the checksum, so a flipped bit inside a well-formed file
+//! is an error too (format 1 files, which have none, still load). Writes go to a temporary file
+//! that is renamed over the target, so a crash never leaves half a checkpoint.
 
 use std::io::Write;
 use std::path::Path;
@@ -14,7 +16,9 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 pub const MAGIC: &[u8; 8] = b"CLADCKPT";
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
+/// Format 1: the same layout without the checksum.
+const UNCHECKED_VERSION: u32 = 1;
 const PREFIX: usize = 8 + 4 + 8;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -36,7 +40,7 @@ pub enum CheckpointError {
     Io { path: String, reason: std::io::Error },
     #[error("{path}: not a checkpoint (no CLADCKPT header)")]
     Foreign { path: String },
-    #[error("{path}: checkpoint format version {found}, this build reads {FORMAT_VERSION}")]
+    #[error("{path}: checkpoint format version {found}, this build reads {UNCHECKED_VERSION} and {FORMAT_VERSION}")]
     Version { path: String, found: u32 },
     #[error("{path}: truncated or corrupt: {reason}")]
     Corrupt { path: String, reason: String },
@@ -84,6 +88,8 @@ impl Checkpoint {
                 out.extend_from_slice(&v.to_le_bytes());
             }
         }
+        let crc = crc32fast::hash(&out);
+        out.extend_from_slice(&crc.to_le_bytes());
         out
     }
 
@@ -97,9 +103,21 @@ impl Checkpoint {
             return Err(corrupt(format!("{} bytes, the header alone needs {PREFIX}", bytes.len())));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if version != FORMAT_VERSION {
-            return Err(CheckpointError::Version { path: name.clone(), found: version });
-        }
+        let bytes = match version {
+            FORMAT_VERSION => {
+                if bytes.len() < PREFIX + 4 {
+                    return Err(corrupt(format!("{} bytes, too short for its checksum", bytes.len())));
+                }
+                let (body, tail) = bytes.split_at(bytes.len() - 4);
+                let stored = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
+                if crc32fast::hash(body) != stored {
+                    return Err(corrupt("checksum mismatch (the file was damaged after it was written)".into()));
+                }
+                body
+            }
+            UNCHECKED_VERSION => bytes,
+            found => return Err(CheckpointError::Version { path: name.clone(), found }),
+        };
         let header_len = u64::from_le_bytes(bytes[12..20].try_into().expect("8 bytes"));
         let rest = (bytes.len() - PREFIX) as u64;
         if header_len > rest {
@@ -209,14 +227,37 @@ mod tests {
         let lying = text.replace("\"len\":1", "\"len\":9999999999999");
         let header_len = lying.find(']').unwrap() + 2;
         bytes.truncate(PREFIX);
+        bytes[8..12].copy_from_slice(&UNCHECKED_VERSION.to_le_bytes()); // no checksum to get past
         bytes[12..20].copy_from_slice(&(header_len as u64).to_le_bytes());
         bytes.extend_from_slice(lying.as_bytes());
         let err = Checkpoint::from_bytes(&bytes, Path::new("f")).unwrap_err().to_string();
         assert!(err.starts_with("f: truncated or corrupt: tensor list needs"), "{err}");
-        let mut v2 = sample().to_bytes();
-        v2[8] = 2;
-        let err = Checkpoint::from_bytes(&v2, Path::new("f")).unwrap_err().to_string();
-        assert_eq!(err, "f: checkpoint format version 2, this build reads 1");
+        let mut v3 = sample().to_bytes();
+        v3[8] = 3;
+        let err = Checkpoint::from_bytes(&v3, Path::new("f")).unwrap_err().to_string();
+        assert_eq!(err, "f: checkpoint format version 3, this build reads 1 and 2");
+    }
+
+    #[test]
+    fn a_flipped_bit_anywhere_is_an_error_and_format_1_still_loads() {
+        let bytes = sample().to_bytes();
+        for i in 12..bytes.len() {
+            for bit in [0, 7] {
+                let mut damaged = bytes.clone();
+                damaged[i] ^= 1 << bit;
+                let err = Checkpoint::from_bytes(&damaged, Path::new("d")).unwrap_err().to_string();
+                assert!(err.starts_with("d: "), "byte {i}: {err}");
+            }
+        }
+        let last_value = bytes.len() - 5;
+        let mut value = bytes.clone();
+        value[last_value] ^= 1; // a tensor value: the structure stays valid
+        let err = Checkpoint::from_bytes(&value, Path::new("d")).unwrap_err().to_string();
+        assert_eq!(err, "d: truncated or corrupt: checksum mismatch (the file was damaged after it was written)");
+        // The same checkpoint in format 1: no checksum, same contents.
+        let mut v1 = bytes[..bytes.len() - 4].to_vec();
+        v1[8..12].copy_from_slice(&UNCHECKED_VERSION.to_le_bytes());
+        assert_eq!(Checkpoint::from_bytes(&v1, Path::new("v1")).unwrap(), sample());
     }
 
     #[test]

@@ -36,10 +36,11 @@ fn mcap_path(target: &Path) -> PathBuf {
 /// One message: topic, message encoding, log time, payload.
 type Message = (String, String, u64, Vec<u8>);
 
-/// Reads every complete message; a truncated file yields what precedes the damage.
+/// Reads every complete message; a truncated file yields what precedes the damage. Chunk CRCs
+/// are checked, so a chunk damaged inside a valid structure counts as damage too.
 fn read_messages(bytes: &[u8]) -> (Vec<Message>, Option<String>) {
     let mut out = Vec::new();
-    let options = enumset::EnumSet::only(mcap::read::Options::IgnoreEndMagic);
+    let options = mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs;
     let stream = match mcap::MessageStream::new_with_options(bytes, options) {
         Ok(s) => s,
         Err(e) => return (out, Some(e.to_string())),
@@ -187,5 +188,37 @@ impl Report {
         }
         common::checkpoint::write_atomic(path, text.as_bytes())
             .with_context(|| format!("{}: cannot write", path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An uncompressed, chunked MCAP of two messages: a flipped payload bit keeps its structure
+    /// valid, so only the chunk's CRC can tell.
+    #[test]
+    fn a_chunk_damaged_inside_a_valid_structure_is_damage() {
+        let mut buf = std::io::Cursor::new(Vec::new());
+        {
+            let mut w = mcap::WriteOptions::new().compression(None).create(&mut buf).unwrap();
+            let c = w.add_channel(0, "metrics", "json", &BTreeMap::new()).unwrap();
+            for (i, text) in ["{\"epoch\":1}", "{\"epoch\":2}"].into_iter().enumerate() {
+                let header = mcap::records::MessageHeader { channel_id: c, sequence: i as u32, log_time: 1, publish_time: 1 };
+                w.write_to_known_channel(&header, text.as_bytes()).unwrap();
+            }
+            w.finish().unwrap();
+        }
+        let bytes = buf.into_inner();
+        let (messages, damage) = read_messages(&bytes);
+        assert_eq!((messages.len(), damage), (2, None));
+        let at = bytes.windows(11).position(|w| w == b"{\"epoch\":2}").unwrap() + 9;
+        let mut damaged = bytes.clone();
+        damaged[at] = b'7';
+        let (messages, damage) = read_messages(&damaged);
+        // The reader yields the chunk's messages before it checks the chunk's CRC: the report
+        // then says the file is damaged (`complete` false) and why.
+        assert_eq!(messages.len(), 2);
+        assert_eq!(damage.as_deref(), Some("Chunk CRC failed (expected F77F5568, got 8A08A12D)"));
     }
 }

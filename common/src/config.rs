@@ -374,6 +374,9 @@ pub struct TrainConfig {
     pub log_mcap: bool,
     /// Distributed mode: broadcast the policy to the actors every this many updates.
     pub weights_every: usize,
+    /// Distributed mode: an actor whose transitions stop arriving for this many seconds (stopped,
+    /// hung) is killed and restarted like one that died.
+    pub actor_stall_s: f64,
 }
 
 impl Default for TrainConfig {
@@ -390,6 +393,7 @@ impl Default for TrainConfig {
             envs_per_actor: 1,
             log_mcap: true,
             weights_every: 10,
+            actor_stall_s: 60.0,
         }
     }
 }
@@ -479,7 +483,10 @@ impl Config {
                 return Err(format!("{key}: width {w} is above {MAX_WIDTH} (one {MAX_WIDTH}-wide layer already holds 16 M weights)"));
             }
         }
-        if s.batch_size > MAX_BATCH {
+        if !(self.train.actor_stall_s.is_finite() && self.train.actor_stall_s > 0.0) {
+            return Err(format!("train.actor_stall_s must be a positive number of seconds, not {}", self.train.actor_stall_s));
+        }
+                if s.batch_size > MAX_BATCH {
             return Err(format!("sac.batch_size must be at most {MAX_BATCH}, not {}", s.batch_size));
         }
         if s.min_replay < s.batch_size {

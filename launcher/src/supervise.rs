@@ -30,6 +30,15 @@ struct ActorSlot {
     child: Option<Child>,
     restarts: u32,
     restart_at: Option<Instant>,
+    /// Transitions the learner had from this actor at the last epoch line, and since when.
+    sent: u64,
+    progress_at: Instant,
+}
+
+/// The process state letter of `pid` from /proc (R, S, T for stopped, ...).
+fn process_state(pid: u32) -> Option<char> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    stat.rsplit_once(") ")?.1.chars().next()
 }
 
 /// `cmd`'s process gets SIGTERM when the launcher dies: the learner then finishes cleanly (final
@@ -91,15 +100,49 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
 
     let mut slots: Vec<ActorSlot> = Vec::new();
     for id in 0..actors {
-        slots.push(ActorSlot { child: Some(spawn_actor(&actor_bin, dir, &ns, id, 0)?), restarts: 0, restart_at: None });
+        let child = Some(spawn_actor(&actor_bin, dir, &ns, id, 0)?);
+        slots.push(ActorSlot { child, restarts: 0, restart_at: None, sent: 0, progress_at: Instant::now() });
     }
     let mut total_restarts = 0u64;
     let mut stop_sent = false;
     let mut no_actor_left = false;
+    let stall = Duration::from_secs_f64(common::config::Config::load(&dir.join(learner::run::CONFIG_FILE), &[])?.train.actor_stall_s);
+    let mut learner_stopped_said = false;
     let status = loop {
         while let Ok(line) = rx.try_recv() {
             if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
+                for (id, slot) in slots.iter_mut().enumerate() {
+                    let sent = m.get("actors/transitions").and_then(|a| a.get(id.to_string())).and_then(Value::as_u64);
+                    if sent.is_some_and(|n| n > slot.sent) {
+                        (slot.sent, slot.progress_at) = (sent.unwrap_or(0), Instant::now());
+                    }
+                }
                 progress(&m);
+            }
+        }
+        // A stopped learner stalls every actor: say so once instead of killing them.
+        let learner_stopped = process_state(learner.id()) == Some('T');
+        if learner_stopped && !learner_stopped_said {
+            eprintln!("launcher: the learner (pid {}) is stopped; actors wait for it", learner.id());
+        }
+        learner_stopped_said = learner_stopped;
+        if learner_stopped {
+            // The stall clock pauses while the learner cannot take anything.
+            slots.iter_mut().for_each(|s| s.progress_at = Instant::now());
+        }
+        for (id, slot) in slots.iter_mut().enumerate() {
+            if let Some(child) = &mut slot.child
+                && !stop_sent
+                && !learner_stopped
+                && slot.progress_at.elapsed() > stall
+            {
+                eprintln!(
+                    "launcher: actor {id} sent nothing for {:.0} s (state {}); killing it",
+                    stall.as_secs_f64(),
+                    process_state(child.id()).unwrap_or('?')
+                );
+                let _ = child.kill();
+                slot.progress_at = Instant::now();
             }
         }
         if let Some(status) = learner.try_wait()? {
@@ -138,6 +181,7 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
                 total_restarts += 1;
                 common::transport::remove_stale_resources();
                 slot.child = Some(spawn_actor(&actor_bin, dir, &ns, id as u32, slot.restarts)?);
+                slot.progress_at = Instant::now();
             }
         }
         let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none();

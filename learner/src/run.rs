@@ -387,6 +387,8 @@ impl RunLoop {
         if let Some(stage) = learner.end_epoch() {
             m.insert("curriculum/switched_to".into(), json!(stage));
         }
+        // Per actor: transitions so far (the launcher spots an actor that stopped sending).
+        m.insert("actors/transitions".into(), json!(self.episodes.per_actor));
         m.insert("time/wall_s".into(), json!(self.start.elapsed().as_secs_f64()));
         m.insert("time/sps".into(), json!(self.epoch_transitions as f64 / train_s));
         m.insert("time/ups".into(), json!((learner.counters.updates - self.updates_before) as f64 / train_s));

@@ -292,16 +292,16 @@ fn stopped_early_and_consistent(dir: &Path) {
     assert!(dir.join("checkpoint.ckpt").exists());
 }
 
-/// Command lines of the processes that mention `needle` (this test's own excluded).
-fn processes_with(needle: &str) -> Vec<String> {
+/// (pid, command line) of the processes whose command line mentions `needle` (this test excluded).
+fn processes_with(needle: &str) -> Vec<(String, String)> {
     let me = std::process::id().to_string();
     std::fs::read_dir("/proc")
         .unwrap()
         .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().chars().all(|c| c.is_ascii_digit()) && e.file_name().to_string_lossy() != me)
-        .filter_map(|e| std::fs::read(e.path().join("cmdline")).ok())
-        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
-        .filter(|c| c.contains(needle))
+        .map(|e| (e.file_name().to_string_lossy().into_owned(), e.path()))
+        .filter(|(pid, _)| pid.chars().all(|c| c.is_ascii_digit()) && *pid != me)
+        .filter_map(|(pid, path)| Some((pid, String::from_utf8_lossy(&std::fs::read(path.join("cmdline")).ok()?).replace('\0', " "))))
+        .filter(|(_, cmd)| cmd.contains(needle))
         .collect()
 }
 
@@ -314,7 +314,7 @@ fn sigkill_of_the_launcher_takes_every_child_down_cleanly() {
     let dir = root.join("run");
     let mut child = start_long_run(&root, &dir, 200);
     let needle = dir.to_str().unwrap().to_string();
-    let learner = processes_with(&needle).into_iter().find(|c| c.contains("--namespace") && c.contains("--actors")).unwrap();
+    let (_, learner) = processes_with(&needle).into_iter().find(|(_, c)| c.contains("--namespace") && c.contains("--actors")).unwrap();
     let ns = learner.split_whitespace().skip_while(|a| *a != "--namespace").nth(1).unwrap().to_string();
     assert_eq!(processes_with(&needle).len(), 4, "launcher, learner, 2 actors");
     child.kill().unwrap();
@@ -356,5 +356,53 @@ fn a_run_whose_actors_all_fail_ends_with_an_error() {
             dir.display()
         )
     );
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Actors that stop sending (SIGSTOP: one of two, then both) are noticed after
+/// `train.actor_stall_s`, killed and restarted, and the run still completes with every
+/// transition; a stopped learner (SIGSTOP, then SIGCONT) is reported instead of blamed on them.
+#[test]
+fn stopped_actors_are_noticed_killed_and_restarted() {
+    let root = scratch("stall");
+    let dir = root.join("run");
+    let text = TINY.replace("epochs = 3", "epochs = 60").replace("hidden = [32, 32]", "hidden = [128, 128]");
+    let config = write_config(&root, &format!("{text}actor_stall_s = 2.0\n"));
+    let child = Command::new(binary("launcher"))
+        .args(run_args(&config, dir.to_str().unwrap(), "2"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let epochs = || std::fs::read_to_string(dir.join("metrics.jsonl")).map_or(0, |t| t.lines().count());
+    assert!(wait_for(Duration::from_secs(60), || epochs() >= 1), "no epoch finished");
+    let actor_pids = |ids: &[u32]| -> Vec<String> {
+        let procs = processes_with(dir.to_str().unwrap());
+        let pid = |id: u32| procs.iter().find(|(_, c)| c.contains(&format!("--actor-id {id} "))).map(|(p, _)| p.clone());
+        ids.iter().map(|&id| pid(id).unwrap_or_else(|| panic!("actor {id} not found"))).collect()
+    };
+    // A stopped learner: every actor waits, none is blamed.
+    let (learner, _) = processes_with(dir.to_str().unwrap()).into_iter().find(|(_, c)| c.contains("--namespace") && c.contains("--actors")).unwrap();
+    assert!(Command::new("kill").args(["-STOP", &learner]).status().unwrap().success());
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(Command::new("kill").args(["-CONT", &learner]).status().unwrap().success());
+    for pid in actor_pids(&[1]) {
+        assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    }
+    let log = dir.join("actor1.log");
+    let restarted = |n: usize| std::fs::read_to_string(&log).map_or(0, |t| t.matches("incarnation").count()) > n;
+    assert!(wait_for(Duration::from_secs(30), || restarted(1)), "actor 1 was not restarted");
+    for pid in actor_pids(&[0, 1]) {
+        assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    }
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains(&format!("launcher: the learner (pid {learner}) is stopped; actors wait for it")), "{stderr}");
+    assert_eq!(stderr.matches("launcher: actor 1 sent nothing for 2 s (state T); killing it").count(), 2, "{stderr}");
+    assert_eq!(stderr.matches("launcher: actor 0 sent nothing for 2 s (state T); killing it").count(), 1, "{stderr}");
+    let summary = json_file(&dir.join("summary.json"));
+    assert_eq!((summary["status"].as_str(), summary["transitions_inserted"].as_u64()), (Some("finished"), Some(60 * 300)));
+    assert!(summary["actor_restarts"].as_u64().unwrap() >= 3, "{summary}");
     std::fs::remove_dir_all(&root).unwrap();
 }

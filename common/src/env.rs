@@ -96,7 +96,14 @@ pub enum EnvError {
     StateLength { what: &'static str, env: &'static str, got: usize, want: usize },
     #[error("{what} value {index} is {value}, not a finite number")]
     StateNotFinite { what: &'static str, index: usize, value: f64 },
+    #[error("{what} value {index} is {value:e}, beyond MuJoCo's limit of 1e10 (it would reset the simulation)")]
+    StateTooLarge { what: &'static str, index: usize, value: f64 },
+    #[error("the simulation became unstable at step {step} (MuJoCo: bad {what}) and MuJoCo reset it")]
+    Unstable { step: u32, what: &'static str },
 }
+
+/// MuJoCo's `mjMAXVAL`: a state beyond it is "unstable" and reset by `mj_step`.
+const MUJOCO_MAX_VALUE: f64 = 1e10;
 
 /// What one environment step returned.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -237,6 +244,9 @@ impl Env {
             if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                 return Err(EnvError::StateNotFinite { what, index, value });
             }
+            if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| v.abs() > MUJOCO_MAX_VALUE) {
+                return Err(EnvError::StateTooLarge { what, index, value });
+            }
         }
         self.set_state_unchecked(qpos, qvel);
         Ok(())
@@ -267,8 +277,14 @@ impl Env {
         let xy_before = self.main_body_xy();
 
         self.data.ctrl_mut().copy_from_slice(action);
+        let unstable_before = self.unstable_warnings();
         for _ in 0..FRAME_SKIP {
             self.data.step();
+        }
+        // MuJoCo resets a simulation that blew up and only warns: a silent jump to the initial
+        // state would poison the episode, so it is an error here.
+        if let Some(what) = self.unstable_warnings().iter().zip(&unstable_before).zip(["qpos", "qvel", "qacc"]).find_map(|((a, b), w)| (a > b).then_some(w)) {
+            return Err(EnvError::Unstable { step: self.elapsed_steps + 1, what });
         }
         // Gymnasium computes cfrc_ext (and cacc, cfrc_int) after stepping; MuJoCo skips it otherwise.
         if self.spec.kind == EnvKind::Ant {
@@ -297,6 +313,13 @@ impl Env {
             terminated,
             truncated: self.elapsed_steps >= MAX_EPISODE_STEPS,
         })
+    }
+
+    /// MuJoCo's counts of bad-qpos, bad-qvel and bad-qacc warnings (each one a reset).
+    fn unstable_warnings(&self) -> [i32; 3] {
+        use mujoco_rs::mujoco_c::mjtWarning::*;
+        let w = self.data.warning();
+        [mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC].map(|k| w[k as usize].number)
     }
 
     /// Writes the observation of the current state to `obs` (length `obs_dim()`).

@@ -14,7 +14,8 @@ fn handler(message: &MjLogMessage) {
         _ => return,
     };
     let subject = message.subject();
-    if subject.contains(KNOWN_ASSET_NOTICE) {
+    // An unstable simulation is reported by `Env::step` as an error; the warning would repeat it.
+    if subject.contains(KNOWN_ASSET_NOTICE) || subject.contains("The simulation is unstable") {
         return;
     }
     eprintln!("mujoco: {level}: {}", subject.split_whitespace().collect::<Vec<_>>().join(" "));

@@ -43,16 +43,21 @@ pub fn run(file: &Path, spec_overrides: impl FnOnce(&mut EnvSpec), out: &mut imp
     }
     env.set_state(&input.qpos, &input.qvel).with_context(|| format!("{name}"))?;
 
+    // Every line is held until the last step succeeded: input that makes the simulation unstable
+    // gets its one error line and no partial output.
+    let mut lines = Vec::with_capacity(input.actions.len() + 1);
     let mut obs = vec![0.0; env.obs_dim()];
     env.observe(&mut obs);
-    writeln!(out, "{}", serde_json::json!({ "obs": obs }))?;
+    lines.push(serde_json::json!({ "obs": obs }).to_string());
     for action in &input.actions {
-        let step = env.step(action, &mut obs)?;
-        let line = serde_json::json!({ "obs": obs, "reward": step.reward, "terminated": step.terminated });
-        writeln!(out, "{line}")?;
+        let step = env.step(action, &mut obs).with_context(|| format!("{name}"))?;
+        lines.push(serde_json::json!({ "obs": obs, "reward": step.reward, "terminated": step.terminated }).to_string());
         if step.terminated {
             break;
         }
+    }
+    for line in lines {
+        writeln!(out, "{line}")?;
     }
     out.flush()?;
     Ok(())

@@ -133,3 +133,22 @@ fn replay_stops_after_termination() {
     // Unhealthy: no healthy reward; at rest in the air, x velocity, control and contact costs are 0.
     assert_eq!(lines[1]["reward"], 0.0);
 }
+
+/// Finite but absurd input: a state beyond MuJoCo's 1e10 limit is refused before anything runs,
+/// and one that MuJoCo finds unstable (and would silently reset) is an error at that step.
+#[test]
+fn absurd_states_are_refused_not_silently_reset() {
+    let s = Scratch::new("absurd");
+    let huge = r#"{"env":"half_cheetah","qpos":[1e30,0,0,0,0,0,0,0,0],"qvel":[0,0,0,0,0,0,0,0,0],"actions":[[0,0,0,0,0,0]]}"#;
+    let f = s.file("huge.json", huge);
+    assert_eq!(
+        fails(&["env-replay", &f]),
+        format!("error: {f}: qpos value 0 is 1e30, beyond MuJoCo's limit of 1e10 (it would reset the simulation)")
+    );
+    let fast = r#"{"env":"half_cheetah","qpos":[0,0,0,0,0,0,0,0,0],"qvel":[1e9,1e9,1e9,1e9,1e9,1e9,1e9,1e9,1e9],"actions":[[0,0,0,0,0,0]]}"#;
+    let f = s.file("fast.json", fast);
+    assert_eq!(
+        fails(&["env-replay", &f]),
+        format!("error: {f}: the simulation became unstable at step 1 (MuJoCo: bad qacc) and MuJoCo reset it")
+    );
+}

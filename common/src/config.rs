@@ -601,6 +601,11 @@ impl Config {
         }
     }
 
+    /// Transitions the whole run takes.
+    pub fn total_transitions(&self) -> u64 {
+        (self.train.epochs * self.train.steps_per_epoch) as u64
+    }
+
     /// Skills the policy is conditioned on (0 in mode `sac`: no skill input).
     pub fn num_skills(&self) -> usize {
         if self.mode.uses_skills() { self.diayn.num_skills } else { 0 }

@@ -261,7 +261,7 @@ pub fn take_peer(out: &Path, spec: &str, seeds: &[u64]) -> Result<()> {
 /// SIGINT/SIGTERM the runs are stopped and left unfinished; the runs die with this process too.
 pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], jobs: usize, out: &Path) -> Result<()> {
     let c = common::config::Config::load(config, sets)?;
-    let target = (c.train.epochs * c.train.steps_per_epoch) as u64;
+    let target = c.total_transitions();
     let exe = std::env::current_exe().context("cannot find the launcher binary")?;
     let root = out.join("runs").join(label);
     std::fs::create_dir_all(&root)?;

@@ -303,8 +303,7 @@ impl Pipeline {
             let needed = seed_dir(root, seed).join(need);
             let need_stage = self.stages().into_iter().find(|s| &s.name == need).expect("needs name stages");
             let c = self.stage_config(root, seed, &need_stage)?;
-            let target = (c.train.epochs * c.train.steps_per_epoch) as u64;
-            if learner::run::ended(&needed, Some(target)) != Some(learner::run::Status::Finished) {
+            if learner::run::ended(&needed, Some(c.total_transitions())) != Some(learner::run::Status::Finished) {
                 bail!("seed {seed} stage {}: needs stage {need} finished in {}", stage.name, needed.display());
             }
         }
@@ -360,8 +359,7 @@ fn finished(dir: &Path, config: &Config) -> Result<bool> {
     if !dir.exists() {
         return Ok(false);
     }
-    let target = (config.train.epochs * config.train.steps_per_epoch) as u64;
-    if learner::run::ended(dir, Some(target)) != Some(learner::run::Status::Finished) {
+    if learner::run::ended(dir, Some(config.total_transitions())) != Some(learner::run::Status::Finished) {
         move_aside(dir)?;
         return Ok(false);
     }

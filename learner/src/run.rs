@@ -326,7 +326,7 @@ impl RunLoop {
 
     /// Transitions the whole run takes.
     pub fn target(&self) -> u64 {
-        (self.config.train.epochs * self.config.train.steps_per_epoch) as u64
+        self.config.total_transitions()
     }
 
     pub fn done(&self) -> bool {

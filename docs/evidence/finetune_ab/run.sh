@@ -11,11 +11,13 @@ mkdir -p $A
 $L pipeline $E/chain.toml --run-dir $A --only diayn
 $L pipeline $E/thesis_recipe.toml --run-dir $A --only retrain,distill,curriculum,profile
 
-# Arm "thesis recipe". The DIAYN agent's two stages ran 300 epochs.
-sed -e 's/^finetune = 200/finetune = 300/' -e 's/^herf = 100/herf = 300/' $E/thesis_recipe.toml > /tmp/thesis_recipe_300.toml
+# Arm "thesis recipe". The DIAYN agent's two stages ran 300 epochs, the random agent's fine-tuning 200.
+sed -e 's/^finetune = 100/finetune = 300/' -e 's/^herf = 100/herf = 300/' $E/thesis_recipe.toml > /tmp/thesis_recipe_300.toml
 $L pipeline /tmp/thesis_recipe_300.toml --run-dir $A --only finetune_diayn,herf_diayn
+sed -e 's/^finetune = 100/finetune = 200/' $E/thesis_recipe.toml > /tmp/thesis_recipe_200.toml
+$L pipeline /tmp/thesis_recipe_200.toml --run-dir $A --only finetune_random
 $L pipeline $E/thesis_recipe.toml --run-dir $A \
-  --only finetune_random,herf_random,finetune_retrain,herf_retrain,finetune_curriculum,herf_curriculum
+  --only herf_random,finetune_retrain,herf_retrain,finetune_curriculum,herf_curriculum
 
 # Arms "fresh critics" and "learned α" on the same checkpoints.
 for arm in fresh_critics learned_alpha; do
@@ -23,9 +25,9 @@ for arm in fresh_critics learned_alpha; do
   for s in diayn distill retrain curriculum; do ln -sfn "$PWD/$A/seed2/$s" runs/finetune_ab/$arm/seed2/$s; done
 done
 $L pipeline $E/fresh_critics.toml --run-dir runs/finetune_ab/fresh_critics \
-  --only herf_diayn,finetune_diayn,herf_retrain,finetune_retrain,herf_curriculum,finetune_curriculum
+  --only herf_diayn,finetune_diayn,herf_curriculum,finetune_curriculum
 $L pipeline $E/learned_alpha.toml --run-dir runs/finetune_ab/learned_alpha \
-  --only finetune_diayn,finetune_retrain,finetune_curriculum,finetune_random
+  --only finetune_diayn,finetune_curriculum,finetune_random
 
 # What the HERF dip is made of: the thesis-recipe HERF stage of the DIAYN agent, one change each.
 H=$A/seed2/herf_diayn/config.toml   # its skill assignment is filled in: no rescoring

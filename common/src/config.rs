@@ -477,16 +477,25 @@ impl Config {
         }
         // Checked before anything is allocated: a mistyped width would otherwise abort the run
         // with an allocation failure after creating its directory.
-        let widths = [("sac.hidden", &s.hidden), ("diayn.disc_hidden", &self.diayn.disc_hidden), ("distill.widths", &self.distill.widths)];
+        let widths = [
+            ("sac.hidden", &s.hidden),
+            ("diayn.disc_hidden", &self.diayn.disc_hidden),
+            ("distill.widths", &self.distill.widths),
+        ];
         for (key, list) in widths {
             if let Some(w) = list.iter().find(|&&w| w > MAX_WIDTH) {
-                return Err(format!("{key}: width {w} is above {MAX_WIDTH} (one {MAX_WIDTH}-wide layer already holds 16 M weights)"));
+                return Err(format!(
+                    "{key}: width {w} is above {MAX_WIDTH} (one {MAX_WIDTH}-wide layer already holds 16 M weights)"
+                ));
             }
         }
         if !(self.train.actor_stall_s.is_finite() && self.train.actor_stall_s > 0.0) {
-            return Err(format!("train.actor_stall_s must be a positive number of seconds, not {}", self.train.actor_stall_s));
+            return Err(format!(
+                "train.actor_stall_s must be a positive number of seconds, not {}",
+                self.train.actor_stall_s
+            ));
         }
-                if s.batch_size > MAX_BATCH {
+        if s.batch_size > MAX_BATCH {
             return Err(format!("sac.batch_size must be at most {MAX_BATCH}, not {}", s.batch_size));
         }
         if s.min_replay < s.batch_size {
@@ -562,7 +571,10 @@ impl Config {
                     return Err("curriculum.switch_epochs must be positive and increasing".into());
                 }
                 if let Some(&e) = c.switch_epochs.last().filter(|&&e| e >= self.train.epochs) {
-                    return Err(format!("curriculum.switch_epochs: {e} is not below train.epochs ({})", self.train.epochs));
+                    return Err(format!(
+                        "curriculum.switch_epochs: {e} is not below train.epochs ({})",
+                        self.train.epochs
+                    ));
                 }
                 Ok(())
             }
@@ -698,7 +710,10 @@ mod tests {
         let err = Config::parse(MINIMAL, "t.toml", &["sac.q_nets=3".into()]).unwrap_err().to_string();
         assert_eq!(err, "t.toml: sac.q_nets must be 1 or 2, not 3");
         let err = Config::parse(MINIMAL, "t.toml", &["sac.alpha=fast".into()]).unwrap_err().to_string();
-        assert!(err.starts_with("t.toml: sac.alpha: invalid value: string \"fast\", expected a number or \"auto\""), "{err}");
+        assert!(
+            err.starts_with("t.toml: sac.alpha: invalid value: string \"fast\", expected a number or \"auto\""),
+            "{err}"
+        );
         let err = Config::parse(MINIMAL, "t.toml", &["nonsense".into()]).unwrap_err().to_string();
         assert_eq!(err, "--set nonsense: expected key=value");
         let err = Config::parse("mode = \"diayn\"\n[env]\nkind = \"walker\"\n", "t.toml", &[]).unwrap_err().to_string();
@@ -710,11 +725,20 @@ mod tests {
         assert_eq!(err, "t.toml: task: task run+8 is defined for half_cheetah only, not ant");
         // Values whose structure is valid but that would crash, hang or poison a run.
         let cases = [
-            ("sac.hidden=[100000,100000]", "sac.hidden: width 100000 is above 4096 (one 4096-wide layer already holds 16 M weights)"),
-            ("diayn.disc_hidden=[300,5000]", "diayn.disc_hidden: width 5000 is above 4096 (one 4096-wide layer already holds 16 M weights)"),
+            (
+                "sac.hidden=[100000,100000]",
+                "sac.hidden: width 100000 is above 4096 (one 4096-wide layer already holds 16 M weights)",
+            ),
+            (
+                "diayn.disc_hidden=[300,5000]",
+                "diayn.disc_hidden: width 5000 is above 4096 (one 4096-wide layer already holds 16 M weights)",
+            ),
             ("train.epochs=0", "train.epochs must be at least 1"),
             ("train.eval_max_steps=0", "train.eval_max_steps must be at least 1"),
-            ("retrain.log_q_min=nan", "retrain.log_q_min must be a finite number at most 0 (a log-probability), not NaN"),
+            (
+                "retrain.log_q_min=nan",
+                "retrain.log_q_min must be a finite number at most 0 (a log-probability), not NaN",
+            ),
             ("retrain.log_q_min=2.0", "retrain.log_q_min must be a finite number at most 0 (a log-probability), not 2"),
             ("diayn.num_skills=65535", "diayn.num_skills must be in 2..=1024, not 65535"),
             ("sac.batch_size=1000000", "sac.batch_size must be at most 65536, not 1000000"),

@@ -283,7 +283,13 @@ impl Env {
         }
         // MuJoCo resets a simulation that blew up and only warns: a silent jump to the initial
         // state would poison the episode, so it is an error here.
-        if let Some(what) = self.unstable_warnings().iter().zip(&unstable_before).zip(["qpos", "qvel", "qacc"]).find_map(|((a, b), w)| (a > b).then_some(w)) {
+        if let Some(what) = self
+            .unstable_warnings()
+            .iter()
+            .zip(&unstable_before)
+            .zip(["qpos", "qvel", "qacc"])
+            .find_map(|((a, b), w)| (a > b).then_some(w))
+        {
             return Err(EnvError::Unstable { step: self.elapsed_steps + 1, what });
         }
         // Gymnasium computes cfrc_ext (and cacc, cfrc_int) after stepping; MuJoCo skips it otherwise.

@@ -181,7 +181,8 @@ mod tests {
                 let sa: Vec<f32> = obs[b * o..][..o].iter().chain(act).copied().collect();
                 qs.iter().map(|p| one(&q, p, &sa, z[b])[0]).fold(f32::INFINITY, f32::min)
             };
-            let candidates: Vec<Vec<f32>> = (0..k).map(|c| policy.gmm.mu(&out, c).iter().map(|m| m.tanh()).collect()).collect();
+            let candidates: Vec<Vec<f32>> =
+                (0..k).map(|c| policy.gmm.mu(&out, c).iter().map(|m| m.tanh()).collect()).collect();
             let best = candidates.iter().map(|c| value(c)).fold(f32::NEG_INFINITY, f32::max);
             let chosen = &greedy[b * a..][..a];
             assert!(candidates.iter().any(|c| c.as_slice() == chosen), "sample {b}: not a component mean");

@@ -8,8 +8,8 @@
 //! (`OUT/README.md`) and the training-return curves (`OUT/curves.svg`: mean and min/max over seeds
 //! per bin of 1/20 of the steps, 5000 at 100 k). Training return = the undiscounted return of each finished training episode.
 
-use std::path::{Path, PathBuf};
 use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -273,7 +273,8 @@ pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], job
             continue;
         }
         if dir.exists() {
-            let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+            let secs =
+                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
             let aside = root.join(format!("seed{seed}.incomplete-{secs}"));
             std::fs::rename(&dir, &aside).with_context(|| format!("{}: cannot move aside", dir.display()))?;
             eprintln!("{label} seed {seed}: unfinished run moved to {}", aside.display());
@@ -323,7 +324,10 @@ pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], job
                 None => still.push((seed, child)),
                 Some(status) if status.success() => eprintln!("{label} seed {seed}: done"),
                 Some(status) => {
-                    eprintln!("{label} seed {seed}: failed ({status}); see {}", root.join(format!("seed{seed}.log")).display());
+                    eprintln!(
+                        "{label} seed {seed}: failed ({status}); see {}",
+                        root.join(format!("seed{seed}.log")).display()
+                    );
                     failed.push(seed);
                 }
             }

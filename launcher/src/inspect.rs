@@ -204,7 +204,8 @@ mod tests {
             let mut w = mcap::WriteOptions::new().compression(None).create(&mut buf).unwrap();
             let c = w.add_channel(0, "metrics", "json", &BTreeMap::new()).unwrap();
             for (i, text) in ["{\"epoch\":1}", "{\"epoch\":2}"].into_iter().enumerate() {
-                let header = mcap::records::MessageHeader { channel_id: c, sequence: i as u32, log_time: 1, publish_time: 1 };
+                let header =
+                    mcap::records::MessageHeader { channel_id: c, sequence: i as u32, log_time: 1, publish_time: 1 };
                 w.write_to_known_channel(&header, text.as_bytes()).unwrap();
             }
             w.finish().unwrap();

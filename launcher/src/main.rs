@@ -269,7 +269,19 @@ fn run(command: Command) -> anyhow::Result<()> {
                 eprintln!("warning: the MCAP file is truncated; the numbers above cover what was recovered");
             }
         }
-        Command::BenchLearning { config, out, label, seeds, steps, jobs, mut sets, peers, reference, title, horizon } => {
+        Command::BenchLearning {
+            config,
+            out,
+            label,
+            seeds,
+            steps,
+            jobs,
+            mut sets,
+            peers,
+            reference,
+            title,
+            horizon,
+        } => {
             for p in &peers {
                 bench_learning::take_peer(&out, p, &seeds)?;
             }
@@ -277,7 +289,10 @@ fn run(command: Command) -> anyhow::Result<()> {
                 if let Some(steps) = steps {
                     let cfg = common::config::Config::load(&config, &sets)?;
                     let per_epoch = cfg.train.steps_per_epoch;
-                    anyhow::ensure!(steps > 0 && steps % per_epoch == 0, "--steps must be a positive multiple of train.steps_per_epoch ({per_epoch})");
+                    anyhow::ensure!(
+                        steps > 0 && steps % per_epoch == 0,
+                        "--steps must be a positive multiple of train.steps_per_epoch ({per_epoch})"
+                    );
                     sets.push(format!("train.epochs={}", steps / per_epoch));
                 }
                 let label = label.unwrap_or_else(|| {

@@ -116,9 +116,8 @@ impl Pipeline {
     pub fn load(path: &Path, seeds: Option<Vec<u64>>) -> Result<Self> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).with_context(|| format!("{name}: cannot read"))?;
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            anyhow::anyhow!("{name}: not valid TOML: {}", e.message())
-        })?;
+        let mut table: toml::Table =
+            text.parse().map_err(|e: toml::de::Error| anyhow::anyhow!("{name}: not valid TOML: {}", e.message()))?;
         let Some(section) = table.remove("pipeline") else {
             bail!("{name}: no [pipeline] section (see configs/quickstart.toml)");
         };
@@ -134,7 +133,9 @@ impl Pipeline {
         }
         match table.get("mode").and_then(|m| m.as_str()) {
             None | Some("diayn") => {}
-            Some(other) => bail!("{name}: mode: a pipeline config describes the DIAYN stage (mode = \"diayn\"), not {other}"),
+            Some(other) => {
+                bail!("{name}: mode: a pipeline config describes the DIAYN stage (mode = \"diayn\"), not {other}")
+            }
         }
         table.insert("mode".into(), "diayn".into());
         let base = toml::to_string(&table).expect("a TOML table serialises");
@@ -470,7 +471,10 @@ mod tests {
         assert_eq!((h.sac.alpha, h.finetune.load_critics), (Alpha::Fixed(1.0), false));
         let bad = format!("{BASE}[pipeline]\nseeds = [0]\nswitch_epochs = [3]\nfinetune_alpha = \"high\"\n");
         let err = Pipeline::load(&write(&bad), None).err().unwrap().to_string();
-        assert!(err.contains("pipeline.finetune_alpha: invalid value: string \"high\", expected a number or \"auto\""), "{err}");
+        assert!(
+            err.contains("pipeline.finetune_alpha: invalid value: string \"high\", expected a number or \"auto\""),
+            "{err}"
+        );
     }
 
     #[test]
@@ -495,8 +499,14 @@ mod tests {
     fn bad_pipelines_are_one_line_errors() {
         let cases = [
             ("", "no [pipeline] section"),
-            ("[pipeline]\nseeds = [0]\nswitch_epochs = []\n", "pipeline.switch_epochs needs one entry per curriculum width (1), not 0"),
-            ("[pipeline]\nseeds = [0]\nswitch_epochs = [2]\ncurriculum_widths = [30]\n", "width 30 is not one of distill.widths [20, 300]"),
+            (
+                "[pipeline]\nseeds = [0]\nswitch_epochs = []\n",
+                "pipeline.switch_epochs needs one entry per curriculum width (1), not 0",
+            ),
+            (
+                "[pipeline]\nseeds = [0]\nswitch_epochs = [2]\ncurriculum_widths = [30]\n",
+                "width 30 is not one of distill.widths [20, 300]",
+            ),
             ("[pipeline]\nseeds = [0]\nswitch_epochs = [2]\nherf_agents = [\"sac\"]\n", "agent sac is not one of"),
             ("[pipeline]\nseeds = [0]\nswitch_epochs = [2]\nswitch = 3\n", "pipeline.switch: unknown field `switch`"),
             ("[pipeline]\nseeds = [0]\nswitch_epochs = [20]\n", "stage curriculum: "),

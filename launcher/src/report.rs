@@ -217,7 +217,8 @@ pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[Str
         }
         out.push('\n');
         let classes: Vec<String> = {
-            let mut c: Vec<String> = seeds.iter().flat_map(|s| s.herf.iter().flat_map(|h| h.classes.keys().cloned())).collect();
+            let mut c: Vec<String> =
+                seeds.iter().flat_map(|s| s.herf.iter().flat_map(|h| h.classes.keys().cloned())).collect();
             c.sort();
             c.dedup();
             c
@@ -262,7 +263,11 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
             .iter()
             .map(|w| {
                 let d = rows("distill");
-                (*w, last(d, &format!("eval/students/w{w}/accuracy")), last(d, &format!("eval/students/w{w}/agreement")))
+                (
+                    *w,
+                    last(d, &format!("eval/students/w{w}/accuracy")),
+                    last(d, &format!("eval/students/w{w}/agreement")),
+                )
             })
             .collect(),
         finetune: s
@@ -306,7 +311,8 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     let seeds = &pipeline.settings.seeds;
     let runs: Vec<BTreeMap<String, Vec<Row>>> =
         seeds.iter().map(|&s| load_seed(root, s, pipeline)).collect::<Result<_>>()?;
-    let per_seed: Vec<SeedResults> = seeds.iter().zip(&runs).map(|(&s, r)| results(&seed_dir(root, s), s, r, pipeline)).collect();
+    let per_seed: Vec<SeedResults> =
+        seeds.iter().zip(&runs).map(|(&s, r)| results(&seed_dir(root, s), s, r, pipeline)).collect();
     let mut md = String::from("# Pipeline report\n\n");
     if let Some(note) = &pipeline.settings.note {
         for line in note.trim().lines() {
@@ -351,7 +357,8 @@ fn finetune_start(root: &Path, pipeline: &Pipeline, kind: &str) -> String {
 
 /// Which stages ran, for how long.
 fn stage_table(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pipeline) -> String {
-    let mut out = String::from("## Stages\n\n| seed | stage | epochs | env steps | wall (min) |\n|---|---|---|---|---|\n");
+    let mut out =
+        String::from("## Stages\n\n| seed | stage | epochs | env steps | wall (min) |\n|---|---|---|---|---|\n");
     for (&seed, seed_runs) in seeds.iter().zip(runs) {
         for stage in pipeline.stages().iter().filter(|s| s.kind != "profile") {
             let Some(lastrow) = seed_runs.get(&stage.name).and_then(|rows| rows.last()) else { continue };
@@ -401,7 +408,12 @@ fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
 }
 
 /// A panel of mean lines with shaded min/max envelopes; returns false if there was nothing to draw.
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, title: &str, x_desc: &str, series: &[Series]) -> Result<bool>
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x_desc: &str,
+    series: &[Series],
+) -> Result<bool>
 where
     DB::ErrorType: 'static,
 {
@@ -426,9 +438,10 @@ where
     chart.configure_mesh().x_desc(x_desc).draw().map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     for (i, (label, e)) in env.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
-        let band: Vec<(f64, f64)> =
-            e.iter().map(|p| (p.0, p.3)).chain(e.iter().rev().map(|p| (p.0, p.2))).collect();
-        chart.draw_series(std::iter::once(Polygon::new(band, color.mix(0.15).filled()))).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+        let band: Vec<(f64, f64)> = e.iter().map(|p| (p.0, p.3)).chain(e.iter().rev().map(|p| (p.0, p.2))).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, color.mix(0.15).filled())))
+            .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
         let line = chart
             .draw_series(LineSeries::new(e.iter().map(|p| (p.0, p.1)), color.stroke_width(2)))
             .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
@@ -463,42 +476,51 @@ pub fn svg(path: &Path, title: &str, x_desc: &str, panels: &[(String, Vec<Series
 }
 
 /// Every plot of the report that has data: (file name, caption).
-fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pipeline) -> Result<Vec<(String, String)>> {
+fn plots(
+    root: &Path,
+    seeds: &[u64],
+    runs: &[BTreeMap<String, Vec<Row>>],
+    pipeline: &Pipeline,
+) -> Result<Vec<(String, String)>> {
     let curves = |stage: &str, key: &str| -> Vec<Vec<(f64, f64)>> {
         runs.iter().map(|r| r.get(stage).map(|rows| curve(rows, key)).unwrap_or_default()).collect()
     };
     let series = |label: &str, stage: &str, key: &str| Series { label: label.into(), per_seed: curves(stage, key) };
     let seeds_note = format!("seeds {seeds:?}; line = mean, band = min..max over seeds");
     let mut out = Vec::new();
-    let mut emit = |file: &str, caption: String, title: &str, x: &str, panels: Vec<(String, Vec<Series>)>| -> Result<()> {
-        let path = root.join(file);
-        if svg(&path, title, x, &panels)? {
-            out.push((file.to_string(), caption));
-        } else {
-            let _ = std::fs::remove_file(&path);
-        }
-        Ok(())
-    };
+    let mut emit =
+        |file: &str, caption: String, title: &str, x: &str, panels: Vec<(String, Vec<Series>)>| -> Result<()> {
+            let path = root.join(file);
+            if svg(&path, title, x, &panels)? {
+                out.push((file.to_string(), caption));
+            } else {
+                let _ = std::fs::remove_file(&path);
+            }
+            Ok(())
+        };
     emit(
         "validation.svg",
         format!("Validation return on the original discriminator (Fig. 12.3/12.6), {seeds_note}"),
         "validation return on the original discriminator",
         "epoch",
-        vec![(
-            "sum of max(log q(z|s'), -8) - log p(z), mean over skills".into(),
-            vec![
-                series("DIAYN", "diayn", "eval/return"),
-                series("retrained", "retrain", "eval/return"),
-                series("curriculum", "curriculum", "eval/original_return"),
-                series("distilled only", "distilled", "eval/original_return"),
-            ],
-        ), (
-            "on the discriminator that shapes the reward (curriculum: the current stage)".into(),
-            vec![
-                series("curriculum", "curriculum", "eval/return"),
-                series("distilled only", "distilled", "eval/return"),
-            ],
-        )],
+        vec![
+            (
+                "sum of max(log q(z|s'), -8) - log p(z), mean over skills".into(),
+                vec![
+                    series("DIAYN", "diayn", "eval/return"),
+                    series("retrained", "retrain", "eval/return"),
+                    series("curriculum", "curriculum", "eval/original_return"),
+                    series("distilled only", "distilled", "eval/original_return"),
+                ],
+            ),
+            (
+                "on the discriminator that shapes the reward (curriculum: the current stage)".into(),
+                vec![
+                    series("curriculum", "curriculum", "eval/return"),
+                    series("distilled only", "distilled", "eval/return"),
+                ],
+            ),
+        ],
     )?;
     let widths = &pipeline.base_config.distill.widths;
     emit(
@@ -507,8 +529,20 @@ fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeli
         "distillation",
         "epoch",
         vec![
-            ("validation accuracy".into(), widths.iter().map(|w| series(&format!("w{w}"), "distill", &format!("eval/students/w{w}/accuracy"))).collect()),
-            ("validation agreement with the teacher".into(), widths.iter().map(|w| series(&format!("w{w}"), "distill", &format!("eval/students/w{w}/agreement"))).collect()),
+            (
+                "validation accuracy".into(),
+                widths
+                    .iter()
+                    .map(|w| series(&format!("w{w}"), "distill", &format!("eval/students/w{w}/accuracy")))
+                    .collect(),
+            ),
+            (
+                "validation agreement with the teacher".into(),
+                widths
+                    .iter()
+                    .map(|w| series(&format!("w{w}"), "distill", &format!("eval/students/w{w}/agreement")))
+                    .collect(),
+            ),
         ],
     )?;
     // Per-skill reward over epochs (Fig. 12.1), first seed: one curve per skill.
@@ -518,16 +552,20 @@ fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeli
         (0..skills)
             .map(|z| Series {
                 label: String::new(),
-                per_seed: vec![rows
-                    .iter()
-                    .filter_map(|m| Some((m.get("epoch")?.as_f64()?, m.get(key)?.as_array()?.get(z)?.as_f64()?)))
-                    .collect()],
+                per_seed: vec![
+                    rows.iter()
+                        .filter_map(|m| Some((m.get("epoch")?.as_f64()?, m.get(key)?.as_array()?.get(z)?.as_f64()?)))
+                        .collect(),
+                ],
             })
             .collect()
     };
     emit(
         "skills.svg",
-        format!("Per-skill validation return on the original discriminator (Fig. 12.1), seed {}, one line per skill", seeds[0]),
+        format!(
+            "Per-skill validation return on the original discriminator (Fig. 12.1), seed {}, one line per skill",
+            seeds[0]
+        ),
         "per-skill validation return on the original discriminator",
         "epoch",
         vec![
@@ -548,7 +586,10 @@ fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeli
             .collect();
         emit(
             "profile.svg",
-            format!("Reward profiles (Fig. 12.2), seed {}: mean ± std over {} lines", seeds[0], pipeline.settings.profile.pairs),
+            format!(
+                "Reward profiles (Fig. 12.2), seed {}: mean ± std over {} lines",
+                seeds[0], pipeline.settings.profile.pairs
+            ),
             "reward along lines from random initial states to high-reward states",
             "% of the distance to the goal left",
             vec![("clamp(log q(z_goal|x), -8) - log p(z)".into(), series)],
@@ -588,7 +629,10 @@ fn plots(root: &Path, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeli
         classes
             .iter()
             .map(|c| {
-                let series = s.herf_agents.iter().map(|a| Series { label: a.clone(), per_seed: herf_class_curve(&format!("herf_{a}"), c) });
+                let series = s
+                    .herf_agents
+                    .iter()
+                    .map(|a| Series { label: a.clone(), per_seed: herf_class_curve(&format!("herf_{a}"), c) });
                 (c.to_string(), series.collect())
             })
             .collect(),
@@ -637,7 +681,8 @@ mod tests {
             },
             SeedResults { seed: 2, ..Default::default() },
         ];
-        let t = tables(&seeds, 5000.0, 0.02, &["fresh Q/V, α = 1".into(), "Q/V loaded with the policy, α learned".into()]);
+        let t =
+            tables(&seeds, 5000.0, 0.02, &["fresh Q/V, α = 1".into(), "Q/V loaded with the policy, α learned".into()]);
         assert!(t.contains("| 0 | 3806.0 | 2000.0 | 2500.0 | +25.0 % | +10.0 % |\n"), "{t}");
         assert!(t.contains("| 1 | 3000.0 | -500.0 | 500.0 | +200.0 % | +20.0 % |\n"), "{t}");
         assert!(t.contains("| mean | 3403.0 | 750.0 | 1500.0 | +100.0 % | +15.0 % |\n"), "{t}");
@@ -669,7 +714,10 @@ mod tests {
 
     #[test]
     fn herf_classes_average_their_tasks() {
-        let row: Row = serde_json::from_str(r#"{"eval/herf/run+2": 1.0, "eval/herf/run+4": 3.0, "eval/herf/hop-60": -1.0, "eval/return": 9}"#).unwrap();
+        let row: Row = serde_json::from_str(
+            r#"{"eval/herf/run+2": 1.0, "eval/herf/run+4": 3.0, "eval/herf/hop-60": -1.0, "eval/return": 9}"#,
+        )
+        .unwrap();
         let c = herf_classes(&row);
         assert_eq!(c, BTreeMap::from([("run forward".to_string(), 2.0), ("hop".to_string(), -1.0)]));
     }

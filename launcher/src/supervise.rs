@@ -106,7 +106,9 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
     let mut total_restarts = 0u64;
     let mut stop_sent = false;
     let mut no_actor_left = false;
-    let stall = Duration::from_secs_f64(common::config::Config::load(&dir.join(learner::run::CONFIG_FILE), &[])?.train.actor_stall_s);
+    let stall = Duration::from_secs_f64(
+        common::config::Config::load(&dir.join(learner::run::CONFIG_FILE), &[])?.train.actor_stall_s,
+    );
     let mut learner_stopped_said = false;
     let status = loop {
         while let Ok(line) = rx.try_recv() {

@@ -206,7 +206,8 @@ pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<
     let name = path.display();
     same_env(&h.env, config, path, "critics")?;
     let (have, want) = (&h.config.sac, &config.sac);
-    if h.config.num_skills() != config.num_skills() || (have.form, have.q_nets, &have.hidden) != (want.form, want.q_nets, &want.hidden)
+    if h.config.num_skills() != config.num_skills()
+        || (have.form, have.q_nets, &have.hidden) != (want.form, want.q_nets, &want.hidden)
     {
         bail!(
             "{name}: critics are {:?} with {} Q net(s) {:?} wide for {} skills, the config wants {:?} with {} {:?} for {}",
@@ -243,7 +244,8 @@ pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
     let policy_params = load_policy(path, config)?;
     let h = header(&Checkpoint::read(path)?, path)?;
     let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
-    let own = SacConfig { hidden: config.sac.hidden.clone(), components: config.sac.components, ..h.config.sac.clone() };
+    let own =
+        SacConfig { hidden: config.sac.hidden.clone(), components: config.sac.components, ..h.config.sac.clone() };
     let mut nets = SacNets::new(&own, o, a, config.num_skills(), &mut crate::agent::stream_rng(0, 0));
     nets.policy_params = policy_params;
     let mut own_config = config.clone();
@@ -374,7 +376,8 @@ mod tests {
     fn fine_tuning_loads_the_critics_with_cloned_skill_columns() {
         let (learner, dir, path) = saved_after_one_update(&config(DIAYN), "critics");
         let finetune = |extra: &str, finetune_extra: &str| {
-            let text = DIAYN.replace("mode = \"diayn\"", "mode = \"finetune\"").replace("[sac]\n", &format!("[sac]\n{extra}"));
+            let text =
+                DIAYN.replace("mode = \"diayn\"", "mode = \"finetune\"").replace("[sac]\n", &format!("[sac]\n{extra}"));
             let section = format!(
                 "[finetune]\npolicy = {:?}\nassignment = [{{ task = \"env\", skill = 2, source = 0 }}]\n{finetune_extra}",
                 path.to_str().unwrap()
@@ -382,7 +385,10 @@ mod tests {
             Config::parse(&format!("{text}{section}"), "t", &[]).map(|c| Learner::new(&c))
         };
         let mut expected = learner.sac.nets.clone();
-        crate::skills::clone_skills(&mut expected, &[common::config::SkillAssignment { task: "env".into(), skill: 2, source: 0 }]);
+        crate::skills::clone_skills(
+            &mut expected,
+            &[common::config::SkillAssignment { task: "env".into(), skill: 2, source: 0 }],
+        );
         let loaded = finetune("", "").unwrap().unwrap();
         assert_eq!(loaded.sac.nets, expected, "policy, Q, V and V target from the checkpoint, skill 0 cloned into 2");
         assert_eq!(loaded.sac.opt, crate::sac::SacOptimizers::new(&loaded.sac.nets, &loaded.config.sac), "fresh Adam");

@@ -24,11 +24,8 @@ impl Distillation {
         let path = config.distill.teacher.as_deref().expect("validated config");
         let teacher = crate::checkpoint::load_discriminator(path, config)?;
         let (o, s, d) = (teacher.net.dense_in, teacher.num_skills(), &config.distill);
-        let students = d
-            .widths
-            .iter()
-            .map(|&w| Discriminator::new(o, s, &vec![w; d.depth], config.sac.lr, rng))
-            .collect();
+        let students =
+            d.widths.iter().map(|&w| Discriminator::new(o, s, &vec![w; d.depth], config.sac.lr, rng)).collect();
         Ok(Distillation { teacher, students, labels: d.labels, cache: Cache::default(), teacher_probs: Vec::new() })
     }
 
@@ -50,4 +47,3 @@ impl Distillation {
 pub fn student_file(w: usize) -> String {
     format!("student_w{w}.ckpt")
 }
-

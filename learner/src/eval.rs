@@ -150,7 +150,6 @@ pub fn evaluate(
     })
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -184,7 +183,15 @@ mod tests {
         for _ in 0..6 {
             let o32: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
             let mut act = vec![0.0f32; 6];
-            policy.act_greedy(&params, &o32, &[2], None, &mut Cache::default(), &mut GreedyScratch::default(), &mut act);
+            policy.act_greedy(
+                &params,
+                &o32,
+                &[2],
+                None,
+                &mut Cache::default(),
+                &mut GreedyScratch::default(),
+                &mut act,
+            );
             acted.push(log_q(&obs));
             env.step(&act.iter().map(|&v| v as f64).collect::<Vec<_>>(), &mut obs).unwrap();
             reached.push(log_q(&obs));

@@ -97,8 +97,10 @@ fn top_n(values: &[f32], n: usize) -> Vec<usize> {
 
 pub fn compute(input: &ProfileInput) -> Result<Profile> {
     let (config, spec) = (&input.config, &input.spec);
-    anyhow::ensure!(spec.random_states > 0 && spec.high_per_skill > 0 && spec.pairs > 0 && spec.points > 1,
-        "profile: random_states, high_per_skill and pairs must be positive and points at least 2");
+    anyhow::ensure!(
+        spec.random_states > 0 && spec.high_per_skill > 0 && spec.pairs > 0 && spec.points > 1,
+        "profile: random_states, high_per_skill and pairs must be positive and points at least 2"
+    );
     let discs: Vec<Discriminator> = input
         .discriminators
         .iter()
@@ -131,7 +133,8 @@ pub fn compute(input: &ProfileInput) -> Result<Profile> {
         }
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let (mut sum, mut sum_sq) = (vec![vec![0.0f64; spec.points]; discs.len()], vec![vec![0.0f64; spec.points]; discs.len()]);
+    let (mut sum, mut sum_sq) =
+        (vec![vec![0.0f64; spec.points]; discs.len()], vec![vec![0.0f64; spec.points]; discs.len()]);
     let mut line = Vec::with_capacity(spec.points * o);
     for _ in 0..spec.pairs {
         let start = &starts[rng.random_range(0..spec.random_states) * o..][..o];

@@ -37,7 +37,8 @@ pub fn prepare_run_dir(dir: &Path, config: &Config) -> Result<()> {
     if dir.exists() && !dir.is_dir() {
         bail!("{}: exists and is not a directory; pass a new --run-dir", dir.display());
     }
-    let not_empty = || anyhow::anyhow!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());
+    let not_empty =
+        || anyhow::anyhow!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());
     if dir.exists() && std::fs::read_dir(dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
         return Err(not_empty());
     }

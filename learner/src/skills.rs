@@ -45,7 +45,9 @@ pub fn assign(tasks: &[String], scores: &[Vec<f64>], num_skills: usize) -> Resul
         let skill = if used[source as usize] {
             match free.next() {
                 Some(z) => z,
-                None => bail!("{} tasks need {} distinct skills; the policy has {num_skills}", tasks.len(), tasks.len()),
+                None => {
+                    bail!("{} tasks need {} distinct skills; the policy has {num_skills}", tasks.len(), tasks.len())
+                }
             }
         } else {
             source
@@ -87,10 +89,8 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
             bail!("{} tasks need {} distinct skills; the policy has {}", names.len(), names.len(), config.num_skills());
         }
         let mut resolved = config.clone();
-        resolved.finetune.assignment = (0..names.len() as u32)
-            .zip(names)
-            .map(|(z, task)| SkillAssignment { task, skill: z, source: z })
-            .collect();
+        resolved.finetune.assignment =
+            (0..names.len() as u32).zip(names).map(|(z, task)| SkillAssignment { task, skill: z, source: z }).collect();
         return Ok(resolved);
     };
     // The loaded agent's own critic picks its deterministic actions.
@@ -161,7 +161,11 @@ mod tests {
             let value = |net: &common::nn::Mlp, params: &[f32], dense: &[f32], z: u16| {
                 let mut c = Cache::default();
                 let skills = [z];
-                net.forward(params, Input { dense: faer::MatRef::from_column_major_slice(dense, dense.len(), 1), skills: &skills }, &mut c);
+                net.forward(
+                    params,
+                    Input { dense: faer::MatRef::from_column_major_slice(dense, dense.len(), 1), skills: &skills },
+                    &mut c,
+                );
                 c.output()[0]
             };
             // Every net that takes the skill: (net, params, its dense input).

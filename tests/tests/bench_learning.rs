@@ -41,9 +41,8 @@ fn runs_seeds_beside_a_peer_and_reuses_finished_ones() {
         .collect();
     let out = root.join("bench");
     let args = |seeds: &str| -> Vec<String> {
-        let mut a: Vec<String> = ["bench-learning", config.to_str().unwrap(), "--out", out.to_str().unwrap()]
-            .map(String::from)
-            .to_vec();
+        let mut a: Vec<String> =
+            ["bench-learning", config.to_str().unwrap(), "--out", out.to_str().unwrap()].map(String::from).to_vec();
         a.extend(["--seeds", seeds, "--steps", "2000", "--jobs", "2", "--reference", "peer"].map(String::from));
         a.extend(["--peer".to_string(), format!("peer={}", peer.join(","))]);
         a
@@ -55,7 +54,11 @@ fn runs_seeds_beside_a_peer_and_reuses_finished_ones() {
     let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
     let rows: Vec<&str> = readme.lines().filter(|l| l.starts_with("| peer") || l.starts_with("| tiny")).collect();
     assert_eq!(rows.len(), 2, "{readme}");
-    assert!(rows[0].starts_with("| peer (peer) | 1,2 | -100 / -100 / -50 | -75 (-75..-75) | 1.00× | 0.1 | 500 |"), "{}", rows[0]);
+    assert!(
+        rows[0].starts_with("| peer (peer) | 1,2 | -100 / -100 / -50 | -75 (-75..-75) | 1.00× | 0.1 | 500 |"),
+        "{}",
+        rows[0]
+    );
     assert!(rows[1].starts_with("| tiny | 1,2 | "), "{}", rows[1]);
     for seed in [1, 2] {
         let metrics = std::fs::read_to_string(out.join(format!("runs/tiny/seed{seed}/metrics.jsonl"))).unwrap();
@@ -130,7 +133,9 @@ fn sigint_and_sigkill_stop_every_run() {
             std::thread::sleep(Duration::from_millis(50));
         }
         assert_eq!(processes_with(out.to_str().unwrap()).len(), 3, "the launcher and two runs");
-        assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
+        assert!(
+            Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success()
+        );
         let status = child.wait().unwrap();
         assert_eq!(status.code(), expect_code);
         if signal == "INT" {
@@ -140,7 +145,11 @@ fn sigint_and_sigkill_stop_every_run() {
         }
         let start = Instant::now();
         while !processes_with(out.to_str().unwrap()).is_empty() {
-            assert!(start.elapsed() < Duration::from_secs(5), "runs outlived the launcher: {:?}", processes_with(out.to_str().unwrap()));
+            assert!(
+                start.elapsed() < Duration::from_secs(5),
+                "runs outlived the launcher: {:?}",
+                processes_with(out.to_str().unwrap())
+            );
             std::thread::sleep(Duration::from_millis(50));
         }
         assert!(!out.join("runs/tiny/seed1/summary.json").exists(), "a stopped run is not finished");

@@ -217,7 +217,13 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
         .collect();
     assert!(sent.len() > 100, "the killed actor had sent {} transitions", sent.len());
     let lost: Vec<_> = sent.difference(&logged).collect();
-    assert!(lost.is_empty(), "{} of {} sent transitions never arrived: {:?}", lost.len(), sent.len(), &lost[..lost.len().min(5)]);
+    assert!(
+        lost.is_empty(),
+        "{} of {} sent transitions never arrived: {:?}",
+        lost.len(),
+        sent.len(),
+        &lost[..lost.len().min(5)]
+    );
     assert!(logged.len() - sent.len() <= 1, "{} arrived, {} logged as sent", logged.len(), sent.len());
     std::fs::remove_dir_all(&root).unwrap();
 }
@@ -268,7 +274,9 @@ fn sigint_and_sigterm_stop_the_run_cleanly_and_say_so() {
         let root = scratch(&format!("stop{signal}"));
         let dir = root.join("run");
         let child = start_long_run(&root, &dir, 200);
-        assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
+        assert!(
+            Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success()
+        );
         let out = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(code), "{stderr}");
@@ -286,7 +294,7 @@ fn stopped_early_and_consistent(dir: &Path) {
     assert_eq!(summary["status"], "interrupted");
     let inserted = summary["transitions_inserted"].as_u64().unwrap();
     assert!((300..60_000).contains(&inserted), "{inserted}");
-    let report = inspect(&dir);
+    let report = inspect(dir);
     assert_eq!(report["complete"], true, "MCAP finished properly");
     assert_eq!(report["transitions"], inserted);
     assert!(dir.join("checkpoint.ckpt").exists());
@@ -300,7 +308,9 @@ fn processes_with(needle: &str) -> Vec<(String, String)> {
         .filter_map(|e| e.ok())
         .map(|e| (e.file_name().to_string_lossy().into_owned(), e.path()))
         .filter(|(pid, _)| pid.chars().all(|c| c.is_ascii_digit()) && *pid != me)
-        .filter_map(|(pid, path)| Some((pid, String::from_utf8_lossy(&std::fs::read(path.join("cmdline")).ok()?).replace('\0', " "))))
+        .filter_map(|(pid, path)| {
+            Some((pid, String::from_utf8_lossy(&std::fs::read(path.join("cmdline")).ok()?).replace('\0', " ")))
+        })
         .filter(|(_, cmd)| cmd.contains(needle))
         .collect()
 }
@@ -314,7 +324,8 @@ fn sigkill_of_the_launcher_takes_every_child_down_cleanly() {
     let dir = root.join("run");
     let mut child = start_long_run(&root, &dir, 200);
     let needle = dir.to_str().unwrap().to_string();
-    let (_, learner) = processes_with(&needle).into_iter().find(|(_, c)| c.contains("--namespace") && c.contains("--actors")).unwrap();
+    let (_, learner) =
+        processes_with(&needle).into_iter().find(|(_, c)| c.contains("--namespace") && c.contains("--actors")).unwrap();
     let ns = learner.split_whitespace().skip_while(|a| *a != "--namespace").nth(1).unwrap().to_string();
     assert_eq!(processes_with(&needle).len(), 4, "launcher, learner, 2 actors");
     child.kill().unwrap();
@@ -378,11 +389,15 @@ fn stopped_actors_are_noticed_killed_and_restarted() {
     assert!(wait_for(Duration::from_secs(60), || epochs() >= 1), "no epoch finished");
     let actor_pids = |ids: &[u32]| -> Vec<String> {
         let procs = processes_with(dir.to_str().unwrap());
-        let pid = |id: u32| procs.iter().find(|(_, c)| c.contains(&format!("--actor-id {id} "))).map(|(p, _)| p.clone());
+        let pid =
+            |id: u32| procs.iter().find(|(_, c)| c.contains(&format!("--actor-id {id} "))).map(|(p, _)| p.clone());
         ids.iter().map(|&id| pid(id).unwrap_or_else(|| panic!("actor {id} not found"))).collect()
     };
     // A stopped learner: every actor waits, none is blamed.
-    let (learner, _) = processes_with(dir.to_str().unwrap()).into_iter().find(|(_, c)| c.contains("--namespace") && c.contains("--actors")).unwrap();
+    let (learner, _) = processes_with(dir.to_str().unwrap())
+        .into_iter()
+        .find(|(_, c)| c.contains("--namespace") && c.contains("--actors"))
+        .unwrap();
     assert!(Command::new("kill").args(["-STOP", &learner]).status().unwrap().success());
     std::thread::sleep(Duration::from_secs(4));
     assert!(Command::new("kill").args(["-CONT", &learner]).status().unwrap().success());
@@ -398,11 +413,17 @@ fn stopped_actors_are_noticed_killed_and_restarted() {
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
-    assert!(stderr.contains(&format!("launcher: the learner (pid {learner}) is stopped; actors wait for it")), "{stderr}");
+    assert!(
+        stderr.contains(&format!("launcher: the learner (pid {learner}) is stopped; actors wait for it")),
+        "{stderr}"
+    );
     assert_eq!(stderr.matches("launcher: actor 1 sent nothing for 2 s (state T); killing it").count(), 2, "{stderr}");
     assert_eq!(stderr.matches("launcher: actor 0 sent nothing for 2 s (state T); killing it").count(), 1, "{stderr}");
     let summary = json_file(&dir.join("summary.json"));
-    assert_eq!((summary["status"].as_str(), summary["transitions_inserted"].as_u64()), (Some("finished"), Some(60 * 300)));
+    assert_eq!(
+        (summary["status"].as_str(), summary["transitions_inserted"].as_u64()),
+        (Some("finished"), Some(60 * 300))
+    );
     assert!(summary["actor_restarts"].as_u64().unwrap() >= 3, "{summary}");
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -139,7 +139,8 @@ fn replay_stops_after_termination() {
 #[test]
 fn absurd_states_are_refused_not_silently_reset() {
     let s = Scratch::new("absurd");
-    let huge = r#"{"env":"half_cheetah","qpos":[1e30,0,0,0,0,0,0,0,0],"qvel":[0,0,0,0,0,0,0,0,0],"actions":[[0,0,0,0,0,0]]}"#;
+    let huge =
+        r#"{"env":"half_cheetah","qpos":[1e30,0,0,0,0,0,0,0,0],"qvel":[0,0,0,0,0,0,0,0,0],"actions":[[0,0,0,0,0,0]]}"#;
     let f = s.file("huge.json", huge);
     assert_eq!(
         fails(&["env-replay", &f]),

@@ -219,7 +219,9 @@ fn a_signal_ends_an_inline_run_interrupted_with_its_exit_code() {
             assert!(start.elapsed() < Duration::from_secs(60), "no epoch finished");
             std::thread::sleep(Duration::from_millis(20));
         }
-        assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
+        assert!(
+            Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success()
+        );
         let out = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(code), "{stderr}");
@@ -265,7 +267,10 @@ fn of_two_runs_on_one_directory_exactly_one_runs() {
         assert!(codes.contains(&Some(0)) && codes.contains(&Some(1)), "trial {trial}: {codes:?}");
         let loser = outs.iter().find(|o| o.status.code() == Some(1)).unwrap();
         let err = String::from_utf8_lossy(&loser.stderr);
-        assert_eq!(err, format!("error: {}: run directory exists and is not empty; pass a new --run-dir\n", dir.display()));
+        assert_eq!(
+            err,
+            format!("error: {}: run directory exists and is not empty; pass a new --run-dir\n", dir.display())
+        );
         let lines = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().count();
         assert_eq!(lines, 1, "trial {trial}: one run's epoch only");
     }
@@ -282,7 +287,11 @@ impl TinyDisk {
             .args(["-t", "tmpfs", "-o", &format!("size={kib}k"), "tmpfs", dir.to_str().unwrap()])
             .output()
             .expect("cannot run mount");
-        assert!(out.status.success(), "this test needs root to mount a small tmpfs: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "this test needs root to mount a small tmpfs: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         TinyDisk(dir.to_path_buf())
     }
 }
@@ -300,7 +309,11 @@ fn a_full_disk_stops_the_run_with_the_cause() {
     let root = scratch("full");
     let disk = TinyDisk::mount(&root.join("disk"), 600);
     let config = root.join("long.toml");
-    std::fs::write(&config, TINY_DIAYN.replace("epochs = 3", "epochs = 400").replace("checkpoint_every = 1", "checkpoint_every = 1000")).unwrap();
+    std::fs::write(
+        &config,
+        TINY_DIAYN.replace("epochs = 3", "epochs = 400").replace("checkpoint_every = 1", "checkpoint_every = 1000"),
+    )
+    .unwrap();
     let dir = disk.0.join("run");
     let start = std::time::Instant::now();
     let out = run(&config, &dir, &[]);

@@ -127,7 +127,8 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     let best = (0..row.len()).fold(0, |b, z| if row[z] > row[b] { z } else { b });
     assert_eq!(scores["assignment"][0]["skill"], best);
     let herf = json(&seed.join("herf_distilled/skill_scores.json"));
-    let mut skills: Vec<u64> = herf["assignment"].as_array().unwrap().iter().map(|a| a["skill"].as_u64().unwrap()).collect();
+    let mut skills: Vec<u64> =
+        herf["assignment"].as_array().unwrap().iter().map(|a| a["skill"].as_u64().unwrap()).collect();
     skills.sort_unstable();
     skills.dedup();
     assert_eq!(skills.len(), 25);
@@ -135,14 +136,28 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     let random = std::fs::read_to_string(seed.join("herf_random/config.toml")).unwrap();
     assert!(random.contains("task = \"run+8\"\nskill = 0\nsource = 0\n"), "{random}");
     assert!(!random.contains("policy =") && !seed.join("herf_random/skill_scores.json").exists());
-    assert_eq!(last_metrics(&seed.join("herf_distilled")).as_object().unwrap().keys().filter(|k| k.starts_with("eval/herf/")).count(), 25);
+    assert_eq!(
+        last_metrics(&seed.join("herf_distilled"))
+            .as_object()
+            .unwrap()
+            .keys()
+            .filter(|k| k.starts_with("eval/herf/"))
+            .count(),
+        25
+    );
     // Reward profiles: a row per discriminator (original + 2 students) and point.
     let csv = std::fs::read_to_string(seed.join("profile/profile.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 5);
     assert!(csv.lines().nth(1).unwrap().starts_with("original,0,100,"));
     // The report has every table and its plots.
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    for heading in ["## Retraining on the original discriminator", "## Distilled-only vs curriculum", "## Distillation", "## Fine-tuning", "## HERF"] {
+    for heading in [
+        "## Retraining on the original discriminator",
+        "## Distilled-only vs curriculum",
+        "## Distillation",
+        "## Fine-tuning",
+        "## HERF",
+    ] {
         assert!(report.contains(heading), "{heading}\n{report}");
     }
     for svg in ["validation.svg", "distill.svg", "skills.svg", "profile.svg", "finetune.svg", "herf.svg"] {
@@ -151,7 +166,12 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     }
     let retrain = last_metrics(&seed.join("retrain"))["eval/return"].as_f64().unwrap();
     assert!(report.contains(&format!("| {retrain:.1} |")), "{report}");
-    assert!(report.starts_with("# Pipeline report\n\n> A tiny budget: the machinery, not the thesis's numbers.\n> Second line.\n\n"), "{report}");
+    assert!(
+        report.starts_with(
+            "# Pipeline report\n\n> A tiny budget: the machinery, not the thesis's numbers.\n> Second line.\n\n"
+        ),
+        "{report}"
+    );
     // HERF's table starts from the selected skills' mean return (each task's source skill).
     let picked: Vec<f64> = herf["assignment"]
         .as_array()
@@ -226,7 +246,9 @@ fn ant_pipeline_has_every_stage_but_herf() {
     let root = scratch().with_extension("ant");
     std::fs::create_dir_all(&root).unwrap();
     let config = root.join("ant.toml");
-    let text = TINY_PIPELINE.replace("kind = \"half_cheetah\"", "kind = \"ant\"").replace("[train]\nepochs = 4", "[train]\nepochs = 2");
+    let text = TINY_PIPELINE
+        .replace("kind = \"half_cheetah\"", "kind = \"ant\"")
+        .replace("[train]\nepochs = 4", "[train]\nepochs = 2");
     std::fs::write(&config, text.replace("switch_epochs = [2]", "switch_epochs = [1]")).unwrap();
     let dir = root.join("p");
     let (ok, stderr) = pipeline(&config, &dir);
@@ -236,7 +258,16 @@ fn ant_pipeline_has_every_stage_but_herf() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     stages.sort();
-    let want = ["curriculum", "diayn", "distill", "distilled", "finetune_curriculum", "finetune_retrain", "profile", "retrain"];
+    let want = [
+        "curriculum",
+        "diayn",
+        "distill",
+        "distilled",
+        "finetune_curriculum",
+        "finetune_retrain",
+        "profile",
+        "retrain",
+    ];
     assert_eq!(stages, want);
     for stage in want.iter().filter(|s| **s != "profile") {
         assert!(dir.join("seed5").join(stage).join("summary.json").exists(), "{stage}");
@@ -251,10 +282,19 @@ fn bad_pipeline_configs_fail_with_one_line() {
     let root = scratch().with_extension("bad");
     std::fs::create_dir_all(&root).unwrap();
     let cases = [
-        (TINY_PIPELINE.replace("switch_epochs = [2]", "switch_epochs = [2, 3]"), "pipeline.switch_epochs needs one entry per curriculum width (1), not 2"),
+        (
+            TINY_PIPELINE.replace("switch_epochs = [2]", "switch_epochs = [2, 3]"),
+            "pipeline.switch_epochs needs one entry per curriculum width (1), not 2",
+        ),
         (TINY_PIPELINE.replace("[pipeline]\n", ""), "pipeline: missing field `seeds`"),
-        (TINY_PIPELINE.replace("[pipeline.epochs]", "[pipeline.epochs]\nprofile = 3"), "stage kind profile is not one of"),
-        (TINY_PIPELINE.replace("mode = \"diayn\"", "mode = \"retrain\""), "a pipeline config describes the DIAYN stage"),
+        (
+            TINY_PIPELINE.replace("[pipeline.epochs]", "[pipeline.epochs]\nprofile = 3"),
+            "stage kind profile is not one of",
+        ),
+        (
+            TINY_PIPELINE.replace("mode = \"diayn\"", "mode = \"retrain\""),
+            "a pipeline config describes the DIAYN stage",
+        ),
     ];
     for (text, want) in cases {
         let config = root.join("bad.toml");
@@ -319,7 +359,9 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_is_not_reused() {
                 assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch");
                 std::thread::sleep(Duration::from_millis(20));
             }
-            assert!(Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success());
+            assert!(
+                Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success()
+            );
             let out = child.wait_with_output().unwrap();
             (out.status.code(), String::from_utf8(out.stderr).unwrap())
         };

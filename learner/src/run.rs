@@ -406,6 +406,34 @@ impl RunLoop {
         Ok(m)
     }
 
+    /// After `error` stopped the run: closes the MCAP log and writes summary.json with status
+    /// failed, as far as the disk allows (a full disk may refuse both); returns `error`.
+    pub fn fail(mut self, error: anyhow::Error) -> anyhow::Error {
+        if let Some(log) = self.mcap.take() {
+            let _ = log.finish();
+        }
+        let summary = self.summary(Status::Failed, Some(format!("{error:#}")), 0);
+        if let Ok(text) = serde_json::to_string_pretty(&summary) {
+            let _ = write_atomic(&self.dir.join(SUMMARY_FILE), text.as_bytes());
+        }
+        error
+    }
+
+    /// What the run reports as it ends with `status`.
+    fn summary(&mut self, status: Status, error: Option<String>, actor_restarts: u64) -> Summary {
+        Summary {
+            status,
+            error,
+            transitions_inserted: self.learner.counters.env_steps,
+            updates: self.learner.counters.updates,
+            dropped: self.episodes.dropped,
+            actor_restarts,
+            wall_s: self.start.elapsed().as_secs_f64(),
+            final_eval_return: self.final_eval,
+            per_actor: std::mem::take(&mut self.episodes.per_actor),
+        }
+    }
+
     /// Final checkpoint (if the last epoch did not write one), MCAP closed, `summary.json` written.
     pub fn finish(mut self, actor_restarts: u64) -> Result<Summary> {
         let status = if self.done() { Status::Finished } else { Status::Interrupted };
@@ -415,44 +443,9 @@ impl RunLoop {
         if let Some(log) = self.mcap.take() {
             log.finish().map_err(|e| anyhow::anyhow!("{}: MCAP: {e}", self.dir.display()))?;
         }
-        let summary = Summary {
-            status,
-            error: None,
-            transitions_inserted: self.learner.counters.env_steps,
-            updates: self.learner.counters.updates,
-            dropped: self.episodes.dropped,
-            actor_restarts,
-            wall_s: self.start.elapsed().as_secs_f64(),
-            final_eval_return: self.final_eval,
-            per_actor: std::mem::take(&mut self.episodes.per_actor),
-        };
+        let summary = self.summary(status, None, actor_restarts);
         write_atomic(&self.dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
         Ok(summary)
-    }
-}
-
-impl RunLoop {
-    /// After `error` stopped the run: closes the MCAP log and writes summary.json with status
-    /// failed, as far as the disk allows (a full disk may refuse both); returns `error`.
-    pub fn fail(mut self, error: anyhow::Error) -> anyhow::Error {
-        if let Some(log) = self.mcap.take() {
-            let _ = log.finish();
-        }
-        let summary = Summary {
-            status: Status::Failed,
-            error: Some(format!("{error:#}")),
-            transitions_inserted: self.learner.counters.env_steps,
-            updates: self.learner.counters.updates,
-            dropped: self.episodes.dropped,
-            actor_restarts: 0,
-            wall_s: self.start.elapsed().as_secs_f64(),
-            final_eval_return: self.final_eval,
-            per_actor: std::mem::take(&mut self.episodes.per_actor),
-        };
-        if let Ok(text) = serde_json::to_string_pretty(&summary) {
-            let _ = write_atomic(&self.dir.join(SUMMARY_FILE), text.as_bytes());
-        }
-        error
     }
 }
 

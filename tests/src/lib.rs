@@ -31,3 +31,29 @@ pub fn binary(name: &str) -> PathBuf {
 pub fn launcher(args: &[&str]) -> Output {
     Command::new(binary("launcher")).args(args).output().expect("cannot start launcher")
 }
+
+/// (pid, command line) of the processes whose command line mentions `needle`, this test excluded.
+pub fn processes_with(needle: &str) -> Vec<(String, String)> {
+    let me = std::process::id().to_string();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| (e.file_name().to_string_lossy().into_owned(), e.path()))
+        .filter(|(pid, _)| pid.chars().all(|c| c.is_ascii_digit()) && *pid != me)
+        .filter_map(|(pid, path)| {
+            Some((pid, String::from_utf8_lossy(&std::fs::read(path.join("cmdline")).ok()?).replace('\0', " ")))
+        })
+        .filter(|(_, cmd)| cmd.contains(needle))
+        .collect()
+}
+
+/// `kill -SIGNAL PID`, which must succeed (SIGNAL as kill(1) names it: INT, TERM, STOP, 9, ...).
+pub fn send_signal(pid: impl std::fmt::Display, signal: &str) {
+    let status = Command::new("kill").args([format!("-{signal}"), pid.to_string()]).status().unwrap();
+    assert!(status.success(), "kill -{signal} {pid}");
+}
+
+/// Epoch lines a run has written to `DIR/metrics.jsonl` so far (0 before the file exists).
+pub fn epochs_written(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("metrics.jsonl")).map_or(0, |t| t.lines().count())
+}

@@ -98,20 +98,6 @@ fn runs_seeds_beside_a_peer_and_reuses_finished_ones() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
-/// Processes whose command line mentions `needle`, other than this test.
-fn processes_with(needle: &str) -> Vec<String> {
-    let me = std::process::id().to_string();
-    std::fs::read_dir("/proc")
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().chars().all(|c| c.is_ascii_digit()))
-        .filter(|e| e.file_name().to_string_lossy() != me)
-        .filter_map(|e| std::fs::read(e.path().join("cmdline")).ok())
-        .map(|c| String::from_utf8_lossy(&c).replace('\0', " "))
-        .filter(|c| c.contains(needle))
-        .collect()
-}
-
 #[test]
 fn sigint_and_sigkill_stop_every_run() {
     use std::process::{Command, Stdio};
@@ -132,10 +118,8 @@ fn sigint_and_sigkill_stop_every_run() {
             assert!(start.elapsed() < Duration::from_secs(60), "runs did not start");
             std::thread::sleep(Duration::from_millis(50));
         }
-        assert_eq!(processes_with(out.to_str().unwrap()).len(), 3, "the launcher and two runs");
-        assert!(
-            Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success()
-        );
+        assert_eq!(integration_tests::processes_with(out.to_str().unwrap()).len(), 3, "the launcher and two runs");
+        integration_tests::send_signal(child.id(), signal);
         let status = child.wait().unwrap();
         assert_eq!(status.code(), expect_code);
         if signal == "INT" {
@@ -144,11 +128,11 @@ fn sigint_and_sigkill_stop_every_run() {
             assert!(err.contains("error: tiny: interrupted; seeds [1, 2] stopped unfinished"), "{err}");
         }
         let start = Instant::now();
-        while !processes_with(out.to_str().unwrap()).is_empty() {
+        while !integration_tests::processes_with(out.to_str().unwrap()).is_empty() {
             assert!(
                 start.elapsed() < Duration::from_secs(5),
                 "runs outlived the launcher: {:?}",
-                processes_with(out.to_str().unwrap())
+                integration_tests::processes_with(out.to_str().unwrap())
             );
             std::thread::sleep(Duration::from_millis(50));
         }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use integration_tests::{binary, launcher};
+use integration_tests::{binary, epochs_written, launcher, processes_with, send_signal};
 use serde_json::Value;
 
 /// DIAYN at a tiny budget: 3 epochs of 300 transitions, small nets.
@@ -153,9 +153,7 @@ fn start_long_run(root: &Path, dir: &Path, epochs: usize) -> std::process::Child
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let metrics = dir.join("metrics.jsonl");
-    let first_epoch = || std::fs::read_to_string(&metrics).map(|t| t.lines().count() >= 1).unwrap_or(false);
-    assert!(wait_for(Duration::from_secs(60), first_epoch), "no epoch finished");
+    assert!(wait_for(Duration::from_secs(60), || epochs_written(dir) >= 1), "no epoch finished");
     child
 }
 
@@ -167,7 +165,7 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
     let log = std::fs::read_to_string(dir.join("actor0.log")).unwrap();
     let pid: i32 =
         log.lines().find_map(|l| l.strip_prefix("actor 0 incarnation 0 pid ")).unwrap().trim().parse().unwrap();
-    assert!(Command::new("kill").args(["-9", &pid.to_string()]).status().unwrap().success());
+    send_signal(pid, "9");
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
@@ -274,9 +272,7 @@ fn sigint_and_sigterm_stop_the_run_cleanly_and_say_so() {
         let root = scratch(&format!("stop{signal}"));
         let dir = root.join("run");
         let child = start_long_run(&root, &dir, 200);
-        assert!(
-            Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success()
-        );
+        send_signal(child.id(), signal);
         let out = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(code), "{stderr}");
@@ -298,21 +294,6 @@ fn stopped_early_and_consistent(dir: &Path) {
     assert_eq!(report["complete"], true, "MCAP finished properly");
     assert_eq!(report["transitions"], inserted);
     assert!(dir.join("checkpoint.ckpt").exists());
-}
-
-/// (pid, command line) of the processes whose command line mentions `needle` (this test excluded).
-fn processes_with(needle: &str) -> Vec<(String, String)> {
-    let me = std::process::id().to_string();
-    std::fs::read_dir("/proc")
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .map(|e| (e.file_name().to_string_lossy().into_owned(), e.path()))
-        .filter(|(pid, _)| pid.chars().all(|c| c.is_ascii_digit()) && *pid != me)
-        .filter_map(|(pid, path)| {
-            Some((pid, String::from_utf8_lossy(&std::fs::read(path.join("cmdline")).ok()?).replace('\0', " ")))
-        })
-        .filter(|(_, cmd)| cmd.contains(needle))
-        .collect()
 }
 
 /// SIGKILL of the launcher: the learner and the actors get SIGTERM from the kernel (parent-death
@@ -385,8 +366,7 @@ fn stopped_actors_are_noticed_killed_and_restarted() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let epochs = || std::fs::read_to_string(dir.join("metrics.jsonl")).map_or(0, |t| t.lines().count());
-    assert!(wait_for(Duration::from_secs(60), || epochs() >= 1), "no epoch finished");
+    assert!(wait_for(Duration::from_secs(60), || epochs_written(&dir) >= 1), "no epoch finished");
     let actor_pids = |ids: &[u32]| -> Vec<String> {
         let procs = processes_with(dir.to_str().unwrap());
         let pid =
@@ -398,17 +378,17 @@ fn stopped_actors_are_noticed_killed_and_restarted() {
         .into_iter()
         .find(|(_, c)| c.contains("--namespace") && c.contains("--actors"))
         .unwrap();
-    assert!(Command::new("kill").args(["-STOP", &learner]).status().unwrap().success());
+    send_signal(&learner, "STOP");
     std::thread::sleep(Duration::from_secs(4));
-    assert!(Command::new("kill").args(["-CONT", &learner]).status().unwrap().success());
+    send_signal(&learner, "CONT");
     for pid in actor_pids(&[1]) {
-        assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+        send_signal(&pid, "STOP");
     }
     let log = dir.join("actor1.log");
     let restarted = |n: usize| std::fs::read_to_string(&log).map_or(0, |t| t.matches("incarnation").count()) > n;
     assert!(wait_for(Duration::from_secs(30), || restarted(1)), "actor 1 was not restarted");
     for pid in actor_pids(&[0, 1]) {
-        assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+        send_signal(&pid, "STOP");
     }
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);

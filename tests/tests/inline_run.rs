@@ -215,13 +215,11 @@ fn a_signal_ends_an_inline_run_interrupted_with_its_exit_code() {
             .spawn()
             .unwrap();
         let start = Instant::now();
-        while std::fs::read_to_string(dir.join("metrics.jsonl")).map_or(0, |t| t.lines().count()) < 1 {
+        while integration_tests::epochs_written(&dir) < 1 {
             assert!(start.elapsed() < Duration::from_secs(60), "no epoch finished");
             std::thread::sleep(Duration::from_millis(20));
         }
-        assert!(
-            Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success()
-        );
+        integration_tests::send_signal(child.id(), signal);
         let out = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(code), "{stderr}");

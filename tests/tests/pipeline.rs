@@ -353,15 +353,11 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_is_not_reused() {
                 .spawn()
                 .unwrap();
             let start = Instant::now();
-            while moved_aside().len() < aside
-                || std::fs::read_to_string(diayn.join("metrics.jsonl")).map_or(0, |t| t.lines().count()) < 1
-            {
+            while moved_aside().len() < aside || integration_tests::epochs_written(&diayn) < 1 {
                 assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch");
                 std::thread::sleep(Duration::from_millis(20));
             }
-            assert!(
-                Command::new("kill").args([&format!("-{signal}"), &child.id().to_string()]).status().unwrap().success()
-            );
+            integration_tests::send_signal(child.id(), signal);
             let out = child.wait_with_output().unwrap();
             (out.status.code(), String::from_utf8(out.stderr).unwrap())
         };

@@ -1,4 +1,4 @@
-//! `actor --run-dir DIR --namespace NS --actor-id A [--incarnation K]`: one actor process of a
+//! `actor --run-dir DIR --namespace NS --actor-id A [--incarnation K] [--generation G]`: one actor process of a
 //! distributed run (the launcher starts it; see `actor::process`).
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -12,14 +12,15 @@ fn main() -> ExitCode {
         value("--namespace"),
         value("--actor-id").and_then(|v| v.parse::<u32>().ok()),
         value("--incarnation").map_or(Some(0), |v| v.parse::<u32>().ok()),
+        value("--generation").map_or(Some(0), |v| v.parse::<u32>().ok()),
     );
-    let (Some(dir), Some(ns), Some(id), Some(incarnation)) = parsed else {
+    let (Some(dir), Some(ns), Some(id), Some(incarnation), Some(generation)) = parsed else {
         eprintln!(
-            "usage: actor --run-dir DIR --namespace NS --actor-id A [--incarnation K] (started by `launcher run`)"
+            "usage: actor --run-dir DIR --namespace NS --actor-id A [--incarnation K] [--generation G] (started by `launcher run`)"
         );
         return ExitCode::from(2);
     };
-    match actor::process::run_actor(&PathBuf::from(dir), &ns, id, incarnation) {
+    match actor::process::run_actor(&PathBuf::from(dir), &ns, id, generation, incarnation) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: actor {id}: {e}");

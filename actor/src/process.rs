@@ -15,15 +15,17 @@ use common::transport::ActorPorts;
 
 use crate::worker::ActorLoop;
 
-/// `incarnation` counts restarts of this actor id: it keeps episode ids and seeds unique.
-pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, incarnation: u32) -> Result<(), String> {
+/// `incarnation` counts restarts of this actor id, `generation` the run's resumes: they keep
+/// episode ids and seeds unique over the whole run.
+pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, generation: u32, incarnation: u32) -> Result<(), String> {
     let config = Config::load(&dir.join("config.toml"), &[]).map_err(|e| e.to_string())?;
     let ports = ActorPorts::open(namespace, actor_id)?;
     eprintln!("actor {actor_id} incarnation {incarnation} pid {}", std::process::id());
-    let seed = config.seed ^ ((actor_id as u64) << 20) ^ ((incarnation as u64) << 40) ^ 0xac70;
+    let (generation, incarnation) = (generation as u64, incarnation as u64);
+    let seed = config.seed ^ ((actor_id as u64) << 20) ^ (incarnation << 40) ^ (generation << 52) ^ 0xac70;
     let mut actor = ActorLoop::new(&config, actor_id, seed).map_err(|e| e.to_string())?;
-    actor.set_episode_base((incarnation as u64) << 32);
-    if incarnation > 0 {
+    actor.set_episode_base((generation << 48) | (incarnation << 32));
+    if incarnation > 0 || generation > 0 {
         actor.skip_random_steps();
     }
     let mut params = Vec::new();

@@ -6,7 +6,7 @@
 //! same loop.
 
 use common::config::{Config, Mode};
-use common::env::{Env, EnvError};
+use common::env::{Env, EnvError, EnvState};
 use common::nn::Cache;
 use common::policy::PolicyShape;
 use common::tasks::Task;
@@ -20,6 +20,26 @@ struct Slot {
     skill: u32,
     task: Task,
     episode_id: u64,
+}
+
+/// One env's episode in progress, as `ActorLoop::snapshot` saves it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SlotState {
+    pub env: EnvState,
+    pub obs: Vec<f64>,
+    pub skill: u32,
+    pub task: String,
+    pub episode_id: u64,
+}
+
+/// Everything an actor loop's next steps depend on but the policy: each env's episode, the
+/// action-noise and skill generator, the warm-up and episode counters.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ActorState {
+    pub slots: Vec<SlotState>,
+    pub rng: ChaCha8Rng,
+    pub episodes_started: u64,
+    pub random_left: usize,
 }
 
 /// Reset-noise seed of env `i` of an actor loop seeded with `seed`.
@@ -178,6 +198,47 @@ impl ActorLoop {
                 self.start_episode(i, next_id);
             }
         }
+        Ok(())
+    }
+
+    pub fn snapshot(&self) -> ActorState {
+        ActorState {
+            slots: self
+                .slots
+                .iter()
+                .map(|s| SlotState {
+                    env: s.env.snapshot(),
+                    obs: s.obs.clone(),
+                    skill: s.skill,
+                    task: s.task.name().to_string(),
+                    episode_id: s.episode_id,
+                })
+                .collect(),
+            rng: self.rng.clone(),
+            episodes_started: self.episodes_started,
+            random_left: self.random_left,
+        }
+    }
+
+    /// Continues from `state` (taken from a loop of the same config): the next steps give the
+    /// transitions the snapshotted loop would have given.
+    pub fn restore(&mut self, state: &ActorState, kind: common::env::EnvKind) -> Result<(), String> {
+        if state.slots.len() != self.slots.len() {
+            return Err(format!("saved actor has {} envs, the config {}", state.slots.len(), self.slots.len()));
+        }
+        for (slot, s) in self.slots.iter_mut().zip(&state.slots) {
+            if s.obs.len() != slot.obs.len() {
+                return Err(format!("saved observation has {} values, the env {}", s.obs.len(), slot.obs.len()));
+            }
+            slot.env.restore(&s.env).map_err(|e| e.to_string())?;
+            slot.obs.copy_from_slice(&s.obs);
+            slot.skill = s.skill;
+            slot.task = Task::from_name(&s.task, kind).map_err(|e| e.to_string())?;
+            slot.episode_id = s.episode_id;
+        }
+        self.rng = state.rng.clone();
+        self.episodes_started = state.episodes_started;
+        self.random_left = state.random_left;
         Ok(())
     }
 

@@ -366,6 +366,9 @@ pub struct TrainConfig {
     pub eval_action: EvalAction,
     /// Write a checkpoint every this many epochs (and after the last); 0 = only at the end.
     pub checkpoint_every: usize,
+    /// Checkpoints kept: the newest as `checkpoint.ckpt`, the ones before it as
+    /// `checkpoint.1.ckpt`, ...; a resume falls back to an older one if the newest is damaged.
+    pub keep_checkpoints: usize,
     /// Threads for the learner update (1 or 2 are useful on this machine).
     pub threads: usize,
     /// Environments stepped together by the actor loop (batched inference).
@@ -389,6 +392,7 @@ impl Default for TrainConfig {
             eval_max_steps: 1000,
             eval_action: EvalAction::ArgmaxQ,
             checkpoint_every: 10,
+            keep_checkpoints: 3,
             threads: 1,
             envs_per_actor: 1,
             log_mcap: true,
@@ -461,6 +465,7 @@ impl Config {
             ("train.threads", self.train.threads),
             ("train.envs_per_actor", self.train.envs_per_actor),
             ("train.weights_every", self.train.weights_every),
+            ("train.keep_checkpoints", self.train.keep_checkpoints),
             ("sac.policy_every", s.policy_every),
         ];
         if let Some((key, _)) = positive.iter().find(|(_, v)| *v == 0) {

@@ -98,8 +98,20 @@ pub enum EnvError {
     StateNotFinite { what: &'static str, index: usize, value: f64 },
     #[error("{what} value {index} is {value:e}, beyond MuJoCo's limit of 1e10 (it would reset the simulation)")]
     StateTooLarge { what: &'static str, index: usize, value: f64 },
+    #[error("cannot restore the saved MuJoCo state: {0}")]
+    Restore(String),
     #[error("the simulation became unstable at step {step} (MuJoCo: bad {what}) and MuJoCo reset it")]
     Unstable { step: u32, what: &'static str },
+}
+
+/// An env's state between steps (`Env::snapshot`), as a resumable checkpoint stores it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EnvState {
+    pub mujoco: Vec<f64>,
+    pub qpos_before: Vec<f64>,
+    pub main_xy: [f64; 2],
+    pub elapsed_steps: u32,
+    pub rng: ChaCha8Rng,
 }
 
 /// MuJoCo's `mjMAXVAL`: a state beyond it is "unstable" and reset by `mj_step`.
@@ -134,6 +146,10 @@ pub struct Env {
     init_qvel: Vec<f64>,
     /// qpos at the start of the last step, kept for task rewards.
     qpos_before: Vec<f64>,
+    /// The main body's xy as MuJoCo left it after the last step or reset (ant's forward speed is
+    /// measured on it). Kept here because MuJoCo's `xpos` lags the state by one physics step and
+    /// is not part of the state a snapshot restores.
+    main_xy: [f64; 2],
     dt: f64,
     elapsed_steps: u32,
     rng: ChaCha8Rng,
@@ -166,6 +182,7 @@ impl Env {
         Ok(Env {
             spec: spec.clone(),
             qpos_before: init_qpos.clone(),
+            main_xy: [0.0; 2],
             init_qpos,
             init_qvel,
             data,
@@ -258,7 +275,44 @@ impl Env {
         self.data.qvel_mut().copy_from_slice(qvel);
         self.data.forward();
         self.qpos_before.copy_from_slice(qpos);
+        self.main_xy = self.main_body_xy();
         self.elapsed_steps = 0;
+    }
+
+    /// Everything the next steps and resets depend on: MuJoCo's integration state (time, qpos,
+    /// qvel, act, warm start, controls, ...), the episode clock, the reset noise generator.
+    pub fn snapshot(&self) -> EnvState {
+        EnvState {
+            mujoco: self.data.state(mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32).into_vec(),
+            qpos_before: self.qpos_before.clone(),
+            main_xy: self.main_xy,
+            elapsed_steps: self.elapsed_steps,
+            rng: self.rng.clone(),
+        }
+    }
+
+    /// Puts the env back where `snapshot` took it: the next step gives bit-identical results.
+    pub fn restore(&mut self, s: &EnvState) -> Result<(), EnvError> {
+        let env = self.spec.kind.name();
+        let want = self.data.model().state_size(mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32);
+        for (what, got, want) in [("state", s.mujoco.len(), want), ("qpos", s.qpos_before.len(), self.init_qpos.len())]
+        {
+            if got != want {
+                return Err(EnvError::StateLength { what, env, got, want });
+            }
+        }
+        if let Some((index, &value)) = s.mujoco.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(EnvError::StateNotFinite { what: "state", index, value });
+        }
+        self.data.reset();
+        self.data
+            .set_state(&s.mujoco, mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32)
+            .map_err(|e| EnvError::Restore(e.to_string()))?;
+        self.qpos_before.copy_from_slice(&s.qpos_before);
+        self.main_xy = s.main_xy;
+        self.elapsed_steps = s.elapsed_steps;
+        self.rng = s.rng.clone();
+        Ok(())
     }
 
     /// Applies `action` for `FRAME_SKIP` physics steps and writes the next observation to `obs`.
@@ -274,7 +328,7 @@ impl Env {
             return Err(EnvError::ActionNotFinite { index, value });
         }
         self.qpos_before.copy_from_slice(self.data.qpos());
-        let xy_before = self.main_body_xy();
+        let xy_before = self.main_xy;
 
         self.data.ctrl_mut().copy_from_slice(action);
         let unstable_before = self.unstable_warnings();
@@ -297,6 +351,7 @@ impl Env {
             self.data.rne_post_constraint();
         }
         self.elapsed_steps += 1;
+        self.main_xy = self.main_body_xy();
 
         let ctrl_sq: f64 = action.iter().map(|a| a * a).sum();
         let (reward, terminated) = match self.spec.kind {
@@ -427,6 +482,42 @@ mod tests {
 
     fn env(kind: EnvKind) -> Env {
         Env::new(&EnvSpec::new(kind)).unwrap()
+    }
+
+    /// Steps `n` times with actions from a fixed formula; every observation and reward.
+    fn trajectory(e: &mut Env, n: usize) -> Vec<(Vec<f64>, f64, bool)> {
+        let mut obs = vec![0.0; e.obs_dim()];
+        (0..n)
+            .map(|k| {
+                let a: Vec<f64> = (0..e.act_dim()).map(|j| ((k * 7 + j * 3) as f64).sin()).collect();
+                let step = e.step(&a, &mut obs).unwrap();
+                if step.terminated || step.truncated {
+                    e.reset(&mut obs);
+                }
+                (obs.clone(), step.reward, step.terminated)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_restored_snapshot_continues_bit_identically() {
+        for kind in EnvKind::ALL {
+            let mut a = env(kind);
+            a.seed(5);
+            a.reset(&mut vec![0.0; a.obs_dim()]);
+            trajectory(&mut a, 37);
+            let snap = a.snapshot();
+            let want = trajectory(&mut a, 1100);
+            let mut b = env(kind);
+            b.restore(&snap).unwrap();
+            assert_eq!(b.elapsed_steps(), 37);
+            // Past the time limit too: the reset noise generator was restored as well.
+            assert_eq!(trajectory(&mut b, 1100), want, "{kind:?}");
+        }
+        let mut short = env(EnvKind::HalfCheetah).snapshot();
+        short.mujoco.pop();
+        let err = env(EnvKind::HalfCheetah).restore(&short).unwrap_err().to_string();
+        assert!(err.starts_with("state has "), "{err}");
     }
 
     #[test]

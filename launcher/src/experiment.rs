@@ -1,6 +1,7 @@
-//! One experiment run, as `launcher run` and every pipeline stage do it: prepare the run
-//! directory (fine-tuning modes score their skills here), then run inline or with N actor
-//! processes, showing progress. A run stopped by Ctrl-C/SIGTERM returns `stop::Interrupted`.
+//! One experiment run, as `launcher run` and every pipeline stage do it: claim the run directory
+//! (a new one is prepared — fine-tuning modes score their skills here; an unfinished run of the
+//! same config is resumed; a finished one is reported and left alone), then run inline or with N
+//! actor processes, showing progress. A run stopped by Ctrl-C/SIGTERM returns `stop::Interrupted`.
 
 use std::path::Path;
 
@@ -12,7 +13,14 @@ use crate::{progress, stop, supervise};
 /// `actors = None` runs everything in this process (`--inline`).
 pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
     let stop = stop::flag()?;
-    let config = learner::run::prepare(dir, config)?;
+    let (config, lock) = match learner::run::claim(dir, config)? {
+        learner::run::Claim::Run(config, lock) => (*config, lock),
+        learner::run::Claim::Finished(summary) => {
+            eprintln!("{}: finished; nothing to do", dir.display());
+            println!("{}", serde_json::from_str::<serde_json::Value>(&summary)?);
+            return Ok(());
+        }
+    };
     eprintln!("run directory: {}", dir.display());
     let epochs = config.train.epochs;
     let bar = progress::Progress::new(epochs);
@@ -25,7 +33,7 @@ pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
             summary.status
         }
         Some(n) => {
-            let status = supervise::run(dir, n, &mut show)?;
+            let status = supervise::run(dir, n, &lock, &mut show)?;
             bar.finish();
             anyhow::ensure!(status.success(), "learner failed ({status}); see the messages above");
             let text = std::fs::read_to_string(dir.join(learner::run::SUMMARY_FILE))?;

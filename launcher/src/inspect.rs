@@ -4,10 +4,9 @@
 
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use anyhow::{Context, Result, bail};
-use common::mcap_log::{TRANSITION_ENCODING, TRANSITION_MESSAGE_BYTES};
+use anyhow::{Context, Result};
 use common::wire::Transition;
 use serde_json::{Value, json};
 
@@ -29,58 +28,28 @@ pub struct Report {
     rows: Vec<Transition>,
 }
 
-fn mcap_path(target: &Path) -> PathBuf {
-    if target.is_dir() { target.join(learner::run::MCAP_FILE) } else { target.to_path_buf() }
-}
-
-/// One message: topic, message encoding, log time, payload.
-type Message = (String, String, u64, Vec<u8>);
-
-/// Reads every complete message; a truncated file yields what precedes the damage. Chunk CRCs
-/// are checked, so a chunk damaged inside a valid structure counts as damage too.
-fn read_messages(bytes: &[u8]) -> (Vec<Message>, Option<String>) {
-    let mut out = Vec::new();
-    let options = mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs;
-    let stream = match mcap::MessageStream::new_with_options(bytes, options) {
-        Ok(s) => s,
-        Err(e) => return (out, Some(e.to_string())),
+/// Reads a run directory's files as one log (`mcap_log::read_run`), or one file.
+fn read(target: &Path) -> Result<(String, common::mcap_log::LogContents)> {
+    let contents = match target.is_dir() {
+        true => common::mcap_log::read_run(target),
+        false => common::mcap_log::read_file(target),
     };
-    for m in stream {
-        match m {
-            Ok(m) => {
-                out.push((m.channel.topic.clone(), m.channel.message_encoding.clone(), m.log_time, m.data.into_owned()))
-            }
-            Err(e) => return (out, Some(e.to_string())),
-        }
-    }
-    (out, None)
+    let files = match target.is_dir() {
+        true => common::mcap_log::log_files(target).iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        false => vec![target.display().to_string()],
+    };
+    Ok((files.join(", "), contents.map_err(|e| anyhow::anyhow!(e))?))
 }
 
 pub fn inspect(target: &Path, filters: &Filters) -> Result<Report> {
-    let path = mcap_path(target);
-    let bytes = std::fs::read(&path).with_context(|| format!("{}: cannot read", path.display()))?;
-    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
-        bail!("{}: not an MCAP file", path.display());
-    }
-    let (messages, damage) = read_messages(&bytes);
-    let mut channels: BTreeMap<String, u64> = BTreeMap::new();
+    let (file, log) = read(target)?;
     let mut per_actor: BTreeMap<u32, u64> = BTreeMap::new();
     let mut skills: BTreeMap<u32, SkillStats> = BTreeMap::new();
     let mut open: BTreeMap<(u32, u32, u64), f64> = BTreeMap::new();
     let (mut first, mut last) = (u64::MAX, 0u64);
-    let (mut lag_sum, mut lag_max, mut n, mut episodes, mut bad) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let (mut lag_sum, mut lag_max, mut n, mut episodes) = (0u64, 0u64, 0u64, 0u64);
     let mut rows = Vec::new();
-    for (topic, encoding, log_time, data) in &messages {
-        *channels.entry(topic.clone()).or_insert(0) += 1;
-        if !topic.starts_with("transitions") {
-            continue;
-        }
-        if encoding != TRANSITION_ENCODING || data.len() != TRANSITION_MESSAGE_BYTES {
-            bad += 1;
-            continue;
-        }
-        let t = Transition::from_bytes(&data[..TRANSITION_MESSAGE_BYTES - 8]).expect("length checked");
-        let learner_version = u64::from_le_bytes(data[TRANSITION_MESSAGE_BYTES - 8..].try_into().expect("8 bytes"));
+    for &common::mcap_log::Logged { t, learner_version, log_time } in &log.transitions {
         if filters.actor.is_some_and(|a| a != t.actor_id)
             || filters.skill.is_some_and(|z| z != t.skill)
             || filters.episode.is_some_and(|e| e != t.episode_id)
@@ -89,8 +58,8 @@ pub fn inspect(target: &Path, filters: &Filters) -> Result<Report> {
         }
         n += 1;
         *per_actor.entry(t.actor_id).or_insert(0) += 1;
-        first = first.min(*log_time);
-        last = last.max(*log_time);
+        first = first.min(log_time);
+        last = last.max(log_time);
         let lag = learner_version.saturating_sub(t.policy_version);
         lag_sum += lag;
         lag_max = lag_max.max(lag);
@@ -112,11 +81,11 @@ pub fn inspect(target: &Path, filters: &Filters) -> Result<Report> {
         })
         .collect();
     let json = json!({
-        "file": path.display().to_string(),
-        "complete": damage.is_none(),
-        "recovered_messages": messages.len(),
-        "damage": damage,
-        "channels": channels,
+        "file": file,
+        "complete": log.summary.damage.is_empty(),
+        "recovered_messages": log.summary.messages,
+        "damage": if log.summary.damage.is_empty() { Value::Null } else { json!(log.summary.damage.join("; ")) },
+        "channels": log.summary.channels,
         "transitions": n,
         "per_actor": per_actor.iter().map(|(a, c)| (a.to_string(), json!(c))).collect::<BTreeMap<_, _>>(),
         "time_span_s": if n > 0 { (last - first) as f64 / 1e9 } else { 0.0 },
@@ -124,7 +93,7 @@ pub fn inspect(target: &Path, filters: &Filters) -> Result<Report> {
         "episodes_open": open.len(),
         "per_skill": per_skill,
         "policy_lag": { "mean": if n > 0 { lag_sum as f64 / n as f64 } else { 0.0 }, "max": lag_max },
-        "undecodable": bad,
+        "undecodable": log.summary.foreign,
     });
     Ok(Report { json, rows })
 }
@@ -211,15 +180,20 @@ mod tests {
             w.finish().unwrap();
         }
         let bytes = buf.into_inner();
-        let (messages, damage) = read_messages(&bytes);
-        assert_eq!((messages.len(), damage), (2, None));
+        let path = std::env::temp_dir().join(format!("inspect-crc-{}.mcap", std::process::id()));
+        std::fs::write(&path, &bytes).unwrap();
+        let log = common::mcap_log::read_file(&path).unwrap();
+        assert_eq!((log.metrics.len(), log.summary.damage.len()), (2, 0));
         let at = bytes.windows(11).position(|w| w == b"{\"epoch\":2}").unwrap() + 9;
         let mut damaged = bytes.clone();
         damaged[at] = b'7';
-        let (messages, damage) = read_messages(&damaged);
+        std::fs::write(&path, &damaged).unwrap();
+        let log = common::mcap_log::read_file(&path).unwrap();
         // The reader yields the chunk's messages before it checks the chunk's CRC: the report
         // then says the file is damaged (`complete` false) and why.
-        assert_eq!(messages.len(), 2);
-        assert_eq!(damage.as_deref(), Some("Chunk CRC failed (expected F77F5568, got 8A08A12D)"));
+        assert_eq!(log.metrics.len(), 2);
+        let want = format!("{}: Chunk CRC failed (expected F77F5568, got 8A08A12D)", path.display());
+        assert_eq!(log.summary.damage, [want]);
+        std::fs::remove_file(&path).unwrap();
     }
 }

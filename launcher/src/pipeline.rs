@@ -12,7 +12,8 @@
 //! The config is an experiment config (the DIAYN stage's) plus a `[pipeline]` section; each stage
 //! is that config with a few keys overridden. A stage whose directory holds `summary.json` and
 //! the same config is reused, so a stopped pipeline resumes at the first missing stage; an
-//! unfinished stage directory is moved aside (`<stage>.incomplete-<unix time>`), never deleted.
+//! unfinished stage of the same config continues from its last checkpoint; an unfinished stage
+//! of another config is moved aside (`<stage>.incomplete-<unix time>`), never deleted.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -355,36 +356,29 @@ fn toml_string(path: &Path) -> String {
 }
 
 /// Whether `dir` holds a finished run of `config`. A finished run of another config is an error
-/// (it is the user's data); an unfinished one is moved aside.
+/// (it is the user's data); an unfinished one of another config is moved aside, of the same
+/// config left to be resumed.
 fn finished(dir: &Path, config: &Config) -> Result<bool> {
     if !dir.exists() {
         return Ok(false);
     }
+    let found = Config::load(&dir.join(CONFIG_FILE), &[]).ok();
+    let difference = found
+        .as_ref()
+        .map(|f| learner::run::first_difference(&learner::run::comparable(f), &learner::run::comparable(config)));
     if learner::run::ended(dir, Some(config.total_transitions())) != Some(learner::run::Status::Finished) {
-        move_aside(dir)?;
+        if difference.as_ref().is_none_or(|d| d.is_some()) {
+            move_aside(dir)?;
+        }
         return Ok(false);
     }
-    let found = Config::load(&dir.join(CONFIG_FILE), &[])?;
-    let (want, have) = (comparable(config), comparable(&found));
-    if want != have {
-        let (w, h) = (want.to_toml(), have.to_toml());
-        let diff = w.lines().zip(h.lines()).find(|(a, b)| a != b).map(|(a, b)| format!(" (wants `{a}`, has `{b}`)"));
+    if let Some(Some((key, there, here))) = difference {
         bail!(
-            "{}: finished with a different config{}; move it away or use another --run-dir",
-            dir.display(),
-            diff.unwrap_or_default()
+            "{}: finished with a different config ({key} is {there} there, {here} here); move it away or use another --run-dir",
+            dir.display()
         );
     }
     Ok(true)
-}
-
-/// What must match for a finished run to be reused: not the thread count (results do not depend
-/// on it) nor the skill assignment the run filled in itself.
-fn comparable(config: &Config) -> Config {
-    let mut c = config.clone();
-    c.train.threads = 1;
-    c.finetune.assignment.clear();
-    c
 }
 
 /// Renames an unfinished stage directory to `<name>.incomplete-<unix time>`.

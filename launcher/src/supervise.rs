@@ -54,16 +54,32 @@ fn die_with_launcher(cmd: &mut Command) -> &mut Command {
     }
 }
 
-fn spawn_actor(bin: &Path, dir: &Path, ns: &str, id: u32, incarnation: u32) -> Result<Child> {
+/// `generation` counts the run's resumes (its MCAP files before this one), `incarnation` this
+/// actor id's restarts: together they keep episode ids and seeds unique over the whole run.
+fn spawn_actor(bin: &Path, dir: &Path, ns: &str, id: u32, generation: u32, incarnation: u32) -> Result<Child> {
     let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join(format!("actor{id}.log")))?;
     die_with_launcher(&mut Command::new(bin))
         .args(["--run-dir", &dir.display().to_string(), "--namespace", ns])
         .args(["--actor-id", &id.to_string(), "--incarnation", &incarnation.to_string()])
+        .args(["--generation", &generation.to_string()])
         .stdin(Stdio::null())
         .stdout(log.try_clone()?)
         .stderr(log)
         .spawn()
         .with_context(|| format!("cannot start {}", bin.display()))
+}
+
+/// The learner inherits the run directory's lock, so the directory stays locked until the
+/// learner is gone too, even if the launcher is killed first.
+fn keep_lock(cmd: &mut Command, fd: i32) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: fcntl(2) in the child before exec, on a descriptor the parent holds open.
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::fcntl(fd, libc::F_SETFD, 0);
+            Ok(())
+        });
+    }
 }
 
 fn terminate(child: &Child) {
@@ -75,14 +91,22 @@ fn terminate(child: &Child) {
 
 /// Runs the learner and `actors` actor processes in `dir` (already prepared); returns the
 /// learner's exit status. `progress` gets each epoch's metrics.
-pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<String, Value>)) -> Result<ExitStatus> {
+pub fn run(
+    dir: &Path,
+    actors: u32,
+    lock: &learner::run::RunLock,
+    progress: &mut dyn FnMut(&serde_json::Map<String, Value>),
+) -> Result<ExitStatus> {
     let (learner_bin, actor_bin) = (sibling_binary("learner")?, sibling_binary("actor")?);
     common::transport::remove_stale_resources();
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
     let ns = format!("{}-{nanos}", std::process::id());
 
     let stop = crate::stop::flag()?;
-    let mut learner = die_with_launcher(&mut Command::new(&learner_bin))
+    let generation = common::mcap_log::log_files(dir).len() as u32;
+    let mut learner_cmd = Command::new(&learner_bin);
+    keep_lock(&mut learner_cmd, lock.fd());
+    let mut learner = die_with_launcher(&mut learner_cmd)
         .args(["--run-dir", &dir.display().to_string(), "--namespace", &ns, "--actors", &actors.to_string()])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -100,7 +124,7 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
 
     let mut slots: Vec<ActorSlot> = Vec::new();
     for id in 0..actors {
-        let child = Some(spawn_actor(&actor_bin, dir, &ns, id, 0)?);
+        let child = Some(spawn_actor(&actor_bin, dir, &ns, id, generation, 0)?);
         slots.push(ActorSlot { child, restarts: 0, restart_at: None, sent: 0, progress_at: Instant::now() });
     }
     let mut total_restarts = 0u64;
@@ -182,7 +206,7 @@ pub fn run(dir: &Path, actors: u32, progress: &mut dyn FnMut(&serde_json::Map<St
                 slot.restarts += 1;
                 total_restarts += 1;
                 common::transport::remove_stale_resources();
-                slot.child = Some(spawn_actor(&actor_bin, dir, &ns, id as u32, slot.restarts)?);
+                slot.child = Some(spawn_actor(&actor_bin, dir, &ns, id as u32, generation, slot.restarts)?);
                 slot.progress_at = Instant::now();
             }
         }

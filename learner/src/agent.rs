@@ -149,6 +149,17 @@ impl Learner {
         }
     }
 
+    /// Every random stream the updates draw from: replay sampling, SAC's two halves.
+    pub fn rngs(&self) -> [ChaCha8Rng; 3] {
+        let [critic, actor] = self.sac.rngs();
+        [self.replay_rng.clone(), critic, actor]
+    }
+
+    pub fn set_rngs(&mut self, [replay, critic, actor]: [ChaCha8Rng; 3]) {
+        self.replay_rng = replay;
+        self.sac.set_rngs([critic, actor]);
+    }
+
     pub fn insert(&mut self, t: &Transition) {
         self.replay.insert(t);
         self.counters.env_steps += 1;

@@ -1,5 +1,7 @@
-//! Saving and restoring a learner: every network, every Adam state, the config, the env spec and
-//! the counters, in one `common::checkpoint` file. The replay buffer is not saved.
+//! Saving and restoring a learner: every network, every Adam state, the config, the env spec, the
+//! counters and the random streams, in one `common::checkpoint` file; a run adds the state of its
+//! loop (`run::RunState`) under `run`. The replay buffer is not saved: a resumed run rebuilds it
+//! from its MCAP log.
 
 use std::path::Path;
 
@@ -12,7 +14,7 @@ use serde_json::{Value, json};
 
 use crate::agent::{Counters, Learner, Objective};
 use crate::diayn::Discriminator;
-use crate::sac::{SacNets, SacOptimizers};
+use crate::sac::SacNets;
 
 const KIND: &str = "clad-learner";
 /// A discriminator on its own (a distilled student): env, skill count and widths in the header.
@@ -70,6 +72,7 @@ pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
     c.meta.insert("env".into(), serde_json::to_value(&learner.config.env).expect("serialisable"));
     c.meta.insert("counters".into(), serde_json::to_value(learner.counters).expect("serialisable"));
     c.meta.insert("adam".into(), Value::Object(adam));
+    c.meta.insert("rngs".into(), serde_json::to_value(learner.rngs()).expect("serialisable"));
     c
 }
 
@@ -254,32 +257,34 @@ pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
     Ok(nets)
 }
 
-/// Restores a learner (modes `diayn` and `sac`) for `config`, refusing a checkpoint whose env or network shapes differ.
+/// Restores a learner of `config` from its checkpoint, refusing one whose env or network shapes
+/// differ: every network and Adam state, the objective's trainable parts, the counters and the
+/// random streams (the replay buffer is the caller's to refill). What the mode builds on —
+/// frozen discriminators, a teacher — is loaded again from the config's paths.
 pub fn load(path: &Path, config: &Config) -> Result<Learner> {
-    let c = Checkpoint::read(path)?;
-    let h = header(&c, path)?;
+    restore(&Checkpoint::read(path)?, path, config)
+}
+
+pub fn restore(c: &Checkpoint, path: &Path, config: &Config) -> Result<Learner> {
+    let h = header(c, path)?;
     let name = path.display();
     same_env(&h.env, config, path, "checkpoint")?;
     if h.config.num_skills() != config.num_skills() {
         bail!("{name}: checkpoint has {} skills, the config {}", h.config.num_skills(), config.num_skills());
     }
-    let mut rng = crate::agent::stream_rng(0, 0);
-    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
-    let mut nets = SacNets::new(&config.sac, o, a, config.num_skills(), &mut rng);
+    let fresh = Learner::new(config)?;
+    let (mut nets, mut opt, mut objective) = (fresh.sac.nets, fresh.sac.opt, fresh.objective);
     nets.policy_params = c.tensor_of_len(path, "policy", nets.policy.num_params())?;
-    for (i, q) in nets.q_params.iter_mut().enumerate() {
+    opt.policy = load_adam(c, path, "policy", nets.policy.num_params())?;
+    for (i, (q, a)) in nets.q_params.iter_mut().zip(&mut opt.q).enumerate() {
         *q = c.tensor_of_len(path, &format!("q{i}"), nets.q.num_params())?;
+        *a = load_adam(c, path, &format!("q{i}"), nets.q.num_params())?;
     }
-    let mut opt = SacOptimizers::new(&nets, &config.sac);
-    opt.policy = load_adam(&c, path, "policy", nets.policy.num_params())?;
-    opt.q = (0..nets.q_params.len())
-        .map(|i| load_adam(&c, path, &format!("q{i}"), nets.q.num_params()))
-        .collect::<Result<_>>()?;
     match config.sac.form {
         SacForm::V1 => {
             nets.v_params = c.tensor_of_len(path, "v", nets.v.num_params())?;
             nets.v_target_params = c.tensor_of_len(path, "v_target", nets.v.num_params())?;
-            opt.v = load_adam(&c, path, "v", nets.v.num_params())?;
+            opt.v = load_adam(c, path, "v", nets.v.num_params())?;
         }
         SacForm::V2 => {
             for (i, t) in nets.q_target_params.iter_mut().enumerate() {
@@ -289,19 +294,30 @@ pub fn load(path: &Path, config: &Config) -> Result<Learner> {
     }
     if config.sac.alpha == Alpha::Auto {
         nets.log_alpha = c.tensor_of_len(path, "log_alpha", 1)?[0];
-        opt.alpha = load_adam(&c, path, "log_alpha", 1)?;
+        opt.alpha = load_adam(c, path, "log_alpha", 1)?;
     }
-    let objective = match config.mode {
-        common::config::Mode::Diayn => {
-            let net = Mlp::new(o, 0, &config.diayn.disc_hidden, config.diayn.num_skills);
-            let params = c.tensor_of_len(path, "disc", net.num_params())?;
-            let adam = load_adam(&c, path, "disc", net.num_params())?;
-            Objective::Diayn(Discriminator::from_params(net, params, adam))
+    match &mut objective {
+        Objective::Task => {}
+        Objective::Diayn(d) => {
+            d.params = c.tensor_of_len(path, "disc", d.net.num_params())?;
+            d.adam = load_adam(c, path, "disc", d.net.num_params())?;
         }
-        common::config::Mode::Sac => Objective::Task,
-        m => bail!("{name}: restoring a {} run is not supported (diayn and sac only)", m.name()),
-    };
-    Ok(Learner::from_parts(config, nets, opt, objective, h.counters))
+        Objective::Frozen(cur) => {
+            cur.current = crate::curriculum::stage_at(&cur.switch_epochs, h.counters.epochs as usize)
+        }
+        Objective::Distill(d) => {
+            for (w, s) in d.widths().into_iter().zip(&mut d.students) {
+                s.params = c.tensor_of_len(path, &format!("student_w{w}"), s.net.num_params())?;
+                s.adam = load_adam(c, path, &format!("student_w{w}"), s.net.num_params())?;
+            }
+        }
+    }
+    let mut learner = Learner::from_parts(config, nets, opt, objective, h.counters);
+    // Checkpoints from before the streams were saved continue on streams reseeded by update count.
+    if let Some(rngs) = c.meta.get("rngs") {
+        learner.set_rngs(serde_json::from_value(rngs.clone()).with_context(|| format!("{name}: rngs"))?);
+    }
+    Ok(learner)
 }
 
 #[cfg(test)]

@@ -16,7 +16,9 @@ use crate::run::{CONFIG_FILE, RunLoop, Summary};
 /// Runs until the configured number of transitions is in, or SIGINT/SIGTERM arrives.
 pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> {
     let config = Config::load(&dir.join(CONFIG_FILE), &[])?;
-    let mut run = RunLoop::new(&config, dir, config.train.log_mcap)?;
+    let (mut run, _) = RunLoop::open(&config, dir)?;
+    // The actors start new episodes; those in progress at the checkpoint are abandoned.
+    run.abandon_open_episodes();
     let mut ports =
         LearnerPorts::open(namespace, run.learner.sac.nets.policy_params.len(), actors).map_err(|e| anyhow!(e))?;
     ports.publish_weights(&run.learner.sac.nets.policy_params, 0).map_err(|e| anyhow!(e))?;
@@ -39,6 +41,11 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
             Ok(m) => m,
             Err(e) => return Err(run.fail(e)),
         };
+        if run.checkpoint_due()
+            && let Err(e) = run.save(None, &[])
+        {
+            return Err(run.fail(e));
+        }
         if let Some(m) = accepted {
             // The launcher reads these lines; if it is gone (a broken pipe) the run goes on until
             // its parent-death SIGTERM stops it cleanly.
@@ -49,5 +56,5 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
             ports.publish_weights(&run.learner.sac.nets.policy_params, published).map_err(|e| anyhow!(e))?;
         }
     }
-    run.finish(0)
+    run.finish(None, 0)
 }

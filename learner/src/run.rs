@@ -3,15 +3,23 @@
 //! give bit-identical metrics (all but `time/*`) and checkpoints.
 //!
 //! Run directory: `config.toml` (the resolved config), `metrics.jsonl` (one object per epoch),
-//! `checkpoint.ckpt` (latest), `transitions.mcap` (every accepted transition, if
-//! `train.log_mcap`), `summary.json` (at the end, `status` finished, or interrupted when a stop
-//! was requested before the last epoch).
+//! `checkpoint.ckpt` (latest; `checkpoint.1.ckpt`, ... the ones before it, `train.keep_checkpoints`
+//! in all), `transitions.mcap` (every accepted transition, if `train.log_mcap`; a resumed run adds
+//! `transitions.1.mcap`, ...), `summary.json` (at the end: `status` finished, interrupted when a
+//! stop was requested before the last epoch, or failed), `run.lock` (held while a run uses it).
+//!
+//! Resume: the same command on an unfinished run continues from its newest readable checkpoint —
+//! learner, random streams, the epoch in progress and (single-process) the actor loop's episodes
+//! are in it; the replay buffer is rebuilt from the MCAP log; epochs logged after the checkpoint
+//! are dropped and taken again. Single-process, the continuation is bit-identical to an
+//! uninterrupted run. With actor processes the actors start new episodes (the ones in progress
+//! are abandoned, their transitions stay in the replay). A run with no checkpoint yet starts over.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use actor::worker::ActorLoop;
+use actor::worker::{ActorLoop, ActorState};
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
 use common::config::{Config, Mode};
@@ -30,42 +38,141 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.ckpt";
 pub const SUMMARY_FILE: &str = "summary.json";
 pub const MCAP_FILE: &str = "transitions.mcap";
 
-/// Creates `dir` (which must not exist or be empty) and writes the resolved config into it. The
-/// directory is claimed by creating its `config.toml` exclusively, so of two runs started on one
-/// directory at once exactly one gets it.
-pub fn prepare_run_dir(dir: &Path, config: &Config) -> Result<()> {
+pub const LOCK_FILE: &str = "run.lock";
+
+/// The newest checkpoint file first, then the older ones kept beside it.
+pub fn checkpoint_files(dir: &Path, keep: usize) -> Vec<PathBuf> {
+    (0..keep.max(1))
+        .map(|k| match k {
+            0 => dir.join(CHECKPOINT_FILE),
+            k => dir.join(format!("checkpoint.{k}.ckpt")),
+        })
+        .collect()
+}
+
+/// Held while a run uses its directory (an exclusive `flock` on `run.lock`, released when the
+/// process dies, however it dies); a second command on the directory is refused.
+pub struct RunLock(std::fs::File);
+
+impl RunLock {
+    pub fn acquire(dir: &Path) -> Result<RunLock> {
+        let path = dir.join(LOCK_FILE);
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&path)
+            .with_context(|| format!("{}: cannot open", path.display()))?;
+        if file.try_lock().is_err() {
+            let pid = std::fs::read_to_string(&path).unwrap_or_default();
+            bail!("{}: another run is using this directory (pid {})", dir.display(), pid.trim());
+        }
+        use std::io::Seek;
+        let _ = file.set_len(0).and_then(|_| file.rewind()).and_then(|_| write!(file, "{}", std::process::id()));
+        Ok(RunLock(file))
+    }
+
+    /// The lock's descriptor, for a child (the learner process) that keeps it held.
+    pub fn fd(&self) -> i32 {
+        use std::os::fd::AsRawFd;
+        self.0.as_raw_fd()
+    }
+}
+
+/// What `claim` found in a run directory.
+pub enum Claim {
+    /// A new run, or an unfinished one to resume (`RunLoop::open` tells which): its config.
+    Run(Box<Config>, RunLock),
+    /// The run there has finished: its summary.json.
+    Finished(String),
+}
+
+/// What must match for a run directory to be continued or reused: not the thread count (results
+/// do not depend on it) nor the skill assignment a fine-tuning run fills in itself.
+pub fn comparable(config: &Config) -> Config {
+    let mut c = config.clone();
+    c.train.threads = 1;
+    c.finetune.assignment.clear();
+    c
+}
+
+/// The first key (in sorted order) whose value differs between two configs, with both values.
+pub fn first_difference(a: &Config, b: &Config) -> Option<(String, String, String)> {
+    fn flatten(prefix: &str, v: &Value, out: &mut std::collections::BTreeMap<String, String>) {
+        match v {
+            Value::Object(m) => m.iter().for_each(|(k, v)| flatten(&format!("{prefix}{k}."), v, out)),
+            v => {
+                out.insert(prefix.trim_end_matches('.').to_string(), v.to_string());
+            }
+        }
+    }
+    let (mut fa, mut fb) = (Default::default(), Default::default());
+    flatten("", &serde_json::to_value(a).ok()?, &mut fa);
+    flatten("", &serde_json::to_value(b).ok()?, &mut fb);
+    let keys: std::collections::BTreeSet<&String> = fa.keys().chain(fb.keys()).collect();
+    keys.into_iter().find(|k| fa.get(*k) != fb.get(*k)).map(|k| {
+        let show = |m: &std::collections::BTreeMap<String, String>| m.get(k).cloned().unwrap_or_else(|| "unset".into());
+        (k.clone(), show(&fa), show(&fb))
+    })
+}
+
+/// Takes `dir` for a run of `config`: a new (or empty) directory is claimed and prepared; one that
+/// holds a run of the same config is either finished (left alone) or continued; another config's
+/// run is refused with one line naming the first differing key. The lock makes this atomic: of
+/// two commands on one directory, one gets it and the other is refused.
+pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
     if dir.exists() && !dir.is_dir() {
         bail!("{}: exists and is not a directory; pass a new --run-dir", dir.display());
     }
-    let not_empty =
-        || anyhow::anyhow!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());
-    if dir.exists() && std::fs::read_dir(dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
-        return Err(not_empty());
+    let entries = || -> Vec<std::ffi::OsString> {
+        std::fs::read_dir(dir).map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name()).collect()).unwrap_or_default()
+    };
+    // Not a run directory: files, but neither a config nor a lock (another claim may be writing
+    // its config right now; the lock decides).
+    let ours = |n: &std::ffi::OsString| n == CONFIG_FILE || n == LOCK_FILE || n.to_string_lossy().starts_with('.');
+    let foreign = entries().iter().any(|n| !ours(n));
+    if dir.exists() && foreign && !dir.join(CONFIG_FILE).exists() && !dir.join(LOCK_FILE).exists() {
+        bail!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());
     }
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create run directory", dir.display()))?;
-    match std::fs::OpenOptions::new().write(true).create_new(true).open(dir.join(CONFIG_FILE)) {
-        Ok(_) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Err(not_empty()),
-        Err(e) => return Err(e).with_context(|| format!("{}: cannot write config", dir.display())),
+    let lock = RunLock::acquire(dir)?;
+    let stored = match std::fs::read_to_string(dir.join(CONFIG_FILE)) {
+        Ok(text) if !text.is_empty() => Config::parse(&text, &dir.join(CONFIG_FILE).display().to_string(), &[])?,
+        _ => {
+            // New: only the lock (and perhaps an empty config of a claim that died) is there.
+            if entries().iter().any(|n| !ours(n)) {
+                bail!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());
+            }
+            write_atomic(&dir.join(CONFIG_FILE), config.to_toml().as_bytes())
+                .with_context(|| format!("{}: cannot write config", dir.display()))?;
+            let resolved = crate::skills::resolve(config, Some(dir))?;
+            if resolved != *config {
+                write_atomic(&dir.join(CONFIG_FILE), resolved.to_toml().as_bytes())?;
+            }
+            return Ok(Claim::Run(Box::new(resolved), lock));
+        }
+    };
+    if let Some((key, there, here)) = first_difference(&comparable(&stored), &comparable(config)) {
+        bail!(
+            "{}: holds a run of another config ({key} is {there} there, {here} here); pass a new --run-dir",
+            dir.display()
+        );
     }
-    write_atomic(&dir.join(CONFIG_FILE), config.to_toml().as_bytes())
-        .with_context(|| format!("{}: cannot write config", dir.display()))
-}
-
-/// Prepares `dir` for `config` and returns the config the run uses: fine-tuning modes get their
-/// skill assignment here (every skill scored, `skill_scores.json`), and the resolved config
-/// replaces `config.toml`, so the learner and every actor read the same assignment.
-pub fn prepare(dir: &Path, config: &Config) -> Result<Config> {
-    prepare_run_dir(dir, config)?;
-    let resolved = crate::skills::resolve(config, Some(dir))?;
-    if resolved != *config {
+    if ended(dir, Some(stored.total_transitions())) == Some(Status::Finished) {
+        return Ok(Claim::Finished(std::fs::read_to_string(dir.join(SUMMARY_FILE))?));
+    }
+    // A fine-tuning claim that died while scoring its skills left them unassigned.
+    if stored.mode.fine_tunes() && stored.finetune.assignment.is_empty() {
+        let resolved = crate::skills::resolve(&stored, Some(dir))?;
         write_atomic(&dir.join(CONFIG_FILE), resolved.to_toml().as_bytes())?;
+        return Ok(Claim::Run(Box::new(resolved), lock));
     }
-    Ok(resolved)
+    Ok(Claim::Run(Box::new(stored), lock))
 }
 
 /// Means of the update statistics over an epoch.
-#[derive(Default)]
+#[derive(Clone, Default, serde::Serialize, serde::Deserialize)]
 struct EpochStats {
     updates: u64,
     sums: [f64; 10],
@@ -248,9 +355,11 @@ pub fn ended(dir: &Path, target: Option<u64>) -> Option<Status> {
 
 /// Follows every (actor, env) episode through its transitions: returns of finished episodes, and
 /// gaps in step numbers (a transition that never arrived).
-#[derive(Default)]
+#[derive(Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeTracker {
-    open: std::collections::HashMap<(u32, u32), (u64, u32, f64)>,
+    /// (actor, env) → (episode, next step, return so far); a list in checkpoints (JSON keys are strings).
+    #[serde(with = "open_episodes")]
+    open: std::collections::BTreeMap<(u32, u32), (u64, u32, f64)>,
     pub dropped: u64,
     pub per_actor: std::collections::BTreeMap<u32, u64>,
 }
@@ -278,51 +387,210 @@ impl EpisodeTracker {
     }
 }
 
+mod open_episodes {
+    use std::collections::BTreeMap;
+
+    type Entry = ((u32, u32), (u64, u32, f64));
+    type Open = BTreeMap<(u32, u32), (u64, u32, f64)>;
+
+    pub fn serialize<S: serde::Serializer>(open: &Open, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(open.iter())
+    }
+
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Open, D::Error> {
+        let list: Vec<Entry> = serde::Deserialize::deserialize(d)?;
+        Ok(list.into_iter().collect())
+    }
+}
+
+/// What a run's loop holds besides the learner, saved under `run` in every checkpoint so that a
+/// resumed run continues exactly: the epoch in progress, the episodes being followed and, in the
+/// single-process mode, the actor loop with the transitions it had stepped that the learner had
+/// not taken yet (an epoch can end inside a batch of envs).
+#[derive(Clone, Default, serde::Serialize, serde::Deserialize)]
+struct RunState {
+    epoch: EpochStats,
+    epoch_transitions: usize,
+    updates_before: u64,
+    final_eval: Option<f64>,
+    episodes: EpisodeTracker,
+    actor: Option<ActorState>,
+    /// Each a `Transition`'s bytes in hex.
+    pending: Vec<String>,
+}
+
+fn to_hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn from_hex(text: &str) -> Option<Vec<u8>> {
+    (0..text.len()).step_by(2).map(|i| text.get(i..i + 2).and_then(|h| u8::from_str_radix(h, 16).ok())).collect()
+}
+
+/// Where a resumed run picks up: the actor loop (single-process) and the transitions to take first.
+pub struct Resumed {
+    pub actor: Option<ActorState>,
+    pub pending: Vec<Transition>,
+}
+
 /// The learner side of a run, fed one transition at a time by either mode: inserts it, logs it,
 /// takes one update once the buffer is warm, and closes epochs every `steps_per_epoch`
-/// transitions (metrics, validation, checkpoint).
+/// transitions (metrics, validation; the driver then writes the checkpoint if one is due).
 pub struct RunLoop {
     pub config: Config,
     pub learner: Learner,
     dir: PathBuf,
     metrics: std::fs::File,
     mcap: Option<McapLog>,
-    episodes: EpisodeTracker,
-    stats: EpochStats,
+    state: RunState,
     skills: Vec<u32>,
     start: Instant,
+    /// Wall time of the incarnations before this one.
+    wall_before: f64,
     epoch_start: Instant,
-    epoch_transitions: usize,
-    updates_before: u64,
-    final_eval: Option<f64>,
+    checkpoint_due: bool,
 }
 
 impl RunLoop {
-    pub fn new(config: &Config, dir: &Path, log_mcap: bool) -> Result<Self> {
+    /// A new run in `dir`, or the continuation of the one there if it has a checkpoint (one that
+    /// died before its first checkpoint starts over).
+    pub fn open(config: &Config, dir: &Path) -> Result<(Self, Resumed)> {
+        let has_checkpoint = checkpoint_files(dir, config.train.keep_checkpoints).iter().any(|p| p.exists());
+        match has_checkpoint {
+            true => Self::resume(config, dir),
+            false => Ok((Self::new(config, dir)?, Resumed { actor: None, pending: Vec::new() })),
+        }
+    }
+
+    fn new(config: &Config, dir: &Path) -> Result<Self> {
+        for stale in common::mcap_log::log_files(dir).into_iter().chain([dir.join(SUMMARY_FILE)]) {
+            let _ = std::fs::remove_file(stale);
+        }
         let metrics_path = dir.join(METRICS_FILE);
         let metrics = std::fs::File::create(&metrics_path).with_context(|| format!("{}", metrics_path.display()))?;
-        let mcap = match log_mcap {
-            true => Some(
-                McapLog::create(&dir.join(MCAP_FILE))
-                    .with_context(|| format!("{}: cannot create MCAP log", dir.display()))?,
-            ),
+        Self::with(config, dir, Learner::new(config)?, metrics, RunState::default(), 0.0)
+    }
+
+    fn with(
+        config: &Config,
+        dir: &Path,
+        learner: Learner,
+        metrics: std::fs::File,
+        state: RunState,
+        wall_before: f64,
+    ) -> Result<Self> {
+        let mcap = match config.train.log_mcap {
+            true => {
+                let path = common::mcap_log::log_file(dir, common::mcap_log::log_files(dir).len() as u32);
+                let log = McapLog::create(&path, learner.counters.env_steps)
+                    .with_context(|| format!("{}: cannot create MCAP log", path.display()))?;
+                Some(log)
+            }
             false => None,
         };
         Ok(RunLoop {
             config: config.clone(),
-            learner: Learner::new(config)?,
+            learner,
             dir: dir.to_path_buf(),
             metrics,
             mcap,
-            episodes: EpisodeTracker::default(),
-            stats: EpochStats::default(),
+            state,
             skills: config.actor_skills(),
             start: Instant::now(),
+            wall_before,
             epoch_start: Instant::now(),
-            epoch_transitions: 0,
-            updates_before: 0,
-            final_eval: None,
+            checkpoint_due: false,
         })
+    }
+
+    /// The newest checkpoint that reads (an older one, with a warning, if it is damaged), the
+    /// metrics cut back to its epochs, the replay rebuilt from the MCAP log up to its count.
+    fn resume(config: &Config, dir: &Path) -> Result<(Self, Resumed)> {
+        let mut errors = Vec::new();
+        let mut found = None;
+        for path in checkpoint_files(dir, config.train.keep_checkpoints).into_iter().filter(|p| p.exists()) {
+            let loaded = common::checkpoint::Checkpoint::read(&path)
+                .map_err(anyhow::Error::from)
+                .and_then(|c| Ok((crate::checkpoint::restore(&c, &path, config)?, c)));
+            match loaded {
+                Ok((learner, c)) if c.meta.contains_key("run") => {
+                    found = Some((learner, c, path));
+                    break;
+                }
+                Ok(_) => errors.push(format!("{}: no run state (written by an older build)", path.display())),
+                Err(e) => errors.push(format!("{e:#}")),
+            }
+            eprintln!("warning: {}; trying the checkpoint before it", errors.last().expect("pushed"));
+        }
+        let Some((mut learner, c, path)) = found else {
+            bail!("{}: cannot resume: no usable checkpoint ({})", dir.display(), errors.join("; "));
+        };
+        let state: RunState =
+            serde_json::from_value(c.meta["run"].clone()).with_context(|| format!("{}: run state", path.display()))?;
+        let (epochs, steps) = (learner.counters.epochs, learner.counters.env_steps);
+
+        // Epochs logged after the checkpoint are taken again.
+        let metrics_path = dir.join(METRICS_FILE);
+        let text = std::fs::read_to_string(&metrics_path).unwrap_or_default();
+        let kept: Vec<Value> = text
+            .lines()
+            .filter_map(|l| serde_json::from_str::<Value>(l).ok())
+            .filter(|m| m["epoch"].as_u64().is_some_and(|e| e <= epochs))
+            .collect();
+        if kept.len() as u64 != epochs {
+            bail!(
+                "{}: has {} of the {epochs} epochs {} needs; cannot resume",
+                metrics_path.display(),
+                kept.len(),
+                path.display()
+            );
+        }
+        let lines: String = kept.iter().map(|m| format!("{m}\n")).collect();
+        write_atomic(&metrics_path, lines.as_bytes()).with_context(|| format!("{}", metrics_path.display()))?;
+        let wall_before = kept.last().and_then(|m| m["time/wall_s"].as_f64()).unwrap_or(0.0);
+        let metrics = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&metrics_path)
+            .with_context(|| format!("{}", metrics_path.display()))?;
+
+        if steps > 0 {
+            if !config.train.log_mcap {
+                bail!(
+                    "{}: cannot resume: train.log_mcap is off, so the replay buffer cannot be rebuilt",
+                    dir.display()
+                );
+            }
+            // Streamed: a million transitions are ~1 GB decoded.
+            let mut taken = 0u64;
+            let replay = &mut learner.replay;
+            let log = common::mcap_log::visit_run(dir, &mut |e| {
+                if let common::mcap_log::Entry::Transition(l) = e
+                    && taken < steps
+                {
+                    replay.insert(&l.t);
+                    taken += 1;
+                }
+            })
+            .map_err(|e| anyhow::anyhow!("cannot resume: {e}"))?;
+            if taken < steps {
+                bail!(
+                    "{}: cannot resume: the MCAP log holds {taken} of the {steps} transitions {} needs{}",
+                    dir.display(),
+                    path.display(),
+                    if log.damage.is_empty() { String::new() } else { format!(" ({})", log.damage.join("; ")) }
+                );
+            }
+        }
+        let pending = state
+            .pending
+            .iter()
+            .map(|h| from_hex(h).and_then(|b| Transition::from_bytes(&b)))
+            .collect::<Option<Vec<_>>>()
+            .with_context(|| format!("{}: run state: a pending transition does not decode", path.display()))?;
+        let actor = state.actor.clone();
+        eprintln!("resuming {} at epoch {epochs} ({steps} transitions) from {}", dir.display(), path.display());
+        let run = Self::with(config, dir, learner, metrics, state, wall_before)?;
+        Ok((run, Resumed { actor, pending }))
     }
 
     /// Transitions the whole run takes.
@@ -339,21 +607,26 @@ impl RunLoop {
         self.learner.counters.updates
     }
 
+    /// Actor processes start new episodes after a resume: forget the ones in progress.
+    pub fn abandon_open_episodes(&mut self) {
+        self.state.episodes.open.clear();
+    }
+
     /// Takes one transition; returns the epoch's metrics when it completes an epoch.
     pub fn accept(&mut self, t: &Transition) -> Result<Option<Map<String, Value>>> {
         self.learner.insert(t);
         if let Some(log) = &self.mcap {
             log.transition(t, self.learner.counters.updates);
         }
-        if let Some(ret) = self.episodes.observe(t) {
-            self.stats.episode_returns.push(ret);
+        if let Some(ret) = self.state.episodes.observe(t) {
+            self.state.epoch.episode_returns.push(ret);
         }
         if self.learner.ready() {
             let s = self.learner.update();
-            self.stats.add(&s);
+            self.state.epoch.add(&s);
         }
-        self.epoch_transitions += 1;
-        if self.epoch_transitions < self.config.train.steps_per_epoch {
+        self.state.epoch_transitions += 1;
+        if self.state.epoch_transitions < self.config.train.steps_per_epoch {
             return Ok(None);
         }
         self.end_epoch().map(Some)
@@ -373,37 +646,73 @@ impl RunLoop {
             Objective::Distill(d) => d.widths(),
             _ => Vec::new(),
         };
-        std::mem::take(&mut self.stats).write(&mut m, config.mode, &widths);
+        std::mem::take(&mut self.state.epoch).write(&mut m, config.mode, &widths);
         let last = epoch == config.train.epochs;
         if last || epoch.is_multiple_of(config.train.eval_every) {
             let seed = config.seed ^ (streams::EVAL << 40) ^ epoch as u64;
             m.extend(validate(learner, &self.skills, seed)?);
-            self.final_eval = m.get("eval/return").and_then(Value::as_f64);
+            self.state.final_eval = m.get("eval/return").and_then(Value::as_f64);
         }
         let every = config.train.checkpoint_every;
-        if last || (every > 0 && epoch.is_multiple_of(every)) {
-            save_all(learner, &self.dir)?;
-        }
+        self.checkpoint_due = last || (every > 0 && epoch.is_multiple_of(every));
         // Validation above scored the stage that shaped this epoch; the next epoch may switch.
         if let Some(stage) = learner.end_epoch() {
             m.insert("curriculum/switched_to".into(), json!(stage));
         }
         // Per actor: transitions so far (the launcher spots an actor that stopped sending).
-        m.insert("actors/transitions".into(), json!(self.episodes.per_actor));
-        m.insert("time/wall_s".into(), json!(self.start.elapsed().as_secs_f64()));
-        m.insert("time/sps".into(), json!(self.epoch_transitions as f64 / train_s));
-        m.insert("time/ups".into(), json!((learner.counters.updates - self.updates_before) as f64 / train_s));
+        m.insert("actors/transitions".into(), json!(self.state.episodes.per_actor));
+        m.insert("time/wall_s".into(), json!(self.wall_before + self.start.elapsed().as_secs_f64()));
+        m.insert("time/sps".into(), json!(self.state.epoch_transitions as f64 / train_s));
+        let updates = learner.counters.updates - self.state.updates_before;
+        m.insert("time/ups".into(), json!(updates as f64 / train_s));
+        // The epoch's line is written before its checkpoint: a run killed between the two takes
+        // the epoch again from the checkpoint before (and drops the line).
         let line = Value::Object(m.clone()).to_string();
         let metrics_path = || self.dir.join(METRICS_FILE).display().to_string();
         writeln!(self.metrics, "{line}").and_then(|_| self.metrics.flush()).with_context(metrics_path)?;
         if let Some(log) = &mut self.mcap {
-            log.check().map_err(|e| anyhow::anyhow!("{}: MCAP log: {e}", self.dir.join(MCAP_FILE).display()))?;
+            log.check().map_err(|e| anyhow::anyhow!("{}: MCAP log: {e}", self.dir.display()))?;
             log.metrics(line);
         }
-        self.epoch_transitions = 0;
-        self.updates_before = learner.counters.updates;
+        self.state.epoch_transitions = 0;
+        self.state.updates_before = learner.counters.updates;
         self.epoch_start = Instant::now();
         Ok(m)
+    }
+
+    /// Whether the epoch just closed wants a checkpoint (`save`).
+    pub fn checkpoint_due(&self) -> bool {
+        self.checkpoint_due
+    }
+
+    /// Writes the checkpoint with the loop's state (and, single-process, the actor loop's and the
+    /// transitions of its last batch not taken yet), after the MCAP log has everything before it;
+    /// the older checkpoints move down one place, the oldest of `train.keep_checkpoints` goes.
+    pub fn save(&mut self, actor: Option<ActorState>, pending: &[Transition]) -> Result<()> {
+        self.checkpoint_due = false;
+        if let Some(log) = &mut self.mcap {
+            log.sync().map_err(|e| anyhow::anyhow!("{}: MCAP log: {e}", self.dir.display()))?;
+        }
+        let mut state = self.state.clone();
+        state.actor = actor;
+        state.pending = pending.iter().map(|t| to_hex(t.as_bytes())).collect();
+        let mut c = crate::checkpoint::to_checkpoint(&self.learner);
+        c.meta.insert("run".into(), serde_json::to_value(&state)?);
+        let files = checkpoint_files(&self.dir, self.config.train.keep_checkpoints);
+        for k in (1..files.len()).rev() {
+            if files[k - 1].exists() {
+                std::fs::rename(&files[k - 1], &files[k])
+                    .with_context(|| format!("{}: cannot keep the checkpoint before", files[k].display()))?;
+            }
+        }
+        c.write(&files[0]).with_context(|| format!("{}: cannot write checkpoint", files[0].display()))?;
+        if let Objective::Distill(d) = &self.learner.objective {
+            for (w, s) in d.widths().into_iter().zip(&d.students) {
+                let path = self.dir.join(crate::distill::student_file(w));
+                crate::checkpoint::save_discriminator(s, &self.learner.config.env, &path)?;
+            }
+        }
+        Ok(())
     }
 
     /// After `error` stopped the run: closes the MCAP log and writes summary.json with status
@@ -426,19 +735,20 @@ impl RunLoop {
             error,
             transitions_inserted: self.learner.counters.env_steps,
             updates: self.learner.counters.updates,
-            dropped: self.episodes.dropped,
+            dropped: self.state.episodes.dropped,
             actor_restarts,
-            wall_s: self.start.elapsed().as_secs_f64(),
-            final_eval_return: self.final_eval,
-            per_actor: std::mem::take(&mut self.episodes.per_actor),
+            wall_s: self.wall_before + self.start.elapsed().as_secs_f64(),
+            final_eval_return: self.state.final_eval,
+            per_actor: self.state.episodes.per_actor.clone(),
         }
     }
 
-    /// Final checkpoint (if the last epoch did not write one), MCAP closed, `summary.json` written.
-    pub fn finish(mut self, actor_restarts: u64) -> Result<Summary> {
+    /// Final checkpoint if the run stopped early (with the actor loop's state, single-process),
+    /// MCAP closed, `summary.json` written.
+    pub fn finish(mut self, actor: Option<ActorState>, actor_restarts: u64) -> Result<Summary> {
         let status = if self.done() { Status::Finished } else { Status::Interrupted };
-        if status == Status::Interrupted {
-            save_all(&self.learner, &self.dir)?;
+        if status == Status::Interrupted || self.checkpoint_due {
+            self.save(actor, &[])?;
         }
         if let Some(log) = self.mcap.take() {
             log.finish().map_err(|e| anyhow::anyhow!("{}: MCAP: {e}", self.dir.display()))?;
@@ -449,46 +759,52 @@ impl RunLoop {
     }
 }
 
-/// The learner checkpoint and, in mode `distill`, each student as its own discriminator file.
-fn save_all(learner: &Learner, dir: &Path) -> Result<()> {
-    crate::checkpoint::save(learner, &dir.join(CHECKPOINT_FILE))?;
-    if let Objective::Distill(d) = &learner.objective {
-        for (w, s) in d.widths().into_iter().zip(&d.students) {
-            crate::checkpoint::save_discriminator(s, &learner.config.env, &dir.join(crate::distill::student_file(w)))?;
-        }
-    }
-    Ok(())
-}
-
-/// Runs the whole config in this thread: the actor loop steps, the run loop takes each transition.
-/// Once `stop` is set the run ends at the next env step, `Status::Interrupted`.
+/// Runs the whole config in `dir` (claimed) in this thread — a new run, or the continuation of
+/// the one there: the actor loop steps, the run loop takes each transition. Once `stop` is set
+/// the run ends at the next env step, `Status::Interrupted`.
 pub fn run_inline(
     config: &Config,
     dir: &Path,
     progress: &mut dyn FnMut(&Map<String, Value>),
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<Summary> {
-    let mut run = RunLoop::new(config, dir, config.train.log_mcap)?;
+    let (mut run, resumed) = RunLoop::open(config, dir)?;
     let mut actor = ActorLoop::new(config, 0, config.seed ^ (streams::ACTOR << 40))?;
-    let mut fresh = Vec::with_capacity(actor.num_envs());
-    while !run.done() && !stop.load(std::sync::atomic::Ordering::Relaxed) {
-        fresh.clear();
-        let version = run.version();
-        if let Err(e) = actor.step(&run.learner.sac.nets.policy_params, version, |t| fresh.push(*t)) {
-            return Err(run.fail(e.into()));
-        }
-        for t in &fresh {
-            if run.done() {
-                break;
-            }
-            match run.accept(t) {
+    if let Some(state) = &resumed.actor
+        && let Err(e) = actor.restore(state, config.env.kind)
+    {
+        return Err(run.fail(anyhow::anyhow!("{}: cannot resume the actor loop: {e}", dir.display())));
+    }
+    let mut fresh = resumed.pending;
+    let mut taken = 0;
+    loop {
+        // Take the batch the actor stepped; an epoch may end inside it, and its checkpoint then
+        // holds the rest of the batch.
+        while taken < fresh.len() && !run.done() {
+            taken += 1;
+            match run.accept(&fresh[taken - 1]) {
                 Ok(Some(m)) => progress(&m),
                 Ok(None) => {}
                 Err(e) => return Err(run.fail(e)),
             }
+            if run.checkpoint_due()
+                && let Err(e) = run.save(Some(actor.snapshot()), &fresh[taken..])
+            {
+                return Err(run.fail(e));
+            }
+        }
+        if run.done() || stop.load(std::sync::atomic::Ordering::Relaxed) {
+            break;
+        }
+        fresh.clear();
+        taken = 0;
+        let version = run.version();
+        if let Err(e) = actor.step(&run.learner.sac.nets.policy_params, version, |t| fresh.push(*t)) {
+            return Err(run.fail(e.into()));
         }
     }
-    run.finish(0)
+    let state = actor.snapshot();
+    run.finish(Some(state), 0)
 }
 
 /// `runs/<config name>-<unix seconds>`: a fresh default run directory.

@@ -175,6 +175,15 @@ pub struct Sac {
 }
 
 impl Sac {
+    /// The update's random streams (critic half, actor half), for a resumable checkpoint.
+    pub fn rngs(&self) -> [ChaCha8Rng; 2] {
+        [self.critic.rng.clone(), self.actor.rng.clone()]
+    }
+
+    pub fn set_rngs(&mut self, [critic, actor]: [ChaCha8Rng; 2]) {
+        (self.critic.rng, self.actor.rng) = (critic, actor);
+    }
+
     pub fn new(cfg: &SacConfig, nets: SacNets, opt: SacOptimizers, seed: u64) -> Self {
         let mut critic_rng = ChaCha8Rng::seed_from_u64(seed);
         critic_rng.set_stream(1);

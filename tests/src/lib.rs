@@ -57,3 +57,9 @@ pub fn send_signal(pid: impl std::fmt::Display, signal: &str) {
 pub fn epochs_written(dir: &Path) -> usize {
     std::fs::read_to_string(dir.join("metrics.jsonl")).map_or(0, |t| t.lines().count())
 }
+
+/// `kill -SIGNAL -- -PGID`: the signal to every process of a process group.
+pub fn signal_group(pgid: u32, signal: &str) {
+    let status = Command::new("kill").args([format!("-{signal}"), "--".into(), format!("-{pgid}")]).status().unwrap();
+    assert!(status.success(), "kill -{signal} -- -{pgid}");
+}

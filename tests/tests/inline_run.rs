@@ -240,9 +240,9 @@ fn a_signal_ends_an_inline_run_interrupted_with_its_exit_code() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
-/// Two runs started on one new directory at the same moment: exactly one gets it, the other fails
-/// with one line and writes nothing there (the directory is claimed by creating config.toml
-/// exclusively).
+/// Two runs started on one new directory at the same moment: exactly one runs; the other is
+/// refused with one line while the first holds the directory's lock, or — if the first has
+/// already finished — says so and leaves it alone. Never do both run.
 #[test]
 fn of_two_runs_on_one_directory_exactly_one_runs() {
     use std::process::{Command, Stdio};
@@ -261,13 +261,15 @@ fn of_two_runs_on_one_directory_exactly_one_runs() {
         };
         let (a, b) = (spawn(), spawn());
         let outs = [a.wait_with_output().unwrap(), b.wait_with_output().unwrap()];
-        let codes: Vec<Option<i32>> = outs.iter().map(|o| o.status.code()).collect();
-        assert!(codes.contains(&Some(0)) && codes.contains(&Some(1)), "trial {trial}: {codes:?}");
-        let loser = outs.iter().find(|o| o.status.code() == Some(1)).unwrap();
-        let err = String::from_utf8_lossy(&loser.stderr);
-        assert_eq!(
-            err,
-            format!("error: {}: run directory exists and is not empty; pass a new --run-dir\n", dir.display())
+        let ran = outs.iter().filter(|o| String::from_utf8_lossy(&o.stderr).contains("run directory: ")).count();
+        assert_eq!(ran, 1, "trial {trial}");
+        let other = outs.iter().find(|o| !String::from_utf8_lossy(&o.stderr).contains("run directory: ")).unwrap();
+        let err = String::from_utf8_lossy(&other.stderr);
+        let refused = err.starts_with(&format!("error: {}: another run is using this directory (pid ", dir.display()));
+        let reported = err == format!("{}: finished; nothing to do\n", dir.display());
+        assert!(
+            refused && other.status.code() == Some(1) || reported && other.status.success(),
+            "trial {trial}: {err}"
         );
         let lines = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().count();
         assert_eq!(lines, 1, "trial {trial}: one run's epoch only");

@@ -191,18 +191,21 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
     assert_eq!(std::fs::read_to_string(seed.join("retrain/metrics.jsonl")).unwrap(), before);
 
-    // An unfinished stage is moved aside and run again; nothing else reruns.
-    std::fs::remove_file(seed.join("finetune_curriculum/summary.json")).unwrap();
+    // An unfinished stage of the same config continues from its checkpoint (here its last one:
+    // nothing is left to take); nothing else reruns, nothing is moved aside.
+    let stage = seed.join("finetune_curriculum");
+    let before = std::fs::read_to_string(stage.join("metrics.jsonl")).unwrap();
+    std::fs::remove_file(stage.join("summary.json")).unwrap();
     let (ok, stderr) = pipeline(&config, &dir);
     assert!(ok, "{stderr}");
     assert_eq!(stderr.matches("done, reused").count(), STAGES.len() - 1, "{stderr}");
-    let aside: Vec<String> = std::fs::read_dir(&seed)
+    assert!(stderr.contains(&format!("resuming {} at epoch 2 (400 transitions)", stage.display())), "{stderr}");
+    assert_eq!(std::fs::read_to_string(stage.join("metrics.jsonl")).unwrap(), before);
+    assert_eq!(json(&stage.join("summary.json"))["status"], "finished");
+    let aside = std::fs::read_dir(&seed)
         .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.starts_with("finetune_curriculum.incomplete-"))
-        .collect();
-    assert_eq!(aside.len(), 1, "{aside:?}");
-    assert!(seed.join("finetune_curriculum/summary.json").exists());
+        .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().contains(".incomplete-"));
+    assert_eq!(aside.count(), 0);
 
     // A finished stage made with another config is the user's data: refused, untouched.
     let changed = root.join("changed.toml");
@@ -213,7 +216,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert_eq!(
         line,
         format!(
-            "error: {}: finished with a different config (wants `epochs = 3`, has `epochs = 2`); move it away or use another --run-dir",
+            "error: {}: finished with a different config (train.epochs is 2 there, 3 here); move it away or use another --run-dir",
             seed.join("finetune_retrain").display()
         )
     );
@@ -322,10 +325,10 @@ fn bad_pipeline_configs_fail_with_one_line() {
 }
 
 /// Ctrl-C (or SIGTERM) in the middle of a stage, inline or with actor processes: the pipeline
-/// stops there with exit code 130 (143), runs no later stage, and its rerun redoes the cut stage
-/// (moved aside, as summary.json says "interrupted") instead of reusing it.
+/// stops there with exit code 130 (143), runs no later stage, and its rerun continues the cut
+/// stage from its checkpoint (summary.json says "interrupted") instead of reusing it.
 #[test]
-fn a_signal_stops_the_pipeline_and_the_cut_stage_is_not_reused() {
+fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
     use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
     let root = scratch().with_extension("signal");
@@ -336,16 +339,8 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_is_not_reused() {
         std::fs::write(&config, text.replace("[pipeline.epochs]", "[pipeline.epochs]\ndiayn = 400")).unwrap();
         let dir = root.join(format!("p{actors}"));
         let diayn = dir.join("seed5/diayn");
-        // Starts the pipeline, waits for the DIAYN stage's first epoch, stops it with `signal`.
-        let moved_aside = || {
-            std::fs::read_dir(dir.join("seed5"))
-                .into_iter()
-                .flatten()
-                .map(|e| e.unwrap().path())
-                .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("diayn.incomplete-"))
-                .collect::<Vec<PathBuf>>()
-        };
-        let stop_during_diayn = |signal: &str, aside: usize| {
+        // Starts the pipeline, waits for the DIAYN stage's epoch `after` + 1, stops it with `signal`.
+        let stop_during_diayn = |signal: &str, after: usize| {
             let child = Command::new(integration_tests::binary("launcher"))
                 .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()])
                 .stdout(Stdio::null())
@@ -353,8 +348,8 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_is_not_reused() {
                 .spawn()
                 .unwrap();
             let start = Instant::now();
-            while moved_aside().len() < aside || integration_tests::epochs_written(&diayn) < 1 {
-                assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch");
+            while integration_tests::epochs_written(&diayn) <= after {
+                assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch {}", after + 1);
                 std::thread::sleep(Duration::from_millis(20));
             }
             integration_tests::send_signal(child.id(), signal);
@@ -366,13 +361,19 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_is_not_reused() {
         assert!(stderr.contains("error: seed 5 stage diayn: the run was interrupted by SIGINT; "), "{stderr}");
         assert_eq!(json(&diayn.join("summary.json"))["status"], "interrupted");
         assert!(!dir.join("seed5/distill").exists() && !dir.join("seed5/retrain").exists(), "no later stage ran");
+        let first = integration_tests::epochs_written(&diayn);
 
-        let (code, stderr) = stop_during_diayn("TERM", 1);
+        let (code, stderr) = stop_during_diayn("TERM", first);
         assert_eq!(code, Some(143), "{stderr}");
-        assert!(!stderr.contains("reused") && stderr.contains("pipeline: moved unfinished"), "{stderr}");
-        let aside = moved_aside();
-        assert_eq!(aside.len(), 1, "{aside:?}");
-        assert_eq!(json(&aside[0].join("summary.json"))["status"], "interrupted");
+        assert!(!stderr.contains("reused") && !stderr.contains("moved unfinished"), "{stderr}");
+        assert!(stderr.contains(&format!("resuming {} at epoch {first} (", diayn.display())), "{stderr}");
+        assert_eq!(json(&diayn.join("summary.json"))["status"], "interrupted");
+        let epochs: Vec<u64> = std::fs::read_to_string(diayn.join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str::<Value>(l).unwrap()["epoch"].as_u64().unwrap())
+            .collect();
+        assert!(epochs.len() > first && epochs.iter().copied().eq(1..=epochs.len() as u64), "{epochs:?}");
     }
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -1,0 +1,278 @@
+//! Resume with real processes: a run stopped by SIGTERM or killed by SIGKILL — between
+//! checkpoints too, or with its newest checkpoint damaged — continues when the same command is
+//! run again. Single-process, the continuation is bit-identical to a run never stopped.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use integration_tests::{binary, epochs_written, launcher, send_signal};
+use serde_json::Value;
+
+/// DIAYN with 3 envs per actor and 100-transition epochs, so an epoch (and its checkpoint) ends
+/// inside a batch of envs; 256-wide nets make an epoch slow enough to stop in the middle.
+const RUN: &str = r#"
+mode = "diayn"
+seed = 8
+[env]
+kind = "half_cheetah"
+[sac]
+hidden = [256, 256]
+batch_size = 32
+min_replay = 64
+random_steps = 150
+[diayn]
+num_skills = 5
+disc_hidden = [32]
+[train]
+epochs = 40
+steps_per_epoch = 100
+eval_every = 1
+eval_max_steps = 30
+checkpoint_every = 2
+envs_per_actor = 3
+"#;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("resume-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn args<'a>(config: &'a Path, dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut a = vec!["run", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()];
+    a.extend_from_slice(extra);
+    a
+}
+
+fn start(config: &Path, dir: &Path, extra: &[&str]) -> Child {
+    use std::os::unix::process::CommandExt;
+    Command::new(binary("launcher"))
+        .args(args(config, dir, extra))
+        .process_group(0)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_for_epochs(dir: &Path, n: usize) {
+    let start = Instant::now();
+    while epochs_written(dir) < n {
+        assert!(start.elapsed() < Duration::from_secs(120), "{}: no epoch {n}", dir.display());
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Every metric but time/*, per epoch.
+fn metrics(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
+            v
+        })
+        .collect()
+}
+
+fn json_file(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn rerun(config: &Path, dir: &Path, extra: &[&str]) -> String {
+    let out = launcher(&args(config, dir, extra));
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    stderr
+}
+
+#[test]
+fn stopped_or_killed_inline_runs_resume_bit_identically() {
+    let root = scratch("inline");
+    let config = root.join("run.toml");
+    std::fs::write(&config, RUN).unwrap();
+    let whole = root.join("whole");
+    rerun(&config, &whole, &["--inline"]);
+    let want = metrics(&whole);
+    assert_eq!(want.len(), 40);
+    let want_ckpt = std::fs::read(whole.join("checkpoint.ckpt")).unwrap();
+
+    // SIGTERM in epoch 4 or later: the checkpoint holds the epoch in progress; exit 143.
+    let term = root.join("term");
+    let child = start(&config, &term, &["--inline"]);
+    wait_for_epochs(&term, 3);
+    send_signal(child.id(), "TERM");
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(143), "{}", String::from_utf8_lossy(&out.stderr));
+    let stopped = epochs_written(&term);
+    assert!(stopped < 40, "stopped at epoch {stopped}");
+    assert_eq!(json_file(&term.join("summary.json"))["status"], "interrupted");
+    let stderr = rerun(&config, &term, &["--inline"]);
+    assert!(stderr.contains(&format!("resuming {} at epoch {stopped} (", term.display())), "{stderr}");
+    assert_eq!(metrics(&term), want);
+    assert_eq!(std::fs::read(term.join("checkpoint.ckpt")).unwrap(), want_ckpt);
+    assert_eq!(json_file(&term.join("summary.json"))["status"], "finished");
+
+    // SIGKILL of the whole process group, between checkpoints (every 2 epochs), then the newest
+    // checkpoint damaged inside its valid structure: the resume falls back to the one before.
+    let kill = root.join("kill");
+    let child = start(&config, &kill, &["--inline"]);
+    wait_for_epochs(&kill, 5);
+    integration_tests::signal_group(child.id(), "KILL");
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), None, "killed");
+    let killed_at = epochs_written(&kill);
+    assert!(killed_at < 40, "killed at epoch {killed_at}");
+    let newest = kill.join("checkpoint.ckpt");
+    let mut bytes = std::fs::read(&newest).unwrap();
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x10;
+    std::fs::write(&newest, &bytes).unwrap();
+    let stderr = rerun(&config, &kill, &["--inline"]);
+    let warning = format!(
+        "warning: {}: truncated or corrupt: checksum mismatch (the file was damaged after it was written); trying the checkpoint before it",
+        newest.display()
+    );
+    assert!(stderr.contains(&warning), "{stderr}");
+    assert_eq!(metrics(&kill), want);
+    assert_eq!(std::fs::read(kill.join("checkpoint.ckpt")).unwrap(), want_ckpt);
+
+    // The run's MCAP files read as one log: every transition once, as the summary counts them.
+    assert!(kill.join("transitions.1.mcap").exists());
+    let out = launcher(&["inspect", kill.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let summary = json_file(&kill.join("summary.json"));
+    assert_eq!(summary["transitions_inserted"], 4000);
+    assert_eq!(report["transitions"], 4000);
+    assert_eq!(report["channels"]["metrics"], 40);
+    assert_eq!(report["complete"], true, "the killed file is cut only past what the resume superseded");
+    assert_eq!(report["per_actor"], summary["per_actor"]);
+    let whole_report: Value =
+        serde_json::from_slice(&launcher(&["inspect", whole.to_str().unwrap(), "--json"]).stdout).unwrap();
+    assert_eq!(report["per_skill"], whole_report["per_skill"], "the same episodes as the run never stopped");
+
+    // Finished: reported and left alone. Another config: refused, naming the key.
+    let before = std::fs::read(kill.join("metrics.jsonl")).unwrap();
+    let stderr = rerun(&config, &kill, &["--inline"]);
+    assert_eq!(stderr, format!("{}: finished; nothing to do\n", kill.display()));
+    assert_eq!(std::fs::read(kill.join("metrics.jsonl")).unwrap(), before);
+    let out = launcher(&args(&config, &kill, &["--inline", "--set", "train.epochs=41"]));
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr),
+        format!(
+            "error: {}: holds a run of another config (train.epochs is 40 there, 41 here); pass a new --run-dir\n",
+            kill.display()
+        )
+    );
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Two commands on one running directory: the second is refused at once, the first goes on.
+#[test]
+fn a_second_command_on_a_running_directory_is_refused() {
+    let root = scratch("busy");
+    let config = root.join("run.toml");
+    std::fs::write(&config, RUN).unwrap();
+    let dir = root.join("r");
+    let child = start(&config, &dir, &["--inline"]);
+    wait_for_epochs(&dir, 1);
+    let out = launcher(&args(&config, &dir, &["--inline"]));
+    assert_eq!(out.status.code(), Some(1));
+    let pid = child.id();
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr),
+        format!("error: {}: another run is using this directory (pid {pid})\n", dir.display())
+    );
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(epochs_written(&dir), 40);
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Reads a run directory's MCAP files with the PyPI `mcap` package, knowing only the file format:
+/// each file's channels say `first_transition`; what a file holds past the next file's is
+/// superseded. Returns transitions per actor of the merged log and the step-chain errors.
+fn python_reader(dir: &Path) -> Value {
+    let script = r#"
+import glob, json, os, struct, sys
+from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Message
+d = sys.argv[1]
+files = [os.path.join(d, "transitions.mcap")]
+while os.path.exists(os.path.join(d, f"transitions.{len(files)}.mcap")):
+    files.append(os.path.join(d, f"transitions.{len(files)}.mcap"))
+parts = []
+for path in files:
+    first, rows, channels = 0, [], {}
+    with open(path, "rb") as f:
+        try:
+            # Record by record: a killed incarnation's file has no summary and ends mid-chunk.
+            for r in StreamReader(f, skip_magic=False, emit_chunks=False, validate_crcs=True).records:
+                if isinstance(r, Channel):
+                    channels[r.id] = r
+                    first = int(r.metadata["first_transition"])
+                elif isinstance(r, Message) and channels[r.channel_id].topic.startswith("transitions"):
+                    rows.append(struct.unpack_from("<IIQI", r.data, 0))
+        except Exception:
+            pass
+    parts.append((first, rows))
+per_actor, errors, steps = {}, 0, {}
+for i, (first, rows) in enumerate(parts):
+    end = min([p[0] for p in parts[i + 1:]], default=None)
+    for actor, env, episode, step in rows[: None if end is None else max(end - first, 0)]:
+        per_actor[str(actor)] = per_actor.get(str(actor), 0) + 1
+        key = (actor, env, episode)
+        if steps.get(key, 0) != step:
+            errors += 1
+        steps[key] = step + 1
+print(json.dumps({"per_actor": per_actor, "errors": errors}))
+"#;
+    let out = Command::new("python3").args(["-c", script, dir.to_str().unwrap()]).output().expect("python3");
+    assert!(out.status.success(), "python mcap reader: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// SIGKILL of every process of a run with 2 actor processes (launcher, learner, actors at once):
+/// the same command continues it from its last checkpoint to the configured number of
+/// transitions; summary, inspect and the Python reader agree.
+#[test]
+fn a_distributed_run_killed_outright_resumes_to_its_end() {
+    let root = scratch("distributed");
+    let config = root.join("run.toml");
+    let text = RUN.replace("envs_per_actor = 3", "envs_per_actor = 1\nweights_every = 5");
+    std::fs::write(&config, text).unwrap();
+    let dir = root.join("r");
+    let child = start(&config, &dir, &["--actors", "2"]);
+    wait_for_epochs(&dir, 3);
+    integration_tests::signal_group(child.id(), "KILL");
+    child.wait_with_output().unwrap();
+    let needle = dir.to_str().unwrap().to_string();
+    let start = Instant::now();
+    while !integration_tests::processes_with(&needle).is_empty() {
+        assert!(start.elapsed() < Duration::from_secs(10), "{:?}", integration_tests::processes_with(&needle));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let stderr = rerun(&config, &dir, &["--actors", "2"]);
+    assert!(stderr.contains(&format!("resuming {} at epoch ", dir.display())), "{stderr}");
+    let summary = json_file(&dir.join("summary.json"));
+    assert_eq!(summary["status"], "finished");
+    assert_eq!(summary["transitions_inserted"], 4000);
+    assert_eq!(summary["dropped"], 0);
+    assert_eq!(
+        metrics(&dir).iter().map(|m| m["epoch"].as_u64().unwrap()).collect::<Vec<_>>(),
+        (1..=40).collect::<Vec<_>>()
+    );
+    let out = launcher(&["inspect", dir.to_str().unwrap(), "--json"]);
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["transitions"], 4000);
+    assert_eq!(report["per_actor"], summary["per_actor"]);
+    let py = python_reader(&dir);
+    assert_eq!(py["errors"], 0);
+    assert_eq!(py["per_actor"], summary["per_actor"]);
+    std::fs::remove_dir_all(&root).unwrap();
+}

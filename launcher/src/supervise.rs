@@ -1,8 +1,9 @@
 //! The distributed `launcher run`: starts the learner and N actor processes under a per-run
 //! iceoryx2 namespace, shows progress from the learner's per-epoch lines, restarts dead actors
-//! (with backoff, up to a limit), forwards Ctrl-C/SIGTERM to the learner so it finishes cleanly,
-//! and exits non-zero if the learner fails or no actor is left. Every child gets SIGTERM when the
-//! launcher dies (even by SIGKILL), so none outlives it.
+//! (with backoff, up to a limit) and a learner killed by a signal (from its last checkpoint, with
+//! new actors), forwards Ctrl-C/SIGTERM to the learner so it finishes cleanly, and exits non-zero
+//! if the learner fails or no actor is left. Every child gets SIGTERM when the launcher dies (even
+//! by SIGKILL), so none outlives it; the learner keeps the run directory's lock until it is gone.
 
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
@@ -89,31 +90,28 @@ fn terminate(child: &Child) {
     }
 }
 
-/// Runs the learner and `actors` actor processes in `dir` (already prepared); returns the
-/// learner's exit status. `progress` gets each epoch's metrics.
-pub fn run(
-    dir: &Path,
-    actors: u32,
-    lock: &learner::run::RunLock,
-    progress: &mut dyn FnMut(&serde_json::Map<String, Value>),
-) -> Result<ExitStatus> {
-    let (learner_bin, actor_bin) = (sibling_binary("learner")?, sibling_binary("actor")?);
-    common::transport::remove_stale_resources();
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
-    let ns = format!("{}-{nanos}", std::process::id());
+/// A learner process and the lines of its stdout.
+struct LearnerProcess {
+    child: Child,
+    lines: std::sync::mpsc::Receiver<String>,
+    /// Its iceoryx2 namespace (a fresh one per learner incarnation).
+    namespace: String,
+}
 
-    let stop = crate::stop::flag()?;
-    let generation = common::mcap_log::log_files(dir).len() as u32;
-    let mut learner_cmd = Command::new(&learner_bin);
-    keep_lock(&mut learner_cmd, lock.fd());
-    let mut learner = die_with_launcher(&mut learner_cmd)
-        .args(["--run-dir", &dir.display().to_string(), "--namespace", &ns, "--actors", &actors.to_string()])
+/// Starts the learner of `dir` (it resumes from the newest checkpoint if there is one).
+fn spawn_learner(bin: &Path, dir: &Path, actors: u32, lock: &learner::run::RunLock) -> Result<LearnerProcess> {
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+    let namespace = format!("{}-{nanos}", std::process::id());
+    let mut cmd = Command::new(bin);
+    keep_lock(&mut cmd, lock.fd());
+    let mut child = die_with_launcher(&mut cmd)
+        .args(["--run-dir", &dir.display().to_string(), "--namespace", &namespace, "--actors", &actors.to_string()])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .spawn()
-        .with_context(|| format!("cannot start {}", learner_bin.display()))?;
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    let out = learner.stdout.take().expect("piped stdout");
+        .with_context(|| format!("cannot start {}", bin.display()))?;
+    let (tx, lines) = std::sync::mpsc::channel::<String>();
+    let out = child.stdout.take().expect("piped stdout");
     std::thread::spawn(move || {
         for line in std::io::BufReader::new(out).lines().map_while(|l| l.ok()) {
             if tx.send(line).is_err() {
@@ -121,10 +119,33 @@ pub fn run(
             }
         }
     });
+    Ok(LearnerProcess { child, lines, namespace })
+}
+
+/// Restarts of the learner (killed by a signal) before the launcher gives up.
+pub const MAX_LEARNER_RESTARTS: u32 = 3;
+
+/// Runs the learner and `actors` actor processes in `dir` (claimed, locked by `lock`); returns
+/// the learner's exit status. A learner killed by a signal is restarted from its last checkpoint
+/// (with new actors: the run's generation changes), up to `MAX_LEARNER_RESTARTS` times.
+/// `progress` gets each epoch's metrics.
+pub fn run(
+    dir: &Path,
+    actors: u32,
+    lock: &learner::run::RunLock,
+    progress: &mut dyn FnMut(&serde_json::Map<String, Value>),
+) -> Result<ExitStatus> {
+    use std::os::unix::process::ExitStatusExt;
+    let (learner_bin, actor_bin) = (sibling_binary("learner")?, sibling_binary("actor")?);
+    common::transport::remove_stale_resources();
+    let stop = crate::stop::flag()?;
+    let mut generation = common::mcap_log::log_files(dir).len() as u32;
+    let mut learner = spawn_learner(&learner_bin, dir, actors, lock)?;
+    let mut learner_restarts = 0u32;
 
     let mut slots: Vec<ActorSlot> = Vec::new();
     for id in 0..actors {
-        let child = Some(spawn_actor(&actor_bin, dir, &ns, id, generation, 0)?);
+        let child = Some(spawn_actor(&actor_bin, dir, &learner.namespace, id, generation, 0)?);
         slots.push(ActorSlot { child, restarts: 0, restart_at: None, sent: 0, progress_at: Instant::now() });
     }
     let mut total_restarts = 0u64;
@@ -135,7 +156,7 @@ pub fn run(
     );
     let mut learner_stopped_said = false;
     let status = loop {
-        while let Ok(line) = rx.try_recv() {
+        while let Ok(line) = learner.lines.try_recv() {
             if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
                 for (id, slot) in slots.iter_mut().enumerate() {
                     let sent = m.get("actors/transitions").and_then(|a| a.get(id.to_string())).and_then(Value::as_u64);
@@ -147,9 +168,9 @@ pub fn run(
             }
         }
         // A stopped learner stalls every actor: say so once instead of killing them.
-        let learner_stopped = process_state(learner.id()) == Some('T');
+        let learner_stopped = process_state(learner.child.id()) == Some('T');
         if learner_stopped && !learner_stopped_said {
-            eprintln!("launcher: the learner (pid {}) is stopped; actors wait for it", learner.id());
+            eprintln!("launcher: the learner (pid {}) is stopped; actors wait for it", learner.child.id());
         }
         learner_stopped_said = learner_stopped;
         if learner_stopped {
@@ -171,12 +192,39 @@ pub fn run(
                 slot.progress_at = Instant::now();
             }
         }
-        if let Some(status) = learner.try_wait()? {
-            break status;
+        if let Some(status) = learner.child.try_wait()? {
+            let killed = status.signal().is_some() && !stop_sent && !stop.load(Ordering::Relaxed);
+            if !killed || learner_restarts >= MAX_LEARNER_RESTARTS {
+                if killed {
+                    eprintln!("launcher: the learner died ({status}); restart limit {MAX_LEARNER_RESTARTS} reached");
+                }
+                break status;
+            }
+            learner_restarts += 1;
+            let backoff = Duration::from_millis(500 << learner_restarts);
+            eprintln!(
+                "launcher: the learner died ({status}); restart {learner_restarts}/{MAX_LEARNER_RESTARTS} from its last checkpoint in {:.1} s, with new actors",
+                backoff.as_secs_f64()
+            );
+            for slot in &mut slots {
+                if let Some(child) = &mut slot.child {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                }
+            }
+            std::thread::sleep(backoff);
+            common::transport::remove_stale_resources();
+            generation = common::mcap_log::log_files(dir).len() as u32;
+            learner = spawn_learner(&learner_bin, dir, actors, lock)?;
+            for (id, slot) in slots.iter_mut().enumerate() {
+                slot.child = Some(spawn_actor(&actor_bin, dir, &learner.namespace, id as u32, generation, 0)?);
+                (slot.restart_at, slot.progress_at) = (None, Instant::now());
+            }
+            continue;
         }
         if stop.load(Ordering::Relaxed) && !stop_sent {
             eprintln!("launcher: stopping (final checkpoint, MCAP finished)");
-            terminate(&learner);
+            terminate(&learner.child);
             stop_sent = true;
         }
         for (id, slot) in slots.iter_mut().enumerate() {
@@ -206,20 +254,21 @@ pub fn run(
                 slot.restarts += 1;
                 total_restarts += 1;
                 common::transport::remove_stale_resources();
-                slot.child = Some(spawn_actor(&actor_bin, dir, &ns, id as u32, generation, slot.restarts)?);
+                let ns = &learner.namespace;
+                slot.child = Some(spawn_actor(&actor_bin, dir, ns, id as u32, generation, slot.restarts)?);
                 slot.progress_at = Instant::now();
             }
         }
         let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none();
         if !stop_sent && !slots.is_empty() && slots.iter().all(gone) {
             eprintln!("launcher: no actor left (each reached its restart limit {MAX_RESTARTS}); stopping the learner");
-            terminate(&learner);
+            terminate(&learner.child);
             stop_sent = true;
             no_actor_left = true;
         }
         std::thread::sleep(Duration::from_millis(20));
     };
-    while let Ok(line) = rx.recv_timeout(Duration::from_millis(200)) {
+    while let Ok(line) = learner.lines.recv_timeout(Duration::from_millis(200)) {
         if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
             progress(&m);
         }
@@ -232,7 +281,7 @@ pub fn run(
         }
     }
     common::transport::remove_stale_resources();
-    record_restarts(dir, total_restarts)?;
+    record_restarts(dir, total_restarts, learner_restarts)?;
     if no_actor_left {
         bail!(
             "every actor failed {MAX_RESTARTS} restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
@@ -242,12 +291,13 @@ pub fn run(
     Ok(status)
 }
 
-/// The learner writes summary.json; the restart count is the launcher's to add.
-fn record_restarts(dir: &Path, restarts: u64) -> Result<()> {
+/// The learner writes summary.json; the restart counts are the launcher's to add.
+fn record_restarts(dir: &Path, restarts: u64, learner_restarts: u32) -> Result<()> {
     let path = dir.join(learner::run::SUMMARY_FILE);
     let Ok(text) = std::fs::read_to_string(&path) else { return Ok(()) };
     let mut v: Value = serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
     v["actor_restarts"] = restarts.into();
+    v["learner_restarts"] = learner_restarts.into();
     write_atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
     Ok(())
 }

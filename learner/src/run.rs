@@ -335,6 +335,8 @@ pub struct Summary {
     /// Transitions known to be missing: gaps in the step numbers of an actor's episodes.
     pub dropped: u64,
     pub actor_restarts: u64,
+    /// Distributed mode: learner processes the launcher restarted (it adds the count).
+    pub learner_restarts: u64,
     pub wall_s: f64,
     pub final_eval_return: Option<f64>,
     /// Transitions inserted per actor id.
@@ -737,6 +739,7 @@ impl RunLoop {
             updates: self.learner.counters.updates,
             dropped: self.state.episodes.dropped,
             actor_restarts,
+            learner_restarts: 0,
             wall_s: self.wall_before + self.start.elapsed().as_secs_f64(),
             final_eval_return: self.state.final_eval,
             per_actor: self.state.episodes.per_actor.clone(),

@@ -276,3 +276,43 @@ fn a_distributed_run_killed_outright_resumes_to_its_end() {
     assert_eq!(py["per_actor"], summary["per_actor"]);
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// The learner process killed in the middle of a run with actor processes: the launcher restarts
+/// it from its last checkpoint with new actors, and the run completes with the configured number
+/// of transitions; summary, inspect and the Python reader agree.
+#[test]
+fn a_killed_learner_is_restarted_from_its_checkpoint() {
+    let root = scratch("learner-restart");
+    let config = root.join("run.toml");
+    std::fs::write(&config, RUN.replace("envs_per_actor = 3", "envs_per_actor = 1\nweights_every = 5")).unwrap();
+    let dir = root.join("r");
+    let child = start(&config, &dir, &["--actors", "2"]);
+    wait_for_epochs(&dir, 3);
+    let needle = dir.to_str().unwrap().to_string();
+    let (pid, _) = integration_tests::processes_with(&needle)
+        .into_iter()
+        .find(|(_, c)| c.contains("/learner ") && c.contains("--actors"))
+        .expect("a learner process");
+    send_signal(&pid, "KILL");
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(
+            "launcher: the learner died (signal: 9 (SIGKILL)); restart 1/3 from its last checkpoint in 1.0 s, with new actors"
+        ),
+        "{stderr}"
+    );
+    let summary = json_file(&dir.join("summary.json"));
+    assert_eq!(summary["status"], "finished");
+    assert_eq!(summary["learner_restarts"], 1);
+    assert_eq!(summary["transitions_inserted"], 4000);
+    let out = launcher(&["inspect", dir.to_str().unwrap(), "--json"]);
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["transitions"], 4000);
+    assert_eq!(report["per_actor"], summary["per_actor"]);
+    let py = python_reader(&dir);
+    assert_eq!((py["errors"].as_u64(), &py["per_actor"]), (Some(0), &summary["per_actor"]));
+    assert!(integration_tests::processes_with(&needle).is_empty());
+    std::fs::remove_dir_all(&root).unwrap();
+}

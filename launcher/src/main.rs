@@ -3,6 +3,7 @@
 
 mod bench_env;
 mod bench_learning;
+mod bench_resume;
 mod bench_transport;
 mod env_replay;
 mod experiment;
@@ -169,6 +170,17 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_value = "1,4,16,64")]
         envs: Vec<usize>,
     },
+    /// What resuming costs: logging N transitions to MCAP, rebuilding the replay buffer from
+    /// them, writing and restoring the config's checkpoint.
+    BenchResume {
+        /// An experiment config (its env, networks and replay capacity).
+        config: PathBuf,
+        #[arg(long, default_value_t = 1_000_000)]
+        transitions: u64,
+        /// Scratch directory (removed afterwards).
+        #[arg(long, default_value = "runs/bench-resume")]
+        scratch: PathBuf,
+    },
     /// Full DIAYN learner updates per second with the thesis's shapes.
     BenchLearner {
         #[arg(long, default_value_t = 1)]
@@ -323,6 +335,26 @@ fn run(command: Command) -> anyhow::Result<()> {
         }
         Command::EnvReplay { file, variant } => {
             env_replay::run(&file, |spec| variant.apply(spec), &mut std::io::stdout().lock())?;
+        }
+        Command::BenchResume { config, transitions, scratch } => {
+            let cfg = common::config::Config::load(&config, &[])?;
+            let c = bench_resume::bench(&cfg, transitions, &scratch)?;
+            let mb = |b: u64| b as f64 / 1e6;
+            println!(
+                "{} transitions: MCAP {:.1} MB written in {:.2} s ({:.0}/s); replay rebuilt in {:.2} s ({:.0}/s)",
+                c.transitions,
+                mb(c.mcap_bytes),
+                c.log_s,
+                c.transitions as f64 / c.log_s,
+                c.rebuild_s,
+                c.transitions as f64 / c.rebuild_s
+            );
+            println!(
+                "checkpoint: {:.2} MB, written in {:.3} s (with fsync), read and restored in {:.3} s",
+                mb(c.checkpoint_bytes),
+                c.checkpoint_write_s,
+                c.checkpoint_restore_s
+            );
         }
         Command::BenchEnv { steps, rounds } => {
             anyhow::ensure!(steps > 0 && rounds > 0, "--steps and --rounds must be positive");

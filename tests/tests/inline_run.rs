@@ -311,7 +311,7 @@ fn a_full_disk_stops_the_run_with_the_cause() {
     let config = root.join("long.toml");
     std::fs::write(
         &config,
-        TINY_DIAYN.replace("epochs = 3", "epochs = 400").replace("checkpoint_every = 1", "checkpoint_every = 1000"),
+        TINY_DIAYN.replace("epochs = 3", "epochs = 150").replace("checkpoint_every = 1", "checkpoint_every = 5"),
     )
     .unwrap();
     let dir = disk.0.join("run");
@@ -322,8 +322,25 @@ fn a_full_disk_stops_the_run_with_the_cause() {
     let last = stderr.lines().last().unwrap();
     assert!(last.starts_with("error: ") && last.contains("No space left on device (os error 28)"), "{stderr}");
     let epochs = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap_or_default().lines().count();
-    assert!(epochs < 400, "stopped early: {epochs} epochs");
+    assert!(epochs < 150, "stopped early: {epochs} epochs");
     assert!(start.elapsed() < std::time::Duration::from_secs(120));
+    // Space freed (the disk grown): the same command resumes from the last checkpoint that made
+    // it to disk and finishes the run.
+    let grown = std::process::Command::new("mount")
+        .args(["-o", "remount,size=65536k", disk.0.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(grown.success());
+    let out = run(&config, &dir, &[]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains(&format!("resuming {} at epoch ", dir.display())), "{stderr}");
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        (summary["status"].as_str(), summary["transitions_inserted"].as_u64()),
+        (Some("finished"), Some(30_000))
+    );
+    assert_eq!(std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().count(), 150);
     drop(disk);
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -1,0 +1,118 @@
+//! Every mode resumes exactly: a single-process run stopped right after an epoch (so the
+//! checkpoint holds an epoch in progress and the actor loop mid-episode) and continued in the same
+//! directory ends with the metrics (all but time/*) and checkpoint of the run never stopped.
+//! In-process (the stop flag a signal would set); the signals themselves are tests/tests/resume.rs's.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use common::config::Config;
+use learner::run::{Claim, Status, claim, run_inline};
+use serde_json::Value;
+
+const BASE: &str = r#"
+mode = "diayn"
+seed = 4
+[env]
+kind = "half_cheetah"
+[sac]
+hidden = [16]
+batch_size = 16
+min_replay = 32
+[diayn]
+num_skills = 25
+disc_hidden = [8]
+[train]
+epochs = 6
+steps_per_epoch = 50
+eval_every = 1
+eval_max_steps = 10
+checkpoint_every = 2
+envs_per_actor = 2
+"#;
+
+fn config(sets: &[String]) -> Config {
+    Config::parse(BASE, "base", sets).unwrap()
+}
+
+/// Runs `config` in `dir` (new or unfinished), stopping once epoch `stop_after` is written.
+fn run(config: &Config, dir: &Path, stop_after: Option<u64>) -> Status {
+    let Claim::Run(config, _lock) = claim(dir, config).unwrap() else { panic!("{}: finished", dir.display()) };
+    let stop = AtomicBool::new(false);
+    let mut progress = |m: &serde_json::Map<String, Value>| {
+        if stop_after.is_some_and(|k| m["epoch"].as_u64() == Some(k)) {
+            stop.store(true, Ordering::Relaxed);
+        }
+    };
+    run_inline(&config, dir, &mut progress, &stop).unwrap().status
+}
+
+fn metrics(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
+            v
+        })
+        .collect()
+}
+
+/// The whole run and the stopped-then-resumed one agree; returns the whole run's directory.
+fn same_when_resumed(root: &Path, name: &str, sets: &[String]) -> PathBuf {
+    let cfg = config(sets);
+    let (whole, cut) = (root.join(name), root.join(format!("{name}-cut")));
+    assert_eq!(run(&cfg, &whole, None), Status::Finished, "{name}");
+    assert_eq!(run(&cfg, &cut, Some(3)), Status::Interrupted, "{name}");
+    assert_eq!(metrics(&cut).len(), 3, "{name}");
+    assert_eq!(run(&cfg, &cut, None), Status::Finished, "{name}");
+    assert_eq!(metrics(&cut), metrics(&whole), "{name}");
+    for file in std::fs::read_dir(&whole).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()) {
+        if file.ends_with(".ckpt") && !file.starts_with("checkpoint.") || file == "checkpoint.ckpt" {
+            let read = |d: &Path| std::fs::read(d.join(&file)).unwrap();
+            assert!(read(&cut) == read(&whole), "{name}: {file} differs");
+        }
+    }
+    whole
+}
+
+#[test]
+fn every_mode_resumes_bit_identically() {
+    let root = std::env::temp_dir().join(format!("resume-modes-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let path = |p: PathBuf| toml_string(&p);
+    let diayn = same_when_resumed(&root, "diayn", &[]);
+    let original = path(diayn.join("checkpoint.ckpt"));
+    same_when_resumed(&root, "sac", &["mode=\"sac\"".into()]);
+    same_when_resumed(&root, "retrain", &["mode=\"retrain\"".into(), format!("retrain.discriminator={original}")]);
+    let distill = same_when_resumed(
+        &root,
+        "distill",
+        &[
+            "mode=\"distill\"".into(),
+            format!("distill.teacher={original}"),
+            "distill.widths=[8]".into(),
+            "distill.samples_per_skill=2".into(),
+        ],
+    );
+    let student = path(distill.join(learner::distill::student_file(8)));
+    same_when_resumed(
+        &root,
+        "curriculum",
+        &[
+            "mode=\"curriculum\"".into(),
+            format!("curriculum.discriminators=[{student}, {original}]"),
+            "curriculum.switch_epochs=[3]".into(),
+            format!("retrain.discriminator={original}"),
+        ],
+    );
+    same_when_resumed(&root, "finetune", &["mode=\"finetune\"".into(), format!("finetune.policy={original}")]);
+    same_when_resumed(&root, "herf", &["mode=\"herf\"".into(), format!("finetune.policy={original}")]);
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+fn toml_string(p: &Path) -> String {
+    format!("{:?}", p.display().to_string())
+}

@@ -12,6 +12,7 @@ mod pipeline;
 mod plot;
 mod progress;
 mod report;
+mod schedule;
 mod stop;
 mod supervise;
 
@@ -62,6 +63,21 @@ enum Command {
         /// Run only these stages (their inputs must be finished), e.g. --only retrain,distill.
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
+        /// Stages at once (each a process with its threads and actors); default: the cores over
+        /// what one stage uses.
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+    /// One stage of a pipeline (what `pipeline --jobs N` starts per stage).
+    #[command(hide = true)]
+    PipelineStage {
+        config: PathBuf,
+        #[arg(long)]
+        run_dir: PathBuf,
+        #[arg(long)]
+        seed: u64,
+        #[arg(long)]
+        stage: String,
     },
     /// Rewrite a pipeline's report.md and plots from what its stages have written so far.
     Report {
@@ -257,9 +273,20 @@ fn run(command: Command) -> anyhow::Result<()> {
             let dir = run_dir.unwrap_or_else(|| learner::run::default_run_dir(&config));
             experiment::run(&cfg, &dir, (!inline).then_some(actors))?;
         }
-        Command::Pipeline { config, seeds, run_dir, only } => {
+        Command::Pipeline { config, seeds, run_dir, only, jobs } => {
             let p = pipeline::Pipeline::load(&config, seeds)?;
-            p.run(&run_dir.unwrap_or_else(|| pipeline_dir(&config)), &only)?;
+            let jobs = match jobs {
+                Some(0) => anyhow::bail!("--jobs must be at least 1"),
+                Some(n) => n,
+                None => p.default_jobs(),
+            };
+            p.run(&run_dir.unwrap_or_else(|| pipeline_dir(&config)), &only, jobs)?;
+        }
+        Command::PipelineStage { config, run_dir, seed, stage } => {
+            let p = pipeline::Pipeline::load(&config, Some(vec![seed]))?;
+            let s = p.stages().into_iter().find(|s| s.name == stage);
+            let s = s.ok_or_else(|| anyhow::anyhow!("no stage {stage}"))?;
+            p.run_stage(&run_dir, seed, &s)?;
         }
         Command::Report { config, run_dir } => {
             let p = pipeline::Pipeline::load(&config, None)?;

@@ -272,9 +272,16 @@ impl Pipeline {
         Ok(Config::parse(&self.base, &self.path.display().to_string(), &sets)?)
     }
 
-    /// Runs every stage of every seed that is not already done (or only the stages in `only`),
-    /// then writes the report.
-    pub fn run(&self, root: &Path, only: &[String]) -> Result<()> {
+    /// Stages at once by default: the cores over what one stage uses (its learner's threads and
+    /// its actor processes).
+    pub fn default_jobs(&self) -> usize {
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let per_stage = self.base_config.train.threads + self.settings.actors as usize;
+        (cores / per_stage.max(1)).max(1)
+    }
+
+    /// Checks `only` and creates `root` with a copy of the pipeline config.
+    fn prepare(&self, root: &Path, only: &[String]) -> Result<()> {
         let stages = self.stages();
         if let Some(name) = only.iter().find(|n| !stages.iter().any(|s| &s.name == *n)) {
             let names: Vec<&str> = stages.iter().map(|s| s.name.as_str()).collect();
@@ -283,6 +290,17 @@ impl Pipeline {
         std::fs::create_dir_all(root).with_context(|| format!("{}: cannot create", root.display()))?;
         let copy = std::fs::read(&self.path)?;
         write_atomic(&root.join("pipeline.toml"), &copy)?;
+        Ok(())
+    }
+
+    /// Runs every stage of every seed that is not already done (or only the stages in `only`),
+    /// `jobs` at once (1: in this process, one after another), then writes the report.
+    pub fn run(&self, root: &Path, only: &[String], jobs: usize) -> Result<()> {
+        self.prepare(root, only)?;
+        if jobs > 1 {
+            return crate::schedule::run(self, &self.path, root, only, jobs);
+        }
+        let stages = self.stages();
         crate::stop::flag()?;
         for &seed in &self.settings.seeds {
             for stage in stages.iter().filter(|s| only.is_empty() || only.contains(&s.name)) {
@@ -299,7 +317,7 @@ impl Pipeline {
         Ok(())
     }
 
-    fn run_stage(&self, root: &Path, seed: u64, stage: &Stage) -> Result<()> {
+    pub fn run_stage(&self, root: &Path, seed: u64, stage: &Stage) -> Result<()> {
         let dir = seed_dir(root, seed).join(&stage.name);
         for need in &stage.needs {
             let needed = seed_dir(root, seed).join(need);

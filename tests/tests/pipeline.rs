@@ -88,8 +88,80 @@ fn run_with_actors(config: &Path, dir: &Path, sets: &[String]) {
 }
 
 fn pipeline(config: &Path, dir: &Path) -> (bool, String) {
-    let out = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
+    pipeline_jobs(config, dir, "1")
+}
+
+/// `launcher pipeline CONFIG --run-dir DIR --jobs JOBS`: (success, stderr).
+fn pipeline_jobs(config: &Path, dir: &Path, jobs: &str) -> (bool, String) {
+    let out = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--jobs", jobs]);
     (out.status.success(), String::from_utf8(out.stderr).unwrap())
+}
+
+/// Every metric but time/*, per epoch.
+fn metrics_without_time(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
+            v
+        })
+        .collect()
+}
+
+/// Two stages at once give each stage the results it has one at a time; a stage that fails
+/// stops only the stages that need it, and the exit code and last line say so.
+#[test]
+fn two_jobs_give_the_same_stages_and_a_failure_stops_only_its_dependents() {
+    let root = scratch().with_extension("jobs");
+    std::fs::create_dir_all(&root).unwrap();
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, TINY_PIPELINE).unwrap();
+    let (one, two) = (root.join("one"), root.join("two"));
+    let (ok, stderr) = pipeline_jobs(&config, &one, "1");
+    assert!(ok, "{stderr}");
+    let (ok, stderr) = pipeline_jobs(&config, &two, "2");
+    assert!(ok, "{stderr}");
+    for (stage, _) in STAGES.iter().filter(|(s, _)| *s != "profile") {
+        let (a, b) = (one.join("seed5").join(stage), two.join("seed5").join(stage));
+        assert_eq!(metrics_without_time(&a), metrics_without_time(&b), "{stage}");
+        // Equal but for the config's input paths (under each pipeline's own directory).
+        let ckpt = |d: &Path| {
+            let mut c = common::checkpoint::Checkpoint::read(&d.join("checkpoint.ckpt")).unwrap();
+            c.meta.remove("config");
+            c
+        };
+        assert!(ckpt(&a) == ckpt(&b), "{stage}: checkpoints differ");
+    }
+    let csv = |d: &Path| std::fs::read_to_string(d.join("seed5/profile/profile.csv")).unwrap();
+    assert_eq!(csv(&one), csv(&two));
+    assert!(two.join("report.md").exists() && two.join("logs/seed5-diayn.log").exists());
+    assert!(stderr.contains("[seed 5 diayn] run directory: "), "{stderr}");
+
+    // The retrain stage cannot load its env model: it fails; what needs it is not run.
+    let broken = root.join("broken.toml");
+    let text = TINY_PIPELINE.replace(
+        "[pipeline.epochs]",
+        "[pipeline.set]\nretrain = [\"env.model_path=\\\"/nonexistent.xml\\\"\"]\n[pipeline.epochs]",
+    );
+    std::fs::write(&broken, text).unwrap();
+    let dir = root.join("broken");
+    let (ok, stderr) = pipeline_jobs(&broken, &dir, "2");
+    assert!(!ok);
+    assert_eq!(
+        stderr.lines().last().unwrap(),
+        format!(
+            "error: 1 stage(s) failed: seed 5 retrain (logs in {}); not run, as they need a failed stage: seed 5 finetune_retrain",
+            dir.join("logs").display()
+        )
+    );
+    for (stage, _) in STAGES.iter().filter(|(s, _)| !s.ends_with("retrain") && *s != "profile") {
+        let summary = json(&dir.join("seed5").join(stage).join("summary.json"));
+        assert_eq!(summary["status"], "finished", "{stage}");
+    }
+    assert!(!dir.join("seed5/finetune_retrain").exists());
+    std::fs::remove_dir_all(&root).unwrap();
 }
 
 #[test]
@@ -317,7 +389,16 @@ fn bad_pipeline_configs_fail_with_one_line() {
         ("curriculum", format!("error: seed 5 stage curriculum: needs stage diayn finished in {}", dir.join("seed5/diayn").display())),
         ("curricula", "error: --only curricula: no such stage; stages are diayn, distill, profile, retrain, curriculum, distilled, finetune_retrain, finetune_curriculum, herf_distilled, herf_random".into()),
     ] {
-        let out = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--only", only]);
+        let out = launcher(&[
+            "pipeline",
+            config.to_str().unwrap(),
+            "--run-dir",
+            dir.to_str().unwrap(),
+            "--only",
+            only,
+            "--jobs",
+            "1",
+        ]);
         assert_eq!(out.status.code(), Some(1));
         assert_eq!(String::from_utf8(out.stderr).unwrap().trim_end(), want);
     }
@@ -333,16 +414,17 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
     use std::time::{Duration, Instant};
     let root = scratch().with_extension("signal");
     std::fs::create_dir_all(&root).unwrap();
-    for actors in [0, 2] {
-        let config = root.join(format!("long{actors}.toml"));
+    // Inline and with actor processes, one stage at a time; and stages as child processes (--jobs 2).
+    for (actors, jobs) in [(0, "1"), (2, "1"), (0, "2")] {
+        let config = root.join(format!("long{actors}-{jobs}.toml"));
         let text = TINY_PIPELINE.replace("seeds = [5]", &format!("seeds = [5]\nactors = {actors}"));
         std::fs::write(&config, text.replace("[pipeline.epochs]", "[pipeline.epochs]\ndiayn = 400")).unwrap();
-        let dir = root.join(format!("p{actors}"));
+        let dir = root.join(format!("p{actors}-{jobs}"));
         let diayn = dir.join("seed5/diayn");
         // Starts the pipeline, waits for the DIAYN stage's epoch `after` + 1, stops it with `signal`.
         let stop_during_diayn = |signal: &str, after: usize| {
             let child = Command::new(integration_tests::binary("launcher"))
-                .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()])
+                .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--jobs", jobs])
                 .stdout(Stdio::null())
                 .stderr(Stdio::piped())
                 .spawn()
@@ -365,7 +447,7 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
 
         let (code, stderr) = stop_during_diayn("TERM", first);
         assert_eq!(code, Some(143), "{stderr}");
-        assert!(!stderr.contains("reused") && !stderr.contains("moved unfinished"), "{stderr}");
+        assert!(!stderr.contains("diayn: done, reused") && !stderr.contains("moved unfinished"), "{stderr}");
         assert!(stderr.contains(&format!("resuming {} at epoch {first} (", diayn.display())), "{stderr}");
         assert_eq!(json(&diayn.join("summary.json"))["status"], "interrupted");
         let epochs: Vec<u64> = std::fs::read_to_string(diayn.join("metrics.jsonl"))

@@ -1,0 +1,263 @@
+//! `launcher pipeline CONFIG --jobs N`: every seed's stages as one dependency graph, up to N
+//! stages at once, each a `launcher pipeline-stage` child process (the same code `--jobs 1` runs in
+//! process). Ready stages start longest-remaining-path first; a failed stage skips only the stages
+//! that need it; the rest finish, and the command then exits 1 naming what failed. A status block
+//! every `STATUS_EVERY` shows each running stage and an ETA from the measured seconds per epoch.
+//! Ctrl-C/SIGTERM stops every running stage (each keeps its checkpoint; the same command resumes).
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use serde_json::Value;
+
+use crate::pipeline::{Pipeline, Stage, seed_dir};
+
+const STATUS_EVERY: Duration = Duration::from_secs(10);
+
+/// One stage of one seed in the graph.
+struct Node {
+    seed: u64,
+    stage: Stage,
+    /// Indices of the nodes this one needs.
+    needs: Vec<usize>,
+    /// Estimated env steps (the profile stage: a nominal small cost).
+    cost: f64,
+    /// Its cost plus the longest chain of stages that need it.
+    priority: f64,
+    epochs: usize,
+    state: State,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum State {
+    Waiting,
+    Running,
+    Done,
+    Failed,
+    /// Needs a stage that failed.
+    Skipped,
+}
+
+impl Node {
+    fn label(&self) -> String {
+        format!("seed {} {}", self.seed, self.stage.name)
+    }
+}
+
+/// The graph of every seed's stages (of `only`, if given), with critical-path priorities.
+fn graph(p: &Pipeline, root: &Path, only: &[String]) -> Result<Vec<Node>> {
+    let stages: Vec<Stage> = p.stages().into_iter().filter(|s| only.is_empty() || only.contains(&s.name)).collect();
+    let mut nodes = Vec::new();
+    for &seed in &p.settings.seeds {
+        let first = nodes.len();
+        for stage in &stages {
+            let (cost, epochs) = match stage.kind {
+                "profile" => (1.0, 0),
+                _ => {
+                    let c = p.stage_config(root, seed, stage)?;
+                    (c.total_transitions() as f64, c.train.epochs)
+                }
+            };
+            let needs = stage
+                .needs
+                .iter()
+                .filter_map(|n| stages.iter().position(|s| &s.name == n).map(|i| first + i))
+                .collect();
+            nodes.push(Node { seed, stage: stage.clone(), needs, cost, priority: 0.0, epochs, state: State::Waiting });
+        }
+    }
+    // Stages come after the stages they need, so one backward pass settles the priorities.
+    for i in (0..nodes.len()).rev() {
+        let downstream = (i + 1..nodes.len())
+            .filter(|&j| nodes[j].needs.contains(&i))
+            .map(|j| nodes[j].priority)
+            .fold(0.0, f64::max);
+        nodes[i].priority = nodes[i].cost + downstream;
+    }
+    Ok(nodes)
+}
+
+/// Seconds per epoch of a stage directory so far, and the epochs it has done.
+fn measured(dir: &Path) -> Option<(f64, usize)> {
+    let text = std::fs::read_to_string(dir.join(learner::run::METRICS_FILE)).ok()?;
+    let last: Value = serde_json::from_str(text.lines().last()?).ok()?;
+    let epoch = last["epoch"].as_u64()? as usize;
+    Some((last["time/wall_s"].as_f64()? / epoch.max(1) as f64, epoch))
+}
+
+/// Seconds still needed: each unfinished stage's remaining epochs at its measured rate (a stage not
+/// started yet: the mean rate of its kind, else of all stages measured so far, per env step); the
+/// makespan on `jobs` slots is at least the longest chain and the total over the slots.
+fn eta(nodes: &[Node], root: &Path, jobs: usize) -> Option<f64> {
+    let rates: Vec<(usize, Option<(f64, usize)>)> =
+        nodes.iter().enumerate().map(|(i, n)| (i, measured(&seed_dir(root, n.seed).join(&n.stage.name)))).collect();
+    let per_step: Vec<f64> = rates
+        .iter()
+        .filter_map(|(i, r)| r.map(|(s, _)| s / (nodes[*i].cost / nodes[*i].epochs.max(1) as f64)))
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .collect();
+    if per_step.is_empty() {
+        return None;
+    }
+    let mean = per_step.iter().sum::<f64>() / per_step.len() as f64;
+    let left: Vec<f64> = rates
+        .iter()
+        .map(|(i, r)| {
+            let n = &nodes[*i];
+            match (n.state, r) {
+                (State::Done | State::Failed | State::Skipped, _) => 0.0,
+                (_, Some((s, done))) => s * n.epochs.saturating_sub(*done) as f64,
+                _ => mean * n.cost,
+            }
+        })
+        .collect();
+    let mut chain = vec![0.0f64; nodes.len()];
+    for i in (0..nodes.len()).rev() {
+        let down = (i + 1..nodes.len()).filter(|&j| nodes[j].needs.contains(&i)).map(|j| chain[j]).fold(0.0, f64::max);
+        chain[i] = left[i] + down;
+    }
+    let longest = chain.iter().copied().fold(0.0, f64::max);
+    Some(longest.max(left.iter().sum::<f64>() / jobs as f64))
+}
+
+fn spawn(config: &Path, root: &Path, node: &Node) -> Result<Child> {
+    let exe = std::env::current_exe().context("cannot locate the launcher binary")?;
+    let logs = root.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("{}: cannot create", logs.display()))?;
+    Command::new(exe)
+        .args(["pipeline-stage", &config.display().to_string(), "--run-dir", &root.display().to_string()])
+        .args(["--seed", &node.seed.to_string(), "--stage", &node.stage.name])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .context("cannot start a pipeline stage")
+}
+
+/// Copies a stage's stderr to `DIR/logs/seed<S>-<stage>.log`, and its lines other than per-epoch
+/// progress to our stderr, prefixed with the stage.
+fn relay(child: &mut Child, log: PathBuf, label: String) -> std::thread::JoinHandle<()> {
+    let err = child.stderr.take().expect("piped stderr");
+    std::thread::spawn(move || {
+        let mut file = std::fs::OpenOptions::new().create(true).append(true).open(log).ok();
+        for line in std::io::BufReader::new(err).lines().map_while(|l| l.ok()) {
+            if let Some(f) = &mut file {
+                let _ = writeln!(f, "{line}");
+            }
+            if !line.starts_with("epoch ") {
+                eprintln!("[{label}] {line}");
+            }
+        }
+    })
+}
+
+/// Runs the graph with up to `jobs` stages at once, then writes the report.
+pub fn run(p: &Pipeline, config: &Path, root: &Path, only: &[String], jobs: usize) -> Result<()> {
+    let stop = crate::stop::flag()?;
+    let mut nodes = graph(p, root, only)?;
+    let mut running: BTreeMap<usize, (Child, std::thread::JoinHandle<()>)> = BTreeMap::new();
+    let mut last_status = Instant::now();
+    let mut interrupted = None;
+    loop {
+        for (i, (child, _)) in running.iter_mut() {
+            if let Some(status) = child.try_wait()? {
+                nodes[*i].state = match status.success() {
+                    true => State::Done,
+                    false => State::Failed,
+                };
+                if let Some(code) = status.code().filter(|c| *c == 130 || *c == 143) {
+                    interrupted.get_or_insert(code - 128);
+                }
+            }
+        }
+        let ended: Vec<usize> = running.keys().copied().filter(|i| nodes[*i].state != State::Running).collect();
+        for i in ended {
+            let (_, relay) = running.remove(&i).expect("running");
+            let _ = relay.join();
+            if nodes[i].state == State::Failed {
+                skip_dependents(&mut nodes, i);
+            }
+        }
+        if let Some(signal) = crate::stop::requested().or(interrupted) {
+            for (child, _) in running.values() {
+                // SAFETY: kill(2) on our own child's pid.
+                unsafe {
+                    libc::kill(child.id() as i32, signal);
+                }
+            }
+            for (_, (mut child, relay)) in std::mem::take(&mut running) {
+                let _ = child.wait();
+                let _ = relay.join();
+            }
+            let what = "the pipeline".to_string();
+            let hint = "every stage kept its checkpoint; the same command resumes them".to_string();
+            return Err(crate::stop::Interrupted { what, hint, signal }.into());
+        }
+        let ready = |n: &Node, nodes: &[Node]| {
+            n.state == State::Waiting && n.needs.iter().all(|&j| nodes[j].state == State::Done)
+        };
+        while running.len() < jobs
+            && !stop.load(std::sync::atomic::Ordering::Relaxed)
+            && let Some(i) = (0..nodes.len())
+                .filter(|&i| ready(&nodes[i], &nodes))
+                .max_by(|&a, &b| nodes[a].priority.total_cmp(&nodes[b].priority).then(b.cmp(&a)))
+        {
+            let mut child = spawn(config, root, &nodes[i])?;
+            let log = root.join("logs").join(format!("seed{}-{}.log", nodes[i].seed, nodes[i].stage.name));
+            let relay = relay(&mut child, log, nodes[i].label());
+            nodes[i].state = State::Running;
+            running.insert(i, (child, relay));
+        }
+        if running.is_empty() {
+            break;
+        }
+        if last_status.elapsed() >= STATUS_EVERY {
+            last_status = Instant::now();
+            print_status(&nodes, root, jobs);
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let failed: Vec<String> = nodes.iter().filter(|n| n.state == State::Failed).map(Node::label).collect();
+    let skipped: Vec<String> = nodes.iter().filter(|n| n.state == State::Skipped).map(Node::label).collect();
+    let report = crate::report::write(root, p)?;
+    eprintln!("pipeline: report at {}", report.display());
+    if !failed.is_empty() {
+        bail!(
+            "{} stage(s) failed: {} (logs in {}); not run, as they need a failed stage: {}",
+            failed.len(),
+            failed.join(", "),
+            root.join("logs").display(),
+            if skipped.is_empty() { "none".into() } else { skipped.join(", ") }
+        );
+    }
+    Ok(())
+}
+
+fn skip_dependents(nodes: &mut [Node], failed: usize) {
+    for j in failed + 1..nodes.len() {
+        if nodes[j].state == State::Waiting
+            && nodes[j].needs.iter().any(|&k| k == failed || nodes[k].state == State::Skipped)
+        {
+            nodes[j].state = State::Skipped;
+        }
+    }
+}
+
+fn print_status(nodes: &[Node], root: &Path, jobs: usize) {
+    let done = nodes.iter().filter(|n| n.state == State::Done).count();
+    let eta = match eta(nodes, root, jobs) {
+        Some(s) => format!("ETA {}h{:02}m", (s / 3600.0) as u64, ((s % 3600.0) / 60.0) as u64),
+        None => "ETA unknown".into(),
+    };
+    eprintln!("pipeline: {done}/{} stages done, {eta}", nodes.len());
+    for n in nodes.iter().filter(|n| n.state == State::Running) {
+        match measured(&seed_dir(root, n.seed).join(&n.stage.name)) {
+            Some((s, epoch)) => eprintln!("  {}: epoch {epoch}/{}, {s:.2} s/epoch", n.label(), n.epochs),
+            None => eprintln!("  {}: starting", n.label()),
+        }
+    }
+}

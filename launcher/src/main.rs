@@ -9,6 +9,7 @@ mod env_replay;
 mod experiment;
 mod inspect;
 mod pipeline;
+mod plan;
 mod plot;
 mod progress;
 mod report;
@@ -67,6 +68,13 @@ enum Command {
         /// what one stage uses.
         #[arg(long)]
         jobs: Option<usize>,
+        /// Print each stage's estimated cost (from rates measured by a short calibration run in
+        /// DIR/plan-calibration), the critical path and the makespan, instead of running.
+        #[arg(long)]
+        plan: bool,
+        /// With --plan: the core counts to give the makespan for (default: this machine's).
+        #[arg(long, value_delimiter = ',')]
+        cores: Vec<usize>,
     },
     /// One stage of a pipeline (what `pipeline --jobs N` starts per stage).
     #[command(hide = true)]
@@ -273,8 +281,13 @@ fn run(command: Command) -> anyhow::Result<()> {
             let dir = run_dir.unwrap_or_else(|| learner::run::default_run_dir(&config));
             experiment::run(&cfg, &dir, (!inline).then_some(actors))?;
         }
-        Command::Pipeline { config, seeds, run_dir, only, jobs } => {
+        Command::Pipeline { config, seeds, run_dir, only, jobs, plan, cores } => {
             let p = pipeline::Pipeline::load(&config, seeds)?;
+            if plan {
+                let here = std::thread::available_parallelism().map_or(1, |n| n.get());
+                let cores = if cores.is_empty() { vec![here] } else { cores };
+                return plan::print(&p, &run_dir.unwrap_or_else(|| pipeline_dir(&config)), &cores);
+            }
             let jobs = match jobs {
                 Some(0) => anyhow::bail!("--jobs must be at least 1"),
                 Some(n) => n,

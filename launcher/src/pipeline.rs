@@ -272,6 +272,31 @@ impl Pipeline {
         Ok(Config::parse(&self.base, &self.path.display().to_string(), &sets)?)
     }
 
+    /// Epochs of a run stage (its kind's `[pipeline.epochs]`, else `train.epochs`).
+    pub fn stage_epochs(&self, stage: &Stage) -> usize {
+        self.settings.epochs.get(stage.kind).copied().unwrap_or(self.base_config.train.epochs)
+    }
+
+    /// This pipeline cut down to measure its rates (`--plan`): one seed; every stage 3 epochs
+    /// (the curriculum one more per switch, each after one epoch), validated only in the last, so
+    /// the epoch before it is a pure training epoch with updates; distillation starts its updates
+    /// after 10 samples per skill.
+    pub fn for_calibration(&self) -> Pipeline {
+        let mut settings = self.settings.clone();
+        settings.seeds.truncate(1);
+        let n = settings.curriculum_widths.len();
+        settings.switch_epochs = (1..=n).collect();
+        settings.epochs = KINDS.iter().filter(|k| **k != "profile").map(|k| (k.to_string(), 3)).collect();
+        settings.epochs.insert("curriculum".into(), n + 2);
+        for kind in KINDS.iter().filter(|k| **k != "profile") {
+            let sets = settings.set.entry(kind.to_string()).or_default();
+            sets.push("train.eval_every=1000".into());
+            sets.push("train.log_mcap=false".into());
+        }
+        settings.set.entry("distill".into()).or_default().push("distill.samples_per_skill=10".into());
+        Pipeline { path: self.path.clone(), base: self.base.clone(), base_config: self.base_config.clone(), settings }
+    }
+
     /// Stages at once by default: the cores over what one stage uses (its learner's threads and
     /// its actor processes).
     pub fn default_jobs(&self) -> usize {

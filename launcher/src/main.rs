@@ -14,6 +14,7 @@ mod plot;
 mod progress;
 mod report;
 mod schedule;
+mod slurm;
 mod stop;
 mod supervise;
 
@@ -75,6 +76,17 @@ enum Command {
         /// With --plan: the core counts to give the makespan for (default: this machine's).
         #[arg(long, value_delimiter = ',')]
         cores: Vec<usize>,
+        /// local: run the stages here; slurm: submit each stage as an sbatch job and return.
+        #[arg(long, value_enum, default_value = "local")]
+        executor: Executor,
+        /// With --executor slurm: the partition and account of the jobs.
+        #[arg(long)]
+        partition: Option<String>,
+        #[arg(long)]
+        account: Option<String>,
+        /// Print every stage's state (done, running, queued, interrupted, failed) and exit.
+        #[arg(long)]
+        status: bool,
     },
     /// One stage of a pipeline (what `pipeline --jobs N` starts per stage).
     #[command(hide = true)]
@@ -227,6 +239,12 @@ fn parse_env(name: &str) -> Result<EnvKind, String> {
     EnvKind::from_name(name).map_err(|e| e.to_string())
 }
 
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+enum Executor {
+    Local,
+    Slurm,
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum LayoutArg {
     V5,
@@ -281,8 +299,19 @@ fn run(command: Command) -> anyhow::Result<()> {
             let dir = run_dir.unwrap_or_else(|| learner::run::default_run_dir(&config));
             experiment::run(&cfg, &dir, (!inline).then_some(actors))?;
         }
-        Command::Pipeline { config, seeds, run_dir, only, jobs, plan, cores } => {
+        Command::Pipeline { config, seeds, run_dir, only, jobs, plan, cores, executor, partition, account, status } => {
             let p = pipeline::Pipeline::load(&config, seeds)?;
+            let root = run_dir.clone().unwrap_or_else(|| pipeline_dir(&config));
+            if status {
+                for (stage, state) in slurm::status(&p, &root)? {
+                    println!("{stage}: {state}");
+                }
+                return Ok(());
+            }
+            if executor == Executor::Slurm {
+                p.prepare(&root, &only)?;
+                return slurm::submit(&p, &config, &root, &only, &slurm::SlurmOptions { partition, account });
+            }
             if plan {
                 let here = std::thread::available_parallelism().map_or(1, |n| n.get());
                 let cores = if cores.is_empty() { vec![here] } else { cores };

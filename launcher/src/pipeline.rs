@@ -69,6 +69,9 @@ pub struct PipelineConfig {
     pub profile: learner::profile::ProfileSpec,
     /// Printed at the top of the report: what this budget can and cannot show.
     pub note: Option<String>,
+    /// `--executor slurm`: extra `sbatch` options for every stage's job, e.g. `["--mem=8G"]`.
+    #[serde(default)]
+    pub sbatch: Vec<String>,
 }
 
 fn default_curriculum_widths() -> Vec<usize> {
@@ -306,7 +309,7 @@ impl Pipeline {
     }
 
     /// Checks `only` and creates `root` with a copy of the pipeline config.
-    fn prepare(&self, root: &Path, only: &[String]) -> Result<()> {
+    pub fn prepare(&self, root: &Path, only: &[String]) -> Result<()> {
         let stages = self.stages();
         if let Some(name) = only.iter().find(|n| !stages.iter().any(|s| &s.name == *n)) {
             let names: Vec<&str> = stages.iter().map(|s| s.name.as_str()).collect();
@@ -365,20 +368,38 @@ impl Pipeline {
         crate::experiment::run(&config, &dir, actors).with_context(|| format!("seed {seed} stage {}", stage.name))
     }
 
-    /// Reward profiles of the original discriminator and every student (thesis Figure 12.2).
-    fn run_profile(&self, root: &Path, seed: u64, dir: &Path) -> Result<()> {
+    /// What the profile stage of `seed` reads.
+    fn profile_input(&self, root: &Path, seed: u64) -> Result<learner::profile::ProfileInput> {
         let seed_dir = seed_dir(root, seed);
         let config = self.stage_config(root, seed, &self.stages()[0])?;
         let mut discs = vec![("original".to_string(), seed_dir.join("diayn").join(CHECKPOINT_FILE))];
         for &w in &config.distill.widths {
             discs.push((format!("w{w}"), seed_dir.join("distill").join(learner::distill::student_file(w))));
         }
-        let input = learner::profile::ProfileInput {
+        Ok(learner::profile::ProfileInput {
             config,
             policy: seed_dir.join("diayn").join(CHECKPOINT_FILE),
             discriminators: discs,
             spec: self.settings.profile.clone(),
-        };
+        })
+    }
+
+    /// Whether a stage's directory holds its finished result (of any config: `run_stage` refuses
+    /// a finished stage of another config).
+    pub fn stage_done(&self, root: &Path, seed: u64, stage: &Stage) -> Result<bool> {
+        let dir = seed_dir(root, seed).join(&stage.name);
+        match stage.kind {
+            "profile" => learner::profile::finished(&dir, &self.profile_input(root, seed)?),
+            _ => {
+                let target = self.stage_config(root, seed, stage)?.total_transitions();
+                Ok(learner::run::ended(&dir, Some(target)) == Some(learner::run::Status::Finished))
+            }
+        }
+    }
+
+    /// Reward profiles of the original discriminator and every student (thesis Figure 12.2).
+    fn run_profile(&self, root: &Path, seed: u64, dir: &Path) -> Result<()> {
+        let input = self.profile_input(root, seed)?;
         if learner::profile::finished(dir, &input)? {
             eprintln!("pipeline: seed {seed} profile: done, reused");
             return Ok(());
@@ -424,9 +445,12 @@ fn finished(dir: &Path, config: &Config) -> Result<bool> {
     Ok(true)
 }
 
-/// Renames an unfinished stage directory to `<name>.incomplete-<unix time>`.
+/// Renames an unfinished stage directory to `<name>.incomplete-<unix time>`; one that holds
+/// nothing but Slurm job logs (written before the job's stage starts) stays.
 fn move_aside(dir: &Path) -> Result<()> {
-    if !dir.exists() {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
+    let slurm_log = |n: &str| n.starts_with("slurm-") && n.ends_with(".log");
+    if entries.filter_map(|e| e.ok()).all(|e| slurm_log(&e.file_name().to_string_lossy())) {
         return Ok(());
     }
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);

@@ -70,6 +70,36 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
     Ok(rates)
 }
 
+/// A stage's seconds from the rates of a calibration already in `root`/plan-calibration (none if
+/// `--plan` has not measured this pipeline file).
+pub fn estimate(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Option<f64> {
+    let text = std::fs::read_to_string(root.join("plan-calibration/calibration.json")).ok()?;
+    let c: Calibration = serde_json::from_str(&text).ok()?;
+    if c.pipeline != std::fs::read_to_string(&p.path).ok()? {
+        return None;
+    }
+    seconds(p, root, seed, stage, &c.rates).ok().map(|(s, _)| s)
+}
+
+/// A stage's seconds at `rates`, and the learner threads it uses.
+fn seconds(
+    p: &Pipeline,
+    root: &Path,
+    seed: u64,
+    stage: &Stage,
+    rates: &BTreeMap<String, Rate>,
+) -> Result<(f64, usize)> {
+    let rate = rates.get(&stage.name).with_context(|| format!("no rate for stage {}", stage.name))?;
+    Ok(match stage.kind {
+        "profile" => (rate.train_epoch_s, 1),
+        _ => {
+            let c = p.stage_config(root, seed, stage)?;
+            let evals = c.train.epochs.div_ceil(c.train.eval_every);
+            (c.train.epochs as f64 * rate.train_epoch_s + evals as f64 * rate.eval_s, c.train.threads)
+        }
+    })
+}
+
 /// One stage of one seed, planned.
 struct Planned {
     seed: u64,
@@ -122,15 +152,7 @@ pub fn print(p: &Pipeline, root: &Path, cores: &[usize]) -> Result<()> {
     for &seed in &p.settings.seeds {
         let first = jobs.len();
         for stage in &stages {
-            let rate = rates[&stage.name];
-            let (seconds, threads) = match stage.kind {
-                "profile" => (rate.train_epoch_s, 1),
-                _ => {
-                    let c = p.stage_config(root, seed, stage)?;
-                    let evals = c.train.epochs.div_ceil(c.train.eval_every);
-                    (c.train.epochs as f64 * rate.train_epoch_s + evals as f64 * rate.eval_s, c.train.threads)
-                }
-            };
+            let (seconds, threads) = seconds(p, root, seed, stage, &rates)?;
             let needs = stage
                 .needs
                 .iter()

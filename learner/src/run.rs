@@ -130,7 +130,11 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
     };
     // Not a run directory: files, but neither a config nor a lock (another claim may be writing
     // its config right now; the lock decides).
-    let ours = |n: &std::ffi::OsString| n == CONFIG_FILE || n == LOCK_FILE || n.to_string_lossy().starts_with('.');
+    // A Slurm job's log (`slurm-<id>.log`) is written there before the job's launcher starts.
+    let ours = |n: &std::ffi::OsString| {
+        let n = n.to_string_lossy();
+        n == CONFIG_FILE || n == LOCK_FILE || n.starts_with('.') || n.starts_with("slurm-") && n.ends_with(".log")
+    };
     let foreign = entries().iter().any(|n| !ours(n));
     if dir.exists() && foreign && !dir.join(CONFIG_FILE).exists() && !dir.join(LOCK_FILE).exists() {
         bail!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());

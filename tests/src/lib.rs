@@ -63,3 +63,46 @@ pub fn signal_group(pgid: u32, signal: &str) {
     let status = Command::new("kill").args([format!("-{signal}"), "--".into(), format!("-{pgid}")]).status().unwrap();
     assert!(status.success(), "kill -{signal} -- -{pgid}");
 }
+
+/// A pipeline at a tiny budget: every stage kind and mode (diayn, distill, profile, retrain, a
+/// 2-stage curriculum, distilled-only, finetune, herf) in seconds.
+pub const TINY_PIPELINE: &str = r#"
+mode = "diayn"
+seed = 0
+[env]
+kind = "half_cheetah"
+[sac]
+hidden = [32, 32]
+batch_size = 32
+min_replay = 64
+[diayn]
+num_skills = 25
+disc_hidden = [32]
+[distill]
+widths = [8, 16]
+samples_per_skill = 8
+[train]
+epochs = 4
+steps_per_epoch = 200
+eval_every = 2
+eval_max_steps = 40
+checkpoint_every = 2
+[pipeline]
+seeds = [5]
+switch_epochs = [2]
+curriculum_widths = [8]
+finetune_agents = ["retrain", "curriculum"]
+herf_agents = ["distilled", "random"]
+note = """
+A tiny budget: the machinery, not the thesis's numbers.
+Second line."""
+[pipeline.epochs]
+distill = 3
+finetune = 2
+herf = 2
+[pipeline.profile]
+random_states = 10
+high_per_skill = 2
+pairs = 20
+points = 5
+"#;

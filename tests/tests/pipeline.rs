@@ -7,46 +7,7 @@ use std::path::{Path, PathBuf};
 use integration_tests::launcher;
 use serde_json::Value;
 
-const TINY_PIPELINE: &str = r#"
-mode = "diayn"
-seed = 0
-[env]
-kind = "half_cheetah"
-[sac]
-hidden = [32, 32]
-batch_size = 32
-min_replay = 64
-[diayn]
-num_skills = 25
-disc_hidden = [32]
-[distill]
-widths = [8, 16]
-samples_per_skill = 8
-[train]
-epochs = 4
-steps_per_epoch = 200
-eval_every = 2
-eval_max_steps = 40
-checkpoint_every = 2
-[pipeline]
-seeds = [5]
-switch_epochs = [2]
-curriculum_widths = [8]
-finetune_agents = ["retrain", "curriculum"]
-herf_agents = ["distilled", "random"]
-note = """
-A tiny budget: the machinery, not the thesis's numbers.
-Second line."""
-[pipeline.epochs]
-distill = 3
-finetune = 2
-herf = 2
-[pipeline.profile]
-random_states = 10
-high_per_skill = 2
-pairs = 20
-points = 5
-"#;
+use integration_tests::TINY_PIPELINE;
 
 const STAGES: [(&str, u64); 10] = [
     ("diayn", 800),

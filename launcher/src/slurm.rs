@@ -1,0 +1,242 @@
+//! `launcher pipeline CONFIG --executor slurm`: every unfinished stage of every seed as one
+//! `sbatch` job running `launcher pipeline-stage`, chained with `--dependency=afterok:<ids>` (and
+//! `--kill-on-invalid-dep=yes`, so what needs a failed stage is cancelled, not left pending),
+//! `--cpus-per-task` = the stage's learner threads + actor processes, `--time` from the rates of
+//! `--plan`'s calibration when there is one, extra options from `[pipeline] sbatch`; each stage's
+//! log is `seed<S>/<stage>/slurm-<job>.log`; a last job (after all, whatever their outcome) writes
+//! the report. The run directory must be on a filesystem every node shares. Job ids are kept in
+//! `DIR/slurm/jobs.json`: rerunning submits only stages neither finished nor still queued (an
+//! unfinished stage resumes from its checkpoint). `--status` shows every stage from the files and
+//! `squeue` / `scontrol` (no accounting storage needed).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{Context, Result, bail};
+
+use crate::pipeline::{Pipeline, Stage, seed_dir};
+
+/// Where and as whom jobs run.
+#[derive(Default)]
+pub struct SlurmOptions {
+    pub partition: Option<String>,
+    pub account: Option<String>,
+}
+
+const JOBS_FILE: &str = "slurm/jobs.json";
+
+fn key(seed: u64, stage: &Stage) -> String {
+    format!("seed{seed}/{}", stage.name)
+}
+
+fn load_jobs(root: &Path) -> BTreeMap<String, u64> {
+    std::fs::read_to_string(root.join(JOBS_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
+}
+
+fn save_jobs(root: &Path, jobs: &BTreeMap<String, u64>) -> Result<()> {
+    std::fs::create_dir_all(root.join("slurm"))?;
+    common::checkpoint::write_atomic(&root.join(JOBS_FILE), serde_json::to_string_pretty(jobs)?.as_bytes())?;
+    Ok(())
+}
+
+/// Runs a Slurm command; its stdout, or an error with its stderr.
+fn slurm(program: &str, args: &[String]) -> Result<String> {
+    let out = Command::new(program).args(args).output().with_context(|| {
+        format!("cannot run {program} (is Slurm installed? scripts/slurm-local.sh start sets up one node)")
+    })?;
+    if !out.status.success() {
+        bail!("{program} failed: {}", String::from_utf8_lossy(&out.stderr).trim());
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// Job id → state (PENDING, RUNNING, ...) of the given jobs Slurm still has in its queue.
+fn queued(ids: &[u64]) -> Result<BTreeMap<u64, String>> {
+    if ids.is_empty() {
+        return Ok(BTreeMap::new());
+    }
+    let list: Vec<String> = ids.iter().map(u64::to_string).collect();
+    // squeue exits non-zero when none of the ids is known any more.
+    let out = Command::new("squeue")
+        .args(["-h", "-o", "%i %T", "-j", &list.join(",")])
+        .output()
+        .context("cannot run squeue (is Slurm installed?)")?;
+    Ok(String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter_map(|l| {
+            let (id, state) = l.split_once(' ')?;
+            Some((id.parse().ok()?, state.to_string()))
+        })
+        .collect())
+}
+
+/// A finished job's state from `scontrol` (kept for `MinJobAge` after it ends), if it knows it.
+fn ended_state(id: u64) -> Option<String> {
+    let out = Command::new("scontrol").args(["show", "job", &id.to_string()]).output().ok()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    text.split_whitespace().find_map(|w| w.strip_prefix("JobState=")).map(str::to_string)
+}
+
+fn active(state: &str) -> bool {
+    matches!(state, "PENDING" | "RUNNING" | "CONFIGURING" | "COMPLETING" | "SUSPENDED" | "REQUEUED" | "RESIZING")
+}
+
+/// A single-quoted shell word.
+fn quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
+}
+
+/// Minutes a stage may run: 1.5 × its estimate from the calibration's rates + 10, if measured.
+fn time_limit(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Option<u64> {
+    let seconds = crate::plan::estimate(p, root, seed, stage)?;
+    Some((seconds * 1.5 / 60.0).ceil() as u64 + 10)
+}
+
+/// Submits every stage that is neither finished nor queued, then the report job.
+pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &SlurmOptions) -> Result<()> {
+    std::fs::create_dir_all(root).with_context(|| format!("{}: cannot create", root.display()))?;
+    let root = &root.canonicalize()?;
+    let config = &config.canonicalize().with_context(|| format!("{}", config.display()))?;
+    let exe = std::env::current_exe().context("cannot locate the launcher binary")?;
+    let mut jobs = load_jobs(root);
+    let known: Vec<u64> = jobs.values().copied().collect();
+    let queue = queued(&known)?;
+    let stages: Vec<Stage> = p.stages().into_iter().filter(|s| only.is_empty() || only.contains(&s.name)).collect();
+    let (mut submitted, mut done, mut waiting) = (Vec::new(), 0, 0);
+    // Jobs of this pipeline that are (or will be) running: what a later stage waits for.
+    let mut pending: BTreeMap<String, u64> = BTreeMap::new();
+    for &seed in &p.settings.seeds {
+        for stage in &stages {
+            let k = key(seed, stage);
+            if p.stage_done(root, seed, stage)? {
+                done += 1;
+                continue;
+            }
+            if let Some(&id) = jobs.get(&k)
+                && queue.get(&id).is_some_and(|s| active(s))
+            {
+                pending.insert(k, id);
+                waiting += 1;
+                continue;
+            }
+            let dir = seed_dir(root, seed).join(&stage.name);
+            std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+            let deps: Vec<String> = stage
+                .needs
+                .iter()
+                .filter_map(|n| pending.get(&format!("seed{seed}/{n}")))
+                .map(u64::to_string)
+                .collect();
+            let cpus = match stage.kind {
+                "profile" => 1,
+                _ => p.stage_config(root, seed, stage)?.train.threads + p.settings.actors as usize,
+            };
+            let mut args = vec![
+                "--parsable".to_string(),
+                format!("--job-name=clad-s{seed}-{}", stage.name),
+                format!("--output={}", dir.join("slurm-%j.log").display()),
+                format!("--cpus-per-task={cpus}"),
+                format!("--chdir={}", std::env::current_dir()?.display()),
+                "--kill-on-invalid-dep=yes".to_string(),
+            ];
+            args.extend(opts.partition.iter().map(|v| format!("--partition={v}")));
+            args.extend(opts.account.iter().map(|v| format!("--account={v}")));
+            args.extend(time_limit(p, root, seed, stage).map(|m| format!("--time={m}")));
+            if !deps.is_empty() {
+                args.push(format!("--dependency=afterok:{}", deps.join(":")));
+            }
+            args.extend(p.settings.sbatch.iter().cloned());
+            let command = [
+                quote(&exe.display().to_string()),
+                "pipeline-stage".into(),
+                quote(&config.display().to_string()),
+                "--run-dir".into(),
+                quote(&root.display().to_string()),
+                "--seed".into(),
+                seed.to_string(),
+                "--stage".into(),
+                quote(&stage.name),
+            ]
+            .join(" ");
+            args.push(format!("--wrap={command}"));
+            let out = slurm("sbatch", &args)?;
+            let id: u64 = out
+                .trim()
+                .split(';')
+                .next()
+                .and_then(|i| i.parse().ok())
+                .with_context(|| format!("sbatch printed {out:?}, not a job id"))?;
+            jobs.insert(k.clone(), id);
+            save_jobs(root, &jobs)?;
+            pending.insert(k.clone(), id);
+            submitted.push(format!("{k} ({id})"));
+        }
+    }
+    if !pending.is_empty() {
+        let ids: Vec<String> = pending.values().map(u64::to_string).collect();
+        let report = [
+            quote(&exe.display().to_string()),
+            "report".into(),
+            quote(&config.display().to_string()),
+            "--run-dir".into(),
+            quote(&root.display().to_string()),
+        ]
+        .join(" ");
+        let mut args = vec![
+            "--parsable".to_string(),
+            "--job-name=clad-report".into(),
+            format!("--output={}", root.join("slurm/report-%j.log").display()),
+            format!("--dependency=afterany:{}", ids.join(":")),
+            format!("--chdir={}", std::env::current_dir()?.display()),
+        ];
+        args.extend(opts.partition.iter().map(|v| format!("--partition={v}")));
+        args.extend(opts.account.iter().map(|v| format!("--account={v}")));
+        args.push(format!("--wrap={report}"));
+        let id = slurm("sbatch", &args)?;
+        jobs.insert("report".into(), id.trim().split(';').next().unwrap_or("").parse().unwrap_or(0));
+        save_jobs(root, &jobs)?;
+    }
+    eprintln!(
+        "pipeline: submitted {} job(s){}; {done} stage(s) already done, {waiting} still queued; \
+         `launcher pipeline {} --status --run-dir {}` shows progress",
+        submitted.len(),
+        if submitted.is_empty() { String::new() } else { format!(": {}", submitted.join(", ")) },
+        config.display(),
+        root.display()
+    );
+    Ok(())
+}
+
+/// One line per stage: done, running, queued, interrupted, failed or not submitted.
+pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
+    let jobs = load_jobs(root);
+    let queue = queued(&jobs.values().copied().collect::<Vec<_>>())?;
+    let mut rows = Vec::new();
+    for &seed in &p.settings.seeds {
+        for stage in p.stages() {
+            let k = key(seed, &stage);
+            let dir: PathBuf = seed_dir(root, seed).join(&stage.name);
+            let job = jobs.get(&k).copied();
+            let from_files = match p.stage_done(root, seed, &stage)? {
+                true => Some("done".to_string()),
+                false => learner::run::ended(&dir, None).map(|s| format!("{s:?}").to_lowercase()),
+            };
+            let state = match (job.and_then(|id| queue.get(&id)), from_files) {
+                (Some(s), _) if s == "RUNNING" => "running".to_string(),
+                (Some(s), _) if active(s) => format!("queued ({})", s.to_lowercase()),
+                (_, Some(f)) => f,
+                (Some(s), None) => s.to_lowercase(),
+                (None, None) => match job.and_then(ended_state) {
+                    Some(s) if s == "COMPLETED" => "ended without a result (see its log)".into(),
+                    Some(s) => format!("failed ({})", s.to_lowercase()),
+                    None if job.is_some() => "ended (see its log)".into(),
+                    None => "not submitted".into(),
+                },
+            };
+            let job = job.map_or(String::new(), |id| format!(" [job {id}]"));
+            rows.push((k, format!("{state}{job}")));
+        }
+    }
+    Ok(rows)
+}

@@ -1,0 +1,92 @@
+//! `launcher pipeline --executor slurm` against a real one-node Slurm cluster started by the
+//! project's own script (scripts/slurm-local.sh; needs root, as CI runs): the jobs produce the
+//! same stages — the same metrics, inline stages being deterministic — as a local `--jobs 1` run,
+//! `--status` follows them, and rerunning submits nothing once everything is done.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use integration_tests::{TINY_PIPELINE, launcher, repo_root};
+use serde_json::Value;
+
+fn slurm_local(action: &str) {
+    let out = Command::new("bash").arg(repo_root().join("scripts/slurm-local.sh")).arg(action).output().unwrap();
+    assert!(
+        out.status.success(),
+        "Slurm did not {action} (scripts/slurm-local.sh {action}): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn metrics(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
+            v
+        })
+        .collect()
+}
+
+fn status(config: &Path, dir: &Path) -> Vec<String> {
+    let out = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--status"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).lines().map(str::to_string).collect()
+}
+
+#[test]
+fn a_pipeline_on_slurm_matches_a_local_run() {
+    slurm_local("start");
+    let root = std::env::temp_dir().join(format!("slurm-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, TINY_PIPELINE).unwrap();
+    let (cluster, local) = (root.join("cluster"), root.join("local"));
+    let args = |dir: &Path, extra: &[&str]| {
+        let mut a =
+            vec!["pipeline".to_string(), config.display().to_string(), "--run-dir".into(), dir.display().to_string()];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |a: Vec<String>| {
+        let refs: Vec<&str> = a.iter().map(String::as_str).collect();
+        let out = launcher(&refs);
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{stderr}");
+        stderr
+    };
+    let stderr = run(args(&cluster, &["--executor", "slurm"]));
+    assert!(stderr.contains("pipeline: submitted 10 job(s): seed5/diayn ("), "{stderr}");
+    let start = Instant::now();
+    loop {
+        let rows = status(&config, &cluster);
+        assert_eq!(rows.len(), 10, "{rows:?}");
+        if rows.iter().all(|r| r.contains(": done [job ")) && cluster.join("report.md").exists() {
+            break;
+        }
+        let failed: Vec<&String> = rows.iter().filter(|r| r.contains("failed") || r.contains("ended")).collect();
+        assert!(failed.is_empty(), "{failed:?}");
+        assert!(start.elapsed() < Duration::from_secs(600), "not done in 10 min: {rows:?}");
+        std::thread::sleep(Duration::from_secs(2));
+    }
+    // Every stage's log is in its directory; nothing is left to submit.
+    assert!(std::fs::read_dir(cluster.join("seed5/diayn")).unwrap().any(|e| {
+        let n = e.unwrap().file_name().to_string_lossy().into_owned();
+        n.starts_with("slurm-") && n.ends_with(".log")
+    }));
+    let stderr = run(args(&cluster, &["--executor", "slurm"]));
+    assert!(stderr.contains("pipeline: submitted 0 job(s); 10 stage(s) already done, 0 still queued"), "{stderr}");
+
+    run(args(&local, &["--jobs", "1"]));
+    for stage in ["diayn", "distill", "retrain", "curriculum", "distilled", "finetune_retrain", "herf_random"] {
+        let (a, b) = (cluster.join("seed5").join(stage), local.join("seed5").join(stage));
+        assert_eq!(metrics(&a), metrics(&b), "{stage}");
+    }
+    let csv = |d: &Path| std::fs::read_to_string(d.join("seed5/profile/profile.csv")).unwrap();
+    assert_eq!(csv(&cluster), csv(&local));
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -22,8 +22,9 @@ const STAGES: [(&str, u64); 10] = [
     ("profile", 0),
 ];
 
-fn scratch() -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pipeline-test-{}", std::process::id()));
+/// A fresh scratch directory of its own per test (tests run in parallel).
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pipeline-test-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -75,8 +76,7 @@ fn metrics_without_time(dir: &Path) -> Vec<Value> {
 /// stops only the stages that need it, and the exit code and last line say so.
 #[test]
 fn two_jobs_give_the_same_stages_and_a_failure_stops_only_its_dependents() {
-    let root = scratch().with_extension("jobs");
-    std::fs::create_dir_all(&root).unwrap();
+    let root = scratch("jobs");
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY_PIPELINE).unwrap();
     let (one, two) = (root.join("one"), root.join("two"));
@@ -127,7 +127,7 @@ fn two_jobs_give_the_same_stages_and_a_failure_stops_only_its_dependents() {
 
 #[test]
 fn pipeline_runs_every_stage_resumes_and_reports() {
-    let root = scratch();
+    let root = scratch("main");
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY_PIPELINE).unwrap();
     let dir = root.join("p");
@@ -279,8 +279,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
 
 #[test]
 fn ant_pipeline_has_every_stage_but_herf() {
-    let root = scratch().with_extension("ant");
-    std::fs::create_dir_all(&root).unwrap();
+    let root = scratch("ant");
     let config = root.join("ant.toml");
     let text = TINY_PIPELINE
         .replace("kind = \"half_cheetah\"", "kind = \"ant\"")
@@ -315,8 +314,7 @@ fn ant_pipeline_has_every_stage_but_herf() {
 
 #[test]
 fn bad_pipeline_configs_fail_with_one_line() {
-    let root = scratch().with_extension("bad");
-    std::fs::create_dir_all(&root).unwrap();
+    let root = scratch("bad");
     let cases = [
         (
             TINY_PIPELINE.replace("switch_epochs = [2]", "switch_epochs = [2, 3]"),
@@ -373,8 +371,7 @@ fn bad_pipeline_configs_fail_with_one_line() {
 fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
     use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
-    let root = scratch().with_extension("signal");
-    std::fs::create_dir_all(&root).unwrap();
+    let root = scratch("signal");
     // Inline and with actor processes, one stage at a time; and stages as child processes (--jobs 2).
     for (actors, jobs) in [(0, "1"), (2, "1"), (0, "2")] {
         let config = root.join(format!("long{actors}-{jobs}.toml"));

@@ -128,7 +128,9 @@ fn spawn(config: &Path, root: &Path, node: &Node) -> Result<Child> {
     let exe = std::env::current_exe().context("cannot locate the launcher binary")?;
     let logs = root.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("{}: cannot create", logs.display()))?;
-    Command::new(exe)
+    // A stage gets SIGTERM if the scheduler dies (even by SIGKILL): it checkpoints and stops,
+    // and the same command resumes it, instead of it running on, holding its directory's lock.
+    crate::supervise::die_with_launcher(&mut Command::new(exe))
         .args(["pipeline-stage", &config.display().to_string(), "--run-dir", &root.display().to_string()])
         .args(["--seed", &node.seed.to_string(), "--stage", &node.stage.name])
         .stdin(Stdio::null())

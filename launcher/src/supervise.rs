@@ -44,7 +44,7 @@ fn process_state(pid: u32) -> Option<char> {
 
 /// `cmd`'s process gets SIGTERM when the launcher dies: the learner then finishes cleanly (final
 /// checkpoint, summary marked interrupted) and actors release their shared memory.
-fn die_with_launcher(cmd: &mut Command) -> &mut Command {
+pub fn die_with_launcher(cmd: &mut Command) -> &mut Command {
     use std::os::unix::process::CommandExt;
     // SAFETY: prctl(2) in the child before exec; it only sets the child's own death signal.
     unsafe {

@@ -414,6 +414,19 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
             .map(|l| serde_json::from_str::<Value>(l).unwrap()["epoch"].as_u64().unwrap())
             .collect();
         assert!(epochs.len() > first && epochs.iter().copied().eq(1..=epochs.len() as u64), "{epochs:?}");
+        if jobs == "2" {
+            // SIGKILL of the scheduler: its stages get SIGTERM (parent-death signal), checkpoint and
+            // stop, releasing their directories; nothing runs on.
+            let (code, _) = stop_during_diayn("KILL", epochs.len());
+            assert_eq!(code, None, "killed");
+            let needle = dir.to_str().unwrap().to_string();
+            let start = Instant::now();
+            while !integration_tests::processes_with(&needle).is_empty() {
+                assert!(start.elapsed() < Duration::from_secs(10), "{:?}", integration_tests::processes_with(&needle));
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            assert_eq!(json(&diayn.join("summary.json"))["status"], "interrupted");
+        }
     }
     std::fs::remove_dir_all(&root).unwrap();
 }

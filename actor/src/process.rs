@@ -22,7 +22,7 @@ pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, generation: u32, in
     let ports = ActorPorts::open(namespace, actor_id)?;
     eprintln!("actor {actor_id} incarnation {incarnation} pid {}", std::process::id());
     let (generation, incarnation) = (generation as u64, incarnation as u64);
-    let seed = config.seed ^ ((actor_id as u64) << 20) ^ (incarnation << 40) ^ (generation << 52) ^ 0xac70;
+    let seed = common::seeds::actor_process(config.seed, actor_id, incarnation, generation);
     let mut actor = ActorLoop::new(&config, actor_id, seed).map_err(|e| e.to_string())?;
     actor.set_episode_base((generation << 48) | (incarnation << 32));
     if incarnation > 0 || generation > 0 {

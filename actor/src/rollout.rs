@@ -6,11 +6,6 @@ use common::env::{Env, EnvError};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Something that picks an action for an observation.
-pub trait Policy {
-    fn act(&mut self, obs: &[f64], action: &mut [f64]);
-}
-
 /// Uniform actions in [-1, 1]^n, the actuators' range for both envs.
 pub struct RandomPolicy {
     rng: ChaCha8Rng,
@@ -22,7 +17,7 @@ impl RandomPolicy {
     }
 }
 
-impl Policy for RandomPolicy {
+impl RandomPolicy {
     fn act(&mut self, _obs: &[f64], action: &mut [f64]) {
         for a in action {
             *a = self.rng.random_range(-1.0..=1.0);
@@ -51,7 +46,7 @@ impl RolloutStats {
 }
 
 /// Runs `episodes` episodes, each until termination or the time limit.
-pub fn run_episodes(env: &mut Env, policy: &mut dyn Policy, episodes: usize) -> Result<RolloutStats, EnvError> {
+pub fn run_episodes(env: &mut Env, policy: &mut RandomPolicy, episodes: usize) -> Result<RolloutStats, EnvError> {
     let mut obs = vec![0.0; env.obs_dim()];
     let mut action = vec![0.0; env.act_dim()];
     let mut stats = RolloutStats { episodes: Vec::with_capacity(episodes), env_steps: 0, wall_s: 0.0 };

@@ -11,7 +11,7 @@ use common::nn::Cache;
 use common::policy::PolicyShape;
 use common::tasks::Task;
 use common::wire::Transition;
-use rand::{RngExt, SeedableRng};
+use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
 struct Slot {
@@ -42,11 +42,6 @@ pub struct ActorState {
     pub random_left: usize,
 }
 
-/// Reset-noise seed of env `i` of an actor loop seeded with `seed`.
-pub fn env_seed(seed: u64, i: usize) -> u64 {
-    seed.wrapping_mul(1_000_003).wrapping_add(i as u64)
-}
-
 pub struct ActorLoop {
     actor_id: u32,
     policy: PolicyShape,
@@ -75,7 +70,7 @@ impl ActorLoop {
         let mut slots = Vec::with_capacity(envs);
         for i in 0..envs {
             let mut env = Env::new(&config.env)?;
-            env.seed(env_seed(seed, i));
+            env.seed(common::seeds::env_reset(seed, i));
             slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, task: Task::Env, episode_id: 0 });
         }
         let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());
@@ -92,8 +87,7 @@ impl ActorLoop {
                 .collect(),
             _ => vec![task; skills.len()],
         };
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(7);
+        let rng = common::seeds::stream_rng(seed, common::seeds::ACTOR_LOOP_STREAM);
         let mut actor = ActorLoop {
             actor_id,
             policy,
@@ -254,6 +248,7 @@ impl ActorLoop {
 mod tests {
     use super::*;
     use common::config::Config;
+    use rand::SeedableRng;
 
     fn config(envs: usize) -> Config {
         let text = format!(

@@ -192,10 +192,6 @@ impl Env {
         })
     }
 
-    pub fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
-
     pub fn obs_dim(&self) -> usize {
         obs_dim(&self.spec)
     }

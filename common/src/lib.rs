@@ -1,14 +1,17 @@
-//! What every process of the system shares: the MuJoCo environments and the task rewards.
+//! What every process of the system shares: the MuJoCo environments and task rewards, the nets and
+//! the policy, configs, checkpoints, the wire types and their transport, and the MCAP log.
 
 pub mod checkpoint;
 pub mod config;
 pub mod env;
 pub mod gmm;
+#[cfg(any(test, feature = "gradcheck"))]
 pub mod gradcheck;
 pub mod mcap_log;
 pub mod mujoco_log;
 pub mod nn;
 pub mod policy;
+pub mod seeds;
 pub mod tasks;
 pub mod transport;
 pub mod wire;

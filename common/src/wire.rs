@@ -63,7 +63,7 @@ impl Default for Transition {
     }
 }
 
-/// Most actor processes one run can have (sizes the services and `Credit`).
+/// Most actor processes one run can have (sizes the services).
 pub const MAX_ACTORS: usize = 16;
 
 /// User header of a weights sample.
@@ -73,22 +73,6 @@ pub const MAX_ACTORS: usize = 16;
 pub struct WeightsHeader {
     /// Learner updates done when these weights were taken: the policy version.
     pub version: u64,
-}
-
-/// The learner's rate limit: actor `a` may have sent `allowed[a]` transitions in total.
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("clad::Credit")]
-pub struct Credit {
-    pub allowed: [u64; MAX_ACTORS],
-    /// Non-zero: the run is over, actors exit.
-    pub stop: u64,
-}
-
-impl Default for Credit {
-    fn default() -> Self {
-        Credit { allowed: [0; MAX_ACTORS], stop: 0 }
-    }
 }
 
 /// Service names of one run.

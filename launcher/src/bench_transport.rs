@@ -123,7 +123,7 @@ pub fn bench_actor(config: &Config, envs: usize, steps: usize) -> Result<(f64, f
     let mut raw = (0..envs).map(|_| Env::new(&config.env)).collect::<Result<Vec<_>, _>>()?;
     let mut obs = vec![0.0; raw[0].obs_dim()];
     for (i, env) in raw.iter_mut().enumerate() {
-        env.seed(actor::worker::env_seed(seed, i));
+        env.seed(common::seeds::env_reset(seed, i));
         env.reset(&mut obs);
     }
     let t = Instant::now();

@@ -1,5 +1,6 @@
 //! `launcher`: the user's single entry point. Parses flags and dispatches; the work lives in the
-//! `common` and `actor` libraries.
+//! `common`, `actor` and `learner` libraries and this crate's modules (pipeline, scheduling, Slurm,
+//! reports, inspection, benchmarks).
 
 mod bench_env;
 mod bench_learning;

@@ -4,7 +4,6 @@
 use common::config::{Config, Mode};
 use common::env::{act_dim, obs_dim};
 use common::wire::Transition;
-use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::curriculum::Curriculum;
@@ -13,21 +12,7 @@ use crate::distill::Distillation;
 use crate::replay::{Batch, ReplayBuffer};
 use crate::sac::{Sac, SacLosses, SacNets, SacOptimizers};
 
-/// Separate random streams, all derived from the config's seed.
-pub mod streams {
-    pub const INIT: u64 = 1;
-    pub const REPLAY: u64 = 2;
-    pub const POLICY_UPDATE: u64 = 3;
-    pub const ACTOR: u64 = 4;
-    pub const ENV: u64 = 5;
-    pub const EVAL: u64 = 6;
-}
-
-pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(stream);
-    rng
-}
+pub use common::seeds::{stream_rng, streams};
 
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct UpdateStats {
@@ -132,8 +117,8 @@ impl Learner {
     ) -> Self {
         let (o, a) = (obs_dim(&config.env), act_dim(config.env.kind));
         // Streams continue where a resumed run left off: reseed with the update count.
-        let replay_rng = stream_rng(config.seed ^ counters.updates, streams::REPLAY);
-        let mut sac = Sac::new(&config.sac, nets, opt, config.seed ^ counters.updates ^ (streams::POLICY_UPDATE << 32));
+        let replay_rng = common::seeds::replay(config.seed, counters.updates);
+        let mut sac = Sac::new(&config.sac, nets, opt, common::seeds::sac_update(config.seed, counters.updates));
         sac.updates = counters.updates;
         let pool = (config.train.threads > 1)
             .then(|| rayon::ThreadPoolBuilder::new().num_threads(config.train.threads).build().expect("thread pool"));

@@ -67,7 +67,7 @@ pub fn evaluate(
     let mut obs = vec![0.0f64; n * o];
     for i in 0..n {
         let mut env = Env::new(&config.env)?;
-        env.seed(seed.wrapping_mul(7919).wrapping_add(i as u64));
+        env.seed(common::seeds::eval_env(seed, i));
         env.reset(&mut obs[i * o..][..o]);
         envs.push(env);
     }

@@ -108,7 +108,7 @@ pub fn compute(input: &ProfileInput) -> Result<Profile> {
         .collect::<Result<_>>()?;
     let agent = crate::checkpoint::load_agent(&input.policy, config)?;
     let o = common::env::obs_dim(&config.env);
-    let seed = config.seed ^ 0x9E0F_11E5;
+    let seed = common::seeds::profile(config.seed);
     let mut starts = Vec::with_capacity(spec.random_states * o);
     let mut obs = vec![0.0f64; o];
     let mut env = Env::new(&config.env)?;

@@ -28,7 +28,7 @@ use common::tasks::Task;
 use common::wire::Transition;
 use serde_json::{Map, Value, json};
 
-use crate::agent::{Learner, Objective, UpdateStats, streams};
+use crate::agent::{Learner, Objective, UpdateStats};
 use crate::diayn::Discriminator;
 use crate::eval::{EvalResult, EvalSpec, evaluate};
 
@@ -655,7 +655,7 @@ impl RunLoop {
         std::mem::take(&mut self.state.epoch).write(&mut m, config.mode, &widths);
         let last = epoch == config.train.epochs;
         if last || epoch.is_multiple_of(config.train.eval_every) {
-            let seed = config.seed ^ (streams::EVAL << 40) ^ epoch as u64;
+            let seed = common::seeds::validation(config.seed, epoch as u64);
             m.extend(validate(learner, &self.skills, seed)?);
             self.state.final_eval = m.get("eval/return").and_then(Value::as_f64);
         }
@@ -776,7 +776,7 @@ pub fn run_inline(
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<Summary> {
     let (mut run, resumed) = RunLoop::open(config, dir)?;
-    let mut actor = ActorLoop::new(config, 0, config.seed ^ (streams::ACTOR << 40))?;
+    let mut actor = ActorLoop::new(config, 0, common::seeds::inline_actor(config.seed))?;
     if let Some(state) = &resumed.actor
         && let Err(e) = actor.restore(state, config.env.kind)
     {

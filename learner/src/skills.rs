@@ -100,7 +100,7 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
     let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
     let episodes = config.finetune.paths_per_skill;
     let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes, record: false, critic };
-    let seed = config.seed ^ (crate::agent::streams::EVAL << 40) ^ 0xF1;
+    let seed = common::seeds::skill_scoring(config.seed);
     let r = evaluate(config, &agent.policy, &agent.policy_params, &spec, seed)?;
     let mut resolved = config.clone();
     resolved.finetune.assignment = assign(&names, &r.task_return, config.num_skills())?;

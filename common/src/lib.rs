@@ -8,6 +8,7 @@ pub mod gmm;
 #[cfg(any(test, feature = "gradcheck"))]
 pub mod gradcheck;
 pub mod mcap_log;
+pub mod metrics;
 pub mod mujoco_log;
 pub mod nn;
 pub mod policy;

@@ -88,9 +88,12 @@ pub fn read_run(dir: &Path, seed: u64) -> Result<SeedCurve> {
     let mut episodes = Vec::new();
     for row in &rows {
         let steps = row.get("env_steps").and_then(Value::as_u64).unwrap_or(0);
-        match row.get("charts/episode_returns").and_then(Value::as_array) {
+        match row.get(common::metrics::EPISODE_RETURNS).and_then(Value::as_array) {
             Some(list) => episodes.extend(list.iter().filter_map(Value::as_f64).map(|r| (steps, r))),
-            None => match (row.get("charts/episodes").and_then(Value::as_u64), row.get("charts/episodic_return")) {
+            None => match (
+                row.get(common::metrics::EPISODES).and_then(Value::as_u64),
+                row.get(common::metrics::EPISODIC_RETURN),
+            ) {
                 (Some(1), Some(r)) => episodes.extend(r.as_f64().map(|r| (steps, r))),
                 (Some(0), _) | (None, _) => {}
                 (Some(n), _) => bail!("{}: {n} episodes in one epoch but no charts/episode_returns", path.display()),
@@ -102,7 +105,7 @@ pub fn read_run(dir: &Path, seed: u64) -> Result<SeedCurve> {
         seed,
         episodes,
         steps: last.and_then(|r| r.get("env_steps")).and_then(Value::as_u64).unwrap_or(0),
-        wall_s: last.and_then(|r| r.get("time/wall_s")).and_then(Value::as_f64).unwrap_or(f64::NAN),
+        wall_s: last.and_then(|r| r.get(common::metrics::WALL_S)).and_then(Value::as_f64).unwrap_or(f64::NAN),
     })
 }
 

@@ -128,7 +128,7 @@ enum Command {
         #[arg(required = true)]
         run_dirs: Vec<PathBuf>,
         /// Metric names as in metrics.jsonl; one panel each.
-        #[arg(long = "metric", default_value = "eval/return")]
+        #[arg(long = "metric", default_value = common::metrics::EVAL_RETURN)]
         metrics: Vec<String>,
         #[arg(long)]
         out: PathBuf,

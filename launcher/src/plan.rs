@@ -32,7 +32,7 @@ struct Calibration {
 fn walls(dir: &Path) -> Result<Vec<f64>> {
     let text = std::fs::read_to_string(dir.join(learner::run::METRICS_FILE))
         .with_context(|| format!("{}: no metrics", dir.display()))?;
-    Ok(text.lines().filter_map(|l| serde_json::from_str::<Value>(l).ok()?["time/wall_s"].as_f64()).collect())
+    Ok(text.lines().filter_map(|l| serde_json::from_str::<Value>(l).ok()?[common::metrics::WALL_S].as_f64()).collect())
 }
 
 /// Measures every stage of one seed in `root` (reusing a calibration of the same pipeline file).

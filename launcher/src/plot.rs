@@ -29,7 +29,7 @@ fn load(dir: &Path) -> Result<Run> {
     let rows = parse_metrics(&text, &path)?;
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap_or_default();
     let seed = config.lines().find_map(|l| l.strip_prefix("seed = ")).unwrap_or("?").to_string();
-    let wall = rows.last().and_then(|r| r.get("time/wall_s")).and_then(Value::as_f64).unwrap_or(f64::NAN);
+    let wall = rows.last().and_then(|r| r.get(common::metrics::WALL_S)).and_then(Value::as_f64).unwrap_or(f64::NAN);
     let name = dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
     Ok(Run { label: format!("{name} (seed {seed}, {:.0} min)", wall / 60.0), rows })
 }

@@ -52,18 +52,18 @@ pub fn epoch_line(m: &Map<String, Value>, epochs: usize) -> String {
     for (key, label, digits) in [
         ("env_steps", "env_steps", 0),
         ("updates", "updates", 0),
-        ("time/sps", "sps", 0),
-        ("time/ups", "ups", 0),
-        ("charts/episodic_return", "return", 1),
-        ("eval/return", "eval", 1),
-        ("charts/disc_accuracy", "disc_acc", 3),
-        ("charts/pseudo_reward", "pseudo_r", 3),
+        (common::metrics::SPS, "sps", 0),
+        (common::metrics::UPS, "ups", 0),
+        (common::metrics::EPISODIC_RETURN, "return", 1),
+        (common::metrics::EVAL_RETURN, "eval", 1),
+        (common::metrics::DISC_ACCURACY, "disc_acc", 3),
+        (common::metrics::PSEUDO_REWARD, "pseudo_r", 3),
     ] {
         if let Some(v) = num(m, key) {
             line += &format!(" {label}={v:.digits$}");
         }
     }
-    if let Some(wall) = num(m, "time/wall_s").filter(|_| epoch > 0.0) {
+    if let Some(wall) = num(m, common::metrics::WALL_S).filter(|_| epoch > 0.0) {
         let eta = (wall / epoch * (epochs as f64 - epoch)).max(0.0) as u64;
         line += &format!(" eta={}m{:02}s", eta / 60, eta % 60);
     }

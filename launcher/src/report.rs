@@ -125,7 +125,7 @@ fn mean(vals: impl Iterator<Item = Option<f64>>) -> Option<f64> {
 pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
     let mut sums: BTreeMap<String, (f64, usize)> = BTreeMap::new();
     for (key, v) in row {
-        let (Some(task), Some(v)) = (key.strip_prefix("eval/herf/"), v.as_f64()) else { continue };
+        let (Some(task), Some(v)) = (key.strip_prefix(common::metrics::EVAL_HERF_PREFIX), v.as_f64()) else { continue };
         if let Some(class) = common::tasks::herf_class(task) {
             let e = sums.entry(class.to_string()).or_default();
             *e = (e.0 + v, e.1 + 1);
@@ -253,20 +253,20 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
     let s = &pipeline.settings;
     SeedResults {
         seed,
-        diayn: last(rows("diayn"), "eval/return"),
-        diayn_accuracy: last(rows("diayn"), "eval/disc_accuracy"),
-        retrained: last(rows("retrain"), "eval/return"),
-        curriculum: last(rows("curriculum"), "eval/original_return"),
-        distilled_original: last(rows("distilled"), "eval/original_return"),
-        distilled_score: last(rows("distilled"), "eval/return"),
+        diayn: last(rows("diayn"), common::metrics::EVAL_RETURN),
+        diayn_accuracy: last(rows("diayn"), common::metrics::EVAL_DISC_ACCURACY),
+        retrained: last(rows("retrain"), common::metrics::EVAL_RETURN),
+        curriculum: last(rows("curriculum"), common::metrics::EVAL_ORIGINAL_RETURN),
+        distilled_original: last(rows("distilled"), common::metrics::EVAL_ORIGINAL_RETURN),
+        distilled_score: last(rows("distilled"), common::metrics::EVAL_RETURN),
         students: widths
             .iter()
             .map(|w| {
                 let d = rows("distill");
                 (
                     *w,
-                    last(d, &format!("eval/students/w{w}/accuracy")),
-                    last(d, &format!("eval/students/w{w}/agreement")),
+                    last(d, &common::metrics::eval_student(w, "accuracy")),
+                    last(d, &common::metrics::eval_student(w, "agreement")),
                 )
             })
             .collect(),
@@ -275,7 +275,8 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
             .iter()
             .filter_map(|a| {
                 let stage = format!("finetune_{a}");
-                let evals: Vec<f64> = rows(&stage).iter().filter_map(|m| m.get("eval/return")?.as_f64()).collect();
+                let evals: Vec<f64> =
+                    rows(&stage).iter().filter_map(|m| m.get(common::metrics::EVAL_RETURN)?.as_f64()).collect();
                 let (&first, later) = evals.split_first()?;
                 Some(Finetuned {
                     agent: a.clone(),
@@ -292,13 +293,14 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
             .filter_map(|a| {
                 let stage = format!("herf_{a}");
                 let r = rows(&stage);
-                let row = r.iter().rev().find(|m| m.contains_key("eval/return"))?;
-                let early = curve(r, "eval/return").into_iter().filter(|&(e, _)| e <= 20.0).map(|(_, v)| v);
+                let row = r.iter().rev().find(|m| m.contains_key(common::metrics::EVAL_RETURN))?;
+                let early =
+                    curve(r, common::metrics::EVAL_RETURN).into_iter().filter(|&(e, _)| e <= 20.0).map(|(_, v)| v);
                 Some(Benchmarked {
                     agent: a.clone(),
                     selection: selection_mean(&seed_dir.join(&stage)),
                     lowest_first_20: early.reduce(f64::min),
-                    last: row.get("eval/return").and_then(Value::as_f64),
+                    last: row.get(common::metrics::EVAL_RETURN).and_then(Value::as_f64),
                     classes: herf_classes(row),
                 })
             })
@@ -369,7 +371,7 @@ fn stage_table(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pi
                 stage.name,
                 get("epoch"),
                 get("env_steps"),
-                get("time/wall_s") / 60.0
+                get(common::metrics::WALL_S) / 60.0
             );
         }
     }
@@ -507,17 +509,17 @@ fn plots(
             (
                 "sum of max(log q(z|s'), -8) - log p(z), mean over skills".into(),
                 vec![
-                    series("DIAYN", "diayn", "eval/return"),
-                    series("retrained", "retrain", "eval/return"),
-                    series("curriculum", "curriculum", "eval/original_return"),
-                    series("distilled only", "distilled", "eval/original_return"),
+                    series("DIAYN", "diayn", common::metrics::EVAL_RETURN),
+                    series("retrained", "retrain", common::metrics::EVAL_RETURN),
+                    series("curriculum", "curriculum", common::metrics::EVAL_ORIGINAL_RETURN),
+                    series("distilled only", "distilled", common::metrics::EVAL_ORIGINAL_RETURN),
                 ],
             ),
             (
                 "on the discriminator that shapes the reward (curriculum: the current stage)".into(),
                 vec![
-                    series("curriculum", "curriculum", "eval/return"),
-                    series("distilled only", "distilled", "eval/return"),
+                    series("curriculum", "curriculum", common::metrics::EVAL_RETURN),
+                    series("distilled only", "distilled", common::metrics::EVAL_RETURN),
                 ],
             ),
         ],
@@ -533,14 +535,14 @@ fn plots(
                 "validation accuracy".into(),
                 widths
                     .iter()
-                    .map(|w| series(&format!("w{w}"), "distill", &format!("eval/students/w{w}/accuracy")))
+                    .map(|w| series(&format!("w{w}"), "distill", &common::metrics::eval_student(w, "accuracy")))
                     .collect(),
             ),
             (
                 "validation agreement with the teacher".into(),
                 widths
                     .iter()
-                    .map(|w| series(&format!("w{w}"), "distill", &format!("eval/students/w{w}/agreement")))
+                    .map(|w| series(&format!("w{w}"), "distill", &common::metrics::eval_student(w, "agreement")))
                     .collect(),
             ),
         ],
@@ -569,9 +571,9 @@ fn plots(
         "per-skill validation return on the original discriminator",
         "epoch",
         vec![
-            ("DIAYN".into(), per_skill("diayn", "eval/disc_return_per_skill")),
-            ("retrained".into(), per_skill("retrain", "eval/disc_return_per_skill")),
-            ("curriculum".into(), per_skill("curriculum", "eval/original_return_per_skill")),
+            ("DIAYN".into(), per_skill("diayn", common::metrics::EVAL_DISC_RETURN_PER_SKILL)),
+            ("retrained".into(), per_skill("retrain", common::metrics::EVAL_DISC_RETURN_PER_SKILL)),
+            ("curriculum".into(), per_skill("curriculum", common::metrics::EVAL_ORIGINAL_RETURN_PER_SKILL)),
         ],
     )?;
     let profile_path = seed_dir(root, seeds[0]).join("profile").join(learner::profile::CSV_FILE);
@@ -603,7 +605,10 @@ fn plots(
         "epoch",
         vec![(
             format!("validation return on {}", s.finetune_task),
-            s.finetune_agents.iter().map(|a| series(a, &format!("finetune_{a}"), "eval/return")).collect(),
+            s.finetune_agents
+                .iter()
+                .map(|a| series(a, &format!("finetune_{a}"), common::metrics::EVAL_RETURN))
+                .collect(),
         )],
     )?;
     let classes = ["run forward", "run backward", "flip forward", "flip backward", "stand", "hop"];
@@ -613,7 +618,7 @@ fn plots(
                 r.get(stage)
                     .map(|rows| {
                         rows.iter()
-                            .filter(|m| m.contains_key("eval/return"))
+                            .filter(|m| m.contains_key(common::metrics::EVAL_RETURN))
                             .filter_map(|m| Some((m.get("epoch")?.as_f64()?, *herf_classes(m).get(class)?)))
                             .collect()
                     })

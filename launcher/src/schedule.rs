@@ -86,7 +86,7 @@ fn measured(dir: &Path) -> Option<(f64, usize)> {
     let text = std::fs::read_to_string(dir.join(learner::run::METRICS_FILE)).ok()?;
     let last: Value = serde_json::from_str(text.lines().last()?).ok()?;
     let epoch = last["epoch"].as_u64()? as usize;
-    Some((last["time/wall_s"].as_f64()? / epoch.max(1) as f64, epoch))
+    Some((last[common::metrics::WALL_S].as_f64()? / epoch.max(1) as f64, epoch))
 }
 
 /// Seconds still needed: each unfinished stage's remaining epochs at its measured rate (a stage not

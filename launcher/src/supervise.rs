@@ -159,7 +159,10 @@ pub fn run(
         while let Ok(line) = learner.lines.try_recv() {
             if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
                 for (id, slot) in slots.iter_mut().enumerate() {
-                    let sent = m.get("actors/transitions").and_then(|a| a.get(id.to_string())).and_then(Value::as_u64);
+                    let sent = m
+                        .get(common::metrics::ACTORS_TRANSITIONS)
+                        .and_then(|a| a.get(id.to_string()))
+                        .and_then(Value::as_u64);
                     if sent.is_some_and(|n| n > slot.sent) {
                         (slot.sent, slot.progress_at) = (sent.unwrap_or(0), Instant::now());
                     }

@@ -186,16 +186,16 @@ struct EpochStats {
 }
 
 const STAT_NAMES: [&str; 10] = [
-    "losses/qf_loss",
-    "losses/vf_loss",
-    "losses/policy_loss",
-    "charts/entropy",
-    "charts/q_mean",
-    "charts/v_mean",
-    "charts/alpha",
-    "losses/disc_loss",
-    "charts/disc_accuracy",
-    "charts/pseudo_reward",
+    common::metrics::QF_LOSS,
+    common::metrics::VF_LOSS,
+    common::metrics::POLICY_LOSS,
+    common::metrics::ENTROPY,
+    common::metrics::Q_MEAN,
+    common::metrics::V_MEAN,
+    common::metrics::ALPHA,
+    common::metrics::DISC_LOSS,
+    common::metrics::DISC_ACCURACY,
+    common::metrics::PSEUDO_REWARD,
 ];
 
 impl EpochStats {
@@ -238,7 +238,7 @@ impl EpochStats {
         for (k, w) in student_widths.iter().enumerate() {
             let sums = self.student_sums.get(k).copied().unwrap_or_default();
             for (name, sum) in ["loss", "accuracy", "agreement"].iter().zip(sums) {
-                m.insert(format!("students/w{w}/{name}"), mean(sum));
+                m.insert(common::metrics::student(w, name), mean(sum));
             }
         }
         let ret = if self.episode_returns.is_empty() {
@@ -246,9 +246,9 @@ impl EpochStats {
         } else {
             json!(self.episode_returns.iter().sum::<f64>() / self.episode_returns.len() as f64)
         };
-        m.insert("charts/episodic_return".into(), ret);
-        m.insert("charts/episodes".into(), json!(self.episode_returns.len()));
-        m.insert("charts/episode_returns".into(), json!(self.episode_returns));
+        m.insert(common::metrics::EPISODIC_RETURN.into(), ret);
+        m.insert(common::metrics::EPISODES.into(), json!(self.episode_returns.len()));
+        m.insert(common::metrics::EPISODE_RETURNS.into(), json!(self.episode_returns));
     }
 }
 
@@ -284,33 +284,36 @@ fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, 
         _ if !r.disc_return.is_empty() => r.disc_return[0].clone(),
         _ => r.task_return[0].clone(),
     };
-    m.insert("eval/return".into(), json!(EvalResult::mean(&headline)));
-    m.insert("eval/env_return_per_skill".into(), json!(r.env_return));
-    m.insert("eval/task_return_per_skill".into(), json!(r.task_return[0]));
+    m.insert(common::metrics::EVAL_RETURN.into(), json!(EvalResult::mean(&headline)));
+    m.insert(common::metrics::EVAL_ENV_RETURN_PER_SKILL.into(), json!(r.env_return));
+    m.insert(common::metrics::EVAL_TASK_RETURN_PER_SKILL.into(), json!(r.task_return[0]));
     if let Some(acc) = r.disc_accuracy.first() {
-        m.insert("eval/disc_return_per_skill".into(), json!(r.disc_return[0]));
-        m.insert("eval/disc_return_unclamped".into(), json!(EvalResult::mean(&r.disc_return_unclamped[0])));
-        m.insert("eval/disc_accuracy".into(), json!(acc));
+        m.insert(common::metrics::EVAL_DISC_RETURN_PER_SKILL.into(), json!(r.disc_return[0]));
+        m.insert(
+            common::metrics::EVAL_DISC_RETURN_UNCLAMPED.into(),
+            json!(EvalResult::mean(&r.disc_return_unclamped[0])),
+        );
+        m.insert(common::metrics::EVAL_DISC_ACCURACY.into(), json!(acc));
     }
     match &learner.objective {
         Objective::Frozen(c) => {
-            m.insert("eval/stage".into(), json!(c.current));
-            m.insert("eval/original_return".into(), json!(EvalResult::mean(&r.disc_return[1])));
-            m.insert("eval/original_return_per_skill".into(), json!(r.disc_return[1]));
-            m.insert("eval/original_accuracy".into(), json!(r.disc_accuracy[1]));
+            m.insert(common::metrics::EVAL_STAGE.into(), json!(c.current));
+            m.insert(common::metrics::EVAL_ORIGINAL_RETURN.into(), json!(EvalResult::mean(&r.disc_return[1])));
+            m.insert(common::metrics::EVAL_ORIGINAL_RETURN_PER_SKILL.into(), json!(r.disc_return[1]));
+            m.insert(common::metrics::EVAL_ORIGINAL_ACCURACY.into(), json!(r.disc_accuracy[1]));
         }
         Objective::Distill(d) => {
             for (k, w) in d.widths().into_iter().enumerate() {
-                m.insert(format!("eval/students/w{w}/return"), json!(EvalResult::mean(&r.disc_return[k + 1])));
-                m.insert(format!("eval/students/w{w}/accuracy"), json!(r.disc_accuracy[k + 1]));
-                m.insert(format!("eval/students/w{w}/agreement"), json!(r.disc_agreement[k + 1]));
+                m.insert(common::metrics::eval_student(w, "return"), json!(EvalResult::mean(&r.disc_return[k + 1])));
+                m.insert(common::metrics::eval_student(w, "accuracy"), json!(r.disc_accuracy[k + 1]));
+                m.insert(common::metrics::eval_student(w, "agreement"), json!(r.disc_agreement[k + 1]));
             }
         }
         _ => {}
     }
     if config.mode == Mode::Herf {
         for (a, v) in config.finetune.assignment.iter().zip(&headline) {
-            m.insert(format!("eval/herf/{}", a.task), json!(v));
+            m.insert(common::metrics::eval_herf(&a.task), json!(v));
         }
     }
     Ok(m)
@@ -553,7 +556,7 @@ impl RunLoop {
         }
         let lines: String = kept.iter().map(|m| format!("{m}\n")).collect();
         write_atomic(&metrics_path, lines.as_bytes()).with_context(|| format!("{}", metrics_path.display()))?;
-        let wall_before = kept.last().and_then(|m| m["time/wall_s"].as_f64()).unwrap_or(0.0);
+        let wall_before = kept.last().and_then(|m| m[common::metrics::WALL_S].as_f64()).unwrap_or(0.0);
         let metrics = std::fs::OpenOptions::new()
             .append(true)
             .open(&metrics_path)
@@ -657,20 +660,20 @@ impl RunLoop {
         if last || epoch.is_multiple_of(config.train.eval_every) {
             let seed = common::seeds::validation(config.seed, epoch as u64);
             m.extend(validate(learner, &self.skills, seed)?);
-            self.state.final_eval = m.get("eval/return").and_then(Value::as_f64);
+            self.state.final_eval = m.get(common::metrics::EVAL_RETURN).and_then(Value::as_f64);
         }
         let every = config.train.checkpoint_every;
         self.checkpoint_due = last || (every > 0 && epoch.is_multiple_of(every));
         // Validation above scored the stage that shaped this epoch; the next epoch may switch.
         if let Some(stage) = learner.end_epoch() {
-            m.insert("curriculum/switched_to".into(), json!(stage));
+            m.insert(common::metrics::CURRICULUM_SWITCHED_TO.into(), json!(stage));
         }
         // Per actor: transitions so far (the launcher spots an actor that stopped sending).
-        m.insert("actors/transitions".into(), json!(self.state.episodes.per_actor));
-        m.insert("time/wall_s".into(), json!(self.wall_before + self.start.elapsed().as_secs_f64()));
-        m.insert("time/sps".into(), json!(self.state.epoch_transitions as f64 / train_s));
+        m.insert(common::metrics::ACTORS_TRANSITIONS.into(), json!(self.state.episodes.per_actor));
+        m.insert(common::metrics::WALL_S.into(), json!(self.wall_before + self.start.elapsed().as_secs_f64()));
+        m.insert(common::metrics::SPS.into(), json!(self.state.epoch_transitions as f64 / train_s));
         let updates = learner.counters.updates - self.state.updates_before;
-        m.insert("time/ups".into(), json!(updates as f64 / train_s));
+        m.insert(common::metrics::UPS.into(), json!(updates as f64 / train_s));
         // The epoch's line is written before its checkpoint: a run killed between the two takes
         // the epoch again from the checkpoint before (and drops the line).
         let line = Value::Object(m.clone()).to_string();

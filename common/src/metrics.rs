@@ -1,0 +1,54 @@
+//! The names of the per-epoch metrics (`metrics.jsonl`, the MCAP `metrics` channel): written by the
+//! learner's run loop, read by the report, the plots, the progress line and the launcher. One name,
+//! one place.
+
+/// Headline validation score of a run (see `learner::run::validate`).
+pub const EVAL_RETURN: &str = "eval/return";
+pub const EVAL_ENV_RETURN_PER_SKILL: &str = "eval/env_return_per_skill";
+pub const EVAL_TASK_RETURN_PER_SKILL: &str = "eval/task_return_per_skill";
+pub const EVAL_DISC_RETURN_PER_SKILL: &str = "eval/disc_return_per_skill";
+pub const EVAL_DISC_RETURN_UNCLAMPED: &str = "eval/disc_return_unclamped";
+pub const EVAL_DISC_ACCURACY: &str = "eval/disc_accuracy";
+/// Curriculum: the stage validated, and every score on the original discriminator.
+pub const EVAL_STAGE: &str = "eval/stage";
+pub const EVAL_ORIGINAL_RETURN: &str = "eval/original_return";
+pub const EVAL_ORIGINAL_RETURN_PER_SKILL: &str = "eval/original_return_per_skill";
+pub const EVAL_ORIGINAL_ACCURACY: &str = "eval/original_accuracy";
+/// Prefix of the per-task HERF scores (`eval/herf/<task>`).
+pub const EVAL_HERF_PREFIX: &str = "eval/herf/";
+
+pub const QF_LOSS: &str = "losses/qf_loss";
+pub const VF_LOSS: &str = "losses/vf_loss";
+pub const POLICY_LOSS: &str = "losses/policy_loss";
+pub const DISC_LOSS: &str = "losses/disc_loss";
+pub const ENTROPY: &str = "charts/entropy";
+pub const Q_MEAN: &str = "charts/q_mean";
+pub const V_MEAN: &str = "charts/v_mean";
+pub const ALPHA: &str = "charts/alpha";
+pub const DISC_ACCURACY: &str = "charts/disc_accuracy";
+pub const PSEUDO_REWARD: &str = "charts/pseudo_reward";
+pub const EPISODIC_RETURN: &str = "charts/episodic_return";
+pub const EPISODES: &str = "charts/episodes";
+pub const EPISODE_RETURNS: &str = "charts/episode_returns";
+
+pub const CURRICULUM_SWITCHED_TO: &str = "curriculum/switched_to";
+/// Per actor id: transitions the learner has taken from it so far.
+pub const ACTORS_TRANSITIONS: &str = "actors/transitions";
+pub const WALL_S: &str = "time/wall_s";
+pub const SPS: &str = "time/sps";
+pub const UPS: &str = "time/ups";
+
+/// A HERF task's validation score.
+pub fn eval_herf(task: &str) -> String {
+    format!("{EVAL_HERF_PREFIX}{task}")
+}
+
+/// A distilled student's validation score `what` (return, accuracy, agreement).
+pub fn eval_student(width: impl std::fmt::Display, what: &str) -> String {
+    format!("eval/students/w{width}/{what}")
+}
+
+/// A distilled student's training statistic `what` (loss, accuracy, agreement).
+pub fn student(width: impl std::fmt::Display, what: &str) -> String {
+    format!("students/w{width}/{what}")
+}

@@ -175,69 +175,99 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
     Ok(Claim::Run(Box::new(stored), lock))
 }
 
+/// Sums of the update statistics over an epoch, one field per metric.
+#[derive(Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
+struct Sums {
+    q_loss: f64,
+    v_loss: f64,
+    policy_loss: f64,
+    entropy: f64,
+    q_mean: f64,
+    v_mean: f64,
+    alpha: f64,
+    disc_loss: f64,
+    disc_accuracy: f64,
+    pseudo_reward: f64,
+}
+
+impl Sums {
+    fn add(&mut self, s: &UpdateStats) {
+        let d = s.disc.unwrap_or_default();
+        self.q_loss += s.sac.q_loss as f64;
+        self.v_loss += s.sac.v_loss as f64;
+        self.policy_loss += s.sac.policy_loss as f64;
+        self.entropy += s.sac.entropy as f64;
+        self.q_mean += s.sac.q_mean as f64;
+        self.v_mean += s.sac.v_mean as f64;
+        self.alpha += s.sac.alpha as f64;
+        self.disc_loss += d.loss as f64;
+        self.disc_accuracy += d.accuracy as f64;
+        self.pseudo_reward += d.mean_reward as f64;
+    }
+
+    /// (metric, sum) of SAC's statistics, then (with `disc`) the discriminator's.
+    fn named(&self, disc: bool) -> Vec<(&'static str, f64)> {
+        use common::metrics::*;
+        let mut out = vec![
+            (QF_LOSS, self.q_loss),
+            (VF_LOSS, self.v_loss),
+            (POLICY_LOSS, self.policy_loss),
+            (ENTROPY, self.entropy),
+            (Q_MEAN, self.q_mean),
+            (V_MEAN, self.v_mean),
+            (ALPHA, self.alpha),
+        ];
+        if disc {
+            out.extend([
+                (DISC_LOSS, self.disc_loss),
+                (DISC_ACCURACY, self.disc_accuracy),
+                (PSEUDO_REWARD, self.pseudo_reward),
+            ]);
+        }
+        out
+    }
+}
+
+/// A distilled student's sums over an epoch.
+#[derive(Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
+struct StudentSums {
+    loss: f64,
+    accuracy: f64,
+    agreement: f64,
+}
+
 /// Means of the update statistics over an epoch.
 #[derive(Clone, Default, serde::Serialize, serde::Deserialize)]
 struct EpochStats {
     updates: u64,
-    sums: [f64; 10],
-    /// Mode `distill`: (loss, accuracy, agreement) sums per student.
-    student_sums: Vec<[f64; 3]>,
+    sums: Sums,
+    /// Mode `distill`: one per student.
+    student_sums: Vec<StudentSums>,
     episode_returns: Vec<f64>,
 }
 
-const STAT_NAMES: [&str; 10] = [
-    common::metrics::QF_LOSS,
-    common::metrics::VF_LOSS,
-    common::metrics::POLICY_LOSS,
-    common::metrics::ENTROPY,
-    common::metrics::Q_MEAN,
-    common::metrics::V_MEAN,
-    common::metrics::ALPHA,
-    common::metrics::DISC_LOSS,
-    common::metrics::DISC_ACCURACY,
-    common::metrics::PSEUDO_REWARD,
-];
-
 impl EpochStats {
     fn add(&mut self, s: &UpdateStats) {
-        let d = s.disc.unwrap_or_default();
-        let vals = [
-            s.sac.q_loss,
-            s.sac.v_loss,
-            s.sac.policy_loss,
-            s.sac.entropy,
-            s.sac.q_mean,
-            s.sac.v_mean,
-            s.sac.alpha,
-            d.loss,
-            d.accuracy,
-            d.mean_reward,
-        ];
-        for (sum, v) in self.sums.iter_mut().zip(vals) {
-            *sum += v as f64;
-        }
-        self.student_sums.resize(s.students.len(), [0.0; 3]);
+        self.sums.add(s);
+        self.student_sums.resize(s.students.len(), StudentSums::default());
         for (sum, st) in self.student_sums.iter_mut().zip(&s.students) {
-            for (a, v) in sum.iter_mut().zip([st.loss, st.accuracy, st.agreement]) {
-                *a += v as f64;
-            }
+            sum.loss += st.loss as f64;
+            sum.accuracy += st.accuracy as f64;
+            sum.agreement += st.agreement as f64;
         }
         self.updates += 1;
     }
 
     fn write(&self, m: &mut Map<String, Value>, mode: Mode, student_widths: &[usize]) {
         let mean = |sum: f64| if self.updates > 0 { json!(sum / self.updates as f64) } else { Value::Null };
-        let names = match mode {
-            Mode::Distill => &[][..],
-            m if m.rewards_from_discriminator() => &STAT_NAMES[..],
-            _ => &STAT_NAMES[..7],
-        };
-        for (name, sum) in names.iter().zip(self.sums) {
-            m.insert((*name).into(), mean(sum));
+        if mode != Mode::Distill {
+            for (name, sum) in self.sums.named(mode.rewards_from_discriminator()) {
+                m.insert(name.into(), mean(sum));
+            }
         }
         for (k, w) in student_widths.iter().enumerate() {
             let sums = self.student_sums.get(k).copied().unwrap_or_default();
-            for (name, sum) in ["loss", "accuracy", "agreement"].iter().zip(sums) {
+            for (name, sum) in [("loss", sums.loss), ("accuracy", sums.accuracy), ("agreement", sums.agreement)] {
                 m.insert(common::metrics::student(w, name), mean(sum));
             }
         }

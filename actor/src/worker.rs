@@ -66,6 +66,7 @@ impl ActorLoop {
     /// `seed` should differ between actors; env resets and action noise derive from it. A
     /// fine-tuning config must have its skill assignment filled in (`learner::skills::resolve`).
     pub fn new(config: &Config, actor_id: u32, seed: u64) -> Result<Self, EnvError> {
+        common::nn::flush_denormals();
         let envs = config.train.envs_per_actor;
         let mut slots = Vec::with_capacity(envs);
         for i in 0..envs {

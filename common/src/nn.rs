@@ -230,6 +230,25 @@ pub fn polyak(target: &mut [f32], source: &[f32], tau: f32) {
     }
 }
 
+/// Makes this thread flush denormal floats to zero (FTZ) and read denormal inputs as zero (DAZ).
+/// A trained network's weights and Adam moments drift into the denormal range, where x86
+/// arithmetic is many times slower: at epoch 260 of a thesis DIAYN run the updates ran at 151/s
+/// instead of 273/s (BENCHMARKS.md). Called by every thread that runs the networks (the binaries'
+/// main threads, the learner's and actor loop's constructors, the update's thread pool).
+/// `CLAD_KEEP_DENORMALS=1` leaves the thread as it is (to measure the difference).
+pub fn flush_denormals() {
+    if std::env::var_os("CLAD_KEEP_DENORMALS").is_some() {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[allow(deprecated)]
+    // SAFETY: sets this thread's SSE control bits FTZ (15) and DAZ (6) only.
+    unsafe {
+        use std::arch::x86_64::{_mm_getcsr, _mm_setcsr};
+        _mm_setcsr(_mm_getcsr() | 0x8040);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

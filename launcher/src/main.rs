@@ -227,6 +227,12 @@ enum Command {
         /// 1 = one Q network (the reference), 2 = twin Q.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
         q_nets: u8,
+        /// Start from this learner checkpoint (its config and state) instead of fresh networks.
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// With --checkpoint: random transitions instead of the run's own (its MCAP log).
+        #[arg(long)]
+        random_data: bool,
     },
 }
 
@@ -281,6 +287,7 @@ impl VariantArgs {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     common::mujoco_log::install();
+    common::nn::flush_denormals();
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -468,7 +475,18 @@ fn run(command: Command) -> anyhow::Result<()> {
                 );
             }
         }
-        Command::BenchLearner { threads, seconds, q_nets } => {
+        Command::BenchLearner { threads, seconds, q_nets, checkpoint: Some(path), random_data } => {
+            anyhow::ensure!(threads >= 1, "--threads must be at least 1");
+            let (r, data) = learner::bench::bench_checkpoint(&path, threads, !random_data, seconds)?;
+            let _ = q_nets;
+            println!(
+                "rust threads={threads} checkpoint={} data={data} updates={} updates_per_s={:.1}",
+                path.display(),
+                r.updates,
+                r.updates_per_s()
+            );
+        }
+        Command::BenchLearner { threads, seconds, q_nets, checkpoint: None, .. } => {
             anyhow::ensure!(threads >= 1, "--threads must be at least 1");
             let config = learner::bench::diayn_config(threads, q_nets as usize);
             let r = learner::bench::bench_updates(&config, seconds);

@@ -120,8 +120,14 @@ impl Learner {
         let replay_rng = common::seeds::replay(config.seed, counters.updates);
         let mut sac = Sac::new(&config.sac, nets, opt, common::seeds::sac_update(config.seed, counters.updates));
         sac.updates = counters.updates;
-        let pool = (config.train.threads > 1)
-            .then(|| rayon::ThreadPoolBuilder::new().num_threads(config.train.threads).build().expect("thread pool"));
+        common::nn::flush_denormals();
+        let pool = (config.train.threads > 1).then(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(config.train.threads)
+                .start_handler(|_| common::nn::flush_denormals())
+                .build()
+                .expect("thread pool")
+        });
         Learner {
             config: config.clone(),
             sac,

@@ -27,10 +27,63 @@ pub fn diayn_config(threads: usize, q_nets: usize) -> Config {
     config
 }
 
-/// Times updates for `seconds` after 30 warm-up updates, on a buffer of random transitions
-/// (the cost of an update does not depend on the values).
+/// Times updates for `seconds` after 30 warm-up updates, on a buffer of random transitions.
 pub fn bench_updates(config: &Config, seconds: f64) -> BenchResult {
     let mut learner = Learner::new(config).expect("bench config needs no files");
+    fill_random(&mut learner, config);
+    time_updates(&mut learner, seconds)
+}
+
+/// A learner restored from a run's checkpoint (networks and Adam as the run left them), its
+/// replay rebuilt from the run's MCAP log when `real_data` and the log is there (else random
+/// transitions); the update's cost at a real run's state.
+pub fn bench_checkpoint(
+    path: &std::path::Path,
+    threads: usize,
+    real_data: bool,
+    seconds: f64,
+) -> anyhow::Result<(BenchResult, &'static str)> {
+    let c = common::checkpoint::Checkpoint::read(path)?;
+    let mut config = crate::checkpoint::header(&c, path)?.config;
+    config.train.threads = threads;
+    let mut learner = crate::checkpoint::restore(&c, path, &config)?;
+    let dir = path.parent().unwrap_or(std::path::Path::new("."));
+    let mut data = "random";
+    if real_data && !common::mcap_log::log_files(dir).is_empty() {
+        let (replay, steps) = (&mut learner.replay, learner.counters.env_steps);
+        let mut taken = 0;
+        common::mcap_log::visit_run(dir, &mut |e| {
+            if let common::mcap_log::Entry::Transition(l) = e
+                && taken < steps
+            {
+                replay.insert(&l.t);
+                taken += 1;
+            }
+        })
+        .map_err(|e| anyhow::anyhow!(e))?;
+        data = "the run's own";
+    }
+    if learner.replay.len() < config.sac.batch_size {
+        fill_random(&mut learner, &config);
+        data = "random";
+    }
+    Ok((time_updates(&mut learner, seconds), data))
+}
+
+fn time_updates(learner: &mut Learner, seconds: f64) -> BenchResult {
+    for _ in 0..30 {
+        learner.update();
+    }
+    let start = Instant::now();
+    let mut updates = 0;
+    while start.elapsed().as_secs_f64() < seconds {
+        learner.update();
+        updates += 1;
+    }
+    BenchResult { updates, seconds: start.elapsed().as_secs_f64() }
+}
+
+fn fill_random(learner: &mut Learner, config: &Config) {
     let mut rng = stream_rng(0, 99);
     let skills = config.num_skills().max(1) as u32;
     for _ in 0..config.sac.min_replay {
@@ -43,14 +96,4 @@ pub fn bench_updates(config: &Config, seconds: f64) -> BenchResult {
         }
         learner.insert(&t);
     }
-    for _ in 0..30 {
-        learner.update();
-    }
-    let start = Instant::now();
-    let mut updates = 0;
-    while start.elapsed().as_secs_f64() < seconds {
-        learner.update();
-        updates += 1;
-    }
-    BenchResult { updates, seconds: start.elapsed().as_secs_f64() }
 }

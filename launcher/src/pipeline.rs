@@ -93,7 +93,56 @@ fn alpha_one() -> Alpha {
     Alpha::Fixed(1.0)
 }
 
-const KINDS: [&str; 8] = ["diayn", "distill", "profile", "retrain", "curriculum", "distilled", "finetune", "herf"];
+/// What a stage does. Its name is the key of `[pipeline.epochs]` and `[pipeline.set]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StageKind {
+    Diayn,
+    Distill,
+    /// Reward profiles: no training run.
+    Profile,
+    Retrain,
+    Curriculum,
+    /// A curriculum of one stage: the student alone.
+    Distilled,
+    Finetune,
+    Herf,
+}
+
+impl StageKind {
+    pub const ALL: [StageKind; 8] = [
+        StageKind::Diayn,
+        StageKind::Distill,
+        StageKind::Profile,
+        StageKind::Retrain,
+        StageKind::Curriculum,
+        StageKind::Distilled,
+        StageKind::Finetune,
+        StageKind::Herf,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            StageKind::Diayn => "diayn",
+            StageKind::Distill => "distill",
+            StageKind::Profile => "profile",
+            StageKind::Retrain => "retrain",
+            StageKind::Curriculum => "curriculum",
+            StageKind::Distilled => "distilled",
+            StageKind::Finetune => "finetune",
+            StageKind::Herf => "herf",
+        }
+    }
+
+    /// Kinds that are a training run (`launcher run`); the profile stage is not.
+    pub fn runs(self) -> bool {
+        self != StageKind::Profile
+    }
+
+    /// The kinds that are training runs, by name.
+    fn run_names() -> Vec<&'static str> {
+        Self::ALL.into_iter().filter(|k| k.runs()).map(Self::name).collect()
+    }
+}
 const AGENTS: [&str; 5] = ["diayn", "retrain", "curriculum", "distilled", "random"];
 
 /// A pipeline file: the base experiment config and its `[pipeline]` section.
@@ -110,8 +159,8 @@ pub struct Pipeline {
 pub struct Stage {
     /// Directory name under `seed<S>/`: `diayn`, `finetune_retrain`, ...
     pub name: String,
-    /// Key of `[pipeline.epochs]` and `[pipeline.set]`: `finetune` for `finetune_retrain`.
-    pub kind: &'static str,
+    /// `Finetune` for `finetune_retrain`.
+    pub kind: StageKind,
     /// Stages whose outputs this one reads.
     pub needs: Vec<String>,
 }
@@ -171,7 +220,7 @@ impl Pipeline {
         if let Some(a) = s.finetune_agents.iter().chain(&s.herf_agents).find(|a| !AGENTS.contains(&a.as_str())) {
             return Err(format!("pipeline: agent {a} is not one of {AGENTS:?}"));
         }
-        let run_kinds: Vec<&str> = KINDS.into_iter().filter(|k| *k != "profile").collect();
+        let run_kinds = StageKind::run_names();
         if let Some(k) = s.epochs.keys().chain(s.set.keys()).find(|k| !run_kinds.contains(&k.as_str())) {
             return Err(format!("pipeline: stage kind {k} is not one of {run_kinds:?}"));
         }
@@ -181,7 +230,7 @@ impl Pipeline {
         // Every stage's config must be valid before anything runs.
         let root = Path::new("DIR");
         for stage in self.stages() {
-            if stage.kind != "profile" {
+            if stage.kind.runs() {
                 self.stage_config(root, s.seeds[0], &stage).map_err(|e| format!("stage {}: {e:#}", stage.name))?;
             }
         }
@@ -197,20 +246,20 @@ impl Pipeline {
             needs: needs.iter().map(|n| n.to_string()).collect(),
         };
         let mut out = vec![
-            stage("diayn", "diayn", &[]),
-            stage("distill", "distill", &["diayn"]),
-            stage("profile", "profile", &["diayn", "distill"]),
-            stage("retrain", "retrain", &["diayn"]),
-            stage("curriculum", "curriculum", &["diayn", "distill"]),
-            stage("distilled", "distilled", &["diayn", "distill"]),
+            stage("diayn", StageKind::Diayn, &[]),
+            stage("distill", StageKind::Distill, &["diayn"]),
+            stage("profile", StageKind::Profile, &["diayn", "distill"]),
+            stage("retrain", StageKind::Retrain, &["diayn"]),
+            stage("curriculum", StageKind::Curriculum, &["diayn", "distill"]),
+            stage("distilled", StageKind::Distilled, &["diayn", "distill"]),
         ];
-        for (kind, agents) in [("finetune", &s.finetune_agents), ("herf", &s.herf_agents)] {
-            if kind == "herf" && self.base_config.env.kind != common::env::EnvKind::HalfCheetah {
+        for (kind, agents) in [(StageKind::Finetune, &s.finetune_agents), (StageKind::Herf, &s.herf_agents)] {
+            if kind == StageKind::Herf && self.base_config.env.kind != common::env::EnvKind::HalfCheetah {
                 continue;
             }
             for a in agents {
                 let needs: &[&str] = if a == "random" { &[] } else { &[a.as_str()] };
-                out.push(stage(&format!("{kind}_{a}"), kind, needs));
+                out.push(stage(&format!("{}_{a}", kind.name()), kind, needs));
             }
         }
         out
@@ -224,7 +273,7 @@ impl Pipeline {
         let original = path("diayn", CHECKPOINT_FILE);
         let student = |w: usize| path("distill", &learner::distill::student_file(w));
         let mut sets = vec![format!("seed={seed}")];
-        if let Some(e) = s.epochs.get(stage.kind) {
+        if let Some(e) = s.epochs.get(stage.kind.name()) {
             sets.push(format!("train.epochs={e}"));
         }
         let fresh_agent = |sets: &mut Vec<String>| {
@@ -232,20 +281,20 @@ impl Pipeline {
             sets.push(format!("sac.alpha={}", s.retrain_alpha));
         };
         match stage.kind {
-            "diayn" => {}
-            "distill" => sets.extend(["mode=\"distill\"".into(), format!("distill.teacher={original}")]),
-            "retrain" => {
+            StageKind::Diayn => {}
+            StageKind::Distill => sets.extend(["mode=\"distill\"".into(), format!("distill.teacher={original}")]),
+            StageKind::Retrain => {
                 sets.push("mode=\"retrain\"".into());
                 fresh_agent(&mut sets);
             }
-            "curriculum" | "distilled" => {
+            StageKind::Curriculum | StageKind::Distilled => {
                 let widths = match stage.kind {
-                    "curriculum" => s.curriculum_widths.clone(),
+                    StageKind::Curriculum => s.curriculum_widths.clone(),
                     _ => vec![s.distilled_width.unwrap_or(s.curriculum_widths[0])],
                 };
                 let mut discs: Vec<String> = widths.into_iter().map(student).collect();
                 let switches = match stage.kind {
-                    "curriculum" => {
+                    StageKind::Curriculum => {
                         discs.push(original.clone());
                         s.switch_epochs.clone()
                     }
@@ -256,8 +305,8 @@ impl Pipeline {
                 sets.push(format!("curriculum.switch_epochs={switches:?}"));
                 fresh_agent(&mut sets);
             }
-            "finetune" | "herf" => {
-                sets.push(format!("mode=\"{}\"", stage.kind));
+            StageKind::Finetune | StageKind::Herf => {
+                sets.push(format!("mode=\"{}\"", stage.kind.name()));
                 if let Some(agent) = stage.needs.first() {
                     sets.push(format!("finetune.policy={}", path(agent, CHECKPOINT_FILE)));
                 }
@@ -265,19 +314,19 @@ impl Pipeline {
                     Alpha::Fixed(a) => format!("sac.alpha={a}"),
                     Alpha::Auto => "sac.alpha=\"auto\"".into(),
                 });
-                if stage.kind == "finetune" {
+                if stage.kind == StageKind::Finetune {
                     sets.push(format!("task={}", toml_string(Path::new(&s.finetune_task))));
                 }
             }
-            other => bail!("stage {other} has no experiment config"),
+            StageKind::Profile => bail!("stage {} has no experiment config", stage.name),
         }
-        sets.extend(s.set.get(stage.kind).into_iter().flatten().cloned());
+        sets.extend(s.set.get(stage.kind.name()).into_iter().flatten().cloned());
         Ok(Config::parse(&self.base, &self.path.display().to_string(), &sets)?)
     }
 
     /// Epochs of a run stage (its kind's `[pipeline.epochs]`, else `train.epochs`).
     pub fn stage_epochs(&self, stage: &Stage) -> usize {
-        self.settings.epochs.get(stage.kind).copied().unwrap_or(self.base_config.train.epochs)
+        self.settings.epochs.get(stage.kind.name()).copied().unwrap_or(self.base_config.train.epochs)
     }
 
     /// This pipeline cut down to measure its rates (`--plan`): one seed; every stage 3 epochs
@@ -289,9 +338,9 @@ impl Pipeline {
         settings.seeds.truncate(1);
         let n = settings.curriculum_widths.len();
         settings.switch_epochs = (1..=n).collect();
-        settings.epochs = KINDS.iter().filter(|k| **k != "profile").map(|k| (k.to_string(), 3)).collect();
+        settings.epochs = StageKind::run_names().into_iter().map(|k| (k.to_string(), 3)).collect();
         settings.epochs.insert("curriculum".into(), n + 2);
-        for kind in KINDS.iter().filter(|k| **k != "profile") {
+        for kind in StageKind::run_names() {
             let sets = settings.set.entry(kind.to_string()).or_default();
             sets.push("train.eval_every=1000".into());
             sets.push("train.log_mcap=false".into());
@@ -355,7 +404,7 @@ impl Pipeline {
                 bail!("seed {seed} stage {}: needs stage {need} finished in {}", stage.name, needed.display());
             }
         }
-        if stage.kind == "profile" {
+        if stage.kind == StageKind::Profile {
             return self.run_profile(root, seed, &dir);
         }
         let config = self.stage_config(root, seed, stage)?;
@@ -389,7 +438,7 @@ impl Pipeline {
     pub fn stage_done(&self, root: &Path, seed: u64, stage: &Stage) -> Result<bool> {
         let dir = seed_dir(root, seed).join(&stage.name);
         match stage.kind {
-            "profile" => learner::profile::finished(&dir, &self.profile_input(root, seed)?),
+            StageKind::Profile => learner::profile::finished(&dir, &self.profile_input(root, seed)?),
             _ => {
                 let target = self.stage_config(root, seed, stage)?.total_transitions();
                 Ok(learner::run::ended(&dir, Some(target)) == Some(learner::run::Status::Finished))

@@ -13,7 +13,7 @@ use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::pipeline::{Pipeline, Stage, seed_dir};
+use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
 
 /// Seconds per training epoch and per validation of one stage; the profile stage: its whole run.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
@@ -54,7 +54,7 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
         let start = Instant::now();
         cal.run_stage(root, seed, &stage)?;
         let rate = match stage.kind {
-            "profile" => Rate { train_epoch_s: start.elapsed().as_secs_f64(), eval_s: 0.0 },
+            StageKind::Profile => Rate { train_epoch_s: start.elapsed().as_secs_f64(), eval_s: 0.0 },
             _ => {
                 let w = walls(&seed_dir(root, seed).join(&stage.name))?;
                 let n = w.len();
@@ -91,7 +91,7 @@ fn seconds(
 ) -> Result<(f64, usize)> {
     let rate = rates.get(&stage.name).with_context(|| format!("no rate for stage {}", stage.name))?;
     Ok(match stage.kind {
-        "profile" => (rate.train_epoch_s, 1),
+        StageKind::Profile => (rate.train_epoch_s, 1),
         _ => {
             let c = p.stage_config(root, seed, stage)?;
             let evals = c.train.epochs.div_ceil(c.train.eval_every);
@@ -177,7 +177,7 @@ pub fn print(p: &Pipeline, root: &Path, cores: &[usize]) -> Result<()> {
         let rate = rates[&j.stage.name];
         let epochs = p.stage_epochs(&j.stage);
         match j.stage.kind {
-            "profile" => println!("{} | — | — | — | {} | {}", j.stage.name, hms(j.seconds), j.cores),
+            StageKind::Profile => println!("{} | — | — | — | {} | {}", j.stage.name, hms(j.seconds), j.cores),
             _ => println!(
                 "{} | {epochs} | {:.2} | {:.2} | {} | {}",
                 j.stage.name,

@@ -14,7 +14,7 @@ use anyhow::{Context, Result};
 use plotters::prelude::*;
 use serde_json::{Map, Value};
 
-use crate::pipeline::{Pipeline, seed_dir};
+use crate::pipeline::{Pipeline, StageKind, seed_dir};
 
 type Row = Map<String, Value>;
 
@@ -332,7 +332,7 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     md.push_str(&stage_table(seeds, &runs, pipeline));
     let c = &pipeline.base_config;
     let max_return = c.train.eval_max_steps as f64 * (c.diayn.num_skills as f64).ln();
-    let notes = [finetune_start(root, pipeline, "finetune"), finetune_start(root, pipeline, "herf")];
+    let notes = [finetune_start(root, pipeline, StageKind::Finetune), finetune_start(root, pipeline, StageKind::Herf)];
     md.push_str(&tables(&per_seed, max_return, 1.0 / c.diayn.num_skills as f64, &notes));
     md.push_str("## Plots\n\n");
     for (file, caption) in plots(root, seeds, &runs, pipeline)? {
@@ -345,7 +345,7 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
 
 /// How the stages of `kind` (finetune or herf) start, from the first one's config, for the
 /// table headings.
-fn finetune_start(root: &Path, pipeline: &Pipeline, kind: &str) -> String {
+fn finetune_start(root: &Path, pipeline: &Pipeline, kind: StageKind) -> String {
     let stage = pipeline.stages().into_iter().find(|s| s.kind == kind);
     let Some(config) = stage.and_then(|st| pipeline.stage_config(root, pipeline.settings.seeds[0], &st).ok()) else {
         return String::new();
@@ -362,7 +362,7 @@ fn stage_table(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pi
     let mut out =
         String::from("## Stages\n\n| seed | stage | epochs | env steps | wall (min) |\n|---|---|---|---|---|\n");
     for (&seed, seed_runs) in seeds.iter().zip(runs) {
-        for stage in pipeline.stages().iter().filter(|s| s.kind != "profile") {
+        for stage in pipeline.stages().iter().filter(|s| s.kind.runs()) {
             let Some(lastrow) = seed_runs.get(&stage.name).and_then(|rows| rows.last()) else { continue };
             let get = |k: &str| lastrow.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
             let _ = writeln!(

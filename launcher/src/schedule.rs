@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use serde_json::Value;
 
-use crate::pipeline::{Pipeline, Stage, seed_dir};
+use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
 
 const STATUS_EVERY: Duration = Duration::from_secs(10);
 
@@ -56,7 +56,7 @@ fn graph(p: &Pipeline, root: &Path, only: &[String]) -> Result<Vec<Node>> {
         let first = nodes.len();
         for stage in &stages {
             let (cost, epochs) = match stage.kind {
-                "profile" => (1.0, 0),
+                StageKind::Profile => (1.0, 0),
                 _ => {
                     let c = p.stage_config(root, seed, stage)?;
                     (c.total_transitions() as f64, c.train.epochs)

@@ -15,7 +15,7 @@ use std::process::Command;
 
 use anyhow::{Context, Result, bail};
 
-use crate::pipeline::{Pipeline, Stage, seed_dir};
+use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
 
 /// Where and as whom jobs run.
 #[derive(Default)]
@@ -129,7 +129,7 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
                 .map(u64::to_string)
                 .collect();
             let cpus = match stage.kind {
-                "profile" => 1,
+                StageKind::Profile => 1,
                 _ => p.stage_config(root, seed, stage)?.train.threads + p.settings.actors as usize,
             };
             let mut args = vec![

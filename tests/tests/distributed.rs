@@ -185,15 +185,12 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
     let csv = root.join("t.csv");
     let out = launcher(&["inspect", dir.to_str().unwrap(), "--actor", "0", "--csv", csv.to_str().unwrap()]);
     assert!(out.status.success());
-    let text = std::fs::read_to_string(&csv).unwrap();
-    let first_restarted = text
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect::<Vec<_>>())
-        .find(|f| f[2].parse::<u64>().unwrap() >> 32 == 1)
-        .expect("transitions from the restarted actor");
-    assert_eq!(first_restarted[3], "0", "its first transition starts an episode");
-    assert!(first_restarted[9].parse::<u64>().unwrap() > 0, "late-joining actor got the current weights");
+    let rows = integration_tests::read_csv(&csv);
+    let num = |r: &std::collections::BTreeMap<String, String>, k: &str| r[k].parse::<u64>().unwrap();
+    let first_restarted =
+        rows.iter().find(|r| num(r, "episode_id") >> 32 == 1).expect("transitions from the restarted actor");
+    assert_eq!(first_restarted["step"], "0", "its first transition starts an episode");
+    assert!(num(first_restarted, "policy_version") > 0, "late-joining actor got the current weights");
 
     // Every transition the killed incarnation had handed to iceoryx2 (its send log) reached the
     // learner and the MCAP file, including those still queued when it died. The log line is
@@ -206,12 +203,10 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
         .filter(|f| f[0] == "0" && f[1].parse::<u64>().unwrap() >> 32 == 0)
         .map(|f| key(f[1], f[2]))
         .collect();
-    let logged: std::collections::BTreeSet<(u64, u64)> = text
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect::<Vec<_>>())
-        .filter(|f| f[2].parse::<u64>().unwrap() >> 32 == 0)
-        .map(|f| key(f[2], f[3]))
+    let logged: std::collections::BTreeSet<(u64, u64)> = rows
+        .iter()
+        .filter(|r| num(r, "episode_id") >> 32 == 0)
+        .map(|r| (num(r, "episode_id"), num(r, "step")))
         .collect();
     assert!(sent.len() > 100, "the killed actor had sent {} transitions", sent.len());
     let lost: Vec<_> = sent.difference(&logged).collect();

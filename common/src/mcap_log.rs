@@ -48,6 +48,20 @@ pub fn transition_topic(actor_id: u32) -> String {
     format!("transitions/actor{actor_id}")
 }
 
+/// What can go wrong with a run's MCAP log.
+#[derive(Debug, thiserror::Error)]
+pub enum McapLogError {
+    #[error("{path}: cannot read: {reason}")]
+    Read { path: String, reason: std::io::Error },
+    #[error("{0}: not an MCAP file")]
+    NotMcap(String),
+    #[error("{0}: no MCAP log (transitions.mcap)")]
+    NoLog(String),
+    /// The writer thread stopped: its error (e.g. a full disk) with its causes.
+    #[error("{0}")]
+    Writer(String),
+}
+
 enum Record {
     Transition {
         t: Box<Transition>,
@@ -85,13 +99,13 @@ impl McapLog {
 
     /// Returns once everything queued so far is in the file (the open chunk closed and written):
     /// a checkpoint taken after it can rebuild its replay from the file, whatever kills the run.
-    pub fn sync(&mut self) -> Result<(), String> {
+    pub fn sync(&mut self) -> Result<(), McapLogError> {
         let (done_tx, done_rx) = bounded(1);
         let sent = self.tx.as_ref().is_some_and(|tx| tx.send(Record::Sync(done_tx)).is_ok());
         if sent && done_rx.recv().is_ok() {
             return Ok(());
         }
-        self.close().and(Err("the MCAP writer stopped".into()))
+        self.close().and(Err(McapLogError::Writer("the MCAP writer stopped".into())))
     }
 
     /// Queues one accepted transition (blocks only if the writer is 16 k records behind).
@@ -108,7 +122,7 @@ impl McapLog {
     }
 
     /// The writer's error if it has stopped early (e.g. the disk is full); the log is then closed.
-    pub fn check(&mut self) -> Result<(), String> {
+    pub fn check(&mut self) -> Result<(), McapLogError> {
         if self.thread.as_ref().is_some_and(|t| t.is_finished()) {
             self.close()?;
         }
@@ -116,14 +130,18 @@ impl McapLog {
     }
 
     /// Writes everything queued, the summary and the footer; returns the transitions written.
-    pub fn finish(mut self) -> Result<u64, String> {
+    pub fn finish(mut self) -> Result<u64, McapLogError> {
         self.close()
     }
 
-    fn close(&mut self) -> Result<u64, String> {
+    fn close(&mut self) -> Result<u64, McapLogError> {
         drop(self.tx.take());
         match self.thread.take() {
-            Some(t) => t.join().map_err(|_| "MCAP writer thread panicked".to_string())?,
+            Some(t) => t
+                .join()
+                .map_err(|_| "MCAP writer thread panicked".to_string())
+                .and_then(|r| r)
+                .map_err(McapLogError::Writer),
             None => Ok(0),
         }
     }
@@ -267,20 +285,20 @@ fn open_stream(bytes: &[u8]) -> Result<mcap::MessageStream<'_>, mcap::McapError>
     mcap::MessageStream::new_with_options(bytes, options)
 }
 
-fn read_bytes(path: &Path, limit: Option<u64>) -> Result<Vec<u8>, String> {
+fn read_bytes(path: &Path, limit: Option<u64>) -> Result<Vec<u8>, McapLogError> {
     use std::io::Read;
-    let cannot = |e: std::io::Error| format!("{}: cannot read: {e}", path.display());
+    let cannot = |reason| McapLogError::Read { path: path.display().to_string(), reason };
     let mut bytes = Vec::new();
     let file = File::open(path).map_err(cannot)?;
     file.take(limit.unwrap_or(u64::MAX)).read_to_end(&mut bytes).map_err(cannot)?;
     if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
-        return Err(format!("{}: not an MCAP file", path.display()));
+        return Err(McapLogError::NotMcap(path.display().to_string()));
     }
     Ok(bytes)
 }
 
 /// The `first_transition` of a file, from its first message (none if it has none readable).
-fn first_transition(path: &Path) -> Result<Option<u64>, String> {
+fn first_transition(path: &Path) -> Result<Option<u64>, McapLogError> {
     // The first message is in the first chunk, at most `CHUNK_BYTES` of compressed data.
     let bytes = read_bytes(path, Some(4 * CHUNK_BYTES))?;
     let first = open_stream(&bytes).ok().and_then(|mut s| s.next()).and_then(|m| m.ok());
@@ -291,7 +309,7 @@ fn first_transition(path: &Path) -> Result<Option<u64>, String> {
 /// `max_steps` env steps. A truncated file (a killed writer) yields what precedes the damage,
 /// recorded in `damage`; chunk CRCs are checked, so a chunk damaged inside a valid structure
 /// counts as damage too.
-fn visit_file(path: &Path, limit: u64, max_steps: u64, f: &mut dyn FnMut(Entry)) -> Result<LogSummary, String> {
+fn visit_file(path: &Path, limit: u64, max_steps: u64, f: &mut dyn FnMut(Entry)) -> Result<LogSummary, McapLogError> {
     let bytes = read_bytes(path, None)?;
     let mut out = LogSummary::default();
     let stream = match open_stream(&bytes) {
@@ -347,10 +365,10 @@ fn visit_file(path: &Path, limit: u64, max_steps: u64, f: &mut dyn FnMut(Entry))
 /// and its epochs up to that count (`env_steps` in the metrics); what a killed incarnation took
 /// after the checkpoint a later one resumed from is left out. A damaged end of a file counts only
 /// where it cut what is kept.
-pub fn visit_run(dir: &Path, f: &mut dyn FnMut(Entry)) -> Result<LogSummary, String> {
+pub fn visit_run(dir: &Path, f: &mut dyn FnMut(Entry)) -> Result<LogSummary, McapLogError> {
     let files = log_files(dir);
     if files.is_empty() {
-        return Err(format!("{}: no MCAP log (transitions.mcap)", dir.display()));
+        return Err(McapLogError::NoLog(dir.display().to_string()));
     }
     let firsts = files.iter().map(|p| first_transition(p)).collect::<Result<Vec<_>, _>>()?;
     let mut out = LogSummary::default();
@@ -372,7 +390,9 @@ pub fn visit_run(dir: &Path, f: &mut dyn FnMut(Entry)) -> Result<LogSummary, Str
     Ok(out)
 }
 
-fn collect(visit: impl FnOnce(&mut dyn FnMut(Entry)) -> Result<LogSummary, String>) -> Result<LogContents, String> {
+fn collect(
+    visit: impl FnOnce(&mut dyn FnMut(Entry)) -> Result<LogSummary, McapLogError>,
+) -> Result<LogContents, McapLogError> {
     let (mut transitions, mut metrics) = (Vec::new(), Vec::new());
     let summary = visit(&mut |e| match e {
         Entry::Transition(l) => transitions.push(*l),
@@ -382,12 +402,12 @@ fn collect(visit: impl FnOnce(&mut dyn FnMut(Entry)) -> Result<LogSummary, Strin
 }
 
 /// Every readable message of one file.
-pub fn read_file(path: &Path) -> Result<LogContents, String> {
+pub fn read_file(path: &Path) -> Result<LogContents, McapLogError> {
     collect(|f| visit_file(path, u64::MAX, u64::MAX, f))
 }
 
 /// A run's files read as one log (`visit_run`).
-pub fn read_run(dir: &Path) -> Result<LogContents, String> {
+pub fn read_run(dir: &Path) -> Result<LogContents, McapLogError> {
     collect(|f| visit_run(dir, f))
 }
 

@@ -15,15 +15,34 @@ use common::transport::ActorPorts;
 
 use crate::worker::ActorLoop;
 
+/// Why an actor process stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ActorError {
+    #[error(transparent)]
+    Config(#[from] common::config::ConfigError),
+    #[error(transparent)]
+    Transport(#[from] common::transport::TransportError),
+    #[error(transparent)]
+    Env(#[from] common::env::EnvError),
+    #[error("CLAD_SEND_LOG {path}: {reason}")]
+    SendLog { path: String, reason: std::io::Error },
+}
+
 /// `incarnation` counts restarts of this actor id, `generation` the run's resumes: they keep
 /// episode ids and seeds unique over the whole run.
-pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, generation: u32, incarnation: u32) -> Result<(), String> {
-    let config = Config::load(&dir.join("config.toml"), &[]).map_err(|e| e.to_string())?;
+pub fn run_actor(
+    dir: &Path,
+    namespace: &str,
+    actor_id: u32,
+    generation: u32,
+    incarnation: u32,
+) -> Result<(), ActorError> {
+    let config = Config::load(&dir.join("config.toml"), &[])?;
     let ports = ActorPorts::open(namespace, actor_id)?;
     eprintln!("actor {actor_id} incarnation {incarnation} pid {}", std::process::id());
     let (generation, incarnation) = (generation as u64, incarnation as u64);
     let seed = common::seeds::actor_process(config.seed, actor_id, incarnation, generation);
-    let mut actor = ActorLoop::new(&config, actor_id, seed).map_err(|e| e.to_string())?;
+    let mut actor = ActorLoop::new(&config, actor_id, seed)?;
     actor.set_episode_base((generation << 48) | (incarnation << 32));
     if incarnation > 0 || generation > 0 {
         actor.skip_random_steps();
@@ -37,14 +56,13 @@ pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, generation: u32, in
             return Ok(());
         }
     };
-    let mut send_log = match std::env::var_os("CLAD_SEND_LOG") {
-        Some(path) => Some(
-            std::fs::OpenOptions::new()
-                .create(true)
-                .append(true)
-                .open(&path)
-                .map_err(|e| format!("CLAD_SEND_LOG {}: {e}", Path::new(&path).display()))?,
-        ),
+    let send_log_path = std::env::var_os("CLAD_SEND_LOG").map(std::path::PathBuf::from);
+    let send_log_error = |reason| ActorError::SendLog {
+        path: send_log_path.as_deref().unwrap_or(Path::new("")).display().to_string(),
+        reason,
+    };
+    let mut send_log = match &send_log_path {
+        Some(path) => Some(std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(send_log_error)?),
         None => None,
     };
     let mut fresh = Vec::with_capacity(actor.num_envs());
@@ -53,12 +71,12 @@ pub fn run_actor(dir: &Path, namespace: &str, actor_id: u32, generation: u32, in
             version = v;
         }
         fresh.clear();
-        actor.step(&params, version, |t| fresh.push(*t)).map_err(|e| e.to_string())?;
+        actor.step(&params, version, |t| fresh.push(*t))?;
         for t in &fresh {
             ports.send(t)?;
             if let Some(log) = &mut send_log {
                 let line = format!("{} {} {}\n", t.actor_id, t.episode_id, t.step);
-                log.write_all(line.as_bytes()).map_err(|e| format!("CLAD_SEND_LOG: {e}"))?;
+                log.write_all(line.as_bytes()).map_err(send_log_error)?;
             }
         }
         if ports.node.wait(Duration::ZERO).is_err() {

@@ -26,12 +26,20 @@ pub type TransitionSubscriber = Subscriber<ipc::Service, Transition, ()>;
 pub type WeightsPublisher = Publisher<ipc::Service, [f32], WeightsHeader>;
 pub type WeightsSubscriber = Subscriber<ipc::Service, [f32], WeightsHeader>;
 
-fn err(what: &str, e: impl std::fmt::Debug) -> String {
-    format!("iceoryx2: {what}: {e:?}")
+/// An iceoryx2 call that failed: what it was for, and iceoryx2's error.
+#[derive(Debug, thiserror::Error)]
+#[error("iceoryx2: {what}: {reason}")]
+pub struct TransportError {
+    pub what: &'static str,
+    pub reason: String,
+}
+
+fn err(what: &'static str, e: impl std::fmt::Debug) -> TransportError {
+    TransportError { what, reason: format!("{e:?}") }
 }
 
 /// A node that reacts to SIGINT/SIGTERM through `Node::wait` (the process then shuts down cleanly).
-pub fn node() -> Result<Node<ipc::Service>, String> {
+pub fn node() -> Result<Node<ipc::Service>, TransportError> {
     quiet();
     NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
@@ -61,7 +69,8 @@ fn transitions_service(
     node: &Node<ipc::Service>,
     ns: &str,
     actor_id: u32,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Transition, ()>, String> {
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Transition, ()>, TransportError>
+{
     let name = service_name(ns, &format!("transitions/{actor_id}"));
     node.service_builder(&name.as_str().try_into().map_err(|e| err("service name", e))?)
         .publish_subscribe::<Transition>()
@@ -79,8 +88,10 @@ fn transitions_service(
 fn weights_service(
     node: &Node<ipc::Service>,
     ns: &str,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [f32], WeightsHeader>, String>
-{
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [f32], WeightsHeader>,
+    TransportError,
+> {
     let name = service_name(ns, "weights");
     node.service_builder(&name.as_str().try_into().map_err(|e| err("service name", e))?)
         .publish_subscribe::<[f32]>()
@@ -103,7 +114,7 @@ pub struct LearnerPorts {
 }
 
 impl LearnerPorts {
-    pub fn open(ns: &str, num_weights: usize, actors: u32) -> Result<Self, String> {
+    pub fn open(ns: &str, num_weights: usize, actors: u32) -> Result<Self, TransportError> {
         let node = node()?;
         let transitions = (0..actors)
             .map(|a| {
@@ -113,7 +124,7 @@ impl LearnerPorts {
                     .create()
                     .map_err(|e| err("transitions subscriber", e))
             })
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, TransportError>>()?;
         let weights = weights_service(&node, ns)?
             .publisher_builder()
             .initial_max_slice_len(num_weights)
@@ -124,7 +135,7 @@ impl LearnerPorts {
     }
 
     /// The next waiting transition, taking from the actors in turn.
-    pub fn receive(&mut self) -> Result<Option<Transition>, String> {
+    pub fn receive(&mut self) -> Result<Option<Transition>, TransportError> {
         let n = self.transitions.len();
         for k in 0..n {
             let i = (self.next + k) % n;
@@ -137,7 +148,7 @@ impl LearnerPorts {
     }
 
     /// Publishes the policy parameters as version `version`.
-    pub fn publish_weights(&self, params: &[f32], version: u64) -> Result<(), String> {
+    pub fn publish_weights(&self, params: &[f32], version: u64) -> Result<(), TransportError> {
         let mut sample = self.weights.loan_slice_uninit(params.len()).map_err(|e| err("loan weights", e))?;
         sample.user_header_mut().version = version;
         let sample = sample.write_from_slice(params);
@@ -163,7 +174,7 @@ pub struct ActorPorts {
 }
 
 impl ActorPorts {
-    pub fn open(ns: &str, actor_id: u32) -> Result<Self, String> {
+    pub fn open(ns: &str, actor_id: u32) -> Result<Self, TransportError> {
         let node = node()?;
         let transitions = transitions_service(&node, ns, actor_id)?
             .publisher_builder()
@@ -180,14 +191,14 @@ impl ActorPorts {
     }
 
     /// Sends one transition, waiting while the learner's queue for this actor is full.
-    pub fn send(&self, t: &Transition) -> Result<(), String> {
+    pub fn send(&self, t: &Transition) -> Result<(), TransportError> {
         let sample = self.transitions.loan_uninit().map_err(|e| err("loan transition", e))?;
         sample.write_payload(*t).send().map_err(|e| err("send transition", e))?;
         Ok(())
     }
 
     /// Copies the newest weights, if any arrived, into `params`; returns their version.
-    pub fn newest_weights(&self, params: &mut Vec<f32>) -> Result<Option<u64>, String> {
+    pub fn newest_weights(&self, params: &mut Vec<f32>) -> Result<Option<u64>, TransportError> {
         let mut version = None;
         while let Some(sample) = self.weights.receive().map_err(|e| err("receive weights", e))? {
             params.clear();

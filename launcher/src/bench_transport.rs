@@ -26,11 +26,11 @@ pub struct TransportResult {
 pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResult> {
     common::transport::remove_stale_resources();
     let ns = format!("bench-{}", std::process::id());
-    let mut learner = LearnerPorts::open(&ns, num_weights, 1).map_err(|e| anyhow!(e))?;
+    let mut learner = LearnerPorts::open(&ns, num_weights, 1)?;
     let base = Instant::now();
     let done = Arc::new(AtomicBool::new(false));
     let (ns2, done2) = (ns.clone(), done.clone());
-    let sender = std::thread::spawn(move || -> Result<u64, String> {
+    let sender = std::thread::spawn(move || -> Result<u64, common::transport::TransportError> {
         let ports = ActorPorts::open(&ns2, 0)?;
         let mut t = Transition::default();
         let mut sent = 0u64;
@@ -49,7 +49,7 @@ pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResu
     let mut start = None;
     let end_at = warm + Duration::from_secs_f64(seconds);
     while Instant::now() < end_at {
-        match learner.receive().map_err(|e| anyhow!(e))? {
+        match learner.receive()? {
             Some(t) => {
                 if Instant::now() >= warm {
                     start.get_or_insert_with(Instant::now);
@@ -69,19 +69,19 @@ pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResu
     while Instant::now() < drain_until {
         let _ = learner.receive();
     }
-    sender.join().map_err(|_| anyhow!("sender thread panicked"))?.map_err(|e| anyhow!(e))?;
+    sender.join().map_err(|_| anyhow!("sender thread panicked"))??;
 
     // Weight broadcast: publish, and a subscriber copies the newest into its buffer.
-    let actor = ActorPorts::open(&ns, 0).map_err(|e| anyhow!(e))?;
+    let actor = ActorPorts::open(&ns, 0)?;
     let params: Vec<f32> = (0..num_weights).map(|i| i as f32).collect();
     let mut copy = Vec::new();
     let rounds = 200;
-    learner.publish_weights(&params, 0).map_err(|e| anyhow!(e))?;
+    learner.publish_weights(&params, 0)?;
     learner.update_connections();
     let t0 = Instant::now();
     for v in 1..=rounds {
-        learner.publish_weights(&params, v).map_err(|e| anyhow!(e))?;
-        while actor.newest_weights(&mut copy).map_err(|e| anyhow!(e))? != Some(v) {}
+        learner.publish_weights(&params, v)?;
+        while actor.newest_weights(&mut copy)? != Some(v) {}
     }
     let broadcast_ms = t0.elapsed().as_secs_f64() * 1e3 / rounds as f64;
     assert_eq!(copy, params);

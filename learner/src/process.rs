@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use anyhow::{Result, anyhow};
+use anyhow::Result;
 use common::config::Config;
 use common::transport::LearnerPorts;
 
@@ -19,9 +19,8 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
     let (mut run, _) = RunLoop::open(&config, dir)?;
     // The actors start new episodes; those in progress at the checkpoint are abandoned.
     run.abandon_open_episodes();
-    let mut ports =
-        LearnerPorts::open(namespace, run.learner.sac.nets.policy_params.len(), actors).map_err(|e| anyhow!(e))?;
-    ports.publish_weights(&run.learner.sac.nets.policy_params, 0).map_err(|e| anyhow!(e))?;
+    let mut ports = LearnerPorts::open(namespace, run.learner.sac.nets.policy_params.len(), actors)?;
+    ports.publish_weights(&run.learner.sac.nets.policy_params, 0)?;
     let mut published = 0;
     let mut last_connections = Instant::now();
     while !run.done() {
@@ -33,7 +32,7 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
                 break;
             }
         }
-        let Some(t) = ports.receive().map_err(|e| anyhow!(e))? else {
+        let Some(t) = ports.receive()? else {
             std::thread::sleep(Duration::from_micros(100));
             continue;
         };
@@ -53,7 +52,7 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
         }
         if run.version() - published >= config.train.weights_every as u64 {
             published = run.version();
-            ports.publish_weights(&run.learner.sac.nets.policy_params, published).map_err(|e| anyhow!(e))?;
+            ports.publish_weights(&run.learner.sac.nets.policy_params, published)?;
         }
     }
     run.finish(None, 0)

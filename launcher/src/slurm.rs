@@ -208,7 +208,7 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
     Ok(())
 }
 
-/// One line per stage: done, running, queued, interrupted, failed or not submitted.
+/// One line per stage: done, running, queued, interrupted, failed or not started.
 pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
     let jobs = load_jobs(root);
     let queue = queued(&jobs.values().copied().collect::<Vec<_>>())?;
@@ -231,7 +231,7 @@ pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
                     Some(s) if s == "COMPLETED" => "ended without a result (see its log)".into(),
                     Some(s) => format!("failed ({})", s.to_lowercase()),
                     None if job.is_some() => "ended (see its log)".into(),
-                    None => "not submitted".into(),
+                    None => "not started".into(),
                 },
             };
             let job = job.map_or(String::new(), |id| format!(" [job {id}]"));

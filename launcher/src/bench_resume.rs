@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use common::config::Config;
-use common::mcap_log::{Entry, McapLog};
+use common::mcap_log::McapLog;
 
 pub struct ResumeCost {
     pub transitions: u64,
@@ -47,12 +47,7 @@ pub fn bench(config: &Config, transitions: u64, scratch: &Path) -> Result<Resume
     let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
     let start = Instant::now();
     let mut replay = learner::replay::ReplayBuffer::new(o, a, config.sac.replay_capacity);
-    common::mcap_log::visit_run(scratch, &mut |e| {
-        if let Entry::Transition(l) = e {
-            replay.insert(&l.t);
-        }
-    })
-    .map_err(|e| anyhow::anyhow!(e))?;
+    learner::run::rebuild_replay(scratch, &mut replay, transitions)?;
     let rebuild_s = start.elapsed().as_secs_f64();
     anyhow::ensure!(replay.len() as u64 == transitions.min(config.sac.replay_capacity as u64), "replay not rebuilt");
 

@@ -162,14 +162,9 @@ pub fn print(p: &Pipeline, root: &Path, cores: &[usize]) -> Result<()> {
             jobs.push(Planned { seed, stage: stage.clone(), seconds, cores, needs });
         }
     }
-    let mut chain = vec![0.0f64; jobs.len()];
-    let mut next = vec![None; jobs.len()];
-    for i in (0..jobs.len()).rev() {
-        let down =
-            (i + 1..jobs.len()).filter(|&j| jobs[j].needs.contains(&i)).max_by(|&a, &b| chain[a].total_cmp(&chain[b]));
-        chain[i] = jobs[i].seconds + down.map_or(0.0, |j| chain[j]);
-        next[i] = down;
-    }
+    let needs: Vec<&[usize]> = jobs.iter().map(|j| j.needs.as_slice()).collect();
+    let cost: Vec<f64> = jobs.iter().map(|j| j.seconds).collect();
+    let (chain, next) = crate::schedule::longest_chains(&needs, &cost);
     println!("stage | epochs | s per training epoch | s per validation | estimate per seed | cores");
     println!("---|---|---|---|---|---");
     let seed = p.settings.seeds[0];

@@ -70,15 +70,28 @@ fn graph(p: &Pipeline, root: &Path, only: &[String]) -> Result<Vec<Node>> {
             nodes.push(Node { seed, stage: stage.clone(), needs, cost, priority: 0.0, epochs, state: State::Waiting });
         }
     }
-    // Stages come after the stages they need, so one backward pass settles the priorities.
-    for i in (0..nodes.len()).rev() {
-        let downstream = (i + 1..nodes.len())
-            .filter(|&j| nodes[j].needs.contains(&i))
-            .map(|j| nodes[j].priority)
-            .fold(0.0, f64::max);
-        nodes[i].priority = nodes[i].cost + downstream;
+    let needs: Vec<&[usize]> = nodes.iter().map(|n| n.needs.as_slice()).collect();
+    let cost: Vec<f64> = nodes.iter().map(|n| n.cost).collect();
+    let (chains, _) = longest_chains(&needs, &cost);
+    for (n, c) in nodes.iter_mut().zip(chains) {
+        n.priority = c;
     }
     Ok(nodes)
+}
+
+/// For stages listed after the stages they need (`needs[i]`: indices of earlier stages), each
+/// stage's cost plus the costliest chain of stages that need it, and the next stage on that
+/// chain. One backward pass: a stage's dependents all come after it.
+pub fn longest_chains(needs: &[&[usize]], cost: &[f64]) -> (Vec<f64>, Vec<Option<usize>>) {
+    let mut chain = vec![0.0f64; cost.len()];
+    let mut next = vec![None; cost.len()];
+    for i in (0..cost.len()).rev() {
+        let down =
+            (i + 1..cost.len()).filter(|&j| needs[j].contains(&i)).max_by(|&a, &b| chain[a].total_cmp(&chain[b]));
+        chain[i] = cost[i] + down.map_or(0.0, |j| chain[j]);
+        next[i] = down;
+    }
+    (chain, next)
 }
 
 /// Seconds per epoch of a stage directory so far, and the epochs it has done.
@@ -115,11 +128,8 @@ fn eta(nodes: &[Node], root: &Path, jobs: usize) -> Option<f64> {
             }
         })
         .collect();
-    let mut chain = vec![0.0f64; nodes.len()];
-    for i in (0..nodes.len()).rev() {
-        let down = (i + 1..nodes.len()).filter(|&j| nodes[j].needs.contains(&i)).map(|j| chain[j]).fold(0.0, f64::max);
-        chain[i] = left[i] + down;
-    }
+    let needs: Vec<&[usize]> = nodes.iter().map(|n| n.needs.as_slice()).collect();
+    let (chain, _) = longest_chains(&needs, &left);
     let longest = chain.iter().copied().fold(0.0, f64::max);
     Some(longest.max(left.iter().sum::<f64>() / jobs as f64))
 }

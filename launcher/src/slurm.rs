@@ -93,6 +93,19 @@ fn time_limit(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Option<u64
     Some((seconds * 1.5 / 60.0).ceil() as u64 + 10)
 }
 
+/// The `sbatch` options every job of ours has: its name, log, working directory, partition, account.
+fn job_args(name: &str, log: &Path, opts: &SlurmOptions) -> Result<Vec<String>> {
+    let mut args = vec![
+        "--parsable".to_string(),
+        format!("--job-name={name}"),
+        format!("--output={}", log.display()),
+        format!("--chdir={}", std::env::current_dir()?.display()),
+    ];
+    args.extend(opts.partition.iter().map(|v| format!("--partition={v}")));
+    args.extend(opts.account.iter().map(|v| format!("--account={v}")));
+    Ok(args)
+}
+
 /// Submits every stage that is neither finished nor queued, then the report job.
 pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &SlurmOptions) -> Result<()> {
     std::fs::create_dir_all(root).with_context(|| format!("{}: cannot create", root.display()))?;
@@ -132,16 +145,9 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
                 StageKind::Profile => 1,
                 _ => p.stage_config(root, seed, stage)?.train.threads + p.settings.actors as usize,
             };
-            let mut args = vec![
-                "--parsable".to_string(),
-                format!("--job-name=clad-s{seed}-{}", stage.name),
-                format!("--output={}", dir.join("slurm-%j.log").display()),
-                format!("--cpus-per-task={cpus}"),
-                format!("--chdir={}", std::env::current_dir()?.display()),
-                "--kill-on-invalid-dep=yes".to_string(),
-            ];
-            args.extend(opts.partition.iter().map(|v| format!("--partition={v}")));
-            args.extend(opts.account.iter().map(|v| format!("--account={v}")));
+            let mut args = job_args(&format!("clad-s{seed}-{}", stage.name), &dir.join("slurm-%j.log"), opts)?;
+            args.push(format!("--cpus-per-task={cpus}"));
+            args.push("--kill-on-invalid-dep=yes".into());
             args.extend(time_limit(p, root, seed, stage).map(|m| format!("--time={m}")));
             if !deps.is_empty() {
                 args.push(format!("--dependency=afterok:{}", deps.join(":")));
@@ -183,15 +189,8 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
             quote(&root.display().to_string()),
         ]
         .join(" ");
-        let mut args = vec![
-            "--parsable".to_string(),
-            "--job-name=clad-report".into(),
-            format!("--output={}", root.join("slurm/report-%j.log").display()),
-            format!("--dependency=afterany:{}", ids.join(":")),
-            format!("--chdir={}", std::env::current_dir()?.display()),
-        ];
-        args.extend(opts.partition.iter().map(|v| format!("--partition={v}")));
-        args.extend(opts.account.iter().map(|v| format!("--account={v}")));
+        let mut args = job_args("clad-report", &root.join("slurm/report-%j.log"), opts)?;
+        args.push(format!("--dependency=afterany:{}", ids.join(":")));
         args.push(format!("--wrap={report}"));
         let id = slurm("sbatch", &args)?;
         jobs.insert("report".into(), id.trim().split(';').next().unwrap_or("").parse().unwrap_or(0));

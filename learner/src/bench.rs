@@ -50,17 +50,8 @@ pub fn bench_checkpoint(
     let dir = path.parent().unwrap_or(std::path::Path::new("."));
     let mut data = "random";
     if real_data && !common::mcap_log::log_files(dir).is_empty() {
-        let (replay, steps) = (&mut learner.replay, learner.counters.env_steps);
-        let mut taken = 0;
-        common::mcap_log::visit_run(dir, &mut |e| {
-            if let common::mcap_log::Entry::Transition(l) = e
-                && taken < steps
-            {
-                replay.insert(&l.t);
-                taken += 1;
-            }
-        })
-        .map_err(|e| anyhow::anyhow!(e))?;
+        let steps = learner.counters.env_steps;
+        crate::run::rebuild_replay(dir, &mut learner.replay, steps)?;
         data = "the run's own";
     }
     if learner.replay.len() < config.sac.batch_size {

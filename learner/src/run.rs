@@ -472,6 +472,26 @@ pub struct Resumed {
     pub pending: Vec<Transition>,
 }
 
+/// Inserts the first `steps` transitions of the run in `dir` (its MCAP files read as one log) into
+/// `replay`, in the order the run took them: the buffer as the run had it after that many.
+/// Streamed: a million transitions are ~1 GB decoded. Returns how many there were.
+pub fn rebuild_replay(
+    dir: &Path,
+    replay: &mut crate::replay::ReplayBuffer,
+    steps: u64,
+) -> Result<(u64, common::mcap_log::LogSummary), common::mcap_log::McapLogError> {
+    let mut taken = 0u64;
+    let log = common::mcap_log::visit_run(dir, &mut |e| {
+        if let common::mcap_log::Entry::Transition(l) = e
+            && taken < steps
+        {
+            replay.insert(&l.t);
+            taken += 1;
+        }
+    })?;
+    Ok((taken, log))
+}
+
 /// The learner side of a run, fed one transition at a time by either mode: inserts it, logs it,
 /// takes one update once the buffer is warm, and closes epochs every `steps_per_epoch`
 /// transitions (metrics, validation; the driver then writes the checkpoint if one is due).
@@ -599,18 +619,8 @@ impl RunLoop {
                     dir.display()
                 );
             }
-            // Streamed: a million transitions are ~1 GB decoded.
-            let mut taken = 0u64;
-            let replay = &mut learner.replay;
-            let log = common::mcap_log::visit_run(dir, &mut |e| {
-                if let common::mcap_log::Entry::Transition(l) = e
-                    && taken < steps
-                {
-                    replay.insert(&l.t);
-                    taken += 1;
-                }
-            })
-            .map_err(|e| anyhow::anyhow!("cannot resume: {e}"))?;
+            let (taken, log) =
+                rebuild_replay(dir, &mut learner.replay, steps).map_err(|e| anyhow::anyhow!("cannot resume: {e}"))?;
             if taken < steps {
                 bail!(
                     "{}: cannot resume: the MCAP log holds {taken} of the {steps} transitions {} needs{}",

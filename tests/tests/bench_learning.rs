@@ -21,9 +21,7 @@ checkpoint_every = 0
 
 /// A fresh scratch directory named after `name`, with TINY written in it as tiny.toml.
 fn scratch_with_tiny_config(name: &str) -> (std::path::PathBuf, std::path::PathBuf) {
-    let root = std::env::temp_dir().join(format!("bench-learning-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(&root).unwrap();
+    let root = integration_tests::scratch_dir(&format!("bench-learning-{name}"));
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY).unwrap();
     (root, config)

@@ -1,7 +1,7 @@
 //! The distributed mode with real processes: a launcher, a learner and actor processes talking
 //! over iceoryx2, every accepted transition in MCAP.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -30,21 +30,10 @@ checkpoint_every = 0
 weights_every = 5
 "#;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("distributed-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 fn write_config(root: &Path, text: &str) -> String {
     let path = root.join("config.toml");
     std::fs::write(&path, text).unwrap();
     path.to_str().unwrap().to_string()
-}
-
-fn json_file(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 fn inspect(dir: &Path) -> Value {
@@ -87,12 +76,12 @@ fn run_args<'a>(config: &'a str, dir: &'a str, actors: &'a str) -> Vec<&'a str> 
 
 #[test]
 fn two_actors_reach_the_learner_and_the_mcap_file() {
-    let root = scratch("smoke");
+    let root = integration_tests::scratch_dir("distributed-smoke");
     let config = write_config(&root, TINY);
     let dir = root.join("run");
     let out = launcher(&run_args(&config, dir.to_str().unwrap(), "2"));
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let summary = json_file(&dir.join("summary.json"));
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
     assert_eq!(summary["transitions_inserted"], 900);
     assert_eq!(summary["updates"], 900 - 64 + 1);
     assert_eq!(summary["dropped"], 0);
@@ -159,7 +148,7 @@ fn start_long_run(root: &Path, dir: &Path, epochs: usize) -> std::process::Child
 
 #[test]
 fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
-    let root = scratch("kill");
+    let root = integration_tests::scratch_dir("distributed-kill");
     let dir = root.join("run");
     let child = start_long_run(&root, &dir, 20);
     let log = std::fs::read_to_string(dir.join("actor0.log")).unwrap();
@@ -171,7 +160,7 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("launcher: actor 0 exited (signal: 9 (SIGKILL)); restart 1/5 in 0.2 s"), "{stderr}");
 
-    let summary = json_file(&dir.join("summary.json"));
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
     assert_eq!(summary["transitions_inserted"], 6000);
     assert_eq!(summary["actor_restarts"], 1);
     assert_eq!(summary["dropped"], 0, "no gaps in any episode's steps");
@@ -223,7 +212,7 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
 
 #[test]
 fn two_runs_side_by_side_do_not_interfere() {
-    let root = scratch("pair");
+    let root = integration_tests::scratch_dir("distributed-pair");
     let config = write_config(&root, TINY);
     let (a, b) = (root.join("a"), root.join("b"));
     let spawn = |dir: &Path, actors: &str| {
@@ -240,7 +229,7 @@ fn two_runs_side_by_side_do_not_interfere() {
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     }
     for (dir, actors) in [(&a, 2), (&b, 1)] {
-        let summary = json_file(&dir.join("summary.json"));
+        let summary = integration_tests::json_file(&dir.join("summary.json"));
         assert_eq!(summary["transitions_inserted"], 900);
         assert_eq!(summary["per_actor"].as_object().unwrap().len(), actors);
         assert_eq!(inspect(dir)["transitions"], 900);
@@ -250,7 +239,7 @@ fn two_runs_side_by_side_do_not_interfere() {
 
 #[test]
 fn bad_config_fails_fast_without_starting_processes() {
-    let root = scratch("bad");
+    let root = integration_tests::scratch_dir("distributed-bad");
     let config = write_config(&root, &TINY.replace("num_skills = 5", "num_skills = 1"));
     let dir = root.join("run");
     let out = launcher(&run_args(&config, dir.to_str().unwrap(), "2"));
@@ -264,7 +253,7 @@ fn bad_config_fails_fast_without_starting_processes() {
 #[test]
 fn sigint_and_sigterm_stop_the_run_cleanly_and_say_so() {
     for (signal, code) in [("TERM", 143), ("INT", 130)] {
-        let root = scratch(&format!("stop{signal}"));
+        let root = integration_tests::scratch_dir(&format!("distributed-stop{signal}"));
         let dir = root.join("run");
         let child = start_long_run(&root, &dir, 200);
         send_signal(child.id(), signal);
@@ -281,7 +270,7 @@ fn sigint_and_sigterm_stop_the_run_cleanly_and_say_so() {
 /// A stopped run: summary.json says interrupted, and the MCAP log, the checkpoint and the summary
 /// agree.
 fn stopped_early_and_consistent(dir: &Path) {
-    let summary = json_file(&dir.join("summary.json"));
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
     assert_eq!(summary["status"], "interrupted");
     let inserted = summary["transitions_inserted"].as_u64().unwrap();
     assert!((300..60_000).contains(&inserted), "{inserted}");
@@ -296,7 +285,7 @@ fn stopped_early_and_consistent(dir: &Path) {
 /// summary, and no shared-memory file of the run is left in /dev/shm.
 #[test]
 fn sigkill_of_the_launcher_takes_every_child_down_cleanly() {
-    let root = scratch("kill-launcher");
+    let root = integration_tests::scratch_dir("distributed-kill-launcher");
     let dir = root.join("run");
     let mut child = start_long_run(&root, &dir, 200);
     let needle = dir.to_str().unwrap().to_string();
@@ -307,7 +296,7 @@ fn sigkill_of_the_launcher_takes_every_child_down_cleanly() {
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(wait_for(Duration::from_secs(10), || processes_with(&needle).is_empty()), "{:?}", processes_with(&needle));
-    let summary = json_file(&dir.join("summary.json"));
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
     assert_eq!(summary["status"], "interrupted");
     assert!(dir.join("checkpoint.ckpt").is_file());
     let left: Vec<String> = std::fs::read_dir("/dev/shm")
@@ -323,7 +312,7 @@ fn sigkill_of_the_launcher_takes_every_child_down_cleanly() {
 /// and a non-zero exit, not a launcher waiting forever.
 #[test]
 fn a_run_whose_actors_all_fail_ends_with_an_error() {
-    let root = scratch("no-actor");
+    let root = integration_tests::scratch_dir("distributed-no-actor");
     let dir = root.join("run");
     let config = write_config(&root, &TINY.replace("epochs = 3", "epochs = 200"));
     // An actor binary that cannot start its env: a model path that does not exist.
@@ -351,7 +340,7 @@ fn a_run_whose_actors_all_fail_ends_with_an_error() {
 /// transition; a stopped learner (SIGSTOP, then SIGCONT) is reported instead of blamed on them.
 #[test]
 fn stopped_actors_are_noticed_killed_and_restarted() {
-    let root = scratch("stall");
+    let root = integration_tests::scratch_dir("distributed-stall");
     let dir = root.join("run");
     let text = TINY.replace("epochs = 3", "epochs = 60").replace("hidden = [32, 32]", "hidden = [128, 128]");
     let config = write_config(&root, &format!("{text}actor_stall_s = 2.0\n"));
@@ -394,7 +383,7 @@ fn stopped_actors_are_noticed_killed_and_restarted() {
     );
     assert_eq!(stderr.matches("launcher: actor 1 sent nothing for 2 s (state T); killing it").count(), 2, "{stderr}");
     assert_eq!(stderr.matches("launcher: actor 0 sent nothing for 2 s (state T); killing it").count(), 1, "{stderr}");
-    let summary = json_file(&dir.join("summary.json"));
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
     assert_eq!(
         (summary["status"].as_str(), summary["transitions_inserted"].as_u64()),
         (Some("finished"), Some(60 * 300))

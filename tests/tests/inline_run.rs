@@ -27,35 +27,15 @@ eval_max_steps = 100
 checkpoint_every = 1
 "#;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("inline-run-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 fn run(config: &Path, dir: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["run", config.to_str().unwrap(), "--inline", "--run-dir", dir.to_str().unwrap()];
     args.extend_from_slice(extra);
     launcher(&args)
 }
 
-/// Metrics lines without the wall-clock fields.
-fn metrics(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let mut v: Value = serde_json::from_str(l).unwrap();
-            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
-            v
-        })
-        .collect()
-}
-
 #[test]
 fn same_seed_same_metrics_and_checkpoint() {
-    let root = scratch("det");
+    let root = integration_tests::scratch_dir("inline-run-det");
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY_DIAYN).unwrap();
     let (a, b, c) = (root.join("a"), root.join("b"), root.join("c"));
@@ -63,16 +43,16 @@ fn same_seed_same_metrics_and_checkpoint() {
         let out = run(&config, dir, extra);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     }
-    let ma = metrics(&a);
+    let ma = integration_tests::metrics_without_time(&a);
     assert_eq!(ma.len(), 3);
-    assert_eq!(ma, metrics(&b));
-    assert_eq!(ma, metrics(&c), "2 threads must match 1 thread");
+    assert_eq!(ma, integration_tests::metrics_without_time(&b));
+    assert_eq!(ma, integration_tests::metrics_without_time(&c), "2 threads must match 1 thread");
     let ckpt = std::fs::read(a.join("checkpoint.ckpt")).unwrap();
     assert_eq!(ckpt, std::fs::read(b.join("checkpoint.ckpt")).unwrap());
     // A different seed gives a different run.
     let d = root.join("d");
     assert!(run(&config, &d, &["--set", "seed=4"]).status.success());
-    assert_ne!(metrics(&d), ma);
+    assert_ne!(integration_tests::metrics_without_time(&d), ma);
 
     // 600 transitions; the first update comes with the 64th, then one per transition.
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
@@ -90,7 +70,7 @@ fn same_seed_same_metrics_and_checkpoint() {
 
 #[test]
 fn diayn_on_sac_v2_with_learned_alpha_is_the_same_on_two_threads() {
-    let root = scratch("v2");
+    let root = integration_tests::scratch_dir("inline-run-v2");
     let config = root.join("tiny.toml");
     let v2 = "[sac]\nform = \"v2\"\nalpha = \"auto\"\npolicy_loss = \"reparameterized\"\nq_nets = 2\npolicy_every = 2\nrandom_steps = 100";
     std::fs::write(&config, TINY_DIAYN.replace("[sac]", v2)).unwrap();
@@ -99,8 +79,8 @@ fn diayn_on_sac_v2_with_learned_alpha_is_the_same_on_two_threads() {
         let out = run(&config, dir, extra);
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     }
-    let ma = metrics(&a);
-    assert_eq!(ma, metrics(&b), "2 threads must match 1 thread");
+    let ma = integration_tests::metrics_without_time(&a);
+    assert_eq!(ma, integration_tests::metrics_without_time(&b), "2 threads must match 1 thread");
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["updates"], 600 - 64 + 1);
     // α starts at 1 and falls while the policy's entropy is above −|A| = −6.
@@ -121,7 +101,7 @@ fn fails(args: &[&str]) -> String {
 
 #[test]
 fn bad_configs_and_used_run_dirs_fail_with_one_line() {
-    let root = scratch("bad");
+    let root = integration_tests::scratch_dir("inline-run-bad");
     let bad = root.join("bad.toml");
     std::fs::write(&bad, TINY_DIAYN.replace("batch_size = 32", "batch_size = 32\nlr_q = 1.0")).unwrap();
     let dir = root.join("r");
@@ -158,7 +138,7 @@ fn bad_configs_and_used_run_dirs_fail_with_one_line() {
 #[test]
 fn retrain_trains_a_fresh_agent_on_the_frozen_discriminator() {
     use common::checkpoint::Checkpoint;
-    let root = scratch("retrain");
+    let root = integration_tests::scratch_dir("inline-run-retrain");
     let diayn_config = root.join("diayn.toml");
     std::fs::write(&diayn_config, TINY_DIAYN).unwrap();
     let diayn = root.join("diayn");
@@ -178,7 +158,7 @@ fn retrain_trains_a_fresh_agent_on_the_frozen_discriminator() {
     let after = Checkpoint::read(&retrain.join("checkpoint.ckpt")).unwrap();
     assert_eq!(after.tensor("disc"), before.tensor("disc"), "the discriminator stays frozen");
     assert_ne!(after.tensor("policy"), before.tensor("policy"), "a fresh policy is trained");
-    let m = metrics(&retrain);
+    let m = integration_tests::metrics_without_time(&retrain);
     assert_eq!(m.len(), 3);
     // Clamped pseudo-reward: each step's reward is at least −8 − log(1/5).
     let r = m[2]["charts/pseudo_reward"].as_f64().unwrap();
@@ -203,7 +183,7 @@ fn retrain_trains_a_fresh_agent_on_the_frozen_discriminator() {
 fn a_signal_ends_an_inline_run_interrupted_with_its_exit_code() {
     use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
-    let root = scratch("signal");
+    let root = integration_tests::scratch_dir("inline-run-signal");
     let config = root.join("long.toml");
     std::fs::write(&config, TINY_DIAYN.replace("epochs = 3", "epochs = 500")).unwrap();
     for (signal, code) in [("INT", 130), ("TERM", 143)] {
@@ -246,7 +226,7 @@ fn a_signal_ends_an_inline_run_interrupted_with_its_exit_code() {
 #[test]
 fn of_two_runs_on_one_directory_exactly_one_runs() {
     use std::process::{Command, Stdio};
-    let root = scratch("race");
+    let root = integration_tests::scratch_dir("inline-run-race");
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY_DIAYN.replace("epochs = 3", "epochs = 1")).unwrap();
     for trial in 0..30 {
@@ -306,7 +286,7 @@ impl Drop for TinyDisk {
 /// the cause (no space left) and exit code 1, instead of training on without its log.
 #[test]
 fn a_full_disk_stops_the_run_with_the_cause() {
-    let root = scratch("full");
+    let root = integration_tests::scratch_dir("inline-run-full");
     let disk = TinyDisk::mount(&root.join("disk"), 600);
     let config = root.join("long.toml");
     std::fs::write(

@@ -2,7 +2,7 @@
 //! a 2-stage curriculum, distilled-only, finetune, herf), the report, resuming, and refusing to
 //! reuse a stage made with another config; then the fine-tuning modes with 2 actor processes.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use integration_tests::launcher;
 use serde_json::Value;
@@ -21,18 +21,6 @@ const STAGES: [(&str, u64); 10] = [
     ("herf_random", 400),
     ("profile", 0),
 ];
-
-/// A fresh scratch directory of its own per test (tests run in parallel).
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pipeline-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn json(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
 
 fn last_metrics(dir: &Path) -> Value {
     let text = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
@@ -59,24 +47,11 @@ fn pipeline_jobs(config: &Path, dir: &Path, jobs: &str) -> (bool, String) {
     (out.status.success(), String::from_utf8(out.stderr).unwrap())
 }
 
-/// Every metric but time/*, per epoch.
-fn metrics_without_time(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let mut v: Value = serde_json::from_str(l).unwrap();
-            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
-            v
-        })
-        .collect()
-}
-
 /// Two stages at once give each stage the results it has one at a time; a stage that fails
 /// stops only the stages that need it, and the exit code and last line say so.
 #[test]
 fn two_jobs_give_the_same_stages_and_a_failure_stops_only_its_dependents() {
-    let root = scratch("jobs");
+    let root = integration_tests::scratch_dir("pipeline-test-jobs");
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY_PIPELINE).unwrap();
     let (one, two) = (root.join("one"), root.join("two"));
@@ -86,7 +61,7 @@ fn two_jobs_give_the_same_stages_and_a_failure_stops_only_its_dependents() {
     assert!(ok, "{stderr}");
     for (stage, _) in STAGES.iter().filter(|(s, _)| *s != "profile") {
         let (a, b) = (one.join("seed5").join(stage), two.join("seed5").join(stage));
-        assert_eq!(metrics_without_time(&a), metrics_without_time(&b), "{stage}");
+        assert_eq!(integration_tests::metrics_without_time(&a), integration_tests::metrics_without_time(&b), "{stage}");
         // Equal but for the config's input paths (under each pipeline's own directory).
         let ckpt = |d: &Path| {
             let mut c = common::checkpoint::Checkpoint::read(&d.join("checkpoint.ckpt")).unwrap();
@@ -118,7 +93,7 @@ fn two_jobs_give_the_same_stages_and_a_failure_stops_only_its_dependents() {
         )
     );
     for (stage, _) in STAGES.iter().filter(|(s, _)| !s.ends_with("retrain") && *s != "profile") {
-        let summary = json(&dir.join("seed5").join(stage).join("summary.json"));
+        let summary = integration_tests::json_file(&dir.join("seed5").join(stage).join("summary.json"));
         assert_eq!(summary["status"], "finished", "{stage}");
     }
     assert!(!dir.join("seed5/finetune_retrain").exists());
@@ -127,7 +102,7 @@ fn two_jobs_give_the_same_stages_and_a_failure_stops_only_its_dependents() {
 
 #[test]
 fn pipeline_runs_every_stage_resumes_and_reports() {
-    let root = scratch("main");
+    let root = integration_tests::scratch_dir("pipeline-test-main");
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY_PIPELINE).unwrap();
     let dir = root.join("p");
@@ -135,12 +110,12 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert!(ok, "{stderr}");
     let seed = dir.join("seed5");
     for (stage, transitions) in STAGES.iter().filter(|(_, t)| *t > 0) {
-        let s = json(&seed.join(stage).join("summary.json"));
+        let s = integration_tests::json_file(&seed.join(stage).join("summary.json"));
         assert_eq!(s["transitions_inserted"], *transitions, "{stage}");
         assert_eq!(s["dropped"], 0, "{stage}");
     }
     // Distillation: 25 skills × 8 samples before the first student step, then one per transition.
-    assert_eq!(json(&seed.join("distill/summary.json"))["updates"], 600 - 200 + 1);
+    assert_eq!(integration_tests::json_file(&seed.join("distill/summary.json"))["updates"], 600 - 200 + 1);
     let d = last_metrics(&seed.join("distill"));
     for w in [8, 16] {
         let acc = d[format!("eval/students/w{w}/accuracy")].as_f64().unwrap();
@@ -155,11 +130,11 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert_eq!(rows[3]["eval/return"], rows[3]["eval/original_return"], "stage 1 is the original");
     assert_eq!(last_metrics(&seed.join("distilled"))["eval/stage"], 0);
     // Fine-tuning trains the best-scored skill; HERF gives each of its 25 tasks its own skill.
-    let scores = json(&seed.join("finetune_retrain/skill_scores.json"));
+    let scores = integration_tests::json_file(&seed.join("finetune_retrain/skill_scores.json"));
     let row: Vec<f64> = scores["scores"][0].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     let best = (0..row.len()).fold(0, |b, z| if row[z] > row[b] { z } else { b });
     assert_eq!(scores["assignment"][0]["skill"], best);
-    let herf = json(&seed.join("herf_distilled/skill_scores.json"));
+    let herf = integration_tests::json_file(&seed.join("herf_distilled/skill_scores.json"));
     let mut skills: Vec<u64> =
         herf["assignment"].as_array().unwrap().iter().map(|a| a["skill"].as_u64().unwrap()).collect();
     skills.sort_unstable();
@@ -234,7 +209,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert_eq!(stderr.matches("done, reused").count(), STAGES.len() - 1, "{stderr}");
     assert!(stderr.contains(&format!("resuming {} at epoch 2 (400 transitions)", stage.display())), "{stderr}");
     assert_eq!(std::fs::read_to_string(stage.join("metrics.jsonl")).unwrap(), before);
-    assert_eq!(json(&stage.join("summary.json"))["status"], "finished");
+    assert_eq!(integration_tests::json_file(&stage.join("summary.json"))["status"], "finished");
     let aside = std::fs::read_dir(&seed)
         .unwrap()
         .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().contains(".incomplete-"));
@@ -262,7 +237,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     std::fs::write(&experiment, TINY_PIPELINE.split("[pipeline]").next().unwrap()).unwrap();
     let sets = ["mode=herf".into(), format!("finetune.policy={}", policy.display()), "train.epochs=2".into()];
     run_with_actors(&experiment, &herf_dist, &sets);
-    let s = json(&herf_dist.join("summary.json"));
+    let s = integration_tests::json_file(&herf_dist.join("summary.json"));
     assert_eq!(s["transitions_inserted"], 400);
     assert_eq!(s["per_actor"].as_object().unwrap().len(), 2);
     assert_eq!(s["dropped"], 0);
@@ -271,7 +246,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     let teacher = seed.join("diayn/checkpoint.ckpt");
     let sets = ["mode=distill".into(), "distill.labels=soft".into(), format!("distill.teacher={}", teacher.display())];
     run_with_actors(&experiment, &soft, &sets);
-    assert_eq!(json(&soft.join("summary.json"))["updates"], 800 - 200 + 1);
+    assert_eq!(integration_tests::json_file(&soft.join("summary.json"))["updates"], 800 - 200 + 1);
     let loss = last_metrics(&soft)["students/w8/loss"].as_f64().unwrap();
     assert!(loss.is_finite() && loss >= 0.0, "KL is non-negative: {loss}");
     std::fs::remove_dir_all(&root).unwrap();
@@ -279,7 +254,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
 
 #[test]
 fn ant_pipeline_has_every_stage_but_herf() {
-    let root = scratch("ant");
+    let root = integration_tests::scratch_dir("pipeline-test-ant");
     let config = root.join("ant.toml");
     let text = TINY_PIPELINE
         .replace("kind = \"half_cheetah\"", "kind = \"ant\"")
@@ -314,7 +289,7 @@ fn ant_pipeline_has_every_stage_but_herf() {
 
 #[test]
 fn bad_pipeline_configs_fail_with_one_line() {
-    let root = scratch("bad");
+    let root = integration_tests::scratch_dir("pipeline-test-bad");
     let cases = [
         (
             TINY_PIPELINE.replace("switch_epochs = [2]", "switch_epochs = [2, 3]"),
@@ -371,7 +346,7 @@ fn bad_pipeline_configs_fail_with_one_line() {
 fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
     use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
-    let root = scratch("signal");
+    let root = integration_tests::scratch_dir("pipeline-test-signal");
     // Inline and with actor processes, one stage at a time; and stages as child processes (--jobs 2).
     for (actors, jobs) in [(0, "1"), (2, "1"), (0, "2")] {
         let config = root.join(format!("long{actors}-{jobs}.toml"));
@@ -399,7 +374,7 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
         let (code, stderr) = stop_during_diayn("INT", 0);
         assert_eq!(code, Some(130), "{stderr}");
         assert!(stderr.contains("error: seed 5 stage diayn: the run was interrupted by SIGINT; "), "{stderr}");
-        assert_eq!(json(&diayn.join("summary.json"))["status"], "interrupted");
+        assert_eq!(integration_tests::json_file(&diayn.join("summary.json"))["status"], "interrupted");
         assert!(!dir.join("seed5/distill").exists() && !dir.join("seed5/retrain").exists(), "no later stage ran");
         let first = integration_tests::epochs_written(&diayn);
 
@@ -407,7 +382,7 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
         assert_eq!(code, Some(143), "{stderr}");
         assert!(!stderr.contains("diayn: done, reused") && !stderr.contains("moved unfinished"), "{stderr}");
         assert!(stderr.contains(&format!("resuming {} at epoch {first} (", diayn.display())), "{stderr}");
-        assert_eq!(json(&diayn.join("summary.json"))["status"], "interrupted");
+        assert_eq!(integration_tests::json_file(&diayn.join("summary.json"))["status"], "interrupted");
         let epochs: Vec<u64> = std::fs::read_to_string(diayn.join("metrics.jsonl"))
             .unwrap()
             .lines()
@@ -425,7 +400,7 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
                 assert!(start.elapsed() < Duration::from_secs(10), "{:?}", integration_tests::processes_with(&needle));
                 std::thread::sleep(Duration::from_millis(20));
             }
-            assert_eq!(json(&diayn.join("summary.json"))["status"], "interrupted");
+            assert_eq!(integration_tests::json_file(&diayn.join("summary.json"))["status"], "interrupted");
         }
     }
     std::fs::remove_dir_all(&root).unwrap();

@@ -2,7 +2,7 @@
 //! checkpoints too, or with its newest checkpoint damaged — continues when the same command is
 //! run again. Single-process, the continuation is bit-identical to a run never stopped.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -33,13 +33,6 @@ checkpoint_every = 2
 envs_per_actor = 3
 "#;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("resume-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
 fn args<'a>(config: &'a Path, dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     let mut a = vec!["run", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()];
     a.extend_from_slice(extra);
@@ -65,23 +58,6 @@ fn wait_for_epochs(dir: &Path, n: usize) {
     }
 }
 
-/// Every metric but time/*, per epoch.
-fn metrics(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let mut v: Value = serde_json::from_str(l).unwrap();
-            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
-            v
-        })
-        .collect()
-}
-
-fn json_file(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
 fn rerun(config: &Path, dir: &Path, extra: &[&str]) -> String {
     let out = launcher(&args(config, dir, extra));
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
@@ -91,12 +67,12 @@ fn rerun(config: &Path, dir: &Path, extra: &[&str]) -> String {
 
 #[test]
 fn stopped_or_killed_inline_runs_resume_bit_identically() {
-    let root = scratch("inline");
+    let root = integration_tests::scratch_dir("resume-inline");
     let config = root.join("run.toml");
     std::fs::write(&config, RUN).unwrap();
     let whole = root.join("whole");
     rerun(&config, &whole, &["--inline"]);
-    let want = metrics(&whole);
+    let want = integration_tests::metrics_without_time(&whole);
     assert_eq!(want.len(), 40);
     let want_ckpt = std::fs::read(whole.join("checkpoint.ckpt")).unwrap();
 
@@ -109,12 +85,12 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
     assert_eq!(out.status.code(), Some(143), "{}", String::from_utf8_lossy(&out.stderr));
     let stopped = epochs_written(&term);
     assert!(stopped < 40, "stopped at epoch {stopped}");
-    assert_eq!(json_file(&term.join("summary.json"))["status"], "interrupted");
+    assert_eq!(integration_tests::json_file(&term.join("summary.json"))["status"], "interrupted");
     let stderr = rerun(&config, &term, &["--inline"]);
     assert!(stderr.contains(&format!("resuming {} at epoch {stopped} (", term.display())), "{stderr}");
-    assert_eq!(metrics(&term), want);
+    assert_eq!(integration_tests::metrics_without_time(&term), want);
     assert_eq!(std::fs::read(term.join("checkpoint.ckpt")).unwrap(), want_ckpt);
-    assert_eq!(json_file(&term.join("summary.json"))["status"], "finished");
+    assert_eq!(integration_tests::json_file(&term.join("summary.json"))["status"], "finished");
 
     // SIGKILL of the whole process group, between checkpoints (every 2 epochs), then the newest
     // checkpoint damaged inside its valid structure: the resume falls back to the one before.
@@ -137,7 +113,7 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
         newest.display()
     );
     assert!(stderr.contains(&warning), "{stderr}");
-    assert_eq!(metrics(&kill), want);
+    assert_eq!(integration_tests::metrics_without_time(&kill), want);
     assert_eq!(std::fs::read(kill.join("checkpoint.ckpt")).unwrap(), want_ckpt);
 
     // The run's MCAP files read as one log: every transition once, as the summary counts them.
@@ -145,7 +121,7 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
     let out = launcher(&["inspect", kill.to_str().unwrap(), "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let report: Value = serde_json::from_slice(&out.stdout).unwrap();
-    let summary = json_file(&kill.join("summary.json"));
+    let summary = integration_tests::json_file(&kill.join("summary.json"));
     assert_eq!(summary["transitions_inserted"], 4000);
     assert_eq!(report["transitions"], 4000);
     assert_eq!(report["channels"]["metrics"], 40);
@@ -175,7 +151,7 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
 /// Two commands on one running directory: the second is refused at once, the first goes on.
 #[test]
 fn a_second_command_on_a_running_directory_is_refused() {
-    let root = scratch("busy");
+    let root = integration_tests::scratch_dir("resume-busy");
     let config = root.join("run.toml");
     std::fs::write(&config, RUN).unwrap();
     let dir = root.join("r");
@@ -242,7 +218,7 @@ print(json.dumps({"per_actor": per_actor, "errors": errors}))
 /// transitions; summary, inspect and the Python reader agree.
 #[test]
 fn a_distributed_run_killed_outright_resumes_to_its_end() {
-    let root = scratch("distributed");
+    let root = integration_tests::scratch_dir("resume-distributed");
     let config = root.join("run.toml");
     let text = RUN.replace("envs_per_actor = 3", "envs_per_actor = 1\nweights_every = 5");
     std::fs::write(&config, text).unwrap();
@@ -259,12 +235,12 @@ fn a_distributed_run_killed_outright_resumes_to_its_end() {
     }
     let stderr = rerun(&config, &dir, &["--actors", "2"]);
     assert!(stderr.contains(&format!("resuming {} at epoch ", dir.display())), "{stderr}");
-    let summary = json_file(&dir.join("summary.json"));
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
     assert_eq!(summary["status"], "finished");
     assert_eq!(summary["transitions_inserted"], 4000);
     assert_eq!(summary["dropped"], 0);
     assert_eq!(
-        metrics(&dir).iter().map(|m| m["epoch"].as_u64().unwrap()).collect::<Vec<_>>(),
+        integration_tests::metrics_without_time(&dir).iter().map(|m| m["epoch"].as_u64().unwrap()).collect::<Vec<_>>(),
         (1..=40).collect::<Vec<_>>()
     );
     let out = launcher(&["inspect", dir.to_str().unwrap(), "--json"]);
@@ -282,7 +258,7 @@ fn a_distributed_run_killed_outright_resumes_to_its_end() {
 /// of transitions; summary, inspect and the Python reader agree.
 #[test]
 fn a_killed_learner_is_restarted_from_its_checkpoint() {
-    let root = scratch("learner-restart");
+    let root = integration_tests::scratch_dir("resume-learner-restart");
     let config = root.join("run.toml");
     std::fs::write(&config, RUN.replace("envs_per_actor = 3", "envs_per_actor = 1\nweights_every = 5")).unwrap();
     let dir = root.join("r");
@@ -303,7 +279,7 @@ fn a_killed_learner_is_restarted_from_its_checkpoint() {
         ),
         "{stderr}"
     );
-    let summary = json_file(&dir.join("summary.json"));
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
     assert_eq!(summary["status"], "finished");
     assert_eq!(summary["learner_restarts"], 1);
     assert_eq!(summary["transitions_inserted"], 4000);

@@ -47,27 +47,19 @@ fn run(config: &Config, dir: &Path, stop_after: Option<u64>) -> Status {
     run_inline(&config, dir, &mut progress, &stop).unwrap().status
 }
 
-fn metrics(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let mut v: Value = serde_json::from_str(l).unwrap();
-            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
-            v
-        })
-        .collect()
-}
-
 /// The whole run and the stopped-then-resumed one agree; returns the whole run's directory.
 fn same_when_resumed(root: &Path, name: &str, sets: &[String]) -> PathBuf {
     let cfg = config(sets);
     let (whole, cut) = (root.join(name), root.join(format!("{name}-cut")));
     assert_eq!(run(&cfg, &whole, None), Status::Finished, "{name}");
     assert_eq!(run(&cfg, &cut, Some(3)), Status::Interrupted, "{name}");
-    assert_eq!(metrics(&cut).len(), 3, "{name}");
+    assert_eq!(integration_tests::metrics_without_time(&cut).len(), 3, "{name}");
     assert_eq!(run(&cfg, &cut, None), Status::Finished, "{name}");
-    assert_eq!(metrics(&cut), metrics(&whole), "{name}");
+    assert_eq!(
+        integration_tests::metrics_without_time(&cut),
+        integration_tests::metrics_without_time(&whole),
+        "{name}"
+    );
     for file in std::fs::read_dir(&whole).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()) {
         if file.ends_with(".ckpt") && !file.starts_with("checkpoint.") || file == "checkpoint.ckpt" {
             let read = |d: &Path| std::fs::read(d.join(&file)).unwrap();
@@ -79,9 +71,7 @@ fn same_when_resumed(root: &Path, name: &str, sets: &[String]) -> PathBuf {
 
 #[test]
 fn every_mode_resumes_bit_identically() {
-    let root = std::env::temp_dir().join(format!("resume-modes-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(&root).unwrap();
+    let root = integration_tests::scratch_dir("resume-modes");
     let path = |p: PathBuf| toml_string(&p);
     let diayn = same_when_resumed(&root, "diayn", &[]);
     let original = path(diayn.join("checkpoint.ckpt"));

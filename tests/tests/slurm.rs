@@ -8,7 +8,6 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use integration_tests::{TINY_PIPELINE, launcher, repo_root};
-use serde_json::Value;
 
 fn slurm_local(action: &str) {
     let out = Command::new("bash").arg(repo_root().join("scripts/slurm-local.sh")).arg(action).output().unwrap();
@@ -17,18 +16,6 @@ fn slurm_local(action: &str) {
         "Slurm did not {action} (scripts/slurm-local.sh {action}): {}",
         String::from_utf8_lossy(&out.stderr)
     );
-}
-
-fn metrics(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let mut v: Value = serde_json::from_str(l).unwrap();
-            v.as_object_mut().unwrap().retain(|k, _| !k.starts_with("time/"));
-            v
-        })
-        .collect()
 }
 
 fn status(config: &Path, dir: &Path) -> Vec<String> {
@@ -40,9 +27,7 @@ fn status(config: &Path, dir: &Path) -> Vec<String> {
 #[test]
 fn a_pipeline_on_slurm_matches_a_local_run() {
     slurm_local("start");
-    let root = std::env::temp_dir().join(format!("slurm-test-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(&root).unwrap();
+    let root = integration_tests::scratch_dir("slurm-test");
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY_PIPELINE).unwrap();
     let (cluster, local) = (root.join("cluster"), root.join("local"));
@@ -84,7 +69,7 @@ fn a_pipeline_on_slurm_matches_a_local_run() {
     run(args(&local, &["--jobs", "1"]));
     for stage in ["diayn", "distill", "retrain", "curriculum", "distilled", "finetune_retrain", "herf_random"] {
         let (a, b) = (cluster.join("seed5").join(stage), local.join("seed5").join(stage));
-        assert_eq!(metrics(&a), metrics(&b), "{stage}");
+        assert_eq!(integration_tests::metrics_without_time(&a), integration_tests::metrics_without_time(&b), "{stage}");
     }
     let csv = |d: &Path| std::fs::read_to_string(d.join("seed5/profile/profile.csv")).unwrap();
     assert_eq!(csv(&cluster), csv(&local));

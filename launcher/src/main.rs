@@ -13,6 +13,7 @@ mod pipeline;
 mod plan;
 mod plot;
 mod progress;
+mod render;
 mod report;
 mod schedule;
 mod slurm;
@@ -178,6 +179,34 @@ enum Command {
         seed: u64,
         #[command(flatten)]
         variant: VariantArgs,
+    },
+    /// Draw each skill's deterministic rollout offscreen (MuJoCo's renderer through EGL): an
+    /// animated GIF per rollout and a contact sheet PNG, one tile per skill, into OUT.
+    Render {
+        /// A run directory (its newest checkpoint) or a learner checkpoint file.
+        target: PathBuf,
+        /// Skills to draw, e.g. --skills 0,7,12 (default: all).
+        #[arg(long, value_delimiter = ',')]
+        skills: Vec<u32>,
+        /// Episodes per skill (a GIF each; the sheet shows the first).
+        #[arg(long, default_value_t = 1)]
+        episodes: usize,
+        /// Episode length (default: the run's validation length).
+        #[arg(long)]
+        steps: Option<u32>,
+        /// Frame size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "240x180", value_parser = parse_size)]
+        size: (u32, u32),
+        /// A GIF frame every K env steps (0: the sheet only).
+        #[arg(long, default_value_t = 4)]
+        gif_every: u32,
+        /// Frames per sheet tile.
+        #[arg(long, default_value_t = 4)]
+        tile_frames: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Replay actions from an exact state and print one JSON line per step (see env_replay.rs).
     EnvReplay {
@@ -410,6 +439,21 @@ fn run(command: Command) -> anyhow::Result<()> {
                 stats.steps_per_s()
             );
         }
+        Command::Render { target, skills, episodes, steps, size, gif_every, tile_frames, seed, out } => {
+            let spec = render::RenderSpec {
+                skills,
+                episodes: episodes.max(1),
+                steps,
+                width: size.0,
+                height: size.1,
+                gif_every,
+                tile_frames,
+                seed,
+                ..Default::default()
+            };
+            let drawn = render::render(&target, &spec, &out)?;
+            println!("{}: {} GIFs and {}", out.display(), drawn.gifs.len(), drawn.sheet.display());
+        }
         Command::EnvReplay { file, variant } => {
             env_replay::run(&file, |spec| variant.apply(spec), &mut std::io::stdout().lock())?;
         }
@@ -499,4 +543,15 @@ fn run(command: Command) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// `WIDTHxHEIGHT`, each 16-4096 pixels.
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("{text:?}: expected WIDTHxHEIGHT, e.g. 240x180, each 16-4096");
+    let (w, h) = text.split_once('x').ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?);
+    if !(16..=4096).contains(&w) || !(16..=4096).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
 }

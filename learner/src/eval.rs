@@ -60,6 +60,19 @@ pub fn evaluate(
     spec: &EvalSpec,
     seed: u64,
 ) -> Result<EvalResult, EnvError> {
+    evaluate_watched(config, policy, params, spec, seed, &mut |_, _| {})
+}
+
+/// `evaluate`, handing each rollout's env to `watch` (rollout index, skill-major) after its reset
+/// and after each of its steps: what `launcher render` draws.
+pub fn evaluate_watched(
+    config: &Config,
+    policy: &PolicyShape,
+    params: &[f32],
+    spec: &EvalSpec,
+    seed: u64,
+    watch: &mut dyn FnMut(usize, &mut Env),
+) -> Result<EvalResult, EnvError> {
     let episodes = spec.episodes.max(1);
     let n = spec.skills.len() * episodes;
     let (o, a, nd) = (policy.obs_dim(), policy.act_dim(), spec.discs.len());
@@ -69,6 +82,7 @@ pub fn evaluate(
         let mut env = Env::new(&config.env)?;
         env.seed(common::seeds::eval_env(seed, i));
         env.reset(&mut obs[i * o..][..o]);
+        watch(i, &mut env);
         envs.push(env);
     }
     let skill_of: Vec<u16> = (0..n).map(|i| spec.skills[i / episodes] as u16).collect();
@@ -105,6 +119,7 @@ pub fn evaluate(
                 *d = *s as f64;
             }
             let step = envs[i].step(&act64, &mut obs[i * o..][..o])?;
+            watch(i, &mut envs[i]);
             for (ret, task) in task_ret.iter_mut().zip(spec.tasks) {
                 ret[i] += task.step_reward(&envs[i], step.reward, &act64);
             }

@@ -1,0 +1,368 @@
+//! `launcher render`: each skill's deterministic rollout (the validation action: the component
+//! mean the agent's critic values most) drawn by MuJoCo's own renderer, offscreen through EGL —
+//! a GPU's driver or Mesa's software one, so it runs headless (`scripts/setup.sh` installs Mesa) —
+//! to an animated GIF per rollout and a contact sheet PNG: one tile per skill, a few frames of
+//! its episode side by side, the skill's number in the corner.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use common::config::Config;
+use common::env::{Env, EnvKind};
+use common::tasks::Task;
+use learner::eval::{EvalSpec, evaluate_watched};
+use mujoco_rs::renderer::MjRenderer;
+use mujoco_rs::wrappers::mj_visualization::MjvCamera;
+use serde_json::json;
+
+/// What to draw and how.
+#[derive(Clone, Debug)]
+pub struct RenderSpec {
+    /// Skills to roll out (none: every skill of the agent).
+    pub skills: Vec<u32>,
+    pub episodes: usize,
+    /// Episode length (default: the run's validation length).
+    pub steps: Option<u32>,
+    pub width: u32,
+    pub height: u32,
+    /// Every how many env steps a GIF frame is drawn (0: no GIFs, the sheet only).
+    pub gif_every: u32,
+    /// Frames per contact-sheet tile, evenly spread over the episode.
+    pub tile_frames: usize,
+    /// Tiles per row of the sheet.
+    pub sheet_columns: usize,
+    /// Seed of the rollouts' reset noise.
+    pub seed: u64,
+}
+
+impl Default for RenderSpec {
+    fn default() -> Self {
+        RenderSpec {
+            skills: Vec::new(),
+            episodes: 1,
+            steps: None,
+            width: 240,
+            height: 180,
+            gif_every: 4,
+            tile_frames: 4,
+            sheet_columns: 5,
+            seed: 0,
+        }
+    }
+}
+
+/// Side of the shadow map, in texels.
+const SHADOW_MAP_SIZE: i32 = 1024;
+
+/// An offscreen renderer with a camera that follows the agent's torso from the side.
+pub struct Painter {
+    renderer: MjRenderer,
+}
+
+impl Painter {
+    pub fn new(env: &mut Env, kind: EnvKind, width: u32, height: u32) -> Result<Painter> {
+        let mut camera = MjvCamera::new_tracking(1);
+        // Gymnasium's v5 envs look from 4 m away; the cheetah from its side, the ant from above-behind.
+        (camera.distance, camera.azimuth, camera.elevation) = match kind {
+            EnvKind::HalfCheetah => (4.0, 90.0, -15.0),
+            EnvKind::Ant => (6.0, 135.0, -35.0),
+        };
+        // A copy of the model with a smaller shadow map: MuJoCo's default 4096² map, drawn in
+        // software (Mesa's llvmpipe), took ~70 ms of the ~75 ms per 240×180 frame.
+        let mut model: mujoco_rs::prelude::MjModel = env.mujoco_data_mut().model().clone();
+        // SAFETY: a plain integer of the visual options, read only when the renderer's context is made.
+        unsafe { model.ffi_mut().vis.quality.shadowsize = SHADOW_MAP_SIZE };
+        let renderer = MjRenderer::builder().width(width).height(height).camera(camera).build(&model).map_err(|e| {
+            anyhow::anyhow!(
+                "cannot render offscreen: {e} ({}); it needs an EGL driver — Debian's libegl1, \
+                     libegl-mesa0 and libgl1-mesa-dri, which scripts/setup.sh installs",
+                std::error::Error::source(&e).map(|c| c.to_string()).unwrap_or_default()
+            )
+        })?;
+        Ok(Painter { renderer })
+    }
+
+    /// The env's current state as RGB bytes, row-major from the top.
+    pub fn draw(&mut self, env: &mut Env) -> Result<Vec<u8>> {
+        self.renderer.sync_data(env.mujoco_data_mut()).map_err(|e| anyhow::anyhow!("rendering: {e}"))?;
+        self.renderer.render().map_err(|e| anyhow::anyhow!("rendering: {e}"))?;
+        Ok(self.renderer.rgb_flat().context("rendering: no RGB buffer")?.to_vec())
+    }
+}
+
+/// An animated GIF written frame by frame, in one palette: NeuQuant's 256 colours of the first
+/// frame (the scene's colours change little), each later pixel mapped through a 15-bit colour
+/// table filled as colours appear — ~50× faster than quantising every frame.
+pub struct Gif {
+    encoder: gif::Encoder<BufWriter<File>>,
+    width: u16,
+    height: u16,
+    /// Hundredths of a second per frame.
+    delay: u16,
+    palette: Option<(color_quant::NeuQuant, Vec<u8>)>,
+    /// 5-5-5 RGB → palette index + 1 (0: not looked up yet).
+    table: Vec<u16>,
+    pub frames: usize,
+}
+
+impl Gif {
+    pub fn create(path: &Path, width: u32, height: u32, seconds_per_frame: f64) -> Result<Gif> {
+        let file = File::create(path).with_context(|| format!("{}: cannot create", path.display()))?;
+        let (w, h) = (width as u16, height as u16);
+        let mut encoder = gif::Encoder::new(BufWriter::new(file), w, h, &[])
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+        encoder.set_repeat(gif::Repeat::Infinite)?;
+        let delay = (seconds_per_frame * 100.0).round().max(1.0) as u16;
+        Ok(Gif { encoder, width: w, height: h, delay, palette: None, table: vec![0; 1 << 15], frames: 0 })
+    }
+
+    pub fn push(&mut self, rgb: &[u8]) -> Result<()> {
+        let (quant, palette) = self.palette.get_or_insert_with(|| {
+            let rgba: Vec<u8> = rgb.chunks_exact(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect();
+            let quant = color_quant::NeuQuant::new(10, 256, &rgba);
+            let palette = quant.color_map_rgb();
+            (quant, palette)
+        });
+        let table = &mut self.table;
+        let indices: Vec<u8> = rgb
+            .chunks_exact(3)
+            .map(|p| {
+                let key = ((p[0] as usize >> 3) << 10) | ((p[1] as usize >> 3) << 5) | (p[2] as usize >> 3);
+                if table[key] == 0 {
+                    table[key] = quant.index_of(&[p[0], p[1], p[2], 255]) as u16 + 1;
+                }
+                (table[key] - 1) as u8
+            })
+            .collect();
+        let mut frame = gif::Frame::from_palette_pixels(self.width, self.height, indices, palette.as_slice(), None);
+        frame.delay = self.delay;
+        self.encoder.write_frame(&frame)?;
+        self.frames += 1;
+        Ok(())
+    }
+}
+
+/// An RGB image.
+#[derive(Clone)]
+pub struct Image {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<u8>,
+}
+
+impl Image {
+    pub fn new(width: usize, height: usize) -> Image {
+        Image { width, height, rgb: vec![255; width * height * 3] }
+    }
+
+    fn blit(&mut self, src: &Image, x0: usize, y0: usize) {
+        for y in 0..src.height.min(self.height.saturating_sub(y0)) {
+            let n = src.width.min(self.width.saturating_sub(x0)) * 3;
+            let from = &src.rgb[y * src.width * 3..][..n];
+            self.rgb[((y0 + y) * self.width + x0) * 3..][..n].copy_from_slice(from);
+        }
+    }
+
+    fn fill(&mut self, x0: usize, y0: usize, w: usize, h: usize, color: [u8; 3]) {
+        for y in y0..(y0 + h).min(self.height) {
+            for x in x0..(x0 + w).min(self.width) {
+                self.rgb[(y * self.width + x) * 3..][..3].copy_from_slice(&color);
+            }
+        }
+    }
+
+    /// `n` in white 3×5 digits scaled by `scale` on a black box, top-left at (x0, y0).
+    fn label(&mut self, n: u32, x0: usize, y0: usize, scale: usize) {
+        let text = n.to_string();
+        let w = (text.len() * 4 + 1) * scale;
+        self.fill(x0, y0, w, 7 * scale, [0, 0, 0]);
+        for (k, c) in text.bytes().enumerate() {
+            let glyph = DIGITS[(c - b'0') as usize];
+            for (row, bits) in glyph.iter().enumerate() {
+                for col in 0..3 {
+                    if bits & (0b100 >> col) != 0 {
+                        let (x, y) = (x0 + (1 + k * 4 + col) * scale, y0 + (1 + row) * scale);
+                        self.fill(x, y, scale, scale, [255, 255, 255]);
+                    }
+                }
+            }
+        }
+    }
+
+    pub fn save_png(&self, path: &Path) -> Result<()> {
+        let file = File::create(path).with_context(|| format!("{}: cannot create", path.display()))?;
+        let mut encoder = png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(&self.rgb)?;
+        writer.finish()?;
+        Ok(())
+    }
+}
+
+/// 3×5 bitmaps of 0-9, one row per byte, high bit left.
+const DIGITS: [[u8; 5]; 10] = [
+    [0b111, 0b101, 0b101, 0b101, 0b111],
+    [0b010, 0b110, 0b010, 0b010, 0b111],
+    [0b111, 0b001, 0b111, 0b100, 0b111],
+    [0b111, 0b001, 0b111, 0b001, 0b111],
+    [0b101, 0b101, 0b111, 0b001, 0b001],
+    [0b111, 0b100, 0b111, 0b001, 0b111],
+    [0b111, 0b100, 0b111, 0b101, 0b111],
+    [0b111, 0b001, 0b001, 0b001, 0b001],
+    [0b111, 0b101, 0b111, 0b101, 0b111],
+    [0b111, 0b101, 0b111, 0b001, 0b111],
+];
+
+/// The states (0: after the reset, t: after step t) a tile's `n` frames show: the first to the last, evenly.
+fn tile_steps(steps: u32, n: usize) -> Vec<u32> {
+    match n {
+        0 => Vec::new(),
+        1 => vec![steps / 2],
+        _ => (0..n).map(|k| (k as u64 * steps as u64 / (n as u64 - 1)) as u32).collect(),
+    }
+}
+
+/// One tile per rollout, in the order given, `columns` per row: a gap of 4 px between tiles.
+pub fn contact_sheet(tiles: &[(u32, Vec<Image>)], columns: usize) -> Image {
+    let Some((_, first)) = tiles.iter().find(|(_, f)| !f.is_empty()) else { return Image::new(1, 1) };
+    let (fw, fh) = (first[0].width, first[0].height);
+    let per_tile = tiles.iter().map(|(_, f)| f.len()).max().unwrap_or(1);
+    let (tw, th, gap) = (fw * per_tile, fh, 4);
+    let columns = columns.clamp(1, tiles.len());
+    let rows = tiles.len().div_ceil(columns);
+    let mut sheet = Image::new(columns * (tw + gap) + gap, rows * (th + gap) + gap);
+    for (k, (skill, frames)) in tiles.iter().enumerate() {
+        let (x0, y0) = (gap + (k % columns) * (tw + gap), gap + (k / columns) * (th + gap));
+        for (f, frame) in frames.iter().enumerate() {
+            sheet.blit(frame, x0 + f * fw, y0);
+        }
+        sheet.label(*skill, x0 + 2, y0 + 2, (fh / 60).max(2));
+    }
+    sheet
+}
+
+/// What `render` drew.
+pub struct Rendered {
+    pub sheet: PathBuf,
+    pub gifs: Vec<PathBuf>,
+}
+
+/// The run config and agent of a run directory (its config and newest checkpoint) or a checkpoint.
+pub fn load_agent(target: &Path) -> Result<(Config, learner::sac::SacNets)> {
+    let ckpt = if target.is_dir() { target.join(learner::run::CHECKPOINT_FILE) } else { target.to_path_buf() };
+    if !ckpt.exists() {
+        bail!("{}: no checkpoint (a run directory holds {})", ckpt.display(), learner::run::CHECKPOINT_FILE);
+    }
+    let c = common::checkpoint::Checkpoint::read(&ckpt)?;
+    let config = learner::checkpoint::header(&c, &ckpt)?.config;
+    let agent = learner::checkpoint::load_agent(&ckpt, &config)?;
+    Ok((config, agent))
+}
+
+/// Rolls out the spec's skills of the agent at `target` and writes `out/sheet.png`,
+/// `out/skill<Z>[_ep<E>].gif` and `out/render.json`.
+pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> {
+    let (mut config, agent) = load_agent(target)?;
+    let num_skills = config.num_skills() as u32;
+    let skills: Vec<u32> = if spec.skills.is_empty() { (0..num_skills).collect() } else { spec.skills.clone() };
+    if let Some(z) = skills.iter().find(|&&z| z >= num_skills) {
+        bail!("skill {z} does not exist: the agent has {num_skills} skills (0-{})", num_skills - 1);
+    }
+    if let Some(steps) = spec.steps {
+        config.train.eval_max_steps = steps;
+    }
+    let steps = config.train.eval_max_steps;
+    let mut probe = Env::new(&config.env)?;
+    let mut painter = Painter::new(&mut probe, config.env.kind, spec.width, spec.height)?;
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let critic = Some(common::policy::Critic { net: &agent.q, params: &agent.q_params });
+    let at = tile_steps(steps, spec.tile_frames);
+    let (mut tiles, mut gifs) = (Vec::new(), Vec::new());
+    let tasks: [Task; 0] = [];
+    for &z in &skills {
+        let mut clips: Vec<Option<Gif>> = Vec::new();
+        for e in 0..spec.episodes {
+            if spec.gif_every == 0 {
+                clips.push(None);
+                continue;
+            }
+            let name = if spec.episodes == 1 { format!("skill{z}.gif") } else { format!("skill{z}_ep{e}.gif") };
+            let path = out.join(name);
+            clips.push(Some(Gif::create(&path, spec.width, spec.height, probe.dt() * spec.gif_every as f64)?));
+            gifs.push(path);
+        }
+        let mut counts = vec![0u32; spec.episodes];
+        let mut frames: Vec<Image> = Vec::new();
+        let mut failure: Option<anyhow::Error> = None;
+        let eval = EvalSpec { skills: &[z], tasks: &tasks, discs: &[], episodes: spec.episodes, record: false, critic };
+        let mut watch = |i: usize, env: &mut Env| {
+            let t = counts[i];
+            counts[i] += 1;
+            let want_gif = clips[i].is_some() && t % spec.gif_every.max(1) == 0;
+            let want_tile = i == 0 && at.contains(&t);
+            if failure.is_some() || !(want_gif || want_tile) {
+                return;
+            }
+            let drawn = painter.draw(env).and_then(|rgb| {
+                if let Some(g) = clips[i].as_mut().filter(|_| want_gif) {
+                    g.push(&rgb)?;
+                }
+                if want_tile {
+                    frames.push(Image { width: spec.width as usize, height: spec.height as usize, rgb });
+                }
+                Ok(())
+            });
+            failure = failure.take().or(drawn.err());
+        };
+        evaluate_watched(&config, &agent.policy, &agent.policy_params, &eval, spec.seed, &mut watch)?;
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        // An episode that ended early (a fallen ant) repeats its last frame.
+        while frames.len() < at.len() && !frames.is_empty() {
+            frames.push(frames[frames.len() - 1].clone());
+        }
+        tiles.push((z, frames));
+    }
+    let sheet = out.join("sheet.png");
+    contact_sheet(&tiles, spec.sheet_columns).save_png(&sheet)?;
+    let doc = json!({
+        "target": target.display().to_string(),
+        "env": config.env.kind.name(),
+        "skills": skills,
+        "episodes": spec.episodes,
+        "steps": steps,
+        "size": [spec.width, spec.height],
+        "gif_every": spec.gif_every,
+        "tile_steps": at,
+        "sheet_columns": spec.sheet_columns,
+        "seed": spec.seed,
+    });
+    std::fs::write(out.join("render.json"), serde_json::to_string_pretty(&doc)? + "\n")?;
+    Ok(Rendered { sheet, gifs })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiles_spread_their_frames_from_the_first_step_to_the_last() {
+        assert_eq!(tile_steps(1000, 4), [0, 333, 666, 1000]);
+        assert_eq!(tile_steps(1000, 1), [500]);
+        assert!(tile_steps(999, 0).is_empty());
+    }
+
+    #[test]
+    fn a_sheet_places_tiles_row_major_with_gaps() {
+        let frame = |v: u8| Image { width: 2, height: 3, rgb: vec![v; 18] };
+        let tiles: Vec<(u32, Vec<Image>)> = (0..3).map(|z| (z, vec![frame(10 * z as u8), frame(1)])).collect();
+        let sheet = contact_sheet(&tiles, 2);
+        // 2 columns of 4-px tiles with 4-px gaps; 2 rows of 3-px tiles.
+        assert_eq!((sheet.width, sheet.height), (2 * (4 + 4) + 4, 2 * (3 + 4) + 4));
+    }
+}

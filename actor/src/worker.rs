@@ -175,6 +175,12 @@ impl ActorLoop {
             t.step = slot.env.elapsed_steps();
             t.obs[..o].copy_from_slice(&self.obs_batch[i * o..][..o]);
             t.action[..a].copy_from_slice(&self.actions[i * a..][..a]);
+            if t.step == 0 {
+                // Nothing has stepped the env since its reset: this is the episode's start state.
+                let (qpos, qvel) = (slot.env.qpos(), slot.env.qvel());
+                t.reset_state[..qpos.len()].copy_from_slice(qpos);
+                t.reset_state[qpos.len()..][..qvel.len()].copy_from_slice(qvel);
+            }
             for (d, s) in self.action_f64.iter_mut().zip(&self.actions[i * a..][..a]) {
                 *d = *s as f64;
             }

@@ -447,12 +447,22 @@ pub fn act_dim(kind: EnvKind) -> usize {
     }
 }
 
+/// (nq, nv): the lengths of qpos and qvel, without loading the model (every model is checked to
+/// have them).
+pub fn state_dims(kind: EnvKind) -> (usize, usize) {
+    match kind {
+        EnvKind::HalfCheetah => (9, 9),
+        EnvKind::Ant => (15, 14),
+    }
+}
+
 /// A user-supplied model must have the sizes the observation and reward code index into.
 fn check_model_shape(kind: EnvKind, model: &MjModel, path: &str) -> Result<(), EnvError> {
     let m = model.ffi();
-    let (nq, nv, nu, nbody) = match kind {
-        EnvKind::HalfCheetah => (9, 9, 6, 8),
-        EnvKind::Ant => (15, 14, 8, 14),
+    let ((nq, nv), nu) = (state_dims(kind), act_dim(kind));
+    let nbody = match kind {
+        EnvKind::HalfCheetah => 8,
+        EnvKind::Ant => 14,
     };
     let got = (m.nq as usize, m.nv as usize, m.nu as usize, m.nbody as usize);
     if got != (nq, nv, nu, nbody) {

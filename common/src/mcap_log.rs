@@ -1,17 +1,19 @@
 //! MCAP log of a run, written by a thread fed through a crossbeam channel so logging stays off the
 //! update path.
 //!
-//! Channels:
+//! Channels (every message self-describing: any MCAP tool with a protobuf and a JSON decoder, e.g.
+//! Foxglove or the PyPI `mcap-protobuf-support`, reads them knowing nothing but the file):
 //! - `transitions/actor<A>` (one per actor): one message per transition the learner accepted.
-//!   Schema `clad.Transition.v1`, message encoding `x-clad-transition-v1`: the 968 bytes of
-//!   `wire::Transition` (`#[repr(C)]`, little-endian) followed by a u64 LE, the learner's policy
-//!   version when it accepted the transition (lag = that − `policy_version`). Field offsets:
-//!   actor_id u32 @0, env_index u32 @4, episode_id u64 @8, step u32 @16, skill u32 @20,
-//!   obs f32[111] @24, action f32[8] @468, next_obs f32[111] @500, env_reward f32 @944,
-//!   task_reward f32 @948, terminated u8 @952, truncated u8 @953, policy_version u64 @960,
-//!   learner_version u64 @968. Only the first obs_dim / act_dim values of the arrays are used.
-//!   log_time = nanoseconds since the Unix epoch at acceptance.
-//! - `metrics`: one JSON object per epoch (message encoding `json`), as in `metrics.jsonl`.
+//!   Message encoding `protobuf`, schema `clad.Transition` (encoding `protobuf`: the
+//!   FileDescriptorSet of common/proto/clad/transition.proto), arrays of the env's own sizes; at
+//!   step 0 also the MuJoCo state the episode started from (`launcher replay`). Channel metadata:
+//!   `actor_id` and `env` (the env spec as JSON). log_time = nanoseconds since the Unix epoch at
+//!   acceptance.
+//! - `metrics`: one JSON object per epoch (message encoding `json`, schema `clad.Metrics`, a JSON
+//!   Schema), as in `metrics.jsonl`.
+//!
+//! Logs written before protobuf (`x-clad-transition-v1`: 976 raw bytes, the first 968 of
+//! `wire::Transition` and the learner's version) are still read.
 //!
 //! Every channel's metadata has `first_transition`: the run's count of transitions before this
 //! file's first one. A resumed run writes a new file per incarnation (`transitions.mcap`, then
@@ -30,17 +32,24 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use crossbeam::channel::{Receiver, RecvTimeoutError, Sender, bounded};
+use prost::Message;
 
-use crate::wire::Transition;
+use crate::env::EnvSpec;
+use crate::wire::{MAX_ACT, MAX_OBS, MAX_STATE, Transition};
 
-pub const TRANSITION_SCHEMA: &str = "clad.Transition.v1";
-pub const TRANSITION_ENCODING: &str = "x-clad-transition-v1";
-pub const TRANSITION_MESSAGE_BYTES: usize = std::mem::size_of::<Transition>() + 8;
-/// The schema record's data: the layout, for readers that have nothing but the file.
-pub const TRANSITION_LAYOUT: &str = "little-endian, 976 bytes: actor_id u32 @0, env_index u32 @4, \
-episode_id u64 @8, step u32 @16, skill u32 @20, obs f32[111] @24, action f32[8] @468, \
-next_obs f32[111] @500, env_reward f32 @944, task_reward f32 @948, terminated u8 @952, \
-truncated u8 @953, pad u8[6] @954, policy_version u64 @960, learner_version u64 @968";
+/// The protobuf messages generated from common/proto at build time.
+pub mod proto {
+    include!(concat!(env!("OUT_DIR"), "/clad.rs"));
+}
+
+/// The FileDescriptorSet of common/proto: the transition channels' schema data.
+pub const DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/clad_descriptor_set.bin"));
+pub const TRANSITION_SCHEMA: &str = "clad.Transition";
+pub const TRANSITION_ENCODING: &str = "protobuf";
+pub const METRICS_SCHEMA: &str = "clad.Metrics";
+/// The raw-struct encoding of logs written before protobuf, read only.
+pub const V1_TRANSITION_ENCODING: &str = "x-clad-transition-v1";
+pub const V1_MESSAGE_BYTES: usize = Transition::V1_BYTES + 8;
 pub const CHUNK_BYTES: u64 = 512 * 1024;
 pub const FLUSH_EVERY: Duration = Duration::from_secs(2);
 
@@ -87,13 +96,15 @@ fn now_ns() -> u64 {
 }
 
 impl McapLog {
-    /// A new file whose first transition is the run's transition number `first_transition`.
-    pub fn create(path: &Path, first_transition: u64) -> std::io::Result<Self> {
+    /// A new file of transitions of `env`, whose first is the run's transition number
+    /// `first_transition`.
+    pub fn create(path: &Path, first_transition: u64, env: &EnvSpec) -> std::io::Result<Self> {
         let file = File::create(path)?;
         let (tx, rx) = bounded(16 * 1024);
+        let env = env.clone();
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
-            .spawn(move || writer_loop(file, rx, first_transition))?;
+            .spawn(move || writer_loop(file, rx, first_transition, &env))?;
         Ok(McapLog { tx: Some(tx), thread: Some(thread) })
     }
 
@@ -153,7 +164,59 @@ impl Drop for McapLog {
     }
 }
 
-fn writer_loop(file: File, rx: Receiver<Record>, first_transition: u64) -> Result<u64, String> {
+/// The message of one transition: arrays cut to the env's sizes, the reset state at step 0.
+pub fn encode_transition(t: &Transition, learner_version: u64, env: &EnvSpec) -> proto::Transition {
+    let (o, a) = (crate::env::obs_dim(env), crate::env::act_dim(env.kind));
+    let (nq, nv) = crate::env::state_dims(env.kind);
+    let start = t.step == 0;
+    proto::Transition {
+        actor_id: t.actor_id,
+        env_index: t.env_index,
+        episode_id: t.episode_id,
+        step: t.step,
+        skill: t.skill,
+        obs: t.obs[..o].to_vec(),
+        action: t.action[..a].to_vec(),
+        next_obs: t.next_obs[..o].to_vec(),
+        env_reward: t.env_reward,
+        task_reward: t.task_reward,
+        terminated: t.terminated != 0,
+        truncated: t.truncated != 0,
+        policy_version: t.policy_version,
+        learner_version,
+        reset_qpos: if start { t.reset_state[..nq].to_vec() } else { Vec::new() },
+        reset_qvel: if start { t.reset_state[nq..][..nv].to_vec() } else { Vec::new() },
+    }
+}
+
+/// `encode_transition`'s inverse; None if an array is longer than any env's.
+pub fn decode_transition(m: &proto::Transition) -> Option<(Transition, u64)> {
+    let state = m.reset_qpos.len() + m.reset_qvel.len();
+    if m.obs.len() > MAX_OBS || m.next_obs.len() > MAX_OBS || m.action.len() > MAX_ACT || state > MAX_STATE {
+        return None;
+    }
+    let mut t = Transition {
+        actor_id: m.actor_id,
+        env_index: m.env_index,
+        episode_id: m.episode_id,
+        step: m.step,
+        skill: m.skill,
+        env_reward: m.env_reward,
+        task_reward: m.task_reward,
+        terminated: m.terminated as u8,
+        truncated: m.truncated as u8,
+        policy_version: m.policy_version,
+        ..Default::default()
+    };
+    t.obs[..m.obs.len()].copy_from_slice(&m.obs);
+    t.action[..m.action.len()].copy_from_slice(&m.action);
+    t.next_obs[..m.next_obs.len()].copy_from_slice(&m.next_obs);
+    t.reset_state[..m.reset_qpos.len()].copy_from_slice(&m.reset_qpos);
+    t.reset_state[m.reset_qpos.len()..state].copy_from_slice(&m.reset_qvel);
+    Some((t, m.learner_version))
+}
+
+fn writer_loop(file: File, rx: Receiver<Record>, first_transition: u64, env: &EnvSpec) -> Result<u64, String> {
     // The mcap crate's I/O error hides its cause (e.g. ENOSPC) in `source()`: name it.
     let err = |e: mcap::McapError| {
         let mut text = e.to_string();
@@ -170,14 +233,17 @@ fn writer_loop(file: File, rx: Receiver<Record>, first_transition: u64) -> Resul
         .chunk_size(Some(CHUNK_BYTES))
         .library("clad");
     let mut w = options.create(file).map_err(err)?;
-    let schema = w.add_schema(TRANSITION_SCHEMA, "x-clad-c-struct", TRANSITION_LAYOUT.as_bytes()).map_err(err)?;
+    let schema = w.add_schema(TRANSITION_SCHEMA, "protobuf", DESCRIPTOR_SET).map_err(err)?;
+    let metrics_schema =
+        w.add_schema(METRICS_SCHEMA, "jsonschema", crate::metrics::json_schema().as_bytes()).map_err(err)?;
     let first = ("first_transition".to_string(), first_transition.to_string());
-    let metrics = w.add_channel(0, "metrics", "json", &BTreeMap::from([first.clone()])).map_err(err)?;
+    let env_json = ("env".to_string(), serde_json::to_string(env).map_err(|e| e.to_string())?);
+    let metrics = w.add_channel(metrics_schema, "metrics", "json", &BTreeMap::from([first.clone()])).map_err(err)?;
     let mut channels: BTreeMap<u32, u16> = BTreeMap::new();
     let mut sequence = 0u32;
     let mut written = 0u64;
     let mut last_flush = Instant::now();
-    let mut payload = Vec::with_capacity(TRANSITION_MESSAGE_BYTES);
+    let mut payload = Vec::with_capacity(1024);
     loop {
         let record = match rx.recv_timeout(FLUSH_EVERY) {
             Ok(r) => Some(r),
@@ -189,7 +255,11 @@ fn writer_loop(file: File, rx: Receiver<Record>, first_transition: u64) -> Resul
                 let channel = match channels.get(&t.actor_id) {
                     Some(c) => *c,
                     None => {
-                        let meta = BTreeMap::from([("actor_id".to_string(), t.actor_id.to_string()), first.clone()]);
+                        let meta = BTreeMap::from([
+                            ("actor_id".to_string(), t.actor_id.to_string()),
+                            first.clone(),
+                            env_json.clone(),
+                        ]);
                         let c = w
                             .add_channel(schema, &transition_topic(t.actor_id), TRANSITION_ENCODING, &meta)
                             .map_err(err)?;
@@ -198,8 +268,7 @@ fn writer_loop(file: File, rx: Receiver<Record>, first_transition: u64) -> Resul
                     }
                 };
                 payload.clear();
-                payload.extend_from_slice(t.as_bytes());
-                payload.extend_from_slice(&learner_version.to_le_bytes());
+                encode_transition(&t, learner_version, env).encode(&mut payload).map_err(|e| e.to_string())?;
                 sequence = sequence.wrapping_add(1);
                 let header =
                     mcap::records::MessageHeader { channel_id: channel, sequence, log_time, publish_time: log_time };
@@ -269,6 +338,8 @@ pub struct LogSummary {
     pub damage: Vec<String>,
     /// Messages read, superseded ones included.
     pub messages: u64,
+    /// The env the transition channels name (logs from before it was recorded: none).
+    pub env: Option<EnvSpec>,
 }
 
 /// What one file (or a run's files, merged) holds, collected.
@@ -305,6 +376,23 @@ fn first_transition(path: &Path) -> Result<Option<u64>, McapLogError> {
     Ok(first.and_then(|m| m.channel.metadata.get("first_transition").and_then(|v| v.parse().ok())))
 }
 
+/// A transition message of either encoding; None for another encoding or a malformed message.
+fn decode_message(encoding: &str, data: &[u8]) -> Option<(Transition, u64)> {
+    match encoding {
+        TRANSITION_ENCODING => decode_transition(&proto::Transition::decode(data).ok()?),
+        V1_TRANSITION_ENCODING if data.len() == V1_MESSAGE_BYTES => {
+            let (t, v) = data.split_at(Transition::V1_BYTES);
+            Some((Transition::from_bytes(t)?, u64::from_le_bytes(v.try_into().ok()?)))
+        }
+        _ => None,
+    }
+}
+
+/// The env spec a transition channel names (logs from before it was recorded: none).
+pub fn channel_env(channel: &mcap::Channel) -> Option<EnvSpec> {
+    serde_json::from_str(channel.metadata.get("env")?).ok()
+}
+
 /// Hands on the messages of one file: its first `limit` transitions and the epochs up to
 /// `max_steps` env steps. A truncated file (a killed writer) yields what precedes the damage,
 /// recorded in `damage`; chunk CRCs are checked, so a chunk damaged inside a valid structure
@@ -337,20 +425,18 @@ fn visit_file(path: &Path, limit: u64, max_steps: u64, f: &mut dyn FnMut(Entry))
                 f(Entry::Metrics(&text));
             }
         } else if topic.starts_with("transitions") {
-            if m.channel.message_encoding != TRANSITION_ENCODING || m.data.len() != TRANSITION_MESSAGE_BYTES {
+            let Some((t, learner_version)) = decode_message(&m.channel.message_encoding, &m.data) else {
                 out.foreign += 1;
                 continue;
-            }
+            };
             if out.transitions == limit {
                 // Past what is kept: nothing later is (the epoch that ends at `limit` came before).
                 break;
             }
-            let (t, v) = m.data.split_at(TRANSITION_MESSAGE_BYTES - 8);
-            let logged = Logged {
-                t: Transition::from_bytes(t).expect("length checked"),
-                learner_version: u64::from_le_bytes(v.try_into().expect("8 bytes")),
-                log_time: m.log_time,
-            };
+            if out.env.is_none() {
+                out.env = channel_env(&m.channel);
+            }
+            let logged = Logged { t, learner_version, log_time: m.log_time };
             out.transitions += 1;
             *out.channels.entry(topic.clone()).or_insert(0) += 1;
             f(Entry::Transition(&logged));
@@ -384,6 +470,7 @@ pub fn visit_run(dir: &Path, f: &mut dyn FnMut(Entry)) -> Result<LogSummary, Mca
             out.damage.extend(part.damage);
         }
         out.transitions += part.transitions;
+        out.env = out.env.or(part.env);
         out.foreign += part.foreign;
         out.messages += part.messages;
     }
@@ -401,6 +488,14 @@ fn collect(
     Ok(LogContents { transitions, metrics, summary })
 }
 
+/// Hands on every readable message of a run directory's files (`visit_run`) or of one file.
+pub fn visit_path(path: &Path, f: &mut dyn FnMut(Entry)) -> Result<LogSummary, McapLogError> {
+    match path.is_dir() {
+        true => visit_run(path, f),
+        false => visit_file(path, u64::MAX, u64::MAX, f),
+    }
+}
+
 /// Every readable message of one file.
 pub fn read_file(path: &Path) -> Result<LogContents, McapLogError> {
     collect(|f| visit_file(path, u64::MAX, u64::MAX, f))
@@ -414,16 +509,29 @@ pub fn read_run(dir: &Path) -> Result<LogContents, McapLogError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::EnvKind;
+
+    fn transition(k: u32) -> Transition {
+        let mut t =
+            Transition { actor_id: k % 2, step: k, skill: 3, policy_version: 90 + k as u64, ..Default::default() };
+        t.obs[16] = k as f32 + 0.25;
+        t.next_obs[0] = -(k as f32);
+        t.action[5] = 0.5;
+        t.action[6] = 9.0; // past half_cheetah's 6 values: not logged
+        t.reset_state[0] = 1.5;
+        t.reset_state[17] = -2.5;
+        t
+    }
 
     #[test]
-    fn writes_readable_messages_per_actor() {
+    fn writes_self_describing_messages_per_actor() {
         let dir = std::env::temp_dir().join(format!("mcap-log-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.mcap");
-        let log = McapLog::create(&path, 0).unwrap();
+        let env = EnvSpec::new(EnvKind::HalfCheetah);
+        let log = McapLog::create(&path, 0, &env).unwrap();
         for k in 0..5u32 {
-            let t = Transition { actor_id: k % 2, step: k, ..Default::default() };
-            log.transition(&t, 100 + k as u64);
+            log.transition(&transition(k), 100 + k as u64);
         }
         log.metrics("{\"epoch\":1}".into());
         assert_eq!(log.finish().unwrap(), 5);
@@ -432,17 +540,73 @@ mod tests {
         for m in mcap::MessageStream::new(&bytes).unwrap() {
             let m = m.unwrap();
             *per_topic.entry(m.channel.topic.clone()).or_insert(0) += 1;
+            let schema = m.channel.schema.as_ref().unwrap();
             if m.channel.topic.starts_with("transitions") {
-                assert_eq!(m.data.len(), TRANSITION_MESSAGE_BYTES);
-                let t = Transition::from_bytes(&m.data[..968]).unwrap();
-                let v = u64::from_le_bytes(m.data[968..].try_into().unwrap());
-                assert_eq!(v, 100 + t.step as u64);
-                assert_eq!(m.channel.topic, transition_topic(t.actor_id));
+                assert_eq!((schema.name.as_str(), schema.encoding.as_str()), ("clad.Transition", "protobuf"));
+                assert_eq!(&schema.data[..], DESCRIPTOR_SET);
+                assert_eq!(m.channel.message_encoding, "protobuf");
+                assert_eq!(channel_env(&m.channel), Some(env.clone()));
+                let p = proto::Transition::decode(&m.data[..]).unwrap();
+                let k = p.step;
+                assert_eq!((p.obs.len(), p.action.len(), p.next_obs.len()), (17, 6, 17));
+                assert_eq!((p.obs[16], p.next_obs[0], p.action[5]), (k as f32 + 0.25, -(k as f32), 0.5));
+                assert_eq!((p.learner_version, p.policy_version, p.skill), (100 + k as u64, 90 + k as u64, 3));
+                // The reset state at step 0 only: half_cheetah's 9 qpos, then 9 qvel.
+                let (qpos, qvel) = if k == 0 { (9, 9) } else { (0, 0) };
+                assert_eq!((p.reset_qpos.len(), p.reset_qvel.len()), (qpos, qvel));
+                if k == 0 {
+                    assert_eq!((p.reset_qpos[0], p.reset_qvel[8]), (1.5, -2.5));
+                }
+                assert_eq!(m.channel.topic, transition_topic(p.actor_id));
+            } else {
+                assert_eq!((schema.name.as_str(), schema.encoding.as_str()), ("clad.Metrics", "jsonschema"));
+                assert_eq!(m.channel.message_encoding, "json");
             }
         }
         assert_eq!(per_topic["transitions/actor0"], 3);
         assert_eq!(per_topic["transitions/actor1"], 2);
         assert_eq!(per_topic["metrics"], 1);
+        // Read back: what the env has, as written.
+        let log = read_file(&path).unwrap();
+        let mut want = transition(0);
+        want.action[6] = 0.0;
+        want.reset_state[17] = 0.0; // qvel[8] of half_cheetah sits at index 9 + 8
+        want.reset_state[9 + 8] = -2.5;
+        assert_eq!(log.transitions[0].t, want);
+        assert_eq!(log.transitions[1].t.reset_state, [0.0; MAX_STATE]);
+        assert_eq!(log.summary.env, Some(env));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A file in the encoding before protobuf (`x-clad-transition-v1`), written as those versions
+    /// wrote it, still reads.
+    #[test]
+    fn reads_raw_struct_logs() {
+        let dir = std::env::temp_dir().join(format!("mcap-log-v1-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("transitions.mcap");
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(File::create(&path).unwrap())).unwrap();
+        let schema = w.add_schema("clad.Transition.v1", "x-clad-c-struct", b"little-endian, 976 bytes").unwrap();
+        let meta = BTreeMap::from([("first_transition".to_string(), "0".to_string())]);
+        let channel = w.add_channel(schema, "transitions/actor1", V1_TRANSITION_ENCODING, &meta).unwrap();
+        for k in 0..3u32 {
+            let mut t = transition(k);
+            t.actor_id = 1;
+            let mut data = t.as_bytes()[..Transition::V1_BYTES].to_vec();
+            data.extend_from_slice(&(7 + k as u64).to_le_bytes());
+            let header =
+                mcap::records::MessageHeader { channel_id: channel, sequence: k, log_time: k as u64, publish_time: 0 };
+            w.write_to_known_channel(&header, &data).unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        let log = read_run(&dir).unwrap();
+        assert_eq!(log.transitions.len(), 3);
+        let mut want = transition(2);
+        want.actor_id = 1;
+        want.reset_state = [0.0; MAX_STATE];
+        assert_eq!((log.transitions[2].t, log.transitions[2].learner_version), (want, 9));
+        assert_eq!((log.summary.foreign, log.summary.env), (0, None));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

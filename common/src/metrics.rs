@@ -52,3 +52,37 @@ pub fn eval_student(width: impl std::fmt::Display, what: &str) -> String {
 pub fn student(width: impl std::fmt::Display, what: &str) -> String {
     format!("students/w{width}/{what}")
 }
+
+/// The JSON Schema of one epoch's metrics object (the MCAP `metrics` channel's schema): the
+/// counters every epoch has, the headline scores, and any further metric a number, null (not
+/// measured this epoch), a per-skill array or a per-actor map.
+pub fn json_schema() -> String {
+    let number = serde_json::json!({ "type": ["number", "null"] });
+    let per_skill = serde_json::json!({ "type": "array", "items": { "type": ["number", "null"] } });
+    let mut properties = serde_json::Map::new();
+    for key in ["epoch", "env_steps", "updates"] {
+        properties.insert(key.into(), serde_json::json!({ "type": "integer", "minimum": 0 }));
+    }
+    for key in
+        [EVAL_RETURN, EVAL_DISC_ACCURACY, EVAL_DISC_RETURN_UNCLAMPED, QF_LOSS, VF_LOSS, POLICY_LOSS, ENTROPY, ALPHA]
+    {
+        properties.insert(key.into(), number.clone());
+    }
+    for key in [EVAL_ENV_RETURN_PER_SKILL, EVAL_TASK_RETURN_PER_SKILL, EVAL_DISC_RETURN_PER_SKILL, EPISODE_RETURNS] {
+        properties.insert(key.into(), per_skill.clone());
+    }
+    properties.insert(
+        ACTORS_TRANSITIONS.into(),
+        serde_json::json!({ "type": "object", "additionalProperties": { "type": "integer" } }),
+    );
+    serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "clad.Metrics",
+        "description": "One epoch's metrics, as a line of the run's metrics.jsonl",
+        "type": "object",
+        "required": ["epoch", "env_steps", "updates"],
+        "properties": properties,
+        "additionalProperties": { "type": ["number", "null", "string", "array", "object"] },
+    })
+    .to_string()
+}

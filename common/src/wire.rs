@@ -15,11 +15,13 @@ use iceoryx2::prelude::ZeroCopySend;
 pub const MAX_OBS: usize = 111;
 /// Largest action of any env (ant).
 pub const MAX_ACT: usize = 8;
+/// Largest MuJoCo state qpos ++ qvel of any env (ant: 15 + 14).
+pub const MAX_STATE: usize = 29;
 
 /// One environment step as an actor saw it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
-#[type_name("clad::Transition")]
+#[type_name("clad::TransitionV2")]
 pub struct Transition {
     pub actor_id: u32,
     pub env_index: u32,
@@ -40,6 +42,9 @@ pub struct Transition {
     pub _pad: [u8; 6],
     /// Version of the policy weights that chose the action.
     pub policy_version: u64,
+    /// At step 0 only (zero otherwise): qpos ++ qvel after the reset, the state the episode
+    /// started from — what `launcher replay` re-simulates it from.
+    pub reset_state: [f64; MAX_STATE],
 }
 
 impl Default for Transition {
@@ -59,6 +64,7 @@ impl Default for Transition {
             truncated: 0,
             _pad: [0; 6],
             policy_version: 0,
+            reset_state: [0.0; MAX_STATE],
         }
     }
 }
@@ -81,20 +87,25 @@ pub fn service_name(namespace: &str, what: &str) -> String {
 }
 
 impl Transition {
-    /// The struct's bytes as they sit in memory (little-endian on every supported target); the
-    /// MCAP `transitions` messages carry exactly these bytes, see `mcap_log`.
+    /// The layout before `reset_state` was added: 968 bytes, read from old MCAP logs.
+    pub const V1_BYTES: usize = std::mem::offset_of!(Transition, reset_state);
+
+    /// The struct's bytes as they sit in memory (little-endian on every supported target): what a
+    /// resumable checkpoint keeps of transitions not yet taken.
     pub fn as_bytes(&self) -> &[u8] {
         // SAFETY: Transition is repr(C), Copy, made of integers, floats and explicit padding
         // bytes, so every byte is initialised.
         unsafe { std::slice::from_raw_parts(self as *const Self as *const u8, std::mem::size_of::<Self>()) }
     }
 
+    /// `as_bytes`'s inverse; also reads the first `V1_BYTES` of the old layout (no reset state).
     pub fn from_bytes(bytes: &[u8]) -> Option<Self> {
-        if bytes.len() != std::mem::size_of::<Self>() {
+        if bytes.len() != std::mem::size_of::<Self>() && bytes.len() != Self::V1_BYTES {
             return None;
         }
         let mut t = Transition::default();
-        // SAFETY: same size, and every bit pattern is a valid Transition (integers and floats).
+        // SAFETY: at most the struct's size, and every bit pattern is a valid Transition
+        // (integers and floats).
         unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), &mut t as *mut Self as *mut u8, bytes.len()) };
         Some(t)
     }
@@ -106,8 +117,10 @@ mod tests {
 
     #[test]
     fn layout_is_fixed() {
-        // The MCAP schema documents these offsets; a change here must bump the schema name.
-        assert_eq!(std::mem::size_of::<Transition>(), 968);
+        // Old MCAP logs (`x-clad-transition-v1`) hold the first 968 bytes; a change to them must
+        // keep reading those.
+        assert_eq!(std::mem::size_of::<Transition>(), 968 + 29 * 8);
+        assert_eq!(Transition::V1_BYTES, 968);
         assert_eq!(std::mem::offset_of!(Transition, obs), 24);
         assert_eq!(std::mem::offset_of!(Transition, action), 24 + 444);
         assert_eq!(std::mem::offset_of!(Transition, next_obs), 24 + 444 + 32);
@@ -121,7 +134,9 @@ mod tests {
         let mut t =
             Transition { actor_id: 2, episode_id: 7, skill: 3, task_reward: 1.5, terminated: 1, ..Default::default() };
         t.obs[5] = -2.0;
+        t.reset_state[28] = 0.5;
         assert_eq!(Transition::from_bytes(t.as_bytes()), Some(t));
+        assert_eq!(Transition::from_bytes(&t.as_bytes()[..968]), Some(Transition { reset_state: [0.0; 29], ..t }));
         assert_eq!(Transition::from_bytes(&[0u8; 3]), None);
     }
 }

@@ -29,7 +29,7 @@ pub fn bench(config: &Config, transitions: u64, scratch: &Path) -> Result<Resume
     let params = vec![0.0; actor.policy().num_params()];
     let path = common::mcap_log::log_file(scratch, 0);
     let start = Instant::now();
-    let mut log = McapLog::create(&path, 0)?;
+    let mut log = McapLog::create(&path, 0, &config.env)?;
     let mut n = 0u64;
     while n < transitions {
         actor.step(&params, 0, |t| {

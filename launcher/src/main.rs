@@ -14,6 +14,7 @@ mod plan;
 mod plot;
 mod progress;
 mod render;
+mod replay;
 mod report;
 mod schedule;
 mod slurm;
@@ -207,6 +208,28 @@ enum Command {
         seed: u64,
         #[arg(long)]
         out: PathBuf,
+    },
+    /// Re-simulate a logged episode from its logged reset state and actions and check that it
+    /// reproduces the logged observations, rewards and end exactly; --out draws it to a GIF.
+    Replay {
+        /// A run directory (its MCAP files as one log) or an .mcap file.
+        target: PathBuf,
+        #[arg(long)]
+        episode: u64,
+        #[arg(long, default_value_t = 0)]
+        actor: u32,
+        /// Which of the actor's envs.
+        #[arg(long, default_value_t = 0)]
+        env_index: u32,
+        /// Also draw the episode to this GIF.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Frame size of --out, WIDTHxHEIGHT.
+        #[arg(long, default_value = "240x180", value_parser = parse_size)]
+        size: (u32, u32),
+        /// A frame of --out every K env steps.
+        #[arg(long, default_value_t = 4)]
+        gif_every: u32,
     },
     /// Replay actions from an exact state and print one JSON line per step (see env_replay.rs).
     EnvReplay {
@@ -453,6 +476,25 @@ fn run(command: Command) -> anyhow::Result<()> {
             };
             let drawn = render::render(&target, &spec, &out)?;
             println!("{}: {} GIFs and {}", out.display(), drawn.gifs.len(), drawn.sheet.display());
+        }
+        Command::Replay { target, episode, actor, env_index, out, size, gif_every } => {
+            let key = replay::EpisodeKey { actor, env_index, episode };
+            let clip =
+                out.as_deref().map(|path| replay::Clip { path, width: size.0, height: size.1, every: gif_every });
+            let r = replay::replay(&target, key, clip)?;
+            let which = format!("episode {episode} of actor {actor} env {env_index}");
+            if let Some(m) = r.mismatch {
+                anyhow::bail!("{}: {which} is not reproduced: at step {}, {}", target.display(), m.step, m.what);
+            }
+            println!(
+                "{}: {which}: {} steps re-simulated from its reset state; every observation, env reward and the \
+                 end flag reproduced exactly",
+                target.display(),
+                r.steps
+            );
+            if let Some(path) = out {
+                println!("drawn to {}", path.display());
+            }
         }
         Command::EnvReplay { file, variant } => {
             env_replay::run(&file, |spec| variant.apply(spec), &mut std::io::stdout().lock())?;

@@ -302,7 +302,7 @@ pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> 
         let mut watch = |i: usize, env: &mut Env| {
             let t = counts[i];
             counts[i] += 1;
-            let want_gif = clips[i].is_some() && t % spec.gif_every.max(1) == 0;
+            let want_gif = clips[i].is_some() && t.is_multiple_of(spec.gif_every.max(1));
             let want_tile = i == 0 && at.contains(&t);
             if failure.is_some() || !(want_gif || want_tile) {
                 return;

@@ -541,7 +541,7 @@ impl RunLoop {
         let mcap = match config.train.log_mcap {
             true => {
                 let path = common::mcap_log::log_file(dir, common::mcap_log::log_files(dir).len() as u32);
-                let log = McapLog::create(&path, learner.counters.env_steps)
+                let log = McapLog::create(&path, learner.counters.env_steps, &config.env)
                     .with_context(|| format!("{}: cannot create MCAP log", path.display()))?;
                 Some(log)
             }

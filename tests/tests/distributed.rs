@@ -42,27 +42,26 @@ fn inspect(dir: &Path) -> Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// Reads the MCAP file with the PyPI `mcap` package: (messages per topic, decoded check result).
+/// Reads the MCAP file with the PyPI `mcap` package and `mcap-protobuf-support`'s generic decoder:
+/// (messages per topic, decoded check result).
 fn python_reader(mcap: &Path) -> Value {
     let script = r#"
-import json, struct, sys
+import json, sys
 from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 counts, errors, steps = {}, 0, {}
 with open(sys.argv[1], "rb") as f:
-    for schema, channel, message in make_reader(f).iter_messages():
+    reader = make_reader(f, decoder_factories=[DecoderFactory()])
+    for schema, channel, message in reader.iter_messages():
         counts[channel.topic] = counts.get(channel.topic, 0) + 1
-        if not channel.topic.startswith("transitions"):
-            continue
-        d = message.data
-        actor, env, episode, step, skill = struct.unpack_from("<IIQII", d, 0)
-        terminated, truncated = d[952], d[953]
-        policy_version, learner_version = struct.unpack_from("<QQ", d, 960)
-        if len(d) != 976 or channel.topic != f"transitions/actor{actor}" or policy_version > learner_version:
+    f.seek(0)
+    for schema, channel, message, m in reader.iter_decoded_messages(topics=[t for t in counts if t.startswith("transitions")]):
+        if len(m.obs) != 17 or channel.topic != f"transitions/actor{m.actor_id}" or m.policy_version > m.learner_version:
             errors += 1
-        key = (actor, env, episode)
-        if steps.get(key, 0) != step:
+        key = (m.actor_id, m.env_index, m.episode_id)
+        if steps.get(key, 0) != m.step:
             errors += 1
-        steps[key] = step + 1
+        steps[key] = m.step + 1
 print(json.dumps({"counts": counts, "errors": errors}))
 "#;
     let out = Command::new("python3").args(["-c", script, mcap.to_str().unwrap()]).output().expect("python3");

@@ -170,30 +170,35 @@ fn a_second_command_on_a_running_directory_is_refused() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
-/// Reads a run directory's MCAP files with the PyPI `mcap` package, knowing only the file format:
+/// Reads a run directory's MCAP files with the PyPI `mcap` package and `mcap-protobuf-support`'s
+/// decoder, knowing only the file format:
 /// each file's channels say `first_transition`; what a file holds past the next file's is
 /// superseded. Returns transitions per actor of the merged log and the step-chain errors.
 fn python_reader(dir: &Path) -> Value {
     let script = r#"
-import glob, json, os, struct, sys
+import glob, json, os, sys
 from mcap.stream_reader import StreamReader
-from mcap.records import Channel, Message
+from mcap.records import Channel, Message, Schema
+from mcap_protobuf.decoder import DecoderFactory
 d = sys.argv[1]
 files = [os.path.join(d, "transitions.mcap")]
 while os.path.exists(os.path.join(d, f"transitions.{len(files)}.mcap")):
     files.append(os.path.join(d, f"transitions.{len(files)}.mcap"))
 parts = []
 for path in files:
-    first, rows, channels = 0, [], {}
+    first, rows, channels, decoders = 0, [], {}, {}
     with open(path, "rb") as f:
         try:
             # Record by record: a killed incarnation's file has no summary and ends mid-chunk.
             for r in StreamReader(f, skip_magic=False, emit_chunks=False, validate_crcs=True).records:
-                if isinstance(r, Channel):
+                if isinstance(r, Schema):
+                    decoders[r.id] = DecoderFactory().decoder_for("protobuf", r)
+                elif isinstance(r, Channel):
                     channels[r.id] = r
                     first = int(r.metadata["first_transition"])
                 elif isinstance(r, Message) and channels[r.channel_id].topic.startswith("transitions"):
-                    rows.append(struct.unpack_from("<IIQI", r.data, 0))
+                    m = decoders[channels[r.channel_id].schema_id](r.data)
+                    rows.append((m.actor_id, m.env_index, m.episode_id, m.step))
         except Exception:
             pass
     parts.append((first, rows))

@@ -1,0 +1,134 @@
+//! `launcher replay`: re-simulates one logged episode from the MuJoCo state its step-0 message
+//! holds (qpos/qvel after the reset) and its logged actions, and checks that the physics
+//! reproduces what was logged — every observation, env reward and episode end, bit for bit (the
+//! env is deterministic and the log keeps the f32 actions the env stepped with). With `--out`, it
+//! also draws the episode to a GIF.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use common::env::{Env, state_dims};
+use common::mcap_log::{Entry, visit_path};
+use common::wire::Transition;
+
+/// Which episode: actor, env of the actor, episode of the env.
+#[derive(Clone, Copy, Debug)]
+pub struct EpisodeKey {
+    pub actor: u32,
+    pub env_index: u32,
+    pub episode: u64,
+}
+
+/// Where a replay first left the log.
+#[derive(Debug, PartialEq)]
+pub struct Mismatch {
+    pub step: u32,
+    pub what: String,
+}
+
+pub struct Replayed {
+    pub steps: usize,
+    pub mismatch: Option<Mismatch>,
+}
+
+/// Rendering of the replay: the GIF, its frame size and a frame every `every` steps.
+pub struct Clip<'a> {
+    pub path: &'a Path,
+    pub width: u32,
+    pub height: u32,
+    pub every: u32,
+}
+
+fn first_difference(what: &str, logged: &[f32], replayed: &[f64]) -> Option<String> {
+    let i = logged.iter().zip(replayed).position(|(l, r)| l.to_bits() != (*r as f32).to_bits())?;
+    Some(format!("{what}[{i}] is {} in the log, {} replayed", logged[i], replayed[i] as f32))
+}
+
+pub fn replay(target: &Path, key: EpisodeKey, clip: Option<Clip>) -> Result<Replayed> {
+    let (mut steps, mut episodes): (Vec<Transition>, Vec<u64>) = (Vec::new(), Vec::new());
+    let summary = visit_path(target, &mut |e| {
+        if let Entry::Transition(l) = e
+            && (l.t.actor_id, l.t.env_index) == (key.actor, key.env_index)
+        {
+            if l.t.episode_id == key.episode {
+                steps.push(l.t);
+            } else if episodes.last() != Some(&l.t.episode_id) {
+                episodes.push(l.t.episode_id);
+            }
+        }
+    })?;
+    let name = target.display();
+    let which = format!("episode {} of actor {} env {}", key.episode, key.actor, key.env_index);
+    if steps.is_empty() {
+        episodes.sort_unstable();
+        episodes.dedup();
+        let held = match (episodes.first(), episodes.last()) {
+            (Some(a), Some(b)) => format!("it holds episodes {a}-{b} of that env"),
+            _ => "it holds no transitions of that actor and env".to_string(),
+        };
+        bail!("{name}: no {which}: {held}");
+    }
+    let Some(spec) = summary.env else {
+        bail!("{name}: the log does not record its env (written before replay records were logged)");
+    };
+    steps.sort_by_key(|t| t.step);
+    if steps[0].step != 0 {
+        bail!("{name}: {which} starts at step {} in this log: pass the run directory for its start", steps[0].step);
+    }
+    if let Some(w) = steps.windows(2).find(|w| w[1].step != w[0].step + 1) {
+        bail!("{name}: {which} has no step {} in the log", w[0].step + 1);
+    }
+    let (nq, nv) = state_dims(spec.kind);
+    let start = &steps[0].reset_state;
+    if start[..nq + nv].iter().all(|&v| v == 0.0) {
+        bail!("{name}: {which} has no reset state (a log written before replay records were logged)");
+    }
+    let mut env = Env::new(&spec)?;
+    env.set_state(&start[..nq], &start[nq..nq + nv]).with_context(|| format!("{name}: {which}: reset state"))?;
+    let (o, a) = (env.obs_dim(), env.act_dim());
+    let mut obs = vec![0.0f64; o];
+    env.observe(&mut obs);
+    let mut painter = None;
+    let mut gif = None;
+    if let Some(c) = &clip {
+        painter = Some(crate::render::Painter::new(&mut env, spec.kind, c.width, c.height)?);
+        gif = Some(crate::render::Gif::create(c.path, c.width, c.height, env.dt() * c.every.max(1) as f64)?);
+    }
+    let mut draw = |env: &mut Env, t: u32| -> Result<()> {
+        if let (Some(p), Some(g), Some(c)) = (painter.as_mut(), gif.as_mut(), clip.as_ref())
+            && t.is_multiple_of(c.every.max(1))
+        {
+            g.push(&p.draw(env)?)?;
+        }
+        Ok(())
+    };
+    draw(&mut env, 0)?;
+    let mismatch =
+        |step: u32, what: String| Ok(Replayed { steps: steps.len(), mismatch: Some(Mismatch { step, what }) });
+    if let Some(d) = first_difference("obs", &steps[0].obs[..o], &obs) {
+        return mismatch(0, d);
+    }
+    let mut action = vec![0.0f64; a];
+    for t in &steps {
+        for (d, s) in action.iter_mut().zip(&t.action[..a]) {
+            *d = *s as f64;
+        }
+        let step = env.step(&action, &mut obs).with_context(|| format!("{name}: {which} step {}", t.step))?;
+        draw(&mut env, t.step + 1)?;
+        if let Some(d) = first_difference("next_obs", &t.next_obs[..o], &obs) {
+            return mismatch(t.step, d);
+        }
+        if (step.reward as f32).to_bits() != t.env_reward.to_bits() {
+            return mismatch(
+                t.step,
+                format!("env_reward is {} in the log, {} replayed", t.env_reward, step.reward as f32),
+            );
+        }
+        let ends = (step.terminated, step.truncated);
+        if ends != (t.terminated != 0, t.truncated != 0) {
+            let logged = (t.terminated != 0, t.truncated != 0);
+            return mismatch(t.step, format!("(terminated, truncated) is {logged:?} in the log, {ends:?} replayed"));
+        }
+    }
+    Ok(Replayed { steps: steps.len(), mismatch: None })
+}

@@ -1,0 +1,114 @@
+//! `launcher replay`: an episode logged by a real distributed run (2 actor processes, 2 envs each)
+//! is re-simulated from its logged reset state and actions and reproduces every logged
+//! observation, reward and end flag exactly; a log whose structure is valid but whose content was
+//! changed is caught at the changed step, with one line and exit code 1.
+
+use common::env::{EnvKind, EnvSpec};
+use common::mcap_log::{McapLog, read_run};
+use integration_tests::{launcher, scratch_dir};
+
+const ANT: &str = r#"
+mode = "diayn"
+seed = 8
+[env]
+kind = "ant"
+[sac]
+hidden = [16]
+batch_size = 16
+min_replay = 32
+[diayn]
+num_skills = 4
+disc_hidden = [16]
+[train]
+epochs = 2
+steps_per_epoch = 400
+eval_every = 2
+eval_max_steps = 10
+envs_per_actor = 2
+checkpoint_every = 0
+"#;
+
+fn one_line_failure(args: &[&str]) -> String {
+    let r = launcher(args);
+    assert_eq!(r.status.code(), Some(1), "{args:?}: {}", String::from_utf8_lossy(&r.stdout));
+    let err = String::from_utf8_lossy(&r.stderr).into_owned();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    err
+}
+
+#[test]
+fn logged_episodes_are_reproduced_exactly_and_changed_ones_are_caught() {
+    let root = scratch_dir("replay");
+    let config = root.join("ant.toml");
+    std::fs::write(&config, ANT).unwrap();
+    let dir = root.join("run");
+    let r = launcher(&["run", config.to_str().unwrap(), "--actors", "2", "--run-dir", dir.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let d = dir.to_str().unwrap();
+
+    // Every env of both actors: its first episode, from its reset state.
+    let log = read_run(&dir).unwrap();
+    for (actor, env) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+        let steps = log.transitions.iter().filter(|l| (l.t.actor_id, l.t.env_index, l.t.episode_id) == (actor, env, 0));
+        let steps = steps.count();
+        assert!(steps > 0, "actor {actor} env {env}: no steps");
+        let (a, e) = (actor.to_string(), env.to_string());
+        let r = launcher(&["replay", d, "--actor", &a, "--env-index", &e, "--episode", "0"]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let text = String::from_utf8_lossy(&r.stdout);
+        assert!(text.contains(&format!("episode 0 of actor {actor} env {env}: {steps} steps re-simulated")), "{text}");
+        assert!(text.contains("reproduced exactly"), "{text}");
+    }
+    let err = one_line_failure(&["replay", d, "--actor", "1", "--env-index", "1", "--episode", "9"]);
+    assert!(err.contains("no episode 9 of actor 1 env 1: it holds episodes 0-"), "{err}");
+
+    // Ant episodes end when the torso leaves its healthy heights: the end flags are checked too.
+    assert!(log.transitions.iter().any(|l| l.t.terminated != 0), "no episode terminated");
+
+    // The same log written again with one observation changed in the middle of actor 1's env 0's
+    // first episode: a valid file whose content no longer matches the physics.
+    let length = log.transitions.iter().filter(|l| (l.t.actor_id, l.t.env_index, l.t.episode_id) == (1, 0, 0)).count();
+    let changed = length as u32 / 2;
+    let tampered = root.join("tampered.mcap");
+    let mut writer = McapLog::create(&tampered, 0, &EnvSpec::new(EnvKind::Ant)).unwrap();
+    for l in &log.transitions {
+        let mut t = l.t;
+        if (t.actor_id, t.env_index, t.episode_id, t.step) == (1, 0, 0, changed) {
+            t.next_obs[3] += 0.001;
+        }
+        writer.transition(&t, l.learner_version);
+    }
+    writer.sync().unwrap();
+    writer.finish().unwrap();
+    let t = tampered.to_str().unwrap();
+    let err = one_line_failure(&["replay", t, "--actor", "1", "--episode", "0"]);
+    let want = format!("episode 0 of actor 1 env 0 is not reproduced: at step {changed}, next_obs[3] is");
+    assert!(err.contains(&want), "{err}");
+    // Other episodes of the same file are untouched.
+    assert!(launcher(&["replay", t, "--actor", "0", "--episode", "0"]).status.success());
+
+    // Drawn: a GIF of the replayed episode.
+    let gif = root.join("episode.gif");
+    let r = launcher(&[
+        "replay",
+        d,
+        "--episode",
+        "0",
+        "--out",
+        gif.to_str().unwrap(),
+        "--size",
+        "48x32",
+        "--gif-every",
+        "10",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let mut decoder = gif::DecodeOptions::new().read_info(std::fs::File::open(&gif).unwrap()).unwrap();
+    let mut frames = 0;
+    while let Some(f) = decoder.read_next_frame().unwrap() {
+        assert_eq!((f.width, f.height), (48, 32));
+        frames += 1;
+    }
+    let steps = log.transitions.iter().filter(|l| (l.t.actor_id, l.t.env_index, l.t.episode_id) == (0, 0, 0)).count();
+    assert_eq!(frames, steps / 10 + 1, "the reset state and every 10th step");
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -173,13 +173,18 @@ impl Image {
         }
     }
 
-    /// `n` in white 3×5 digits scaled by `scale` on a black box, top-left at (x0, y0).
-    fn label(&mut self, n: u32, x0: usize, y0: usize, scale: usize) {
-        let text = n.to_string();
+    /// `text` (digits, '+', '-') in white 3×5 glyphs scaled by `scale` on a black box, top-left
+    /// at (x0, y0).
+    fn label(&mut self, text: &str, x0: usize, y0: usize, scale: usize) {
         let w = (text.len() * 4 + 1) * scale;
         self.fill(x0, y0, w, 7 * scale, [0, 0, 0]);
         for (k, c) in text.bytes().enumerate() {
-            let glyph = DIGITS[(c - b'0') as usize];
+            let glyph = match c {
+                b'0'..=b'9' => DIGITS[(c - b'0') as usize],
+                b'+' => [0b000, 0b010, 0b111, 0b010, 0b000],
+                b'-' => [0b000, 0b000, 0b111, 0b000, 0b000],
+                _ => [0; 5],
+            };
             for (row, bits) in glyph.iter().enumerate() {
                 for col in 0..3 {
                     if bits & (0b100 >> col) != 0 {
@@ -226,21 +231,36 @@ fn tile_steps(steps: u32, n: usize) -> Vec<u32> {
     }
 }
 
-/// One tile per rollout, in the order given, `columns` per row: a gap of 4 px between tiles.
-pub fn contact_sheet(tiles: &[(u32, Vec<Image>)], columns: usize) -> Image {
-    let Some((_, first)) = tiles.iter().find(|(_, f)| !f.is_empty()) else { return Image::new(1, 1) };
-    let (fw, fh) = (first[0].width, first[0].height);
-    let per_tile = tiles.iter().map(|(_, f)| f.len()).max().unwrap_or(1);
+/// One skill's tile: its frames and how far it moved forward (m).
+pub struct Tile {
+    pub skill: u32,
+    pub frames: Vec<Image>,
+    pub forward: f64,
+}
+
+/// One tile per rollout, in the order given, `columns` per row with 4-px gaps: the skill's number
+/// top-left, the metres it moved forward bottom-left (the camera follows the torso, so the frames
+/// alone do not show a run).
+pub fn contact_sheet(tiles: &[Tile], columns: usize) -> Image {
+    let Some(first) = tiles.iter().find(|t| !t.frames.is_empty()) else { return Image::new(1, 1) };
+    let (fw, fh) = (first.frames[0].width, first.frames[0].height);
+    let per_tile = tiles.iter().map(|t| t.frames.len()).max().unwrap_or(1);
     let (tw, th, gap) = (fw * per_tile, fh, 4);
     let columns = columns.clamp(1, tiles.len());
     let rows = tiles.len().div_ceil(columns);
     let mut sheet = Image::new(columns * (tw + gap) + gap, rows * (th + gap) + gap);
-    for (k, (skill, frames)) in tiles.iter().enumerate() {
+    let scale = (fh / 60).max(2);
+    for (k, tile) in tiles.iter().enumerate() {
         let (x0, y0) = (gap + (k % columns) * (tw + gap), gap + (k / columns) * (th + gap));
-        for (f, frame) in frames.iter().enumerate() {
+        for (f, frame) in tile.frames.iter().enumerate() {
             sheet.blit(frame, x0 + f * fw, y0);
         }
-        sheet.label(*skill, x0 + 2, y0 + 2, (fh / 60).max(2));
+        sheet.label(&tile.skill.to_string(), x0 + 2, y0 + 2, scale);
+        let metres = match tile.forward.round() as i64 {
+            0 => "0".to_string(),
+            m => format!("{m:+}"),
+        };
+        sheet.label(&metres, x0 + 2, (y0 + fh).saturating_sub(7 * scale + 2), scale);
     }
     sheet
 }
@@ -297,11 +317,19 @@ pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> 
         }
         let mut counts = vec![0u32; spec.episodes];
         let mut frames: Vec<Image> = Vec::new();
+        // The first episode's torso x at its reset and its last state.
+        let (mut x_start, mut x_end) = (0.0, 0.0);
         let mut failure: Option<anyhow::Error> = None;
         let eval = EvalSpec { skills: &[z], tasks: &tasks, discs: &[], episodes: spec.episodes, record: false, critic };
         let mut watch = |i: usize, env: &mut Env| {
             let t = counts[i];
             counts[i] += 1;
+            if i == 0 {
+                x_end = env.qpos()[0];
+                if t == 0 {
+                    x_start = x_end;
+                }
+            }
             let want_gif = clips[i].is_some() && t.is_multiple_of(spec.gif_every.max(1));
             let want_tile = i == 0 && at.contains(&t);
             if failure.is_some() || !(want_gif || want_tile) {
@@ -326,7 +354,7 @@ pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> 
         while frames.len() < at.len() && !frames.is_empty() {
             frames.push(frames[frames.len() - 1].clone());
         }
-        tiles.push((z, frames));
+        tiles.push(Tile { skill: z, frames, forward: x_end - x_start });
     }
     let sheet = out.join("sheet.png");
     contact_sheet(&tiles, spec.sheet_columns).save_png(&sheet)?;
@@ -334,6 +362,7 @@ pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> 
         "target": target.display().to_string(),
         "env": config.env.kind.name(),
         "skills": skills,
+        "forward_m": tiles.iter().map(|t| t.forward).collect::<Vec<_>>(),
         "episodes": spec.episodes,
         "steps": steps,
         "size": [spec.width, spec.height],
@@ -360,7 +389,8 @@ mod tests {
     #[test]
     fn a_sheet_places_tiles_row_major_with_gaps() {
         let frame = |v: u8| Image { width: 2, height: 3, rgb: vec![v; 18] };
-        let tiles: Vec<(u32, Vec<Image>)> = (0..3).map(|z| (z, vec![frame(10 * z as u8), frame(1)])).collect();
+        let tiles: Vec<Tile> =
+            (0..3).map(|z| Tile { skill: z, frames: vec![frame(10 * z as u8), frame(1)], forward: -1.0 }).collect();
         let sheet = contact_sheet(&tiles, 2);
         // 2 columns of 4-px tiles with 4-px gaps; 2 rows of 3-px tiles.
         assert_eq!((sheet.width, sheet.height), (2 * (4 + 4) + 4, 2 * (3 + 4) + 4));

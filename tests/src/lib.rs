@@ -141,3 +141,10 @@ pub fn metrics_without_time(dir: &Path) -> Vec<serde_json::Value> {
         })
         .collect()
 }
+
+/// (width, height) of a PNG file.
+pub fn png_size(path: &Path) -> (u32, u32) {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().unwrap();
+    (reader.info().width, reader.info().height)
+}

@@ -180,6 +180,24 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
         ),
         "{report}"
     );
+    // The skills as pictures: every skill of the three agents (25 tiles of 3 frames of 160×120, 5
+    // per row), and each fine-tuned agent's trained skill (one tile of 6 frames of 240×180).
+    let retrained = "the retrained agent (rewarded by the frozen DIAYN discriminator)";
+    for (caption, stage) in
+        [("the DIAYN agent", "diayn"), (retrained, "retrain"), ("the curriculum agent", "curriculum")]
+    {
+        let file = format!("pictures/{stage}_seed5/sheet.png");
+        assert!(report.contains(&format!("![Skills of {caption}]({file})")), "{stage}\n{report}");
+        assert_eq!(integration_tests::png_size(&dir.join(&file)), (5 * (3 * 160 + 4) + 4, 5 * (120 + 4) + 4));
+    }
+    for agent in ["retrain", "curriculum"] {
+        let file = format!("pictures/finetune_{agent}_seed5/sheet.png");
+        let scores = integration_tests::json_file(&seed.join(format!("finetune_{agent}/skill_scores.json")));
+        let skill = scores["assignment"][0]["skill"].clone();
+        let caption = format!("The {agent} agent fine-tuned on task env: its skill {skill}");
+        assert!(report.contains(&format!("![{caption}]({file})")), "{caption}\n{report}");
+        assert_eq!(integration_tests::png_size(&dir.join(&file)), (6 * 240 + 8, 180 + 8));
+    }
     // HERF's table starts from the selected skills' mean return (each task's source skill).
     let picked: Vec<f64> = herf["assignment"]
         .as_array()

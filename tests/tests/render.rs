@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use integration_tests::{json_file, launcher, scratch_dir};
+use integration_tests::{json_file, launcher, png_size, scratch_dir};
 
 const TINY_RUN: &str = r#"
 mode = "diayn"
@@ -44,12 +44,6 @@ fn gif_frames(path: &Path) -> Vec<(u16, u16, u16, Vec<u8>)> {
         frames.push((f.width, f.height, f.delay, f.buffer.to_vec()));
     }
     frames
-}
-
-fn png_size(path: &Path) -> (u32, u32) {
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let reader = decoder.read_info().unwrap();
-    (reader.info().width, reader.info().height)
 }
 
 #[test]

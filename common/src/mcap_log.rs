@@ -377,9 +377,14 @@ fn first_transition(path: &Path) -> Result<Option<u64>, McapLogError> {
 }
 
 /// A transition message of either encoding; None for another encoding or a malformed message.
-fn decode_message(encoding: &str, data: &[u8]) -> Option<(Transition, u64)> {
+/// `scratch` is reused so its arrays are not reallocated per message.
+fn decode_message(encoding: &str, data: &[u8], scratch: &mut proto::Transition) -> Option<(Transition, u64)> {
     match encoding {
-        TRANSITION_ENCODING => decode_transition(&proto::Transition::decode(data).ok()?),
+        TRANSITION_ENCODING => {
+            scratch.clear();
+            scratch.merge(data).ok()?;
+            decode_transition(scratch)
+        }
         V1_TRANSITION_ENCODING if data.len() == V1_MESSAGE_BYTES => {
             let (t, v) = data.split_at(Transition::V1_BYTES);
             Some((Transition::from_bytes(t)?, u64::from_le_bytes(v.try_into().ok()?)))
@@ -400,6 +405,7 @@ pub fn channel_env(channel: &mcap::Channel) -> Option<EnvSpec> {
 fn visit_file(path: &Path, limit: u64, max_steps: u64, f: &mut dyn FnMut(Entry)) -> Result<LogSummary, McapLogError> {
     let bytes = read_bytes(path, None)?;
     let mut out = LogSummary::default();
+    let mut scratch = proto::Transition::default();
     let stream = match open_stream(&bytes) {
         Ok(s) => s,
         Err(e) => {
@@ -425,7 +431,7 @@ fn visit_file(path: &Path, limit: u64, max_steps: u64, f: &mut dyn FnMut(Entry))
                 f(Entry::Metrics(&text));
             }
         } else if topic.starts_with("transitions") {
-            let Some((t, learner_version)) = decode_message(&m.channel.message_encoding, &m.data) else {
+            let Some((t, learner_version)) = decode_message(&m.channel.message_encoding, &m.data, &mut scratch) else {
                 out.foreign += 1;
                 continue;
             };

@@ -5,8 +5,9 @@
 //! with the reward of that skill's task. The single-process mode and the actor process run this
 //! same loop.
 
+pub use common::actor_state::{ActorState, SlotState};
 use common::config::{Config, Mode};
-use common::env::{Env, EnvError, EnvState};
+use common::env::{Env, EnvError};
 use common::nn::Cache;
 use common::policy::PolicyShape;
 use common::tasks::Task;
@@ -20,26 +21,6 @@ struct Slot {
     skill: u32,
     task: Task,
     episode_id: u64,
-}
-
-/// One env's episode in progress, as `ActorLoop::snapshot` saves it.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SlotState {
-    pub env: EnvState,
-    pub obs: Vec<f64>,
-    pub skill: u32,
-    pub task: String,
-    pub episode_id: u64,
-}
-
-/// Everything an actor loop's next steps depend on but the policy: each env's episode, the
-/// action-noise and skill generator, the warm-up and episode counters.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ActorState {
-    pub slots: Vec<SlotState>,
-    pub rng: ChaCha8Rng,
-    pub episodes_started: u64,
-    pub random_left: usize,
 }
 
 pub struct ActorLoop {

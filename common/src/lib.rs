@@ -1,6 +1,7 @@
 //! What every process of the system shares: the MuJoCo environments and task rewards, the nets and
 //! the policy, configs, checkpoints, the wire types and their transport, and the MCAP log.
 
+pub mod actor_state;
 pub mod checkpoint;
 pub mod config;
 pub mod env;

@@ -27,7 +27,7 @@ pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
     let mut show = |m: &serde_json::Map<String, serde_json::Value>| bar.epoch(m, epochs);
     let status = match actors {
         None => {
-            let summary = learner::run::run_inline(&config, dir, &mut show, stop)?;
+            let summary = actor::inline::run_inline(&config, dir, &mut show, stop)?;
             bar.finish();
             println!("{}", serde_json::to_string(&summary)?);
             summary.status

@@ -19,8 +19,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use actor::worker::{ActorLoop, ActorState};
 use anyhow::{Context, Result, bail};
+use common::actor_state::ActorState;
 use common::checkpoint::write_atomic;
 use common::config::{Config, Mode};
 use common::mcap_log::McapLog;
@@ -807,54 +807,6 @@ impl RunLoop {
         write_atomic(&self.dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
         Ok(summary)
     }
-}
-
-/// Runs the whole config in `dir` (claimed) in this thread — a new run, or the continuation of
-/// the one there: the actor loop steps, the run loop takes each transition. Once `stop` is set
-/// the run ends at the next env step, `Status::Interrupted`.
-pub fn run_inline(
-    config: &Config,
-    dir: &Path,
-    progress: &mut dyn FnMut(&Map<String, Value>),
-    stop: &std::sync::atomic::AtomicBool,
-) -> Result<Summary> {
-    let (mut run, resumed) = RunLoop::open(config, dir)?;
-    let mut actor = ActorLoop::new(config, 0, common::seeds::inline_actor(config.seed))?;
-    if let Some(state) = &resumed.actor
-        && let Err(e) = actor.restore(state, config.env.kind)
-    {
-        return Err(run.fail(anyhow::anyhow!("{}: cannot resume the actor loop: {e}", dir.display())));
-    }
-    let mut fresh = resumed.pending;
-    let mut taken = 0;
-    loop {
-        // Take the batch the actor stepped; an epoch may end inside it, and its checkpoint then
-        // holds the rest of the batch.
-        while taken < fresh.len() && !run.done() {
-            taken += 1;
-            match run.accept(&fresh[taken - 1]) {
-                Ok(Some(m)) => progress(&m),
-                Ok(None) => {}
-                Err(e) => return Err(run.fail(e)),
-            }
-            if run.checkpoint_due()
-                && let Err(e) = run.save(Some(actor.snapshot()), &fresh[taken..])
-            {
-                return Err(run.fail(e));
-            }
-        }
-        if run.done() || stop.load(std::sync::atomic::Ordering::Relaxed) {
-            break;
-        }
-        fresh.clear();
-        taken = 0;
-        let version = run.version();
-        if let Err(e) = actor.step(&run.learner.sac.nets.policy_params, version, |t| fresh.push(*t)) {
-            return Err(run.fail(e.into()));
-        }
-    }
-    let state = actor.snapshot();
-    run.finish(Some(state), 0)
 }
 
 /// `runs/<config name>-<unix seconds>`: a fresh default run directory.

@@ -6,8 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use actor::inline::run_inline;
 use common::config::Config;
-use learner::run::{Claim, Status, claim, run_inline};
+use learner::run::{Claim, Status, claim};
 use serde_json::Value;
 
 const BASE: &str = r#"

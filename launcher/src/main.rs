@@ -16,6 +16,7 @@ mod progress;
 mod render;
 mod replay;
 mod report;
+mod run_stages;
 mod schedule;
 mod slurm;
 mod stop;
@@ -382,13 +383,13 @@ fn run(command: Command) -> anyhow::Result<()> {
                 Some(n) => n,
                 None => p.default_jobs(),
             };
-            p.run(&run_dir.unwrap_or_else(|| pipeline_dir(&config)), &only, jobs)?;
+            run_stages::run(&p, &run_dir.unwrap_or_else(|| pipeline_dir(&config)), &only, jobs)?;
         }
         Command::PipelineStage { config, run_dir, seed, stage } => {
             let p = pipeline::Pipeline::load(&config, Some(vec![seed]))?;
             let s = p.stages().into_iter().find(|s| s.name == stage);
             let s = s.ok_or_else(|| anyhow::anyhow!("no stage {stage}"))?;
-            p.run_stage(&run_dir, seed, &s)?;
+            run_stages::run_stage(&p, &run_dir, seed, &s)?;
         }
         Command::Report { config, run_dir } => {
             let p = pipeline::Pipeline::load(&config, None)?;

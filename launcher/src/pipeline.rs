@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
 use common::config::{Alpha, Config};
-use learner::run::{CHECKPOINT_FILE, CONFIG_FILE};
+use learner::run::CHECKPOINT_FILE;
 use serde::Deserialize;
 
 /// The `[pipeline]` section.
@@ -370,55 +370,8 @@ impl Pipeline {
         Ok(())
     }
 
-    /// Runs every stage of every seed that is not already done (or only the stages in `only`),
-    /// `jobs` at once (1: in this process, one after another), then writes the report.
-    pub fn run(&self, root: &Path, only: &[String], jobs: usize) -> Result<()> {
-        self.prepare(root, only)?;
-        if jobs > 1 {
-            return crate::schedule::run(self, &self.path, root, only, jobs);
-        }
-        let stages = self.stages();
-        crate::stop::flag()?;
-        for &seed in &self.settings.seeds {
-            for stage in stages.iter().filter(|s| only.is_empty() || only.contains(&s.name)) {
-                if let Some(signal) = crate::stop::requested() {
-                    let what = format!("the pipeline (before seed {seed} stage {})", stage.name);
-                    let hint = "the same command runs what is left".to_string();
-                    return Err(crate::stop::Interrupted { what, hint, signal }.into());
-                }
-                self.run_stage(root, seed, stage)?;
-            }
-        }
-        let report = crate::report::write(root, self)?;
-        eprintln!("pipeline: report at {}", report.display());
-        Ok(())
-    }
-
-    pub fn run_stage(&self, root: &Path, seed: u64, stage: &Stage) -> Result<()> {
-        let dir = seed_dir(root, seed).join(&stage.name);
-        for need in &stage.needs {
-            let needed = seed_dir(root, seed).join(need);
-            let need_stage = self.stages().into_iter().find(|s| &s.name == need).expect("needs name stages");
-            let c = self.stage_config(root, seed, &need_stage)?;
-            if learner::run::ended(&needed, Some(c.total_transitions())) != Some(learner::run::Status::Finished) {
-                bail!("seed {seed} stage {}: needs stage {need} finished in {}", stage.name, needed.display());
-            }
-        }
-        if stage.kind == StageKind::Profile {
-            return self.run_profile(root, seed, &dir);
-        }
-        let config = self.stage_config(root, seed, stage)?;
-        if finished(&dir, &config)? {
-            eprintln!("pipeline: seed {seed} {}: done, reused", stage.name);
-            return Ok(());
-        }
-        eprintln!("pipeline: seed {seed} {}: running {} epochs", stage.name, config.train.epochs);
-        let actors = (self.settings.actors > 0).then_some(self.settings.actors);
-        crate::experiment::run(&config, &dir, actors).with_context(|| format!("seed {seed} stage {}", stage.name))
-    }
-
     /// What the profile stage of `seed` reads.
-    fn profile_input(&self, root: &Path, seed: u64) -> Result<learner::profile::ProfileInput> {
+    pub fn profile_input(&self, root: &Path, seed: u64) -> Result<learner::profile::ProfileInput> {
         let seed_dir = seed_dir(root, seed);
         let config = self.stage_config(root, seed, &self.stages()[0])?;
         let mut discs = vec![("original".to_string(), seed_dir.join("diayn").join(CHECKPOINT_FILE))];
@@ -445,18 +398,6 @@ impl Pipeline {
             }
         }
     }
-
-    /// Reward profiles of the original discriminator and every student (thesis Figure 12.2).
-    fn run_profile(&self, root: &Path, seed: u64, dir: &Path) -> Result<()> {
-        let input = self.profile_input(root, seed)?;
-        if learner::profile::finished(dir, &input)? {
-            eprintln!("pipeline: seed {seed} profile: done, reused");
-            return Ok(());
-        }
-        move_aside(dir)?;
-        eprintln!("pipeline: seed {seed} profile: scoring {} lines", input.spec.pairs);
-        learner::profile::run(&input, dir)
-    }
 }
 
 pub fn seed_dir(root: &Path, seed: u64) -> PathBuf {
@@ -466,48 +407,6 @@ pub fn seed_dir(root: &Path, seed: u64) -> PathBuf {
 /// A path as a TOML string literal, for `--set`.
 fn toml_string(path: &Path) -> String {
     toml::Value::String(path.display().to_string()).to_string()
-}
-
-/// Whether `dir` holds a finished run of `config`. A finished run of another config is an error
-/// (it is the user's data); an unfinished one of another config is moved aside, of the same
-/// config left to be resumed.
-fn finished(dir: &Path, config: &Config) -> Result<bool> {
-    if !dir.exists() {
-        return Ok(false);
-    }
-    let found = Config::load(&dir.join(CONFIG_FILE), &[]).ok();
-    let difference = found
-        .as_ref()
-        .map(|f| learner::run::first_difference(&learner::run::comparable(f), &learner::run::comparable(config)));
-    if learner::run::ended(dir, Some(config.total_transitions())) != Some(learner::run::Status::Finished) {
-        if difference.as_ref().is_none_or(|d| d.is_some()) {
-            move_aside(dir)?;
-        }
-        return Ok(false);
-    }
-    if let Some(Some((key, there, here))) = difference {
-        bail!(
-            "{}: finished with a different config ({key} is {there} there, {here} here); move it away or use another --run-dir",
-            dir.display()
-        );
-    }
-    Ok(true)
-}
-
-/// Renames an unfinished stage directory to `<name>.incomplete-<unix time>`; one that holds
-/// nothing but Slurm job logs (written before the job's stage starts) stays.
-fn move_aside(dir: &Path) -> Result<()> {
-    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
-    let slurm_log = |n: &str| n.starts_with("slurm-") && n.ends_with(".log");
-    if entries.filter_map(|e| e.ok()).all(|e| slurm_log(&e.file_name().to_string_lossy())) {
-        return Ok(());
-    }
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let aside = dir.with_file_name(format!("{name}.incomplete-{secs}"));
-    std::fs::rename(dir, &aside).with_context(|| format!("{}: cannot move aside", dir.display()))?;
-    eprintln!("pipeline: moved unfinished {} to {}", dir.display(), aside.display());
-    Ok(())
 }
 
 #[cfg(test)]

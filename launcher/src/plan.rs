@@ -52,7 +52,7 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
     for stage in cal.stages() {
         eprintln!("plan: calibrating {} ({} epochs)", stage.name, cal.stage_epochs(&stage));
         let start = Instant::now();
-        cal.run_stage(root, seed, &stage)?;
+        crate::run_stages::run_stage(&cal, root, seed, &stage)?;
         let rate = match stage.kind {
             StageKind::Profile => Rate { train_epoch_s: start.elapsed().as_secs_f64(), eval_s: 0.0 },
             _ => {

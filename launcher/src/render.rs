@@ -278,8 +278,8 @@ pub fn load_agent(target: &Path) -> Result<(Config, learner::sac::SacNets)> {
         bail!("{}: no checkpoint (a run directory holds {})", ckpt.display(), learner::run::CHECKPOINT_FILE);
     }
     let c = common::checkpoint::Checkpoint::read(&ckpt)?;
-    let config = learner::checkpoint::header(&c, &ckpt)?.config;
-    let agent = learner::checkpoint::load_agent(&ckpt, &config)?;
+    let config = learner::stored::header(&c, &ckpt)?.config;
+    let agent = learner::stored::load_agent(&ckpt, &config)?;
     Ok((config, agent))
 }
 

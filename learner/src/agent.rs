@@ -46,12 +46,7 @@ impl Objective {
     }
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct Counters {
-    pub env_steps: u64,
-    pub updates: u64,
-    pub epochs: u64,
-}
+pub use crate::stored::Counters;
 
 pub struct Learner {
     pub config: Config,
@@ -89,12 +84,12 @@ impl Learner {
             _ => None,
         };
         if let Some(path) = pretrained {
-            nets.policy_params = crate::checkpoint::load_policy(path, config)?;
+            nets.policy_params = crate::stored::load_policy(path, config)?;
             // Distill: the teacher's critic picks its deterministic validation actions.
             if config.mode == Mode::Distill {
-                crate::checkpoint::load_critics(path, config, &mut nets)?;
+                crate::stored::load_critics(path, config, &mut nets)?;
             } else if config.mode.fine_tunes() && config.finetune.load_critics {
-                crate::checkpoint::load_critics(path, config, &mut nets)
+                crate::stored::load_critics(path, config, &mut nets)
                     .map_err(|e| anyhow::anyhow!("{e} (or set finetune.load_critics = false)"))?;
             }
         }

@@ -44,7 +44,7 @@ pub fn bench_checkpoint(
     seconds: f64,
 ) -> anyhow::Result<(BenchResult, &'static str)> {
     let c = common::checkpoint::Checkpoint::read(path)?;
-    let mut config = crate::checkpoint::header(&c, path)?.config;
+    let mut config = crate::stored::header(&c, path)?.config;
     config.train.threads = threads;
     let mut learner = crate::checkpoint::restore(&c, path, &config)?;
     let dir = path.parent().unwrap_or(std::path::Path::new("."));

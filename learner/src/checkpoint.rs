@@ -1,24 +1,19 @@
 //! Saving and restoring a learner: every network, every Adam state, the config, the env spec, the
 //! counters and the random streams, in one `common::checkpoint` file; a run adds the state of its
 //! loop (`run::RunState`) under `run`. The replay buffer is not saved: a resumed run rebuilds it
-//! from its MCAP log.
+//! from its MCAP log. The header and the networks later stages load on their own are read by
+//! `stored`.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
-use common::config::{Alpha, Config, SacConfig, SacForm};
-use common::env::EnvSpec;
-use common::nn::{Adam, Mlp};
+use common::config::{Alpha, Config, SacForm};
+use common::nn::Adam;
 use serde_json::{Value, json};
 
-use crate::agent::{Counters, Learner, Objective};
-use crate::diayn::Discriminator;
-use crate::sac::SacNets;
-
-const KIND: &str = "clad-learner";
-/// A discriminator on its own (a distilled student): env, skill count and widths in the header.
-const DISC_KIND: &str = "clad-discriminator";
+use crate::agent::{Learner, Objective};
+use crate::stored::{KIND, header, same_env};
 
 fn push_adam(c: &mut Checkpoint, name: &str, adam: &Adam) -> Value {
     c.push(format!("adam/{name}/m"), &adam.m);
@@ -81,24 +76,6 @@ pub fn save(learner: &Learner, path: &Path) -> Result<()> {
 }
 
 /// What a checkpoint says about its run, checked before any tensor is used.
-pub struct Header {
-    pub config: Config,
-    pub env: EnvSpec,
-    pub counters: Counters,
-}
-
-pub fn header(c: &Checkpoint, path: &Path) -> Result<Header> {
-    let name = path.display();
-    if c.meta.get("kind") != Some(&json!(KIND)) {
-        bail!("{name}: not a learner checkpoint");
-    }
-    let field = |k: &str| c.meta.get(k).cloned().with_context(|| format!("{name}: header has no \"{k}\""));
-    let config: Config = serde_json::from_value(field("config")?).with_context(|| format!("{name}: config"))?;
-    let env: EnvSpec = serde_json::from_value(field("env")?).with_context(|| format!("{name}: env"))?;
-    let counters: Counters = serde_json::from_value(field("counters")?).with_context(|| format!("{name}: counters"))?;
-    Ok(Header { config, env, counters })
-}
-
 fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam> {
     let meta = c
         .meta
@@ -119,142 +96,6 @@ fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam
         m: c.tensor_of_len(path, &format!("adam/{name}/m"), len)?,
         v: c.tensor_of_len(path, &format!("adam/{name}/v"), len)?,
     })
-}
-
-/// Refuses a checkpoint made for another env or observation layout.
-fn same_env(env: &EnvSpec, config: &Config, path: &Path, what: &str) -> Result<()> {
-    if (env.kind, env.obs_layout) != (config.env.kind, config.env.obs_layout) {
-        bail!(
-            "{}: {what} is for env {} ({:?} observations), the config says {} ({:?})",
-            path.display(),
-            env.kind.name(),
-            env.obs_layout,
-            config.env.kind.name(),
-            config.env.obs_layout
-        );
-    }
-    Ok(())
-}
-
-/// Writes a discriminator on its own (mode `distill` writes one per student).
-pub fn save_discriminator(disc: &Discriminator, env: &EnvSpec, path: &Path) -> Result<()> {
-    let mut c = Checkpoint::new();
-    c.push("disc", &disc.params);
-    c.meta.insert("kind".into(), json!(DISC_KIND));
-    c.meta.insert("env".into(), serde_json::to_value(env).expect("serialisable"));
-    c.meta.insert("num_skills".into(), json!(disc.num_skills()));
-    c.meta.insert("hidden".into(), json!(disc.net.hidden));
-    c.write(path).with_context(|| format!("{}: cannot write discriminator", path.display()))
-}
-
-/// The discriminator of a DIAYN run's checkpoint, or a distilled student's file, for
-/// a run of `config`: same env, observation layout and number of skills; its own hidden widths.
-/// Loaded frozen (no optimiser state).
-pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator> {
-    let c = Checkpoint::read(path)?;
-    let name = path.display();
-    let (env, num_skills, hidden): (EnvSpec, usize, Vec<usize>) = if c.meta.get("kind") == Some(&json!(DISC_KIND)) {
-        let field = |k: &str| c.meta.get(k).cloned().with_context(|| format!("{name}: header has no \"{k}\""));
-        (
-            serde_json::from_value(field("env")?).with_context(|| format!("{name}: env"))?,
-            serde_json::from_value(field("num_skills")?).with_context(|| format!("{name}: num_skills"))?,
-            serde_json::from_value(field("hidden")?).with_context(|| format!("{name}: hidden"))?,
-        )
-    } else {
-        let h = header(&c, path)?;
-        if h.config.mode != common::config::Mode::Diayn {
-            bail!("{name}: checkpoint of a {} run has no trained discriminator", h.config.mode.name());
-        }
-        (h.env, h.config.diayn.num_skills, h.config.diayn.disc_hidden)
-    };
-    same_env(&env, config, path, "discriminator")?;
-    if num_skills != config.diayn.num_skills {
-        bail!("{name}: discriminator has {num_skills} skills, the config {}", config.diayn.num_skills);
-    }
-    let o = common::env::obs_dim(&config.env);
-    let net = Mlp::new(o, 0, &hidden, num_skills);
-    let params = c.tensor_of_len(path, "disc", net.num_params())?;
-    Ok(Discriminator::from_params(net, params, Adam::new(0, 0.0)))
-}
-
-/// The policy parameters of a learner checkpoint with skills (modes `distill`, `finetune`,
-/// `herf` start from one): same env and skill count, and the config's policy shape.
-pub fn load_policy(path: &Path, config: &Config) -> Result<Vec<f32>> {
-    let c = Checkpoint::read(path)?;
-    let h = header(&c, path)?;
-    let name = path.display();
-    same_env(&h.env, config, path, "policy")?;
-    if h.config.num_skills() != config.num_skills() {
-        bail!("{name}: policy has {} skills, the config {}", h.config.num_skills(), config.num_skills());
-    }
-    if (&h.config.sac.hidden, h.config.sac.components) != (&config.sac.hidden, config.sac.components) {
-        bail!(
-            "{name}: policy is {:?} wide with {} components, the config says {:?} with {}",
-            h.config.sac.hidden,
-            h.config.sac.components,
-            config.sac.hidden,
-            config.sac.components
-        );
-    }
-    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
-    let shape = common::policy::PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
-    Ok(c.tensor_of_len(path, "policy", shape.num_params())?)
-}
-
-/// The critics of a learner checkpoint (Q's; v1: V and its target; v2: the Q targets) into
-/// `nets`, for a fine-tuning run of `config`: same env, skills, widths, SAC form and Q count.
-pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<()> {
-    let c = Checkpoint::read(path)?;
-    let h = header(&c, path)?;
-    let name = path.display();
-    same_env(&h.env, config, path, "critics")?;
-    let (have, want) = (&h.config.sac, &config.sac);
-    if h.config.num_skills() != config.num_skills()
-        || (have.form, have.q_nets, &have.hidden) != (want.form, want.q_nets, &want.hidden)
-    {
-        bail!(
-            "{name}: critics are {:?} with {} Q net(s) {:?} wide for {} skills, the config wants {:?} with {} {:?} for {}",
-            have.form,
-            have.q_nets,
-            have.hidden,
-            h.config.num_skills(),
-            want.form,
-            want.q_nets,
-            want.hidden,
-            config.num_skills()
-        );
-    }
-    for (i, q) in nets.q_params.iter_mut().enumerate() {
-        *q = c.tensor_of_len(path, &format!("q{i}"), nets.q.num_params())?;
-    }
-    match config.sac.form {
-        SacForm::V1 => {
-            nets.v_params = c.tensor_of_len(path, "v", nets.v.num_params())?;
-            nets.v_target_params = c.tensor_of_len(path, "v_target", nets.v.num_params())?;
-        }
-        SacForm::V2 => {
-            for (i, t) in nets.q_target_params.iter_mut().enumerate() {
-                *t = c.tensor_of_len(path, &format!("q{i}_target"), nets.q.num_params())?;
-            }
-        }
-    }
-    Ok(())
-}
-
-/// The policy (shaped as `config` says) and the critics (shaped as the checkpoint's own run) of a
-/// learner checkpoint: an agent to roll out deterministically.
-pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
-    let policy_params = load_policy(path, config)?;
-    let h = header(&Checkpoint::read(path)?, path)?;
-    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
-    let own =
-        SacConfig { hidden: config.sac.hidden.clone(), components: config.sac.components, ..h.config.sac.clone() };
-    let mut nets = SacNets::new(&own, o, a, config.num_skills(), &mut crate::agent::stream_rng(0, 0));
-    nets.policy_params = policy_params;
-    let mut own_config = config.clone();
-    own_config.sac = own;
-    load_critics(path, &own_config, &mut nets)?;
-    Ok(nets)
 }
 
 /// Restores a learner of `config` from its checkpoint, refusing one whose env or network shapes

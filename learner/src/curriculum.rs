@@ -6,8 +6,8 @@
 use anyhow::Result;
 use common::config::{Config, Mode};
 
-use crate::checkpoint::load_discriminator;
 use crate::diayn::Discriminator;
+use crate::stored::load_discriminator;
 
 /// The stage that shapes the reward after `epochs_done` completed epochs.
 pub fn stage_at(switch_epochs: &[usize], epochs_done: usize) -> usize {

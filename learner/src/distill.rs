@@ -22,7 +22,7 @@ pub struct Distillation {
 impl Distillation {
     pub fn new(config: &Config, rng: &mut impl Rng) -> Result<Self> {
         let path = config.distill.teacher.as_deref().expect("validated config");
-        let teacher = crate::checkpoint::load_discriminator(path, config)?;
+        let teacher = crate::stored::load_discriminator(path, config)?;
         let (o, s, d) = (teacher.net.dense_in, teacher.num_skills(), &config.distill);
         let students =
             d.widths.iter().map(|&w| Discriminator::new(o, s, &vec![w; d.depth], config.sac.lr, rng)).collect();

@@ -1,5 +1,6 @@
-//! The learner side: replay, SAC, DIAYN's discriminator, evaluation and checkpoints, and the
-//! single-process run loop that drives an actor loop and the learner together.
+//! The learner side: replay, SAC, DIAYN's discriminator, evaluation, what stages load from earlier
+//! stages (`stored`), the learner's checkpoint, and the run loop (`run`) that both the learner
+//! process and the single-process mode (`actor::inline`) drive.
 
 pub mod agent;
 pub mod bench;
@@ -14,3 +15,4 @@ pub mod replay;
 pub mod run;
 pub mod sac;
 pub mod skills;
+pub mod stored;

@@ -104,9 +104,9 @@ pub fn compute(input: &ProfileInput) -> Result<Profile> {
     let discs: Vec<Discriminator> = input
         .discriminators
         .iter()
-        .map(|(_, path)| crate::checkpoint::load_discriminator(path, config))
+        .map(|(_, path)| crate::stored::load_discriminator(path, config))
         .collect::<Result<_>>()?;
-    let agent = crate::checkpoint::load_agent(&input.policy, config)?;
+    let agent = crate::stored::load_agent(&input.policy, config)?;
     let o = common::env::obs_dim(&config.env);
     let seed = common::seeds::profile(config.seed);
     let mut starts = Vec::with_capacity(spec.random_states * o);

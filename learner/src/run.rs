@@ -758,7 +758,7 @@ impl RunLoop {
         if let Objective::Distill(d) = &self.learner.objective {
             for (w, s) in d.widths().into_iter().zip(&d.students) {
                 let path = self.dir.join(crate::distill::student_file(w));
-                crate::checkpoint::save_discriminator(s, &self.learner.config.env, &path)?;
+                crate::stored::save_discriminator(s, &self.learner.config.env, &path)?;
             }
         }
         Ok(())

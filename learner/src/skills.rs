@@ -94,7 +94,7 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
         return Ok(resolved);
     };
     // The loaded agent's own critic picks its deterministic actions.
-    let agent = crate::checkpoint::load_agent(path, config)?;
+    let agent = crate::stored::load_agent(path, config)?;
     let critic = Some(common::policy::Critic { net: &agent.q, params: &agent.q_params });
     let tasks: Vec<Task> = names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?;
     let skills: Vec<u32> = (0..config.num_skills() as u32).collect();

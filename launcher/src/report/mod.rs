@@ -1,0 +1,284 @@
+//! `DIR/report.md` of a pipeline: the thesis's tables from each stage's final validation
+//! (`tables`), SVG plots next to it (`plots`) and the skills as pictures (`pictures`). Stages not
+//! (yet) run show as "—", so a report can be written at any time.
+//!
+//! Every headline is a validation return on the ORIGINAL discriminator (the sum over an episode
+//! of max(log q(z|s'), −8) − log p(z) on each next observation s', mean over skills — how the
+//! thesis's code validates), so DIAYN, retrained, curriculum and distilled-only agents are
+//! compared on one scale, as in the thesis's Figures 12.4 and 12.5.
+
+mod pictures;
+mod plots;
+mod tables;
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use serde_json::{Map, Value};
+
+use crate::pipeline::{Pipeline, StageKind, seed_dir};
+pub use plots::{Series, svg};
+use tables::mean;
+
+type Row = Map<String, Value>;
+
+/// The per-epoch metrics of a run directory (none if it has not written any).
+pub fn read_metrics(dir: &Path) -> Result<Vec<Row>> {
+    let path = dir.join(learner::run::METRICS_FILE);
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
+    crate::plot::parse_metrics(&text, &path)
+}
+
+/// The last value of `key` in a run's metrics.
+fn last(rows: &[Row], key: &str) -> Option<f64> {
+    rows.iter().rev().find_map(|r| r.get(key)?.as_f64())
+}
+
+/// (epoch, value) of every row that has `key`.
+fn curve(rows: &[Row], key: &str) -> Vec<(f64, f64)> {
+    rows.iter().filter_map(|r| Some((r.get("epoch")?.as_f64()?, r.get(key)?.as_f64()?))).collect()
+}
+
+/// The final numbers of one seed.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SeedResults {
+    pub seed: u64,
+    pub diayn: Option<f64>,
+    /// How often DIAYN's discriminator names the executed skill on its final validation.
+    pub diayn_accuracy: Option<f64>,
+    pub retrained: Option<f64>,
+    pub curriculum: Option<f64>,
+    /// The distilled-only agent on the original discriminator, and on its own student.
+    pub distilled_original: Option<f64>,
+    pub distilled_score: Option<f64>,
+    /// (width, validation accuracy, agreement with the teacher).
+    pub students: Vec<(usize, Option<f64>, Option<f64>)>,
+    pub finetune: Vec<Finetuned>,
+    pub herf: Vec<Benchmarked>,
+}
+
+/// One fine-tuning stage: its skill's return when it was selected (`skill_scores.json`; none for
+/// a random initialisation) and its validations.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Finetuned {
+    pub agent: String,
+    pub selection: Option<f64>,
+    pub first: Option<f64>,
+    /// The best validation after the first.
+    pub best_later: Option<f64>,
+    pub last: Option<f64>,
+}
+
+/// One HERF stage: the mean over its tasks of the selected skills' returns, the lowest
+/// validation mean in the first 20 epochs (where the old code collapsed), the final mean and its
+/// class means.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Benchmarked {
+    pub agent: String,
+    pub selection: Option<f64>,
+    pub lowest_first_20: Option<f64>,
+    pub last: Option<f64>,
+    pub classes: BTreeMap<String, f64>,
+}
+
+/// The mean over tasks of each task's selected skill's return, from `DIR/skill_scores.json`.
+pub fn selection_mean(dir: &Path) -> Option<f64> {
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("skill_scores.json")).ok()?).ok()?;
+    let (scores, assignment) = (doc.get("scores")?.as_array()?, doc.get("assignment")?.as_array()?);
+    let picked: Vec<f64> = scores
+        .iter()
+        .zip(assignment)
+        .map(|(row, a)| row.get(a.get("source")?.as_u64()? as usize)?.as_f64())
+        .collect::<Option<_>>()?;
+    mean(picked.into_iter().map(Some))
+}
+
+/// The thesis's % increase, 100·(to − from)/|from|; "n/m" (not meaningful) when |from| is below
+/// 1 % of the largest possible return, where any difference becomes thousands of percent.
+pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
+    let mut sums: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    for (key, v) in row {
+        let (Some(task), Some(v)) = (key.strip_prefix(common::metrics::EVAL_HERF_PREFIX), v.as_f64()) else { continue };
+        if let Some(class) = common::tasks::herf_class(task) {
+            let e = sums.entry(class.to_string()).or_default();
+            *e = (e.0 + v, e.1 + 1);
+        }
+    }
+    sums.into_iter().map(|(k, (s, n))| (k, s / n as f64)).collect()
+}
+
+/// The report's tables (markdown) from the seeds' final numbers; `max_return` is the largest
+/// possible validation return on a discriminator (episode length × ln(number of skills)).
+/// `starts` says how the fine-tuning and the HERF agents started ("fresh Q/V, α = 1").
+/// Every stage's metrics of one seed, by stage name.
+fn load_seed(root: &Path, seed: u64, pipeline: &Pipeline) -> Result<BTreeMap<String, Vec<Row>>> {
+    let mut out = BTreeMap::new();
+    for stage in pipeline.stages() {
+        let rows = read_metrics(&seed_dir(root, seed).join(&stage.name))?;
+        out.insert(stage.name, rows);
+    }
+    Ok(out)
+}
+
+fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeline: &Pipeline) -> SeedResults {
+    let rows = |name: &str| runs.get(name).map(Vec::as_slice).unwrap_or(&[]);
+    let widths = &pipeline.base_config.distill.widths;
+    let s = &pipeline.settings;
+    SeedResults {
+        seed,
+        diayn: last(rows("diayn"), common::metrics::EVAL_RETURN),
+        diayn_accuracy: last(rows("diayn"), common::metrics::EVAL_DISC_ACCURACY),
+        retrained: last(rows("retrain"), common::metrics::EVAL_RETURN),
+        curriculum: last(rows("curriculum"), common::metrics::EVAL_ORIGINAL_RETURN),
+        distilled_original: last(rows("distilled"), common::metrics::EVAL_ORIGINAL_RETURN),
+        distilled_score: last(rows("distilled"), common::metrics::EVAL_RETURN),
+        students: widths
+            .iter()
+            .map(|w| {
+                let d = rows("distill");
+                (
+                    *w,
+                    last(d, &common::metrics::eval_student(w, "accuracy")),
+                    last(d, &common::metrics::eval_student(w, "agreement")),
+                )
+            })
+            .collect(),
+        finetune: s
+            .finetune_agents
+            .iter()
+            .filter_map(|a| {
+                let stage = format!("finetune_{a}");
+                let evals: Vec<f64> =
+                    rows(&stage).iter().filter_map(|m| m.get(common::metrics::EVAL_RETURN)?.as_f64()).collect();
+                let (&first, later) = evals.split_first()?;
+                Some(Finetuned {
+                    agent: a.clone(),
+                    selection: selection_mean(&seed_dir.join(&stage)),
+                    first: Some(first),
+                    best_later: later.iter().copied().reduce(f64::max),
+                    last: evals.last().copied(),
+                })
+            })
+            .collect(),
+        herf: s
+            .herf_agents
+            .iter()
+            .filter_map(|a| {
+                let stage = format!("herf_{a}");
+                let r = rows(&stage);
+                let row = r.iter().rev().find(|m| m.contains_key(common::metrics::EVAL_RETURN))?;
+                let early =
+                    curve(r, common::metrics::EVAL_RETURN).into_iter().filter(|&(e, _)| e <= 20.0).map(|(_, v)| v);
+                Some(Benchmarked {
+                    agent: a.clone(),
+                    selection: selection_mean(&seed_dir.join(&stage)),
+                    lowest_first_20: early.reduce(f64::min),
+                    last: row.get(common::metrics::EVAL_RETURN).and_then(Value::as_f64),
+                    classes: herf_classes(row),
+                })
+            })
+            .collect(),
+    }
+}
+
+/// Writes `ROOT/report.md` and its plots; returns the report's path.
+pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
+    let seeds = &pipeline.settings.seeds;
+    let runs: Vec<BTreeMap<String, Vec<Row>>> =
+        seeds.iter().map(|&s| load_seed(root, s, pipeline)).collect::<Result<_>>()?;
+    let per_seed: Vec<SeedResults> =
+        seeds.iter().zip(&runs).map(|(&s, r)| results(&seed_dir(root, s), s, r, pipeline)).collect();
+    let mut md = String::from("# Pipeline report\n\n");
+    if let Some(note) = &pipeline.settings.note {
+        for line in note.trim().lines() {
+            let _ = writeln!(md, "> {}", line.trim());
+        }
+        md.push('\n');
+    }
+    let _ = writeln!(
+        md,
+        "Config: `{}` · env {} · seeds {:?} · generated by `launcher pipeline`.\n",
+        pipeline.path.display(),
+        pipeline.base_config.env.kind.name(),
+        seeds
+    );
+    md.push_str(&stage_table(seeds, &runs, pipeline));
+    let c = &pipeline.base_config;
+    let max_return = c.train.eval_max_steps as f64 * (c.diayn.num_skills as f64).ln();
+    let notes = [finetune_start(root, pipeline, StageKind::Finetune), finetune_start(root, pipeline, StageKind::Herf)];
+    md.push_str(&tables::tables(&per_seed, max_return, 1.0 / c.diayn.num_skills as f64, &notes));
+    md.push_str("## Plots\n\n");
+    for (file, caption) in plots::plots(root, seeds, &runs, pipeline)? {
+        let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
+    }
+    md.push_str(&pictures::skill_pictures(root, pipeline));
+    let path = root.join("report.md");
+    common::checkpoint::write_atomic(&path, md.as_bytes())?;
+    Ok(path)
+}
+
+/// How the stages of `kind` (finetune or herf) start, from the first one's config, for the
+/// table headings.
+fn finetune_start(root: &Path, pipeline: &Pipeline, kind: StageKind) -> String {
+    let stage = pipeline.stages().into_iter().find(|s| s.kind == kind);
+    let Some(config) = stage.and_then(|st| pipeline.stage_config(root, pipeline.settings.seeds[0], &st).ok()) else {
+        return String::new();
+    };
+    let critics = if config.finetune.load_critics { "Q/V loaded with the policy" } else { "fresh Q/V" };
+    match config.sac.alpha {
+        common::config::Alpha::Fixed(a) => format!("{critics}, α = {a}"),
+        common::config::Alpha::Auto => format!("{critics}, α learned"),
+    }
+}
+
+/// Which stages ran, for how long.
+fn stage_table(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pipeline) -> String {
+    let mut out =
+        String::from("## Stages\n\n| seed | stage | epochs | env steps | wall (min) |\n|---|---|---|---|---|\n");
+    for (&seed, seed_runs) in seeds.iter().zip(runs) {
+        for stage in pipeline.stages().iter().filter(|s| s.kind.runs()) {
+            let Some(lastrow) = seed_runs.get(&stage.name).and_then(|rows| rows.last()) else { continue };
+            let get = |k: &str| lastrow.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
+            let _ = writeln!(
+                out,
+                "| {seed} | {} | {} | {} | {:.1} |",
+                stage.name,
+                get("epoch"),
+                get("env_steps"),
+                get(common::metrics::WALL_S) / 60.0
+            );
+        }
+    }
+    out.push('\n');
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn selection_is_the_mean_of_each_tasks_source_skill() {
+        let dir = std::env::temp_dir().join(format!("report-selection-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let doc = r#"{"tasks": ["a", "b"], "scores": [[1.0, 5.0, 2.0], [4.0, 0.5, 9.0]],
+            "assignment": [{"task": "a", "skill": 1, "source": 1}, {"task": "b", "skill": 0, "source": 1}]}"#;
+        std::fs::write(dir.join("skill_scores.json"), doc).unwrap();
+        // Task b trains a clone of skill 1 in slot 0: its selection value is skill 1's 0.5.
+        assert_eq!(selection_mean(&dir), Some((5.0 + 0.5) / 2.0));
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(selection_mean(&dir), None);
+    }
+
+    #[test]
+    fn herf_classes_average_their_tasks() {
+        let row: Row = serde_json::from_str(
+            r#"{"eval/herf/run+2": 1.0, "eval/herf/run+4": 3.0, "eval/herf/hop-60": -1.0, "eval/return": 9}"#,
+        )
+        .unwrap();
+        let c = herf_classes(&row);
+        assert_eq!(c, BTreeMap::from([("run forward".to_string(), 2.0), ("hop".to_string(), -1.0)]));
+    }
+}

@@ -1,0 +1,287 @@
+//! The report's SVG plots: validation curves over epochs per stage, mean and range over seeds.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use plotters::prelude::*;
+
+use super::{Row, curve, herf_classes};
+use crate::pipeline::{Pipeline, seed_dir};
+
+/// One labelled quantity over seeds: a curve per seed.
+pub struct Series {
+    pub label: String,
+    pub per_seed: Vec<Vec<(f64, f64)>>,
+}
+
+/// (x, mean, min, max) over seeds at each x.
+type Envelope = Vec<(f64, f64, f64, f64)>;
+
+/// Mean over seeds at each x every seed has (x rounded to an integer: epochs, percent), with the
+/// min and max.
+fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
+    let mut at: BTreeMap<i64, Vec<f64>> = BTreeMap::new();
+    for c in per_seed.iter().filter(|c| !c.is_empty()) {
+        for &(x, y) in c {
+            at.entry(x.round() as i64).or_default().push(y);
+        }
+    }
+    let n = per_seed.iter().filter(|c| !c.is_empty()).count();
+    at.into_iter()
+        .filter(|(_, ys)| ys.len() == n)
+        .map(|(x, ys)| {
+            let m = ys.iter().sum::<f64>() / ys.len() as f64;
+            let lo = ys.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (x as f64, m, lo, hi)
+        })
+        .collect()
+}
+
+/// A panel of mean lines with shaded min/max envelopes; returns false if there was nothing to draw.
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x_desc: &str,
+    series: &[Series],
+) -> Result<bool>
+where
+    DB::ErrorType: 'static,
+{
+    let env: Vec<(String, Envelope)> =
+        series.iter().map(|s| (s.label.clone(), envelope(&s.per_seed))).filter(|(_, e)| !e.is_empty()).collect();
+    if env.is_empty() {
+        return Ok(false);
+    }
+    let pts = env.iter().flat_map(|(_, e)| e.iter());
+    let (x0, x1, y0, y1) = pts.fold((f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+        (a.0.min(p.0), a.1.max(p.0), a.2.min(p.2), a.3.max(p.3))
+    });
+    let pad = ((y1 - y0) * 0.05).max(1e-6);
+    let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
+    let mut chart = ChartBuilder::on(area)
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .caption(title, ("sans-serif", 16))
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+        .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    chart.configure_mesh().x_desc(x_desc).draw().map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    for (i, (label, e)) in env.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        let band: Vec<(f64, f64)> = e.iter().map(|p| (p.0, p.3)).chain(e.iter().rev().map(|p| (p.0, p.2))).collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, color.mix(0.15).filled())))
+            .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+        let line = chart
+            .draw_series(LineSeries::new(e.iter().map(|p| (p.0, p.1)), color.stroke_width(2)))
+            .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+        if !label.is_empty() {
+            line.label(label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+    }
+    // Unlabelled series (one per skill) get no legend.
+    if env.iter().any(|(label, _)| !label.is_empty()) {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    }
+    Ok(true)
+}
+
+/// Draws `panels` (title, series) into one SVG, one panel per row; returns whether any was drawn.
+pub fn svg(path: &Path, title: &str, x_desc: &str, panels: &[(String, Vec<Series>)]) -> Result<bool> {
+    let root = SVGBackend::new(path, (900, 40 + 320 * panels.len().max(1) as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    let root = root.titled(title, ("sans-serif", 20)).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    let mut any = false;
+    for (area, (t, series)) in root.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
+        any |= draw_panel(area, t, x_desc, series)?;
+    }
+    root.present().with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(any)
+}
+
+/// Every plot of the report that has data: (file name, caption).
+pub(super) fn plots(
+    root: &Path,
+    seeds: &[u64],
+    runs: &[BTreeMap<String, Vec<Row>>],
+    pipeline: &Pipeline,
+) -> Result<Vec<(String, String)>> {
+    let curves = |stage: &str, key: &str| -> Vec<Vec<(f64, f64)>> {
+        runs.iter().map(|r| r.get(stage).map(|rows| curve(rows, key)).unwrap_or_default()).collect()
+    };
+    let series = |label: &str, stage: &str, key: &str| Series { label: label.into(), per_seed: curves(stage, key) };
+    let seeds_note = format!("seeds {seeds:?}; line = mean, band = min..max over seeds");
+    let mut out = Vec::new();
+    let mut emit =
+        |file: &str, caption: String, title: &str, x: &str, panels: Vec<(String, Vec<Series>)>| -> Result<()> {
+            let path = root.join(file);
+            if svg(&path, title, x, &panels)? {
+                out.push((file.to_string(), caption));
+            } else {
+                let _ = std::fs::remove_file(&path);
+            }
+            Ok(())
+        };
+    emit(
+        "validation.svg",
+        format!("Validation return on the original discriminator (Fig. 12.3/12.6), {seeds_note}"),
+        "validation return on the original discriminator",
+        "epoch",
+        vec![
+            (
+                "sum of max(log q(z|s'), -8) - log p(z), mean over skills".into(),
+                vec![
+                    series("DIAYN", "diayn", common::metrics::EVAL_RETURN),
+                    series("retrained", "retrain", common::metrics::EVAL_RETURN),
+                    series("curriculum", "curriculum", common::metrics::EVAL_ORIGINAL_RETURN),
+                    series("distilled only", "distilled", common::metrics::EVAL_ORIGINAL_RETURN),
+                ],
+            ),
+            (
+                "on the discriminator that shapes the reward (curriculum: the current stage)".into(),
+                vec![
+                    series("curriculum", "curriculum", common::metrics::EVAL_RETURN),
+                    series("distilled only", "distilled", common::metrics::EVAL_RETURN),
+                ],
+            ),
+        ],
+    )?;
+    let widths = &pipeline.base_config.distill.widths;
+    emit(
+        "distill.svg",
+        format!("Distillation: student accuracy and agreement with the teacher, {seeds_note}"),
+        "distillation",
+        "epoch",
+        vec![
+            (
+                "validation accuracy".into(),
+                widths
+                    .iter()
+                    .map(|w| series(&format!("w{w}"), "distill", &common::metrics::eval_student(w, "accuracy")))
+                    .collect(),
+            ),
+            (
+                "validation agreement with the teacher".into(),
+                widths
+                    .iter()
+                    .map(|w| series(&format!("w{w}"), "distill", &common::metrics::eval_student(w, "agreement")))
+                    .collect(),
+            ),
+        ],
+    )?;
+    // Per-skill reward over epochs (Fig. 12.1), first seed: one curve per skill.
+    let per_skill = |stage: &str, key: &str| -> Vec<Series> {
+        let rows = runs.first().and_then(|r| r.get(stage)).map(Vec::as_slice).unwrap_or(&[]);
+        let skills = rows.iter().rev().find_map(|m| m.get(key)?.as_array().map(Vec::len)).unwrap_or(0);
+        (0..skills)
+            .map(|z| Series {
+                label: String::new(),
+                per_seed: vec![
+                    rows.iter()
+                        .filter_map(|m| Some((m.get("epoch")?.as_f64()?, m.get(key)?.as_array()?.get(z)?.as_f64()?)))
+                        .collect(),
+                ],
+            })
+            .collect()
+    };
+    emit(
+        "skills.svg",
+        format!(
+            "Per-skill validation return on the original discriminator (Fig. 12.1), seed {}, one line per skill",
+            seeds[0]
+        ),
+        "per-skill validation return on the original discriminator",
+        "epoch",
+        vec![
+            ("DIAYN".into(), per_skill("diayn", common::metrics::EVAL_DISC_RETURN_PER_SKILL)),
+            ("retrained".into(), per_skill("retrain", common::metrics::EVAL_DISC_RETURN_PER_SKILL)),
+            ("curriculum".into(), per_skill("curriculum", common::metrics::EVAL_ORIGINAL_RETURN_PER_SKILL)),
+        ],
+    )?;
+    let profile_path = seed_dir(root, seeds[0]).join("profile").join(learner::profile::CSV_FILE);
+    if let Ok(text) = std::fs::read_to_string(&profile_path) {
+        let p = learner::profile::Profile::from_csv(&text, &profile_path)?;
+        let band = |k: usize, sign: f64| -> Vec<(f64, f64)> {
+            p.distance.iter().zip(&p.mean[k]).zip(&p.std[k]).map(|((d, m), s)| (*d, m + sign * s)).collect()
+        };
+        // Mean ± std as the envelope: three "seeds" (mean−std, mean, mean+std) give the band.
+        let series: Vec<Series> = (0..p.names.len())
+            .map(|k| Series { label: p.names[k].clone(), per_seed: vec![band(k, -1.0), band(k, 0.0), band(k, 1.0)] })
+            .collect();
+        emit(
+            "profile.svg",
+            format!(
+                "Reward profiles (Fig. 12.2), seed {}: mean ± std over {} lines",
+                seeds[0], pipeline.settings.profile.pairs
+            ),
+            "reward along lines from random initial states to high-reward states",
+            "% of the distance to the goal left",
+            vec![("clamp(log q(z_goal|x), -8) - log p(z)".into(), series)],
+        )?;
+    }
+    let s = &pipeline.settings;
+    emit(
+        "finetune.svg",
+        format!("Fine-tuning on task {} by pre-trained agent, {seeds_note}", s.finetune_task),
+        "fine-tuning",
+        "epoch",
+        vec![(
+            format!("validation return on {}", s.finetune_task),
+            s.finetune_agents
+                .iter()
+                .map(|a| series(a, &format!("finetune_{a}"), common::metrics::EVAL_RETURN))
+                .collect(),
+        )],
+    )?;
+    let classes = ["run forward", "run backward", "flip forward", "flip backward", "stand", "hop"];
+    let herf_class_curve = |stage: &str, class: &str| -> Vec<Vec<(f64, f64)>> {
+        runs.iter()
+            .map(|r| {
+                r.get(stage)
+                    .map(|rows| {
+                        rows.iter()
+                            .filter(|m| m.contains_key(common::metrics::EVAL_RETURN))
+                            .filter_map(|m| Some((m.get("epoch")?.as_f64()?, *herf_classes(m).get(class)?)))
+                            .collect()
+                    })
+                    .unwrap_or_default()
+            })
+            .collect()
+    };
+    emit(
+        "herf.svg",
+        format!("HERF benchmark per task class (Fig. 12.8-12.14), {seeds_note}"),
+        "HERF: mean validation return of the class's tasks",
+        "epoch",
+        classes
+            .iter()
+            .map(|c| {
+                let series = s
+                    .herf_agents
+                    .iter()
+                    .map(|a| Series { label: a.clone(), per_seed: herf_class_curve(&format!("herf_{a}"), c) });
+                (c.to_string(), series.collect())
+            })
+            .collect(),
+    )?;
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn envelopes_keep_the_epochs_every_seed_has() {
+        let e = envelope(&[vec![(1.0, 2.0), (2.0, 4.0)], vec![(1.0, 6.0)], vec![]]);
+        assert_eq!(e, [(1.0, 4.0, 2.0, 6.0)]);
+    }
+}

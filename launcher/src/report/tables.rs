@@ -1,0 +1,199 @@
+//! The report's tables: the thesis's Figures 12.4-12.8 from each seed's final validations.
+
+use std::fmt::Write as _;
+
+use super::SeedResults;
+
+fn increase(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
+    match (from, to) {
+        (Some(a), Some(_)) if a.abs() < 0.01 * max_return => "n/m".into(),
+        (Some(a), Some(b)) => format!("{:+.1} %", 100.0 * (b - a) / a.abs()),
+        _ => "—".into(),
+    }
+}
+
+/// The difference as a share of the largest possible return (T·ln S: log q = 0 at every step).
+fn gain(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
+    match (from, to) {
+        (Some(a), Some(b)) => format!("{:+.1} %", 100.0 * (b - a) / max_return),
+        _ => "—".into(),
+    }
+}
+
+/// The "increase | gain" cells of a comparison row.
+fn comparison(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
+    format!("{} | {}", increase(from, to, max_return), gain(from, to, max_return))
+}
+
+fn cell(v: Option<f64>) -> String {
+    v.map_or("—".into(), |v| format!("{v:.1}"))
+}
+
+pub(super) fn mean(vals: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let v: Vec<f64> = vals.flatten().collect();
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// HERF class means of a run's last validation.
+pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[String; 2]) -> String {
+    let mut out = String::new();
+    let avg = |f: &dyn Fn(&SeedResults) -> Option<f64>| mean(seeds.iter().map(f));
+    let frac = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.3}"));
+    out.push_str("## DIAYN's discriminator on its validation rollouts\n\n");
+    let _ = writeln!(out, "How often q(z|s') ranks the executed skill first (chance: {:.3}).\n", chance);
+    out.push_str("| seed | accuracy |\n|---|---|\n");
+    for s in seeds {
+        let _ = writeln!(out, "| {} | {} |", s.seed, frac(s.diayn_accuracy));
+    }
+    out.push('\n');
+    out.push_str("## Retraining on the original discriminator (thesis Fig. 12.4 / 12.7)\n\n");
+    let _ = writeln!(out, "Largest possible return: {max_return:.1}.\n");
+    out.push_str("| seed | DIAYN | discriminator-retrained | curriculum | increase (curriculum vs retrained) | gain (% of largest) |\n");
+    out.push_str("|---|---|---|---|---|---|\n");
+    for s in seeds {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} |",
+            s.seed,
+            cell(s.diayn),
+            cell(s.retrained),
+            cell(s.curriculum),
+            comparison(s.retrained, s.curriculum, max_return)
+        );
+    }
+    let (r, c) = (avg(&|s| s.retrained), avg(&|s| s.curriculum));
+    let _ = writeln!(
+        out,
+        "| mean | {} | {} | {} | {} |\n",
+        cell(avg(&|s| s.diayn)),
+        cell(r),
+        cell(c),
+        comparison(r, c, max_return)
+    );
+    out.push_str("## Distilled-only vs curriculum (thesis Fig. 12.5)\n\n");
+    out.push_str("| seed | distilled only (original disc.) | curriculum (original disc.) | increase | gain (% of largest) | distilled score (own student) |\n");
+    out.push_str("|---|---|---|---|---|---|\n");
+    for s in seeds {
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} |",
+            s.seed,
+            cell(s.distilled_original),
+            cell(s.curriculum),
+            comparison(s.distilled_original, s.curriculum, max_return),
+            cell(s.distilled_score)
+        );
+    }
+    out.push('\n');
+    out.push_str("## Distillation: students on the DIAYN policy's validation rollouts\n\n");
+    out.push_str("| seed | width | accuracy (executed skill) | agreement with teacher |\n|---|---|---|---|\n");
+    for s in seeds {
+        for (w, acc, agree) in &s.students {
+            let _ = writeln!(out, "| {} | {w} | {} | {} |", s.seed, frac(*acc), frac(*agree));
+        }
+    }
+    out.push('\n');
+    if seeds.iter().any(|s| !s.finetune.is_empty()) {
+        let _ = writeln!(out, "## Fine-tuning on the task (best skill; {})\n", starts[0]);
+        out.push_str("| seed | pre-trained agent | at selection | first validation | best later validation | final validation |\n|---|---|---|---|---|---|\n");
+        for s in seeds {
+            for f in &s.finetune {
+                let cells = [f.selection, f.first, f.best_later, f.last].map(cell);
+                let _ = writeln!(out, "| {} | {} | {} |", s.seed, f.agent, cells.join(" | "));
+            }
+        }
+        out.push('\n');
+    }
+    if seeds.iter().any(|s| !s.herf.is_empty()) {
+        let _ = writeln!(out, "## HERF: mean return over the 25 tasks ({})\n", starts[1]);
+        out.push_str("| seed | agent | at selection | lowest in epochs 1-20 | final |\n|---|---|---|---|---|\n");
+        for s in seeds {
+            for h in &s.herf {
+                let cells = [h.selection, h.lowest_first_20, h.last].map(cell);
+                let _ = writeln!(out, "| {} | {} | {} |", s.seed, h.agent, cells.join(" | "));
+            }
+        }
+        out.push('\n');
+        let classes: Vec<String> = {
+            let mut c: Vec<String> =
+                seeds.iter().flat_map(|s| s.herf.iter().flat_map(|h| h.classes.keys().cloned())).collect();
+            c.sort();
+            c.dedup();
+            c
+        };
+        out.push_str("## HERF: final mean return per task class\n\n");
+        let _ = writeln!(out, "| seed | agent | {} |", classes.join(" | "));
+        let _ = writeln!(out, "|---|---|{}", "---|".repeat(classes.len()));
+        for s in seeds {
+            for h in &s.herf {
+                let vals: Vec<String> = classes.iter().map(|c| cell(h.classes.get(c).copied())).collect();
+                let _ = writeln!(out, "| {} | {} | {} |", s.seed, h.agent, vals.join(" | "));
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+    use crate::report::{Benchmarked, Finetuned};
+
+    #[test]
+    fn tables_from_fixed_numbers() {
+        let seeds = [
+            SeedResults {
+                seed: 0,
+                diayn: Some(3806.0),
+                diayn_accuracy: Some(0.4),
+                retrained: Some(2000.0),
+                curriculum: Some(2500.0),
+                distilled_original: Some(1000.0),
+                distilled_score: Some(150.0),
+                students: vec![(20, Some(0.5), Some(0.625))],
+                finetune: vec![Finetuned {
+                    agent: "retrain".into(),
+                    selection: Some(-3.0),
+                    first: Some(-10.0),
+                    best_later: Some(150.0),
+                    last: Some(120.0),
+                }],
+                herf: vec![Benchmarked {
+                    agent: "diayn".into(),
+                    selection: Some(40.0),
+                    lowest_first_20: Some(20.5),
+                    last: Some(7.3),
+                    classes: BTreeMap::from([("hop".into(), 7.3)]),
+                }],
+            },
+            SeedResults {
+                seed: 1,
+                diayn: Some(3000.0),
+                retrained: Some(-500.0),
+                curriculum: Some(500.0),
+                distilled_original: Some(10.0),
+                ..Default::default()
+            },
+            SeedResults { seed: 2, ..Default::default() },
+        ];
+        let t =
+            tables(&seeds, 5000.0, 0.02, &["fresh Q/V, α = 1".into(), "Q/V loaded with the policy, α learned".into()]);
+        assert!(t.contains("| 0 | 3806.0 | 2000.0 | 2500.0 | +25.0 % | +10.0 % |\n"), "{t}");
+        assert!(t.contains("| 1 | 3000.0 | -500.0 | 500.0 | +200.0 % | +20.0 % |\n"), "{t}");
+        assert!(t.contains("| mean | 3403.0 | 750.0 | 1500.0 | +100.0 % | +15.0 % |\n"), "{t}");
+        assert!(t.contains("| 0 | 1000.0 | 2500.0 | +150.0 % | +30.0 % | 150.0 |\n"), "{t}");
+        // |10| is below 1 % of 5000: the thesis's ratio would be meaningless.
+        assert!(t.contains("| 1 | 10.0 | 500.0 | n/m | +9.8 % | — |\n"), "{t}");
+        assert!(t.contains("| 2 | — | — | — | — | — |\n"), "{t}");
+        assert!(t.contains("| 0 | 20 | 0.500 | 0.625 |\n"), "{t}");
+        assert!(t.contains("(chance: 0.020).\n\n| seed | accuracy |\n|---|---|\n| 0 | 0.400 |\n| 1 | — |\n"), "{t}");
+        assert!(t.contains("## Fine-tuning on the task (best skill; fresh Q/V, α = 1)\n"), "{t}");
+        assert!(t.contains("| 0 | retrain | -3.0 | -10.0 | 150.0 | 120.0 |\n"), "{t}");
+        assert!(t.contains("## HERF: mean return over the 25 tasks (Q/V loaded with the policy, α learned)\n"), "{t}");
+        assert!(t.contains("| 0 | diayn | 40.0 | 20.5 | 7.3 |\n"), "{t}");
+        assert!(t.contains("| seed | agent | hop |\n|---|---|---|\n| 0 | diayn | 7.3 |\n"), "{t}");
+    }
+}

@@ -451,6 +451,21 @@ impl Config {
         Ok(config)
     }
 
+    /// This config changed by `edit` (typed), then by `overrides` (`--set` strings, e.g. a
+    /// pipeline's per-stage `set`), and validated again; `name` names the source in errors.
+    pub fn edited(
+        &self,
+        name: &str,
+        edit: impl FnOnce(&mut Config),
+        overrides: &[String],
+    ) -> Result<Config, ConfigError> {
+        let mut config = self.clone();
+        edit(&mut config);
+        let text = toml::to_string(&config)
+            .map_err(|e| ConfigError::Invalid { path: name.to_string(), reason: e.to_string() })?;
+        Self::parse(&text, name, overrides)
+    }
+
     fn validate(&self) -> Result<(), String> {
         let s = &self.sac;
         let positive = [

@@ -10,8 +10,9 @@
 //! ```
 //!
 //! The config is an experiment config (the DIAYN stage's) plus a `[pipeline]` section; each stage
-//! is that config with a few keys overridden. A stage whose directory holds `summary.json` and
-//! the same config is reused, so a stopped pipeline resumes at the first missing stage; an
+//! is that config with its mode and inputs set (typed edits of `Config`), then its kind's
+//! `[pipeline.set]`. A stage whose directory holds `summary.json` and the same config is reused,
+//! so a stopped pipeline resumes at the first missing stage; an
 //! unfinished stage of the same config continues from its last checkpoint; an unfinished stage
 //! of another config is moved aside (`<stage>.incomplete-<unix time>`), never deleted.
 
@@ -20,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
-use common::config::{Alpha, Config};
+use common::config::{Alpha, Config, Mode};
 use learner::run::CHECKPOINT_FILE;
 use serde::Deserialize;
 
@@ -265,63 +266,61 @@ impl Pipeline {
         out
     }
 
-    /// The experiment config of a run stage of `seed` with its outputs under `root`.
+    /// The experiment config of a run stage of `seed` with its outputs under `root`: the base
+    /// config with the stage's mode and inputs set, then the stage kind's `[pipeline.set]`.
     pub fn stage_config(&self, root: &Path, seed: u64, stage: &Stage) -> Result<Config> {
         let s = &self.settings;
         let dir = seed_dir(root, seed);
-        let path = |stage: &str, file: &str| toml_string(&dir.join(stage).join(file));
+        let path = |stage: &str, file: &str| dir.join(stage).join(file);
         let original = path("diayn", CHECKPOINT_FILE);
         let student = |w: usize| path("distill", &learner::distill::student_file(w));
-        let mut sets = vec![format!("seed={seed}")];
-        if let Some(e) = s.epochs.get(stage.kind.name()) {
-            sets.push(format!("train.epochs={e}"));
+        let kind = stage.kind;
+        if kind == StageKind::Profile {
+            bail!("stage {} has no experiment config", stage.name);
         }
-        let fresh_agent = |sets: &mut Vec<String>| {
-            sets.push(format!("retrain.discriminator={original}"));
-            sets.push(format!("sac.alpha={}", s.retrain_alpha));
-        };
-        match stage.kind {
-            StageKind::Diayn => {}
-            StageKind::Distill => sets.extend(["mode=\"distill\"".into(), format!("distill.teacher={original}")]),
-            StageKind::Retrain => {
-                sets.push("mode=\"retrain\"".into());
-                fresh_agent(&mut sets);
+        let edit = |c: &mut Config| {
+            c.seed = seed;
+            if let Some(&e) = s.epochs.get(kind.name()) {
+                c.train.epochs = e;
             }
-            StageKind::Curriculum | StageKind::Distilled => {
-                let widths = match stage.kind {
-                    StageKind::Curriculum => s.curriculum_widths.clone(),
-                    _ => vec![s.distilled_width.unwrap_or(s.curriculum_widths[0])],
-                };
-                let mut discs: Vec<String> = widths.into_iter().map(student).collect();
-                let switches = match stage.kind {
-                    StageKind::Curriculum => {
-                        discs.push(original.clone());
-                        s.switch_epochs.clone()
+            // A fresh agent on frozen discriminators, validated on the original.
+            let fresh_agent = |c: &mut Config, mode: Mode| {
+                c.mode = mode;
+                c.retrain.discriminator = Some(original.clone());
+                c.sac.alpha = Alpha::Fixed(s.retrain_alpha);
+            };
+            match kind {
+                StageKind::Diayn | StageKind::Profile => {}
+                StageKind::Distill => {
+                    c.mode = Mode::Distill;
+                    c.distill.teacher = Some(original.clone());
+                }
+                StageKind::Retrain => fresh_agent(c, Mode::Retrain),
+                StageKind::Curriculum => {
+                    c.curriculum.discriminators =
+                        s.curriculum_widths.iter().map(|&w| student(w)).chain([original.clone()]).collect();
+                    c.curriculum.switch_epochs = s.switch_epochs.clone();
+                    fresh_agent(c, Mode::Curriculum);
+                }
+                StageKind::Distilled => {
+                    c.curriculum.discriminators = vec![student(s.distilled_width.unwrap_or(s.curriculum_widths[0]))];
+                    c.curriculum.switch_epochs = Vec::new();
+                    fresh_agent(c, Mode::Curriculum);
+                }
+                StageKind::Finetune | StageKind::Herf => {
+                    c.mode = if kind == StageKind::Finetune { Mode::Finetune } else { Mode::Herf };
+                    if let Some(agent) = stage.needs.first() {
+                        c.finetune.policy = Some(path(agent, CHECKPOINT_FILE));
                     }
-                    _ => Vec::new(),
-                };
-                sets.push("mode=\"curriculum\"".into());
-                sets.push(format!("curriculum.discriminators=[{}]", discs.join(", ")));
-                sets.push(format!("curriculum.switch_epochs={switches:?}"));
-                fresh_agent(&mut sets);
-            }
-            StageKind::Finetune | StageKind::Herf => {
-                sets.push(format!("mode=\"{}\"", stage.kind.name()));
-                if let Some(agent) = stage.needs.first() {
-                    sets.push(format!("finetune.policy={}", path(agent, CHECKPOINT_FILE)));
-                }
-                sets.push(match s.finetune_alpha {
-                    Alpha::Fixed(a) => format!("sac.alpha={a}"),
-                    Alpha::Auto => "sac.alpha=\"auto\"".into(),
-                });
-                if stage.kind == StageKind::Finetune {
-                    sets.push(format!("task={}", toml_string(Path::new(&s.finetune_task))));
+                    c.sac.alpha = s.finetune_alpha;
+                    if kind == StageKind::Finetune {
+                        c.task = s.finetune_task.clone();
+                    }
                 }
             }
-            StageKind::Profile => bail!("stage {} has no experiment config", stage.name),
-        }
-        sets.extend(s.set.get(stage.kind.name()).into_iter().flatten().cloned());
-        Ok(Config::parse(&self.base, &self.path.display().to_string(), &sets)?)
+        };
+        let sets: Vec<String> = s.set.get(kind.name()).into_iter().flatten().cloned().collect();
+        Ok(self.base_config.edited(&self.path.display().to_string(), edit, &sets)?)
     }
 
     /// Epochs of a run stage (its kind's `[pipeline.epochs]`, else `train.epochs`).
@@ -402,11 +401,6 @@ impl Pipeline {
 
 pub fn seed_dir(root: &Path, seed: u64) -> PathBuf {
     root.join(format!("seed{seed}"))
-}
-
-/// A path as a TOML string literal, for `--set`.
-fn toml_string(path: &Path) -> String {
-    toml::Value::String(path.display().to_string()).to_string()
 }
 
 #[cfg(test)]

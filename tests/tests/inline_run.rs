@@ -59,8 +59,8 @@ fn same_seed_same_metrics_and_checkpoint() {
     assert_eq!(summary["transitions_inserted"], 600);
     assert_eq!(summary["updates"], 600 - 64 + 1);
     assert_eq!(ma[2]["env_steps"], 600);
-    assert_eq!(ma[2]["eval/disc_return_per_skill"].as_array().unwrap().len(), 5);
-    let acc = ma[2]["charts/disc_accuracy"].as_f64().unwrap();
+    assert_eq!(ma[2][common::metrics::EVAL_DISC_RETURN_PER_SKILL].as_array().unwrap().len(), 5);
+    let acc = ma[2][common::metrics::DISC_ACCURACY].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&acc));
     // The resolved config is in the run directory and loads again.
     let copy = std::fs::read_to_string(a.join("config.toml")).unwrap();
@@ -84,10 +84,10 @@ fn diayn_on_sac_v2_with_learned_alpha_is_the_same_on_two_threads() {
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["updates"], 600 - 64 + 1);
     // α starts at 1 and falls while the policy's entropy is above −|A| = −6.
-    let alpha: Vec<f64> = ma.iter().map(|m| m["charts/alpha"].as_f64().unwrap()).collect();
+    let alpha: Vec<f64> = ma.iter().map(|m| m[common::metrics::ALPHA].as_f64().unwrap()).collect();
     assert!(alpha[0] < 1.0 && alpha.windows(2).all(|w| w[1] < w[0]), "{alpha:?}");
-    assert!(ma.iter().all(|m| m["charts/entropy"].as_f64().unwrap() > -6.0));
-    assert!(ma.iter().all(|m| m["charts/v_mean"] == 0.0 && m["losses/vf_loss"] == 0.0), "v2 has no V");
+    assert!(ma.iter().all(|m| m[common::metrics::ENTROPY].as_f64().unwrap() > -6.0));
+    assert!(ma.iter().all(|m| m[common::metrics::V_MEAN] == 0.0 && m[common::metrics::VF_LOSS] == 0.0), "v2 has no V");
     std::fs::remove_dir_all(&root).unwrap();
 }
 
@@ -161,9 +161,9 @@ fn retrain_trains_a_fresh_agent_on_the_frozen_discriminator() {
     let m = integration_tests::metrics_without_time(&retrain);
     assert_eq!(m.len(), 3);
     // Clamped pseudo-reward: each step's reward is at least −8 − log(1/5).
-    let r = m[2]["charts/pseudo_reward"].as_f64().unwrap();
+    let r = m[2][common::metrics::PSEUDO_REWARD].as_f64().unwrap();
     assert!(r >= -8.0 + 5f64.ln() - 1e-6, "{r}");
-    assert_eq!(m[2]["eval/disc_return_per_skill"].as_array().unwrap().len(), 5);
+    assert_eq!(m[2][common::metrics::EVAL_DISC_RETURN_PER_SKILL].as_array().unwrap().len(), 5);
 
     // A discriminator with another number of skills is refused with one line.
     let bad = root.join("bad.toml");

@@ -69,7 +69,7 @@ fn learns_to_stand(name: &str, config_text: &str) {
         let evals: Vec<f64> = std::fs::read_to_string(dir.join("metrics.jsonl"))
             .unwrap()
             .lines()
-            .filter_map(|l| serde_json::from_str::<Value>(l).unwrap()["eval/return"].as_f64())
+            .filter_map(|l| serde_json::from_str::<Value>(l).unwrap()[common::metrics::EVAL_RETURN].as_f64())
             .collect();
         assert_eq!(evals.len(), 4);
         best.push(evals.iter().copied().fold(f64::NEG_INFINITY, f64::max));

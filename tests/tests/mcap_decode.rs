@@ -122,10 +122,11 @@ fn a_generic_protobuf_reader_decodes_every_transition() {
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
     assert_eq!(py["metrics"].as_array().unwrap(), &lines);
-    let reported = lines.iter().find_map(|l| l["charts/episode_returns"].as_array().filter(|a| !a.is_empty()).cloned());
+    let reported =
+        lines.iter().find_map(|l| l[common::metrics::EPISODE_RETURNS].as_array().filter(|a| !a.is_empty()).cloned());
     let reported = reported.expect("an episode ended")[0].as_f64().unwrap();
     let logged = episodes["(0, 0, 0)"]["env_return"].as_f64().unwrap();
     assert!((logged - reported).abs() < 1e-3 * reported.abs().max(1.0), "logged {logged}, reported {reported}");
-    assert_eq!(lines.last().unwrap()["eval/return"], summary["final_eval_return"]);
+    assert_eq!(lines.last().unwrap()[common::metrics::EVAL_RETURN], summary["final_eval_return"]);
     std::fs::remove_dir_all(&root).unwrap();
 }

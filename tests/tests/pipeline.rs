@@ -125,10 +125,17 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     // The curriculum switched to the original after epoch 2 and was scored on it throughout.
     let c = std::fs::read_to_string(seed.join("curriculum/metrics.jsonl")).unwrap();
     let rows: Vec<Value> = c.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
-    assert_eq!(rows[1]["curriculum/switched_to"], 1);
-    assert_eq!((rows[1]["eval/stage"].clone(), rows[3]["eval/stage"].clone()), (0.into(), 1.into()));
-    assert_eq!(rows[3]["eval/return"], rows[3]["eval/original_return"], "stage 1 is the original");
-    assert_eq!(last_metrics(&seed.join("distilled"))["eval/stage"], 0);
+    assert_eq!(rows[1][common::metrics::CURRICULUM_SWITCHED_TO], 1);
+    assert_eq!(
+        (rows[1][common::metrics::EVAL_STAGE].clone(), rows[3][common::metrics::EVAL_STAGE].clone()),
+        (0.into(), 1.into())
+    );
+    assert_eq!(
+        rows[3][common::metrics::EVAL_RETURN],
+        rows[3][common::metrics::EVAL_ORIGINAL_RETURN],
+        "stage 1 is the original"
+    );
+    assert_eq!(last_metrics(&seed.join("distilled"))[common::metrics::EVAL_STAGE], 0);
     // Fine-tuning trains the best-scored skill; HERF gives each of its 25 tasks its own skill.
     let scores = integration_tests::json_file(&seed.join("finetune_retrain/skill_scores.json"));
     let row: Vec<f64> = scores["scores"][0].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
@@ -149,7 +156,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
             .as_object()
             .unwrap()
             .keys()
-            .filter(|k| k.starts_with("eval/herf/"))
+            .filter(|k| k.starts_with(common::metrics::EVAL_HERF_PREFIX))
             .count(),
         25
     );
@@ -172,7 +179,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
         assert!(report.contains(&format!("]({svg})")), "{svg}");
         assert!(std::fs::read_to_string(dir.join(svg)).unwrap().starts_with("<svg"), "{svg}");
     }
-    let retrain = last_metrics(&seed.join("retrain"))["eval/return"].as_f64().unwrap();
+    let retrain = last_metrics(&seed.join("retrain"))[common::metrics::EVAL_RETURN].as_f64().unwrap();
     assert!(report.contains(&format!("| {retrain:.1} |")), "{report}");
     assert!(
         report.starts_with(

@@ -56,7 +56,7 @@ impl ActorLoop {
             slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, task: Task::Env, episode_id: 0 });
         }
         let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());
-        let policy = PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
+        let policy = config.policy_shape();
         let task = Task::from_name(&config.task, config.env.kind).expect("validated config");
         let skills = config.actor_skills();
         assert!(!skills.is_empty(), "mode {}: finetune.assignment is empty", config.mode.name());

@@ -643,6 +643,13 @@ impl Config {
         if self.mode.uses_skills() { self.diayn.num_skills } else { 0 }
     }
 
+    /// The policy network this config's actors and learner share: the env's observation and
+    /// action sizes, the skills, `sac.hidden` and `sac.components`.
+    pub fn policy_shape(&self) -> crate::policy::PolicyShape {
+        let (o, a) = (crate::env::obs_dim(&self.env), crate::env::act_dim(self.env.kind));
+        crate::policy::PolicyShape::new(o, self.num_skills(), a, &self.sac.hidden, self.sac.components)
+    }
+
     /// The tasks a fine-tuning run trains: `task` (finetune) or the 25 HERF tasks (herf).
     pub fn finetune_tasks(&self) -> Vec<String> {
         match self.mode {

@@ -535,7 +535,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         }
         Command::BenchTransport { seconds } => {
             let weights = learner::bench::diayn_config(1, 1);
-            let policy = common::policy::PolicyShape::new(17, 50, 6, &weights.sac.hidden, weights.sac.components);
+            let policy = weights.policy_shape();
             let r = bench_transport::bench_transport(seconds, policy.num_params())?;
             println!(
                 "transitions_per_s={:.0} latency_p50_us={:.1} latency_p99_us={:.1} broadcast_{}_floats_ms={:.3}",

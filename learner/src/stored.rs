@@ -119,9 +119,7 @@ pub fn load_policy(path: &Path, config: &Config) -> Result<Vec<f32>> {
             config.sac.components
         );
     }
-    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
-    let shape = common::policy::PolicyShape::new(o, config.num_skills(), a, &config.sac.hidden, config.sac.components);
-    Ok(c.tensor_of_len(path, "policy", shape.num_params())?)
+    Ok(c.tensor_of_len(path, "policy", config.policy_shape().num_params())?)
 }
 
 /// The critics of a learner checkpoint (Q's; v1: V and its target; v2: the Q targets) into

@@ -64,6 +64,43 @@ pub fn signal_group(pgid: u32, signal: &str) {
     assert!(status.success(), "kill -{signal} -- -{pgid}");
 }
 
+/// DIAYN at a tiny budget (4 skills, 16-wide nets, 2 epochs of 100 steps): a trained run in a
+/// second, for tests that need one; they change it with `--set` (`tiny_run`).
+pub const TINY_DIAYN: &str = r#"
+mode = "diayn"
+seed = 3
+[env]
+kind = "half_cheetah"
+[sac]
+hidden = [16]
+batch_size = 16
+min_replay = 32
+[diayn]
+num_skills = 4
+disc_hidden = [16]
+[train]
+epochs = 2
+steps_per_epoch = 100
+eval_every = 2
+eval_max_steps = 20
+"#;
+
+/// `launcher run TINY_DIAYN --run-dir ROOT/run` with `mode` (`--inline` or `--actors N`) and the
+/// `--set` overrides `sets`, which must succeed; returns the run directory.
+pub fn tiny_run(root: &Path, mode: &[&str], sets: &[&str]) -> PathBuf {
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, TINY_DIAYN).unwrap();
+    let dir = root.join("run");
+    let mut args = vec!["run", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()];
+    args.extend(mode);
+    for set in sets {
+        args.extend(["--set", set]);
+    }
+    let out = launcher(&args);
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    dir
+}
+
 /// A pipeline at a tiny budget: every stage kind and mode (diayn, distill, profile, retrain, a
 /// 2-stage curriculum, distilled-only, finetune, herf) in seconds.
 pub const TINY_PIPELINE: &str = r#"

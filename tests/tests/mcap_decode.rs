@@ -6,30 +6,19 @@
 
 use std::process::Command;
 
-use integration_tests::{json_file, launcher, scratch_dir};
+use integration_tests::{json_file, scratch_dir};
 use serde_json::Value;
 
-/// DIAYN inline, one env, 2100 transitions: two episodes cut by the 1000-step time limit and the
-/// start of a third.
-const RUN: &str = r#"
-mode = "diayn"
-seed = 4
-[env]
-kind = "half_cheetah"
-[sac]
-hidden = [16]
-batch_size = 16
-min_replay = 32
-[diayn]
-num_skills = 4
-disc_hidden = [16]
-[train]
-epochs = 3
-steps_per_epoch = 700
-eval_every = 3
-eval_max_steps = 10
-envs_per_actor = 1
-"#;
+/// The tiny DIAYN run inline, one env, 2100 transitions: two episodes cut by the 1000-step time
+/// limit and the start of a third.
+const SETS: [&str; 6] = [
+    "seed=4",
+    "train.epochs=3",
+    "train.steps_per_epoch=700",
+    "train.eval_every=3",
+    "train.eval_max_steps=10",
+    "train.envs_per_actor=1",
+];
 
 const DECODE: &str = r#"
 import json, struct, sys
@@ -93,11 +82,7 @@ print(json.dumps(out))
 #[test]
 fn a_generic_protobuf_reader_decodes_every_transition() {
     let root = scratch_dir("mcap-decode");
-    let config = root.join("run.toml");
-    std::fs::write(&config, RUN).unwrap();
-    let dir = root.join("run");
-    let r = launcher(&["run", config.to_str().unwrap(), "--inline", "--run-dir", dir.to_str().unwrap()]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let dir = integration_tests::tiny_run(&root, &["--inline"], &SETS);
     let summary = json_file(&dir.join("summary.json"));
 
     let out = Command::new("python3").args(["-c", DECODE, dir.join("transitions.mcap").to_str().unwrap()]).output();

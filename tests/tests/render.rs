@@ -6,32 +6,8 @@ use std::path::Path;
 
 use integration_tests::{json_file, launcher, png_size, scratch_dir};
 
-const TINY_RUN: &str = r#"
-mode = "diayn"
-seed = 3
-[env]
-kind = "half_cheetah"
-[sac]
-hidden = [16]
-batch_size = 16
-min_replay = 32
-[diayn]
-num_skills = 4
-disc_hidden = [16]
-[train]
-epochs = 2
-steps_per_epoch = 100
-eval_every = 2
-eval_max_steps = 20
-"#;
-
 fn trained_run(root: &Path) -> std::path::PathBuf {
-    let config = root.join("tiny.toml");
-    std::fs::write(&config, TINY_RUN).unwrap();
-    let dir = root.join("run");
-    let out = launcher(&["run", config.to_str().unwrap(), "--inline", "--run-dir", dir.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    dir
+    integration_tests::tiny_run(root, &["--inline"], &[])
 }
 
 /// Every frame of a GIF: (width, height, delay, palette indices).

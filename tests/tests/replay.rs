@@ -7,26 +7,15 @@ use common::env::{EnvKind, EnvSpec};
 use common::mcap_log::{McapLog, read_run};
 use integration_tests::{launcher, scratch_dir};
 
-const ANT: &str = r#"
-mode = "diayn"
-seed = 8
-[env]
-kind = "ant"
-[sac]
-hidden = [16]
-batch_size = 16
-min_replay = 32
-[diayn]
-num_skills = 4
-disc_hidden = [16]
-[train]
-epochs = 2
-steps_per_epoch = 400
-eval_every = 2
-eval_max_steps = 10
-envs_per_actor = 2
-checkpoint_every = 0
-"#;
+/// The tiny DIAYN run on ant, 2 actor processes of 2 envs each.
+const ANT: [&str; 6] = [
+    "env.kind=\"ant\"",
+    "seed=8",
+    "train.steps_per_epoch=400",
+    "train.eval_max_steps=10",
+    "train.envs_per_actor=2",
+    "train.checkpoint_every=0",
+];
 
 fn one_line_failure(args: &[&str]) -> String {
     let r = launcher(args);
@@ -39,11 +28,7 @@ fn one_line_failure(args: &[&str]) -> String {
 #[test]
 fn logged_episodes_are_reproduced_exactly_and_changed_ones_are_caught() {
     let root = scratch_dir("replay");
-    let config = root.join("ant.toml");
-    std::fs::write(&config, ANT).unwrap();
-    let dir = root.join("run");
-    let r = launcher(&["run", config.to_str().unwrap(), "--actors", "2", "--run-dir", dir.to_str().unwrap()]);
-    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let dir = integration_tests::tiny_run(&root, &["--actors", "2"], &ANT);
     let d = dir.to_str().unwrap();
 
     // Every env of both actors: its first episode, from its reset state.

@@ -287,10 +287,17 @@ pub fn load_agent(target: &Path) -> Result<(Config, learner::sac::SacNets)> {
 /// `out/skill<Z>[_ep<E>].gif` and `out/render.json`.
 pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> {
     let (mut config, agent) = load_agent(target)?;
-    let num_skills = config.num_skills() as u32;
+    // A policy without skills (mode sac) rolls out as "skill 0", as its validation does.
+    let num_skills = (config.num_skills() as u32).max(1);
     let skills: Vec<u32> = if spec.skills.is_empty() { (0..num_skills).collect() } else { spec.skills.clone() };
     if let Some(z) = skills.iter().find(|&&z| z >= num_skills) {
-        bail!("skill {z} does not exist: the agent has {num_skills} skills (0-{})", num_skills - 1);
+        match config.num_skills() {
+            0 => bail!(
+                "skill {z} does not exist: the agent has no skills (mode {}); its one policy is skill 0",
+                config.mode.name()
+            ),
+            n => bail!("skill {z} does not exist: the agent has {n} skills (0-{})", n - 1),
+        }
     }
     if let Some(steps) = spec.steps {
         config.train.eval_max_steps = steps;

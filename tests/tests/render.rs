@@ -68,6 +68,21 @@ fn renders_clips_and_a_sheet_headless() {
     assert_eq!(names.len(), 2, "{names:?}");
     // 4 skills, 4 frames each of 32 px: one row of 4 tiles.
     assert_eq!(png_size(&sheet_only.join("sheet.png")), (4 * (4 * 32 + 4) + 4, 32 + 8));
+    // A policy without skills (mode sac) is drawn as its one rollout, "skill 0".
+    let sac_root = root.join("sac");
+    std::fs::create_dir_all(&sac_root).unwrap();
+    let sac = integration_tests::tiny_run(&sac_root, &["--inline"], &["mode=\"sac\""]);
+    let pictures = sac_root.join("pictures");
+    let r = launcher(&["render", sac.to_str().unwrap(), "--size", "32x32", "--out", pictures.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert_eq!(json_file(&pictures.join("render.json"))["skills"], serde_json::json!([0]));
+    assert_eq!(png_size(&pictures.join("sheet.png")), (4 * 32 + 8, 32 + 8));
+    let r = launcher(&["render", sac.to_str().unwrap(), "--skills", "1", "--out", pictures.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("skill 1 does not exist: the agent has no skills (mode sac); its one policy is skill 0"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&root).unwrap();
 }
 

@@ -271,14 +271,20 @@ pub struct Rendered {
     pub gifs: Vec<PathBuf>,
 }
 
-/// The run config and agent of a run directory (its config and newest checkpoint) or a checkpoint.
-pub fn load_agent(target: &Path) -> Result<(Config, learner::sac::SacNets)> {
+/// The checkpoint of a run directory (its newest) or a checkpoint file, and the run's config from
+/// its header.
+pub fn run_config(target: &Path) -> Result<(PathBuf, Config)> {
     let ckpt = if target.is_dir() { target.join(learner::run::CHECKPOINT_FILE) } else { target.to_path_buf() };
     if !ckpt.exists() {
         bail!("{}: no checkpoint (a run directory holds {})", ckpt.display(), learner::run::CHECKPOINT_FILE);
     }
-    let c = common::checkpoint::Checkpoint::read(&ckpt)?;
-    let config = learner::stored::header(&c, &ckpt)?.config;
+    let config = learner::stored::read_header(&ckpt)?.config;
+    Ok((ckpt, config))
+}
+
+/// The run config and agent of a run directory (its newest checkpoint) or a checkpoint file.
+pub fn load_agent(target: &Path) -> Result<(Config, learner::sac::SacNets)> {
+    let (ckpt, config) = run_config(target)?;
     let agent = learner::stored::load_agent(&ckpt, &config)?;
     Ok((config, agent))
 }

@@ -88,17 +88,20 @@ pub fn replay(target: &Path, key: EpisodeKey, clip: Option<Clip>) -> Result<Repl
     let (o, a) = (env.obs_dim(), env.act_dim());
     let mut obs = vec![0.0f64; o];
     env.observe(&mut obs);
-    let mut painter = None;
-    let mut gif = None;
-    if let Some(c) = &clip {
-        painter = Some(crate::render::Painter::new(&mut env, spec.kind, c.width, c.height)?);
-        gif = Some(crate::render::Gif::create(c.path, c.width, c.height, env.dt() * c.every.max(1) as f64)?);
-    }
+    // With a clip: the renderer, its GIF, and every how many steps a frame is drawn.
+    let mut drawing = match &clip {
+        Some(c) => {
+            let every = c.every.max(1);
+            let painter = crate::render::Painter::new(&mut env, spec.kind, c.width, c.height)?;
+            Some((painter, crate::render::Gif::create(c.path, c.width, c.height, env.dt() * every as f64)?, every))
+        }
+        None => None,
+    };
     let mut draw = |env: &mut Env, t: u32| -> Result<()> {
-        if let (Some(p), Some(g), Some(c)) = (painter.as_mut(), gif.as_mut(), clip.as_ref())
-            && t.is_multiple_of(c.every.max(1))
+        if let Some((painter, gif, every)) = drawing.as_mut()
+            && t.is_multiple_of(*every)
         {
-            g.push(&p.draw(env)?)?;
+            gif.push(&painter.draw(env)?)?;
         }
         Ok(())
     };

@@ -44,6 +44,11 @@ pub fn header(c: &Checkpoint, path: &Path) -> Result<Header> {
     Ok(Header { config, env, counters })
 }
 
+/// The header of the learner checkpoint at `path`.
+pub fn read_header(path: &Path) -> Result<Header> {
+    header(&Checkpoint::read(path)?, path)
+}
+
 /// Refuses a checkpoint made for another env or observation layout.
 pub fn same_env(env: &EnvSpec, config: &Config, path: &Path, what: &str) -> Result<()> {
     if (env.kind, env.obs_layout) != (config.env.kind, config.env.obs_layout) {
@@ -166,7 +171,7 @@ pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<
 /// learner checkpoint: an agent to roll out deterministically.
 pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
     let policy_params = load_policy(path, config)?;
-    let h = header(&Checkpoint::read(path)?, path)?;
+    let h = read_header(path)?;
     let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
     let own =
         SacConfig { hidden: config.sac.hidden.clone(), components: config.sac.components, ..h.config.sac.clone() };

@@ -33,9 +33,10 @@ pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> String {
             .collect();
     for agent in &pipeline.settings.finetune_agents {
         let stage = format!("finetune_{agent}");
-        let skill = render::load_agent(&dir.join(&stage))
+        // The trained skill is in the checkpoint's header: no networks needed for it.
+        let skill = render::run_config(&dir.join(&stage))
             .ok()
-            .and_then(|(c, _)| c.finetune.assignment.first().map(|a| a.skill));
+            .and_then(|(_, c)| c.finetune.assignment.first().map(|a| a.skill));
         if let Some(z) = skill {
             let task = &pipeline.settings.finetune_task;
             sheets.push((stage, format!("The {agent} agent fine-tuned on task {task}: its skill {z}"), vec![z]));

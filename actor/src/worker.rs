@@ -1,14 +1,15 @@
 //! The actor's env loop: E environments stepped together under the skill-conditioned policy
 //! (one batched inference per step), a skill per episode — drawn uniformly from the run's skills
-//! (`Config::actor_skills`: all of them, or the fine-tuned ones), or taken in turn in mode
+//! (`Plan::skills`: all of them, or the fine-tuned ones), or taken in turn in mode
 //! `distill` so every skill gets its share of the data — every step emitted as a `Transition`
 //! with the reward of that skill's task. The single-process mode and the actor process run this
 //! same loop.
 
 pub use common::actor_state::{ActorState, SlotState};
-use common::config::{Config, Mode};
+use common::config::Config;
 use common::env::{Env, EnvError};
 use common::nn::Cache;
+use common::plan::Plan;
 use common::policy::PolicyShape;
 use common::tasks::Task;
 use common::wire::Transition;
@@ -25,12 +26,8 @@ struct Slot {
 
 pub struct ActorLoop {
     actor_id: u32,
-    policy: PolicyShape,
-    skills: Vec<u32>,
-    /// The task scoring each entry of `skills` (HERF: one per skill; else the config's task).
-    tasks: Vec<Task>,
-    /// Mode `distill`: skills in turn instead of at random.
-    in_turn: bool,
+    /// The skills, their tasks, the policy's shape.
+    plan: Plan,
     episodes_started: u64,
     /// Transitions still to act uniformly at random (`sac.random_steps`).
     random_left: usize,
@@ -45,7 +42,7 @@ pub struct ActorLoop {
 
 impl ActorLoop {
     /// `seed` should differ between actors; env resets and action noise derive from it. A
-    /// fine-tuning config must have its skill assignment filled in (`learner::skills::resolve`).
+    /// fine-tuning config must have its skill assignment filled in (`learner::objective::finetune::resolve`).
     pub fn new(config: &Config, actor_id: u32, seed: u64) -> Result<Self, EnvError> {
         common::nn::flush_denormals();
         let envs = config.train.envs_per_actor;
@@ -56,28 +53,14 @@ impl ActorLoop {
             slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, task: Task::Env, episode_id: 0 });
         }
         let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());
-        let policy = config.policy_shape();
-        let task = Task::from_name(&config.task, config.env.kind).expect("validated config");
-        let skills = config.actor_skills();
-        assert!(!skills.is_empty(), "mode {}: finetune.assignment is empty", config.mode.name());
-        let tasks = match config.mode {
-            Mode::Herf => config
-                .finetune
-                .assignment
-                .iter()
-                .map(|a| Task::from_name(&a.task, config.env.kind).expect("validated config"))
-                .collect(),
-            _ => vec![task; skills.len()],
-        };
+        let plan = Plan::new(config).expect("validated config");
+        assert!(!plan.skills.is_empty(), "mode {}: finetune.assignment is empty", config.mode.name());
         let rng = common::seeds::stream_rng(seed, common::seeds::ACTOR_LOOP_STREAM);
         let mut actor = ActorLoop {
             actor_id,
-            policy,
-            in_turn: config.mode == Mode::Distill,
+            plan,
             episodes_started: actor_id as u64,
             random_left: config.sac.random_steps,
-            skills,
-            tasks,
             slots,
             rng,
             obs_batch: vec![0.0; envs * o],
@@ -98,7 +81,7 @@ impl ActorLoop {
     }
 
     pub fn policy(&self) -> &PolicyShape {
-        &self.policy
+        &self.plan.policy
     }
 
     pub fn num_envs(&self) -> usize {
@@ -106,22 +89,23 @@ impl ActorLoop {
     }
 
     fn start_episode(&mut self, i: usize, episode_id: u64) {
-        let k = match self.in_turn {
-            true => (self.episodes_started % self.skills.len() as u64) as usize,
-            false => self.rng.random_range(0..self.skills.len()),
+        let plan = &self.plan;
+        let k = match plan.skills_in_turn {
+            true => (self.episodes_started % plan.skills.len() as u64) as usize,
+            false => self.rng.random_range(0..plan.skills.len()),
         };
         self.episodes_started += 1;
         let slot = &mut self.slots[i];
         slot.env.reset(&mut slot.obs);
-        slot.skill = self.skills[k];
-        slot.task = self.tasks[k];
+        slot.skill = plan.skills[k];
+        slot.task = plan.tasks[k];
         slot.episode_id = episode_id;
     }
 
     /// Steps every env once with actions sampled from the policy `params` (version `version`),
     /// calling `emit` with each transition in env order.
     pub fn step(&mut self, params: &[f32], version: u64, mut emit: impl FnMut(&Transition)) -> Result<(), EnvError> {
-        let (o, a) = (self.policy.obs_dim(), self.policy.act_dim());
+        let (o, a) = (self.plan.policy.obs_dim(), self.plan.policy.act_dim());
         for (i, slot) in self.slots.iter().enumerate() {
             for (dst, src) in self.obs_batch[i * o..][..o].iter_mut().zip(&slot.obs) {
                 *dst = *src as f32;
@@ -132,7 +116,7 @@ impl ActorLoop {
             self.random_left = self.random_left.saturating_sub(self.slots.len());
             self.actions.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0));
         } else {
-            self.policy.act(
+            self.plan.policy.act(
                 params,
                 &self.obs_batch,
                 &self.skill_batch,

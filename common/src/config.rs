@@ -51,11 +51,6 @@ impl Mode {
         self != Mode::Sac
     }
 
-    /// Modes whose reward is a discriminator's pseudo-reward (the rest use the task reward).
-    pub fn rewards_from_discriminator(self) -> bool {
-        matches!(self, Mode::Diayn | Mode::Retrain | Mode::Curriculum | Mode::Distill)
-    }
-
     /// Modes that start from a pre-trained policy fixed to the skills in `finetune.assignment`.
     pub fn fine_tunes(self) -> bool {
         matches!(self, Mode::Finetune | Mode::Herf)
@@ -648,23 +643,6 @@ impl Config {
     pub fn policy_shape(&self) -> crate::policy::PolicyShape {
         let (o, a) = (crate::env::obs_dim(&self.env), crate::env::act_dim(self.env.kind));
         crate::policy::PolicyShape::new(o, self.num_skills(), a, &self.sac.hidden, self.sac.components)
-    }
-
-    /// The tasks a fine-tuning run trains: `task` (finetune) or the 25 HERF tasks (herf).
-    pub fn finetune_tasks(&self) -> Vec<String> {
-        match self.mode {
-            Mode::Herf => crate::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect(),
-            _ => vec![self.task.clone()],
-        }
-    }
-
-    /// The skills actors draw from per episode: every skill, the fine-tuned ones, or none (sac).
-    pub fn actor_skills(&self) -> Vec<u32> {
-        match self.mode {
-            Mode::Sac => vec![0],
-            Mode::Finetune | Mode::Herf => self.finetune.assignment.iter().map(|a| a.skill).collect(),
-            _ => (0..self.diayn.num_skills as u32).collect(),
-        }
     }
 
     /// The config as TOML, for the run directory.

@@ -12,6 +12,7 @@ pub mod mcap_log;
 pub mod metrics;
 pub mod mujoco_log;
 pub mod nn;
+pub mod plan;
 pub mod policy;
 pub mod seeds;
 pub mod tasks;

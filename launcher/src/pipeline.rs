@@ -273,7 +273,7 @@ impl Pipeline {
         let dir = seed_dir(root, seed);
         let path = |stage: &str, file: &str| dir.join(stage).join(file);
         let original = path("diayn", CHECKPOINT_FILE);
-        let student = |w: usize| path("distill", &learner::distill::student_file(w));
+        let student = |w: usize| path("distill", &learner::objective::distill::student_file(w));
         let kind = stage.kind;
         if kind == StageKind::Profile {
             bail!("stage {} has no experiment config", stage.name);
@@ -375,7 +375,7 @@ impl Pipeline {
         let config = self.stage_config(root, seed, &self.stages()[0])?;
         let mut discs = vec![("original".to_string(), seed_dir.join("diayn").join(CHECKPOINT_FILE))];
         for &w in &config.distill.widths {
-            discs.push((format!("w{w}"), seed_dir.join("distill").join(learner::distill::student_file(w))));
+            discs.push((format!("w{w}"), seed_dir.join("distill").join(learner::objective::distill::student_file(w))));
         }
         Ok(learner::profile::ProfileInput {
             config,

@@ -1,14 +1,13 @@
 //! The learner's state for one run: SAC, what makes its reward (the objective of the mode), the
 //! replay buffer and counters, and the one-update-per-env-step rule.
 
-use common::config::{Config, Mode};
+use common::config::Config;
 use common::env::{act_dim, obs_dim};
 use common::wire::Transition;
 use rand_chacha::ChaCha8Rng;
 
-use crate::curriculum::Curriculum;
-use crate::diayn::{DiscStats, Discriminator, StudentStats};
-use crate::distill::Distillation;
+use crate::discriminator::{DiscStats, StudentStats};
+use crate::objective::Objective;
 use crate::replay::{Batch, ReplayBuffer};
 use crate::sac::{Sac, SacLosses, SacNets, SacOptimizers};
 
@@ -22,36 +21,13 @@ pub struct UpdateStats {
     pub students: Vec<StudentStats>,
 }
 
-/// Where the reward of each minibatch comes from, per mode.
-pub enum Objective {
-    /// The transitions' task reward (modes `sac`, `finetune`, `herf`).
-    Task,
-    /// DIAYN: the discriminator scores the batch, then trains on it.
-    Diayn(Discriminator),
-    /// Frozen discriminators (modes `retrain` and `curriculum`), log q clamped.
-    Frozen(Curriculum),
-    /// No SAC step: the students learn the teacher (mode `distill`).
-    Distill(Distillation),
-}
-
-impl Objective {
-    /// The discriminator that scores skills now (DIAYN's, the current stage, the teacher).
-    pub fn discriminator(&self) -> Option<&Discriminator> {
-        match self {
-            Objective::Task => None,
-            Objective::Diayn(d) => Some(d),
-            Objective::Frozen(c) => Some(&c.stages[c.current]),
-            Objective::Distill(d) => Some(&d.teacher),
-        }
-    }
-}
-
 pub use crate::stored::Counters;
 
 pub struct Learner {
     pub config: Config,
     pub sac: Sac,
-    pub objective: Objective,
+    /// What the mode adds to SAC (`objective::build`).
+    pub objective: Box<dyn Objective>,
     pub replay: ReplayBuffer,
     pub counters: Counters,
     batch: Batch,
@@ -61,44 +37,12 @@ pub struct Learner {
 
 impl Learner {
     /// Fresh networks, seeded from the config; what the mode builds on is loaded from its
-    /// checkpoints (frozen discriminators, a teacher, a pre-trained policy).
+    /// checkpoints (frozen discriminators, a teacher, a pre-trained policy: `objective::build`).
     pub fn new(config: &Config) -> anyhow::Result<Self> {
         let (o, a) = (obs_dim(&config.env), act_dim(config.env.kind));
         let mut rng = stream_rng(config.seed, streams::INIT);
         let mut nets = SacNets::new(&config.sac, o, a, config.num_skills(), &mut rng);
-        let objective = match config.mode {
-            Mode::Sac | Mode::Finetune | Mode::Herf => Objective::Task,
-            Mode::Diayn => Objective::Diayn(Discriminator::new(
-                o,
-                config.diayn.num_skills,
-                &config.diayn.disc_hidden,
-                config.sac.lr,
-                &mut rng,
-            )),
-            Mode::Retrain | Mode::Curriculum => Objective::Frozen(Curriculum::load(config)?),
-            Mode::Distill => Objective::Distill(Distillation::new(config, &mut rng)?),
-        };
-        let pretrained = match config.mode {
-            Mode::Distill => config.distill.teacher.as_deref(),
-            Mode::Finetune | Mode::Herf => config.finetune.policy.as_deref(),
-            _ => None,
-        };
-        if let Some(path) = pretrained {
-            nets.policy_params = crate::stored::load_policy(path, config)?;
-            // Distill: the teacher's critic picks its deterministic validation actions.
-            if config.mode == Mode::Distill {
-                crate::stored::load_critics(path, config, &mut nets)?;
-            } else if config.mode.fine_tunes() && config.finetune.load_critics {
-                crate::stored::load_critics(path, config, &mut nets)
-                    .map_err(|e| anyhow::anyhow!("{e} (or set finetune.load_critics = false)"))?;
-            }
-        }
-        if config.mode.fine_tunes() {
-            if config.finetune.assignment.is_empty() {
-                anyhow::bail!("mode {}: finetune.assignment is empty (the launcher fills it in)", config.mode.name());
-            }
-            crate::skills::clone_skills(&mut nets, &config.finetune.assignment);
-        }
+        let objective = crate::objective::build(config, &mut nets, &mut rng)?;
         let opt = SacOptimizers::new(&nets, &config.sac);
         Ok(Self::from_parts(config, nets, opt, objective, Counters::default()))
     }
@@ -107,7 +51,7 @@ impl Learner {
         config: &Config,
         nets: SacNets,
         opt: SacOptimizers,
-        objective: Objective,
+        objective: Box<dyn Objective>,
         counters: Counters,
     ) -> Self {
         let (o, a) = (obs_dim(&config.env), act_dim(config.env.kind));
@@ -151,60 +95,21 @@ impl Learner {
         self.counters.env_steps += 1;
     }
 
-    /// Gradient steps start once the buffer holds `min_replay` transitions (mode `distill`:
-    /// `distill.samples_per_skill` per skill).
+    /// Gradient steps start once the buffer holds the mode's warm-up (`sac.min_replay`; mode
+    /// `distill`: `distill.samples_per_skill` per skill) and a batch.
     pub fn ready(&self) -> bool {
-        let min = match self.config.mode {
-            Mode::Distill => self.config.distill.samples_per_skill * self.config.diayn.num_skills,
-            _ => self.config.sac.min_replay,
-        };
-        self.replay.len() >= min.max(self.config.sac.batch_size)
+        self.replay.len() >= self.objective.warm_up(&self.config).max(self.config.sac.batch_size)
     }
 
     /// Called after each completed epoch: moves a curriculum to its next stage when due.
     pub fn end_epoch(&mut self) -> Option<usize> {
-        match &mut self.objective {
-            Objective::Frozen(c) => c.at_epoch(self.counters.epochs as usize),
-            _ => None,
-        }
+        self.objective.end_epoch(self.counters.epochs as usize)
     }
 
     /// One gradient step of every network on one minibatch.
     pub fn update(&mut self) -> UpdateStats {
         self.replay.sample(self.config.sac.batch_size, &mut self.replay_rng, &mut self.batch);
-        let batch = &self.batch;
-        let pool = self.pool.as_ref();
-        let mut stats = UpdateStats::default();
-        let disc_stats = &mut stats.disc;
-        stats.sac = match &mut self.objective {
-            Objective::Task => self.sac.update(batch, || &batch.rewards, pool),
-            Objective::Diayn(disc) => self.sac.update(
-                batch,
-                move || {
-                    let (rewards, s) = disc.update(&batch.obs, &batch.skills);
-                    *disc_stats = Some(s);
-                    rewards
-                },
-                pool,
-            ),
-            Objective::Frozen(c) => {
-                let log_q_min = c.log_q_min;
-                let disc = c.discriminator();
-                self.sac.update(
-                    batch,
-                    move || {
-                        let (rewards, s) = disc.score_frozen(&batch.obs, &batch.skills, log_q_min);
-                        *disc_stats = Some(s);
-                        rewards
-                    },
-                    pool,
-                )
-            }
-            Objective::Distill(d) => {
-                stats.students = d.update(&batch.obs, &batch.skills);
-                SacLosses::default()
-            }
-        };
+        let stats = self.objective.update(&mut self.sac, &self.batch, self.pool.as_ref());
         self.counters.updates += 1;
         stats
     }

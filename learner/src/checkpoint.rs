@@ -12,10 +12,11 @@ use common::config::{Alpha, Config, SacForm};
 use common::nn::Adam;
 use serde_json::{Value, json};
 
-use crate::agent::{Learner, Objective};
+use crate::agent::Learner;
 use crate::stored::{KIND, header, same_env};
 
-fn push_adam(c: &mut Checkpoint, name: &str, adam: &Adam) -> Value {
+/// An Adam state's moments as tensors `adam/NAME/{m,v}`; its scalars, for the header.
+pub fn push_adam(c: &mut Checkpoint, name: &str, adam: &Adam) -> Value {
     c.push(format!("adam/{name}/m"), &adam.m);
     c.push(format!("adam/{name}/v"), &adam.v);
     json!({ "lr": adam.lr, "beta1": adam.beta1, "beta2": adam.beta2, "eps": adam.eps, "step": adam.step })
@@ -48,20 +49,7 @@ pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
         c.push("log_alpha", &[nets.log_alpha]);
         adam.insert("log_alpha".into(), push_adam(&mut c, "log_alpha", &opt.alpha));
     }
-    match &learner.objective {
-        Objective::Task => {}
-        Objective::Diayn(d) => {
-            c.push("disc", &d.params);
-            adam.insert("disc".into(), push_adam(&mut c, "disc", &d.adam));
-        }
-        Objective::Frozen(cur) => c.push("disc", &cur.stages[cur.current].params),
-        Objective::Distill(d) => {
-            for (w, s) in d.widths().into_iter().zip(&d.students) {
-                c.push(format!("student_w{w}"), &s.params);
-                adam.insert(format!("student_w{w}"), push_adam(&mut c, &format!("student_w{w}"), &s.adam));
-            }
-        }
-    }
+    learner.objective.save(&mut c, &mut adam);
     c.meta.insert("kind".into(), json!(KIND));
     c.meta.insert("config".into(), serde_json::to_value(&learner.config).expect("serialisable"));
     c.meta.insert("env".into(), serde_json::to_value(&learner.config.env).expect("serialisable"));
@@ -75,8 +63,8 @@ pub fn save(learner: &Learner, path: &Path) -> Result<()> {
     to_checkpoint(learner).write(path).with_context(|| format!("{}: cannot write checkpoint", path.display()))
 }
 
-/// What a checkpoint says about its run, checked before any tensor is used.
-fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam> {
+/// The Adam state `push_adam` wrote for `name`, its moments `len` long.
+pub fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam> {
     let meta = c
         .meta
         .get("adam")
@@ -137,22 +125,7 @@ pub fn restore(c: &Checkpoint, path: &Path, config: &Config) -> Result<Learner> 
         nets.log_alpha = c.tensor_of_len(path, "log_alpha", 1)?[0];
         opt.alpha = load_adam(c, path, "log_alpha", 1)?;
     }
-    match &mut objective {
-        Objective::Task => {}
-        Objective::Diayn(d) => {
-            d.params = c.tensor_of_len(path, "disc", d.net.num_params())?;
-            d.adam = load_adam(c, path, "disc", d.net.num_params())?;
-        }
-        Objective::Frozen(cur) => {
-            cur.current = crate::curriculum::stage_at(&cur.switch_epochs, h.counters.epochs as usize)
-        }
-        Objective::Distill(d) => {
-            for (w, s) in d.widths().into_iter().zip(&mut d.students) {
-                s.params = c.tensor_of_len(path, &format!("student_w{w}"), s.net.num_params())?;
-                s.adam = load_adam(c, path, &format!("student_w{w}"), s.net.num_params())?;
-            }
-        }
-    }
+    objective.restore(c, path, &h.counters)?;
     let mut learner = Learner::from_parts(config, nets, opt, objective, h.counters);
     // Checkpoints from before the streams were saved continue on streams reseeded by update count.
     if let Some(rngs) = c.meta.get("rngs") {
@@ -192,9 +165,9 @@ mod tests {
         let back = load(&path, &cfg).unwrap();
         assert_eq!(back.sac.nets, learner.sac.nets);
         assert_eq!(back.sac.opt, learner.sac.opt);
-        let disc = |l: &Learner| match &l.objective {
-            Objective::Diayn(d) => (d.params.clone(), d.adam.clone()),
-            _ => unreachable!("a diayn learner"),
+        let disc = |l: &Learner| {
+            let d = l.objective.discriminators()[0];
+            (d.params.clone(), d.adam.clone())
         };
         assert_eq!(disc(&back), disc(&learner));
         assert_eq!(back.counters, learner.counters);
@@ -242,7 +215,7 @@ mod tests {
             Config::parse(&format!("{text}{section}"), "t", &[]).map(|c| Learner::new(&c))
         };
         let mut expected = learner.sac.nets.clone();
-        crate::skills::clone_skills(
+        crate::objective::finetune::clone_skills(
             &mut expected,
             &[common::config::SkillAssignment { task: "env".into(), skill: 2, source: 0 }],
         );

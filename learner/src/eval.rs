@@ -12,7 +12,7 @@ use common::nn::Cache;
 use common::policy::{Critic, GreedyScratch, PolicyShape};
 use common::tasks::Task;
 
-use crate::diayn::{Discriminator, argmax};
+use crate::discriminator::{Discriminator, argmax};
 
 /// What to roll out and score.
 pub struct EvalSpec<'a> {

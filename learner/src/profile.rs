@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use crate::diayn::Discriminator;
+use crate::discriminator::Discriminator;
 use crate::eval::{EvalSpec, evaluate};
 
 pub const CSV_FILE: &str = "profile.csv";

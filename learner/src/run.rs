@@ -22,15 +22,14 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use common::actor_state::ActorState;
 use common::checkpoint::write_atomic;
-use common::config::{Config, Mode};
+use common::config::Config;
 use common::mcap_log::McapLog;
-use common::tasks::Task;
 use common::wire::Transition;
 use serde_json::{Map, Value, json};
 
-use crate::agent::{Learner, Objective, UpdateStats};
-use crate::diayn::Discriminator;
+use crate::agent::{Learner, UpdateStats};
 use crate::eval::{EvalResult, EvalSpec, evaluate};
+use crate::objective::EpochFields;
 
 pub const CONFIG_FILE: &str = "config.toml";
 pub const METRICS_FILE: &str = "metrics.jsonl";
@@ -150,7 +149,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             }
             write_atomic(&dir.join(CONFIG_FILE), config.to_toml().as_bytes())
                 .with_context(|| format!("{}: cannot write config", dir.display()))?;
-            let resolved = crate::skills::resolve(config, Some(dir))?;
+            let resolved = crate::objective::finetune::resolve(config, Some(dir))?;
             if resolved != *config {
                 write_atomic(&dir.join(CONFIG_FILE), resolved.to_toml().as_bytes())?;
             }
@@ -168,7 +167,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
     }
     // A fine-tuning claim that died while scoring its skills left them unassigned.
     if stored.mode.fine_tunes() && stored.finetune.assignment.is_empty() {
-        let resolved = crate::skills::resolve(&stored, Some(dir))?;
+        let resolved = crate::objective::finetune::resolve(&stored, Some(dir))?;
         write_atomic(&dir.join(CONFIG_FILE), resolved.to_toml().as_bytes())?;
         return Ok(Claim::Run(Box::new(resolved), lock));
     }
@@ -258,14 +257,14 @@ impl EpochStats {
         self.updates += 1;
     }
 
-    fn write(&self, m: &mut Map<String, Value>, mode: Mode, student_widths: &[usize]) {
+    fn write(&self, m: &mut Map<String, Value>, fields: &EpochFields) {
         let mean = |sum: f64| if self.updates > 0 { json!(sum / self.updates as f64) } else { Value::Null };
-        if mode != Mode::Distill {
-            for (name, sum) in self.sums.named(mode.rewards_from_discriminator()) {
+        if fields.sac {
+            for (name, sum) in self.sums.named(fields.discriminator) {
                 m.insert(name.into(), mean(sum));
             }
         }
-        for (k, w) in student_widths.iter().enumerate() {
+        for (k, w) in fields.students.iter().enumerate() {
             let sums = self.student_sums.get(k).copied().unwrap_or_default();
             for (name, sum) in [("loss", sums.loss), ("accuracy", sums.accuracy), ("agreement", sums.agreement)] {
                 m.insert(common::metrics::student(w, name), mean(sum));
@@ -287,33 +286,16 @@ impl EpochStats {
 /// (diayn, retrain, curriculum; distill: the teacher's), else the task return.
 fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, Value>> {
     let config = &learner.config;
-    let fine_tuned: Vec<Task> = config
-        .finetune
-        .assignment
-        .iter()
-        .map(|a| Task::from_name(&a.task, config.env.kind))
-        .collect::<Result<_, _>>()?;
-    let tasks = match config.mode {
-        Mode::Herf => fine_tuned,
-        _ => vec![Task::from_name(&config.task, config.env.kind)?],
-    };
-    let mut discs: Vec<&Discriminator> = learner.objective.discriminator().into_iter().collect();
-    match &learner.objective {
-        Objective::Frozen(c) => discs.push(&c.original),
-        Objective::Distill(d) => discs.extend(&d.students),
-        _ => {}
-    }
+    let objective = &learner.objective;
+    let tasks = objective.validation_tasks(config)?;
+    let discs = objective.discriminators();
     let nets = &learner.sac.nets;
     let critic = Some(common::policy::Critic { net: &nets.q, params: &nets.q_params });
     let spec =
         EvalSpec { skills, tasks: &tasks, discs: &discs, episodes: config.train.eval_episodes, record: false, critic };
     let r = evaluate(config, &nets.policy, &nets.policy_params, &spec, seed)?;
     let mut m = Map::new();
-    let headline = match config.mode {
-        Mode::Herf => (0..tasks.len()).map(|k| r.task_return[k][k]).collect(),
-        _ if !r.disc_return.is_empty() => r.disc_return[0].clone(),
-        _ => r.task_return[0].clone(),
-    };
+    let headline = objective.headline(&r);
     m.insert(common::metrics::EVAL_RETURN.into(), json!(EvalResult::mean(&headline)));
     m.insert(common::metrics::EVAL_ENV_RETURN_PER_SKILL.into(), json!(r.env_return));
     m.insert(common::metrics::EVAL_TASK_RETURN_PER_SKILL.into(), json!(r.task_return[0]));
@@ -325,27 +307,7 @@ fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, 
         );
         m.insert(common::metrics::EVAL_DISC_ACCURACY.into(), json!(acc));
     }
-    match &learner.objective {
-        Objective::Frozen(c) => {
-            m.insert(common::metrics::EVAL_STAGE.into(), json!(c.current));
-            m.insert(common::metrics::EVAL_ORIGINAL_RETURN.into(), json!(EvalResult::mean(&r.disc_return[1])));
-            m.insert(common::metrics::EVAL_ORIGINAL_RETURN_PER_SKILL.into(), json!(r.disc_return[1]));
-            m.insert(common::metrics::EVAL_ORIGINAL_ACCURACY.into(), json!(r.disc_accuracy[1]));
-        }
-        Objective::Distill(d) => {
-            for (k, w) in d.widths().into_iter().enumerate() {
-                m.insert(common::metrics::eval_student(w, "return"), json!(EvalResult::mean(&r.disc_return[k + 1])));
-                m.insert(common::metrics::eval_student(w, "accuracy"), json!(r.disc_accuracy[k + 1]));
-                m.insert(common::metrics::eval_student(w, "agreement"), json!(r.disc_agreement[k + 1]));
-            }
-        }
-        _ => {}
-    }
-    if config.mode == Mode::Herf {
-        for (a, v) in config.finetune.assignment.iter().zip(&headline) {
-            m.insert(common::metrics::eval_herf(&a.task), json!(v));
-        }
-    }
+    objective.validation_metrics(&r, &mut m);
     Ok(m)
 }
 
@@ -554,7 +516,7 @@ impl RunLoop {
             metrics,
             mcap,
             state,
-            skills: config.actor_skills(),
+            skills: common::plan::Plan::new(config)?.skills,
             start: Instant::now(),
             wall_before,
             epoch_start: Instant::now(),
@@ -691,11 +653,7 @@ impl RunLoop {
         m.insert("epoch".into(), json!(epoch));
         m.insert("env_steps".into(), json!(learner.counters.env_steps));
         m.insert("updates".into(), json!(learner.counters.updates));
-        let widths = match &learner.objective {
-            Objective::Distill(d) => d.widths(),
-            _ => Vec::new(),
-        };
-        std::mem::take(&mut self.state.epoch).write(&mut m, config.mode, &widths);
+        std::mem::take(&mut self.state.epoch).write(&mut m, &learner.objective.epoch_fields());
         let last = epoch == config.train.epochs;
         if last || epoch.is_multiple_of(config.train.eval_every) {
             let seed = common::seeds::validation(config.seed, epoch as u64);
@@ -755,13 +713,7 @@ impl RunLoop {
             }
         }
         c.write(&files[0]).with_context(|| format!("{}: cannot write checkpoint", files[0].display()))?;
-        if let Objective::Distill(d) = &self.learner.objective {
-            for (w, s) in d.widths().into_iter().zip(&d.students) {
-                let path = self.dir.join(crate::distill::student_file(w));
-                crate::stored::save_discriminator(s, &self.learner.config.env, &path)?;
-            }
-        }
-        Ok(())
+        self.learner.objective.save_files(&self.dir, &self.learner.config.env)
     }
 
     /// After `error` stopped the run: closes the MCAP log and writes summary.json with status

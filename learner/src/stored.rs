@@ -11,7 +11,7 @@ use common::env::EnvSpec;
 use common::nn::{Adam, Mlp};
 use serde_json::json;
 
-use crate::diayn::Discriminator;
+use crate::discriminator::Discriminator;
 use crate::sac::SacNets;
 
 pub const KIND: &str = "clad-learner";

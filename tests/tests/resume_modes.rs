@@ -88,7 +88,7 @@ fn every_mode_resumes_bit_identically() {
             "distill.samples_per_skill=2".into(),
         ],
     );
-    let student = path(distill.join(learner::distill::student_file(8)));
+    let student = path(distill.join(learner::objective::distill::student_file(8)));
     same_when_resumed(
         &root,
         "curriculum",

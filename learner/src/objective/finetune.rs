@@ -1,18 +1,77 @@
-//! Skill selection for modes `finetune` and `herf` (thesis Algorithms 2 and 6): score every skill
-//! of a pre-trained policy on every task with deterministic rollouts, give each task its best
-//! skill, and clone a skill (copy its first-layer weight column into an unused skill) when one
-//! skill is best for several tasks, so every task trains its own skill input.
+//! Modes `finetune` and `herf` (thesis Algorithms 2 and 6): SAC on hand-made task rewards from a
+//! pre-trained agent (its policy and, as the thesis's code does, its critics) or a random one.
+//! Before the run, every skill of the pre-trained policy is scored on every task with
+//! deterministic rollouts, each task gets its best skill, and a skill best for several tasks is
+//! cloned (its first-layer weight column copied into an unused skill) so every task trains its
+//! own skill input. HERF trains its 25 tasks together and validates each on its own skill.
 
 use std::path::Path;
 
 use anyhow::{Result, bail};
 use common::checkpoint::write_atomic;
-use common::config::{Config, SkillAssignment};
+use common::config::{Config, Mode, SkillAssignment};
 use common::tasks::Task;
-use serde_json::json;
+use serde_json::{Map, Value, json};
 
-use crate::eval::{EvalSpec, evaluate};
-use crate::sac::SacNets;
+use crate::agent::UpdateStats;
+use crate::eval::{EvalResult, EvalSpec, evaluate};
+use crate::replay::Batch;
+use crate::sac::{Sac, SacNets};
+
+use super::Objective;
+
+pub struct FineTune {
+    /// Mode `herf`: the assignment's tasks, validated each on its own skill.
+    herf_tasks: Option<Vec<String>>,
+}
+
+impl FineTune {
+    /// `finetune.policy` (and with `finetune.load_critics` its critics) into `nets`, then the
+    /// assignment's clones; Adam and the replay start fresh, as in both references.
+    pub fn new(config: &Config, nets: &mut SacNets) -> Result<Self> {
+        if let Some(path) = config.finetune.policy.as_deref() {
+            nets.policy_params = crate::stored::load_policy(path, config)?;
+            if config.finetune.load_critics {
+                crate::stored::load_critics(path, config, nets)
+                    .map_err(|e| anyhow::anyhow!("{e} (or set finetune.load_critics = false)"))?;
+            }
+        }
+        if config.finetune.assignment.is_empty() {
+            bail!("mode {}: finetune.assignment is empty (the launcher fills it in)", config.mode.name());
+        }
+        clone_skills(nets, &config.finetune.assignment);
+        let herf_tasks =
+            (config.mode == Mode::Herf).then(|| config.finetune.assignment.iter().map(|a| a.task.clone()).collect());
+        Ok(FineTune { herf_tasks })
+    }
+}
+
+impl Objective for FineTune {
+    fn update(&mut self, sac: &mut Sac, batch: &Batch, pool: Option<&rayon::ThreadPool>) -> UpdateStats {
+        UpdateStats { sac: sac.update(batch, || &batch.rewards, pool), ..Default::default() }
+    }
+
+    fn validation_tasks(&self, config: &Config) -> Result<Vec<Task>> {
+        match &self.herf_tasks {
+            Some(names) => Ok(names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?),
+            None => Ok(vec![Task::from_name(&config.task, config.env.kind)?]),
+        }
+    }
+
+    /// HERF: task k's return on skill k (the k-th validated skill).
+    fn headline(&self, r: &EvalResult) -> Vec<f64> {
+        match &self.herf_tasks {
+            Some(names) => (0..names.len()).map(|k| r.task_return[k][k]).collect(),
+            None => r.task_return[0].clone(),
+        }
+    }
+
+    fn validation_metrics(&self, r: &EvalResult, m: &mut Map<String, Value>) {
+        for (task, v) in self.herf_tasks.iter().flatten().zip(self.headline(r)) {
+            m.insert(common::metrics::eval_herf(task), json!(v));
+        }
+    }
+}
 
 /// The best skill of each task (`scores[task][skill]`); ties go to the lower skill.
 pub fn best_skills(scores: &[Vec<f64>]) -> Vec<u32> {
@@ -82,7 +141,10 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
     if !config.mode.fine_tunes() || !config.finetune.assignment.is_empty() {
         return Ok(config.clone());
     }
-    let names = config.finetune_tasks();
+    let names = match config.mode {
+        Mode::Herf => common::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect(),
+        _ => vec![config.task.clone()],
+    };
     let Some(path) = config.finetune.policy.as_deref() else {
         // A randomly initialised policy has no skills to score: task k trains skill k.
         if names.len() > config.num_skills() {

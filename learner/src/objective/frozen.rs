@@ -3,11 +3,21 @@
 //! of k stages switches to discriminator i once `switch_epochs[i-1]` epochs are complete — the
 //! thesis's schedule is [20-wide student, original] with a switch at 500.
 
-use anyhow::Result;
-use common::config::{Config, Mode};
+use std::path::Path;
 
-use crate::diayn::Discriminator;
+use anyhow::Result;
+use common::checkpoint::Checkpoint;
+use common::config::{Config, Mode};
+use serde_json::{Map, Value, json};
+
+use crate::agent::{Counters, UpdateStats};
+use crate::discriminator::Discriminator;
+use crate::eval::EvalResult;
+use crate::replay::Batch;
+use crate::sac::Sac;
 use crate::stored::load_discriminator;
+
+use super::{EpochFields, Objective};
 
 /// The stage that shapes the reward after `epochs_done` completed epochs.
 pub fn stage_at(switch_epochs: &[usize], epochs_done: usize) -> usize {
@@ -38,18 +48,59 @@ impl Curriculum {
         };
         Ok(Curriculum { stages, switch_epochs, current: 0, original, log_q_min: config.retrain.log_q_min() })
     }
+}
 
-    pub fn discriminator(&mut self) -> &mut Discriminator {
-        &mut self.stages[self.current]
+impl Objective for Curriculum {
+    /// SAC on the current stage's log q, clamped at `log_q_min`; the discriminator stays frozen.
+    fn update(&mut self, sac: &mut Sac, batch: &Batch, pool: Option<&rayon::ThreadPool>) -> UpdateStats {
+        let (log_q_min, mut stats) = (self.log_q_min, None);
+        let (disc, out) = (&mut self.stages[self.current], &mut stats);
+        let losses = sac.update(
+            batch,
+            move || {
+                let (rewards, s) = disc.score_frozen(&batch.obs, &batch.skills, log_q_min);
+                *out = Some(s);
+                rewards
+            },
+            pool,
+        );
+        UpdateStats { sac: losses, disc: stats, students: Vec::new() }
     }
 
     /// Moves to the stage for `epochs_done`; returns the new stage index if it changed.
-    pub fn at_epoch(&mut self, epochs_done: usize) -> Option<usize> {
+    fn end_epoch(&mut self, epochs_done: usize) -> Option<usize> {
         let stage = stage_at(&self.switch_epochs, epochs_done);
         (stage != self.current).then(|| {
             self.current = stage;
             stage
         })
+    }
+
+    fn epoch_fields(&self) -> EpochFields {
+        EpochFields { sac: true, discriminator: true, students: Vec::new() }
+    }
+
+    /// The stage shaping the reward, for the record (stages are loaded again from their files).
+    fn save(&self, c: &mut Checkpoint, _: &mut Map<String, Value>) {
+        c.push("disc", &self.stages[self.current].params);
+    }
+
+    fn restore(&mut self, _: &Checkpoint, _: &Path, counters: &Counters) -> Result<()> {
+        self.current = stage_at(&self.switch_epochs, counters.epochs as usize);
+        Ok(())
+    }
+
+    /// The current stage, then the original.
+    fn discriminators(&self) -> Vec<&Discriminator> {
+        vec![&self.stages[self.current], &self.original]
+    }
+
+    fn validation_metrics(&self, r: &EvalResult, m: &mut Map<String, Value>) {
+        use common::metrics::*;
+        m.insert(EVAL_STAGE.into(), json!(self.current));
+        m.insert(EVAL_ORIGINAL_RETURN.into(), json!(EvalResult::mean(&r.disc_return[1])));
+        m.insert(EVAL_ORIGINAL_RETURN_PER_SKILL.into(), json!(r.disc_return[1]));
+        m.insert(EVAL_ORIGINAL_ACCURACY.into(), json!(r.disc_accuracy[1]));
     }
 }
 

@@ -1,0 +1,102 @@
+//! What each learner mode adds to SAC, one module per mode: what it loads and builds at the
+//! start, where each minibatch's reward comes from (and what else trains on it), when updates may
+//! start, what it keeps in a checkpoint, and what its validation scores. `build` is the one place
+//! modes are listed; the run loop, the checkpoint and the learner read a mode only through
+//! [`Objective`].
+
+pub mod diayn;
+pub mod distill;
+pub mod finetune;
+pub mod frozen;
+pub mod task;
+
+use std::path::Path;
+
+use anyhow::Result;
+use common::checkpoint::Checkpoint;
+use common::config::{Config, Mode};
+use common::env::EnvSpec;
+use common::tasks::Task;
+use rand_chacha::ChaCha8Rng;
+use serde_json::{Map, Value};
+
+use crate::agent::{Counters, UpdateStats};
+use crate::discriminator::Discriminator;
+use crate::eval::EvalResult;
+use crate::replay::Batch;
+use crate::sac::{Sac, SacNets};
+
+/// The mode of `config`, built: what it needs from earlier stages is loaded, and what it starts
+/// from is written into `nets` (a pre-trained policy, its critics). `rng` is the learner's
+/// initialisation stream, drawn after the SAC networks.
+pub fn build(config: &Config, nets: &mut SacNets, rng: &mut ChaCha8Rng) -> Result<Box<dyn Objective>> {
+    Ok(match config.mode {
+        Mode::Sac => Box::new(task::TaskReward),
+        Mode::Diayn => Box::new(diayn::Diayn::new(config, rng)),
+        Mode::Retrain | Mode::Curriculum => Box::new(frozen::Curriculum::load(config)?),
+        Mode::Distill => Box::new(distill::Distillation::new(config, nets, rng)?),
+        Mode::Finetune | Mode::Herf => Box::new(finetune::FineTune::new(config, nets)?),
+    })
+}
+
+/// Which epoch statistics a mode reports.
+pub struct EpochFields {
+    /// SAC's losses, entropy, values, α.
+    pub sac: bool,
+    /// The discriminator's loss, accuracy and pseudo-reward.
+    pub discriminator: bool,
+    /// Per distilled student (its width): loss, accuracy, agreement.
+    pub students: Vec<usize>,
+}
+
+pub trait Objective: Send {
+    /// One gradient step on `batch`: SAC's with this mode's rewards, and whatever else trains.
+    fn update(&mut self, sac: &mut Sac, batch: &Batch, pool: Option<&rayon::ThreadPool>) -> UpdateStats;
+
+    /// Transitions the replay buffer holds before the first update.
+    fn warm_up(&self, config: &Config) -> usize {
+        config.sac.min_replay
+    }
+
+    /// After `epochs_done` complete epochs: `Some(stage)` when the reward moves to a new stage.
+    fn end_epoch(&mut self, _epochs_done: usize) -> Option<usize> {
+        None
+    }
+
+    fn epoch_fields(&self) -> EpochFields {
+        EpochFields { sac: true, discriminator: false, students: Vec::new() }
+    }
+
+    /// What it trains, into the learner's checkpoint (tensors in `c`, Adam headers in `adam`).
+    fn save(&self, _c: &mut Checkpoint, _adam: &mut Map<String, Value>) {}
+
+    /// Back from a checkpoint `save` wrote, of a run `counters` far.
+    fn restore(&mut self, _c: &Checkpoint, _path: &Path, _counters: &Counters) -> Result<()> {
+        Ok(())
+    }
+
+    /// Files later stages read, written beside every checkpoint.
+    fn save_files(&self, _dir: &Path, _env: &EnvSpec) -> Result<()> {
+        Ok(())
+    }
+
+    /// The discriminators validation scores the policy on; the first (the one shaping the
+    /// reward now) gives the headline.
+    fn discriminators(&self) -> Vec<&Discriminator> {
+        Vec::new()
+    }
+
+    /// The tasks validation scores: the config's `task`.
+    fn validation_tasks(&self, config: &Config) -> Result<Vec<Task>> {
+        Ok(vec![Task::from_name(&config.task, config.env.kind)?])
+    }
+
+    /// Per validated skill, the return `eval/return` averages: on the first discriminator if
+    /// there is one, else on the first task.
+    fn headline(&self, r: &EvalResult) -> Vec<f64> {
+        r.disc_return.first().unwrap_or(&r.task_return[0]).clone()
+    }
+
+    /// The mode's own `eval/*` fields.
+    fn validation_metrics(&self, _r: &EvalResult, _m: &mut Map<String, Value>) {}
+}

@@ -1,8 +1,9 @@
 //! What each learner mode adds to SAC, one module per mode: what it loads and builds at the
 //! start, where each minibatch's reward comes from (and what else trains on it), when updates may
 //! start, what it keeps in a checkpoint, and what its validation scores. `build` is the one place
-//! modes are listed; the run loop, the checkpoint and the learner read a mode only through
-//! [`Objective`].
+//! the learner lists modes; the learner, its checkpoint and the run loop reach a mode only through
+//! [`Objective`] — but for the fine-tuning modes' skill scoring (`finetune::resolve`), which fills
+//! in the config's assignment when a run claims its directory, before anything is built.
 
 pub mod diayn;
 pub mod distill;

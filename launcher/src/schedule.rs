@@ -171,6 +171,15 @@ fn relay(child: &mut Child, log: PathBuf, label: String) -> std::thread::JoinHan
 pub fn run(p: &Pipeline, config: &Path, root: &Path, only: &[String], jobs: usize) -> Result<()> {
     let stop = crate::stop::flag()?;
     let mut nodes = graph(p, root, only)?;
+    // Stages already finished for the same config are done before any starts: they take no slot
+    // and hold back nothing that needs them.
+    for i in 0..nodes.len() {
+        let inputs_done = nodes[i].needs.iter().all(|&j| nodes[j].state == State::Done);
+        if inputs_done && crate::run_stages::reusable(p, root, nodes[i].seed, &nodes[i].stage) {
+            nodes[i].state = State::Done;
+            eprintln!("pipeline: {}: done, reused", nodes[i].label());
+        }
+    }
     let mut running: BTreeMap<usize, (Child, std::thread::JoinHandle<()>)> = BTreeMap::new();
     let mut last_status = Instant::now();
     let mut interrupted = None;

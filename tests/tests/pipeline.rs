@@ -74,6 +74,11 @@ fn two_jobs_give_the_same_stages_and_a_failure_stops_only_its_dependents() {
     assert_eq!(csv(&one), csv(&two));
     assert!(two.join("report.md").exists() && two.join("logs/seed5-diayn.log").exists());
     assert!(stderr.contains("[seed 5 diayn] run directory: "), "{stderr}");
+    // Again: the scheduler itself reuses every stage; no stage process starts.
+    let (ok, stderr) = pipeline_jobs(&config, &two, "2");
+    assert!(ok, "{stderr}");
+    assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
+    assert!(!stderr.contains("[seed 5 "), "{stderr}");
 
     // The retrain stage cannot load its env model: it fails; what needs it is not run.
     let broken = root.join("broken.toml");

@@ -167,11 +167,21 @@ pub struct FinetuneConfig {
     /// fresh critics, the thesis text's algorithm and haarnoja/sac's `use_pretrained_values = False`.
     /// Adam states and the replay buffer start fresh either way.
     pub load_critics: bool,
+    /// Epochs at the start in which only the critics (Q, V) learn and the policy stays as loaded,
+    /// so the policy's first steps follow a critic fitted to the new rewards (beyond the thesis;
+    /// 0 = the thesis's algorithm: the policy learns from the first update).
+    pub critic_warmup_epochs: usize,
 }
 
 impl Default for FinetuneConfig {
     fn default() -> Self {
-        FinetuneConfig { policy: None, paths_per_skill: 2, assignment: Vec::new(), load_critics: true }
+        FinetuneConfig {
+            policy: None,
+            paths_per_skill: 2,
+            assignment: Vec::new(),
+            load_critics: true,
+            critic_warmup_epochs: 0,
+        }
     }
 }
 

@@ -232,9 +232,31 @@ impl Sac {
         rewards: impl FnOnce() -> &'r [f32] + Send,
         pool: Option<&rayon::ThreadPool>,
     ) -> SacLosses {
+        self.step(batch, rewards, pool, true)
+    }
+
+    /// `update` with the policy (and a learned α) held: only Q and V learn, V toward the
+    /// current policy's soft value. Fine-tuning's critic warm-up.
+    pub fn update_critics<'r>(
+        &mut self,
+        batch: &Batch,
+        rewards: impl FnOnce() -> &'r [f32] + Send,
+        pool: Option<&rayon::ThreadPool>,
+    ) -> SacLosses {
+        self.step(batch, rewards, pool, false)
+    }
+
+    fn step<'r>(
+        &mut self,
+        batch: &Batch,
+        rewards: impl FnOnce() -> &'r [f32] + Send,
+        pool: Option<&rayon::ThreadPool>,
+        train_policy: bool,
+    ) -> SacLosses {
         let Sac { cfg, nets, opt, updates, critic, actor, last_actor } = self;
         let alpha = nets.alpha(cfg);
-        let actor_turn = updates.is_multiple_of(cfg.policy_every as u64);
+        // Held policy: every update computes V's gradient (in the actor half), none steps π.
+        let actor_turn = !train_policy || updates.is_multiple_of(cfg.policy_every as u64);
         let (critic_side, mut actor_side) = (
             || critic.grads(cfg, nets, batch, rewards(), alpha),
             || actor_turn.then(|| actor.grads(cfg, nets, batch, alpha)),
@@ -244,13 +266,13 @@ impl Sac {
             None => (critic_side(), actor_side()),
         };
 
-        apply(cfg, nets, opt, Some(&*critic), actor_turn.then_some(&*actor), pool);
+        apply(cfg, nets, opt, Some(&*critic), actor_turn.then_some(&*actor), train_policy, pool);
         let mut losses = match losses {
             Some(mut l) => {
                 // The delayed policy's other turns, on the updated networks.
-                for _ in 1..cfg.policy_every {
+                for _ in 1..if train_policy { cfg.policy_every } else { 1 } {
                     l = actor.grads(cfg, nets, batch, nets.alpha(cfg));
-                    apply(cfg, nets, opt, None, Some(&*actor), None);
+                    apply(cfg, nets, opt, None, Some(&*actor), true, None);
                 }
                 *last_actor = l;
                 l
@@ -269,14 +291,15 @@ impl Sac {
     }
 }
 
-/// Adam steps from the gradients of the critic half (Q) and of the actor half (policy, V, log α),
-/// the two at once on `pool`.
+/// Adam steps from the gradients of the critic half (Q) and of the actor half (policy, V, log α;
+/// V alone unless `train_policy`), the two at once on `pool`.
 fn apply(
     cfg: &SacConfig,
     nets: &mut SacNets,
     opt: &mut SacOptimizers,
     critic: Option<&CriticWork>,
     actor: Option<&ActorWork>,
+    train_policy: bool,
     pool: Option<&rayon::ThreadPool>,
 ) {
     let SacNets { policy_params, q_params, v_params, log_alpha, .. } = nets;
@@ -290,12 +313,14 @@ fn apply(
     };
     let mut apply_actor = || {
         if let Some(actor) = actor {
-            opt_policy.update(policy_params, &actor.pi_grads);
             if cfg.form == SacForm::V1 {
                 opt_v.update(v_params, &actor.v_grads);
             }
-            if cfg.alpha == Alpha::Auto {
-                opt_alpha.update(std::slice::from_mut(log_alpha), &[actor.alpha_grad]);
+            if train_policy {
+                opt_policy.update(policy_params, &actor.pi_grads);
+                if cfg.alpha == Alpha::Auto {
+                    opt_alpha.update(std::slice::from_mut(log_alpha), &[actor.alpha_grad]);
+                }
             }
         }
     };
@@ -784,5 +809,22 @@ mod tests {
         assert_eq!((second.policy_loss, second.entropy), (first.policy_loss, first.entropy));
         sac.update(&batch, || &rewards, None);
         assert_eq!(steps(&sac), (3, 4));
+    }
+
+    #[test]
+    fn critic_only_updates_hold_the_policy_and_alpha_and_train_q_and_v() {
+        let cfg = SacConfig { lr: 1e-3, alpha: Alpha::Auto, ..small(PolicyLoss::LikelihoodRatio, 1) };
+        let (mut sac, batch, rewards) = setup_with(cfg.clone());
+        sac.opt = SacOptimizers::new(&sac.nets, &cfg);
+        let before = sac.nets.clone();
+        sac.update_critics(&batch, || &rewards, None);
+        assert_eq!((sac.opt.q[0].step, sac.opt.v.step, sac.opt.policy.step, sac.opt.alpha.step), (1, 1, 0, 0));
+        assert_eq!((&sac.nets.policy_params, sac.nets.log_alpha), (&before.policy_params, before.log_alpha));
+        assert_ne!(sac.nets.q_params, before.q_params);
+        assert_ne!(sac.nets.v_params, before.v_params);
+        assert_ne!(sac.nets.v_target_params, before.v_target_params, "the target follows");
+        sac.update(&batch, || &rewards, None);
+        assert_eq!((sac.opt.policy.step, sac.opt.alpha.step), (1, 1), "an ordinary update steps both again");
+        assert_ne!(sac.nets.policy_params, before.policy_params);
     }
 }

@@ -19,10 +19,15 @@ use crate::replay::Batch;
 use crate::sac::{Sac, SacNets};
 
 use super::Objective;
+use crate::agent::Counters;
+use common::checkpoint::Checkpoint;
 
 pub struct FineTune {
     /// Mode `herf`: the assignment's tasks, validated each on its own skill.
     herf_tasks: Option<Vec<String>>,
+    /// `finetune.critic_warmup_epochs`: the policy is held until this many epochs are done.
+    critic_warmup_epochs: usize,
+    epochs_done: usize,
 }
 
 impl FineTune {
@@ -42,13 +47,28 @@ impl FineTune {
         clone_skills(nets, &config.finetune.assignment);
         let herf_tasks =
             (config.mode == Mode::Herf).then(|| config.finetune.assignment.iter().map(|a| a.task.clone()).collect());
-        Ok(FineTune { herf_tasks })
+        Ok(FineTune { herf_tasks, critic_warmup_epochs: config.finetune.critic_warmup_epochs, epochs_done: 0 })
     }
 }
 
 impl Objective for FineTune {
     fn update(&mut self, sac: &mut Sac, batch: &Batch, pool: Option<&rayon::ThreadPool>) -> UpdateStats {
-        UpdateStats { sac: sac.update(batch, || &batch.rewards, pool), ..Default::default() }
+        let rewards = || &batch.rewards[..];
+        let sac = match self.epochs_done < self.critic_warmup_epochs {
+            true => sac.update_critics(batch, rewards, pool),
+            false => sac.update(batch, rewards, pool),
+        };
+        UpdateStats { sac, ..Default::default() }
+    }
+
+    fn end_epoch(&mut self, epochs_done: usize) -> Option<usize> {
+        self.epochs_done = epochs_done;
+        None
+    }
+
+    fn restore(&mut self, _: &Checkpoint, _: &Path, counters: &Counters) -> Result<()> {
+        self.epochs_done = counters.epochs as usize;
+        Ok(())
     }
 
     fn validation_tasks(&self, config: &Config) -> Result<Vec<Task>> {

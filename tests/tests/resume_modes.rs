@@ -102,9 +102,12 @@ fn every_mode_resumes_bit_identically() {
     same_when_resumed(&root, "finetune", &["mode=\"finetune\"".into(), format!("finetune.policy={original}")]);
     same_when_resumed(&root, "herf", &["mode=\"herf\"".into(), format!("finetune.policy={original}")]);
     // A critic warm-up across the cut: the resumed run (from epoch 3) must know it is over.
-    let warmup = ["mode=\"herf\"".into(), format!("finetune.policy={original}"), "finetune.critic_warmup_epochs=2".into()];
+    let warmup =
+        ["mode=\"herf\"".into(), format!("finetune.policy={original}"), "finetune.critic_warmup_epochs=2".into()];
     let held = same_when_resumed(&root, "herf-warmup", &warmup);
-    let entropies = |d: &Path| integration_tests::metrics_without_time(d).iter().map(|m| m["charts/entropy"].clone()).collect::<Vec<_>>();
+    let entropies = |d: &Path| {
+        integration_tests::metrics_without_time(d).iter().map(|m| m["charts/entropy"].clone()).collect::<Vec<_>>()
+    };
     let (warm, plain) = (entropies(&held), entropies(&root.join("herf")));
     assert_ne!(warm, plain, "the warm-up changes the run");
     std::fs::remove_dir_all(&root).unwrap();

@@ -226,7 +226,8 @@ fn finetune_start(root: &Path, pipeline: &Pipeline, kind: StageKind) -> String {
     let Some(config) = stage.and_then(|st| pipeline.stage_config(root, pipeline.settings.seeds[0], &st).ok()) else {
         return String::new();
     };
-    let mut critics = String::from(if config.finetune.load_critics { "Q/V loaded with the policy" } else { "fresh Q/V" });
+    let mut critics =
+        String::from(if config.finetune.load_critics { "Q/V loaded with the policy" } else { "fresh Q/V" });
     if config.finetune.critic_warmup_epochs > 0 {
         critics += &format!(", the policy held for {} epochs", config.finetune.critic_warmup_epochs);
     }

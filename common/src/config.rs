@@ -169,7 +169,8 @@ pub struct FinetuneConfig {
     pub load_critics: bool,
     /// Epochs at the start in which only the critics (Q, V) learn and the policy stays as loaded,
     /// so the policy's first steps follow a critic fitted to the new rewards (beyond the thesis;
-    /// 0 = the thesis's algorithm: the policy learns from the first update).
+    /// 0 = the thesis's algorithm: the policy learns from the first update). Measured in
+    /// docs/evidence/finetune_ab/full_budget: it postpones the early fall of HERF, not removes it.
     pub critic_warmup_epochs: usize,
 }
 

@@ -54,3 +54,49 @@ for stage in finetune_diayn finetune_retrain finetune_curriculum herf_diayn herf
 done
 
 for arm in thesis_recipe fresh_critics learned_alpha; do $L report $E/$arm.toml --run-dir runs/finetune_ab/$arm; done
+
+# full_budget/: the early dip with the thesis-budget agents of docs/evidence/full_budget (seed 0),
+# their pipeline stage configs (assignment filled in) under /work/evidence-runs/hc/seed0.
+S=/work/evidence-runs/hc/seed0
+F=runs/finetune_ab/full_budget
+herf() { # herf ARM CONFIG EPOCHS SETS...
+  local arm=$1 cfg=$2 n=$3; shift 3
+  $L run --inline $cfg --run-dir $F/$arm --set train.epochs=$n --set train.eval_every=5 --set train.log_mcap=false "$@"
+}
+HD=$S/herf_diayn/config.toml
+herf herf_diayn/thesis_recipe $HD 20
+herf herf_diayn/thesis_recipe_every_epoch $HD 6 --set train.eval_every=1
+herf herf_diayn/no_learning $HD 20 --set sac.lr=0.0 --set sac.policy_lr=0.0 --set train.eval_episodes=2
+herf herf_diayn/policy_frozen $HD 20 --set sac.policy_lr=0.0
+herf herf_diayn/policy_frozen_alpha_0.1 $HD 20 --set sac.policy_lr=0.0 --set sac.alpha=0.1
+herf herf_diayn/critics_frozen $HD 20 --set sac.lr=0.0 --set sac.policy_lr=0.0003
+herf herf_diayn/alpha_0.1 $HD 20 --set sac.alpha=0.1
+herf herf_diayn/alpha_learned $HD 20 --set sac.alpha=auto
+herf herf_diayn/heaviest_action $HD 20 --set train.eval_action=heaviest
+herf herf_diayn/lr_3e-5 $HD 20 --set sac.lr=0.00003 --set sac.policy_lr=0.00003
+herf herf_diayn/lr_1e-5 $HD 20 --set sac.lr=0.00001 --set sac.policy_lr=0.00001
+herf herf_diayn/lr_1e-5_100_epochs $HD 100 --set train.eval_every=10 --set sac.lr=0.00001 --set sac.policy_lr=0.00001
+# The curriculum agent: the herf_diayn config pointed at its checkpoint, scored afresh by the first run.
+sed -e '/^\[\[finetune.assignment\]\]/,$d' -e "s#seed0/diayn/checkpoint#seed0/curriculum/checkpoint#" $HD > /tmp/herf_curriculum.toml
+herf herf_curriculum/thesis_recipe /tmp/herf_curriculum.toml 20
+HC=$F/herf_curriculum/thesis_recipe/config.toml
+herf herf_curriculum/thesis_recipe_every_epoch $HC 6 --set train.eval_every=1
+herf herf_curriculum/thesis_recipe_60_epochs $HC 60
+herf herf_curriculum/no_learning $HC 20 --set sac.lr=0.0 --set sac.policy_lr=0.0 --set train.eval_episodes=2
+herf herf_curriculum/policy_frozen $HC 20 --set sac.policy_lr=0.0
+herf herf_curriculum/critics_frozen $HC 20 --set sac.lr=0.0 --set sac.policy_lr=0.0003
+herf herf_curriculum/critic_warmup_20 $HC 60 --set finetune.critic_warmup_epochs=20
+# Fine-tuning alone: the curriculum agent on run+8, the DIAYN agent's skill 9 on running.
+sed -e '/^\[\[finetune.assignment\]\]/,$d' -e 's/^task = .*/task = "run+8"/' $S/finetune_curriculum/config.toml > /tmp/ft_cur_run8.toml
+ft() { local arm=$1 cfg=$2 n=$3; shift 3; $L run --inline $cfg --run-dir $F/$arm --set train.epochs=$n --set train.eval_every=1 --set train.log_mcap=false "$@"; }
+ft finetune_curriculum_run+8/thesis_recipe /tmp/ft_cur_run8.toml 20
+FD=$S/finetune_diayn/config.toml
+ft finetune_diayn/alpha_0.1 $FD 20 --set sac.alpha=0.1
+ft finetune_diayn/alpha_learned $FD 20 --set sac.alpha=auto
+ft finetune_diayn/critic_warmup_5 $FD 25 --set finetune.critic_warmup_epochs=5
+ft finetune_diayn/critic_warmup_5_alpha_0.1 $FD 25 --set finetune.critic_warmup_epochs=5 --set sac.alpha=0.1
+# finetune_diayn/thesis_recipe_first_25, finetune_{curriculum,retrain}_env_first_*: the first lines of
+# the full-budget stages' metrics.jsonl. Plots:
+$L plot $F/herf_curriculum/{thesis_recipe_60_epochs,critic_warmup_20,policy_frozen,critics_frozen,no_learning} --out $F/herf_curriculum.svg
+$L plot $F/herf_diayn/{thesis_recipe,lr_1e-5_100_epochs,policy_frozen,critics_frozen,no_learning,alpha_0.1,alpha_learned} --out $F/herf_diayn.svg
+$L plot $F/finetune_diayn/{thesis_recipe_first_25,alpha_0.1,alpha_learned,critic_warmup_5} --metric eval/return --metric charts/entropy --out $F/finetune_diayn.svg

@@ -269,8 +269,9 @@ impl Sac {
         apply(cfg, nets, opt, Some(&*critic), actor_turn.then_some(&*actor), train_policy, pool);
         let mut losses = match losses {
             Some(mut l) => {
-                // The delayed policy's other turns, on the updated networks.
-                for _ in 1..if train_policy { cfg.policy_every } else { 1 } {
+                // The delayed policy's other turns, on the updated networks (none while held).
+                let turns = if train_policy { cfg.policy_every } else { 1 };
+                for _ in 1..turns {
                     l = actor.grads(cfg, nets, batch, nets.alpha(cfg));
                     apply(cfg, nets, opt, None, Some(&*actor), true, None);
                 }

@@ -3,24 +3,23 @@
 //! Before the run, every skill of the pre-trained policy is scored on every task with
 //! deterministic rollouts, each task gets its best skill, and a skill best for several tasks is
 //! cloned (its first-layer weight column copied into an unused skill) so every task trains its
-//! own skill input. HERF trains its 25 tasks together and validates each on its own skill.
+//! own skill input. HERF trains its 25 tasks together and validates each on its own skill. With
+//! `finetune.critic_warmup_epochs` only Q and V learn at first (beyond the thesis).
 
 use std::path::Path;
 
 use anyhow::{Result, bail};
-use common::checkpoint::write_atomic;
+use common::checkpoint::{Checkpoint, write_atomic};
 use common::config::{Config, Mode, SkillAssignment};
 use common::tasks::Task;
 use serde_json::{Map, Value, json};
 
-use crate::agent::UpdateStats;
+use crate::agent::{Counters, UpdateStats};
 use crate::eval::{EvalResult, EvalSpec, evaluate};
 use crate::replay::Batch;
 use crate::sac::{Sac, SacNets};
 
 use super::Objective;
-use crate::agent::Counters;
-use common::checkpoint::Checkpoint;
 
 pub struct FineTune {
     /// Mode `herf`: the assignment's tasks, validated each on its own skill.

@@ -100,3 +100,15 @@ ft finetune_diayn/critic_warmup_5_alpha_0.1 $FD 25 --set finetune.critic_warmup_
 $L plot $F/herf_curriculum/{thesis_recipe_60_epochs,critic_warmup_20,policy_frozen,critics_frozen,no_learning} --out $F/herf_curriculum.svg
 $L plot $F/herf_diayn/{thesis_recipe,lr_1e-5_100_epochs,policy_frozen,critics_frozen,no_learning,alpha_0.1,alpha_learned} --out $F/herf_diayn.svg
 $L plot $F/finetune_diayn/{thesis_recipe_first_25,alpha_0.1,alpha_learned,critic_warmup_5} --metric eval/return --metric charts/entropy --out $F/finetune_diayn.svg
+# Each HERF task fine-tuned alone (mode finetune on that task, from the agent's best skill for it,
+# the skill the HERF stage's own scoring chose; CLAD-pytorch's `single_skill` HERF), 20 epochs.
+tasks_apart() { # tasks_apart AGENT "TASK:SKILL ..."
+  for ts in $2; do
+    t=${ts%:*} z=${ts#*:}
+    sed -e '/^\[\[finetune.assignment\]\]/,$d' -e "s/^task = .*/task = \"$t\"/" $S/finetune_$1/config.toml > /tmp/alone.toml
+    printf '[[finetune.assignment]]\nskill = %s\nsource = %s\ntask = "%s"\n' $z $z $t >> /tmp/alone.toml
+    herf herf_$1/tasks_apart/$t /tmp/alone.toml 20
+  done
+}
+tasks_apart curriculum "run+8:9 run+6:9 run+4:9 run+2:9 run-2:42 run-4:42 run-6:42 run-8:42 flip+8:38 flip+6:38 flip+4:38 flip+2:40 flip-8:40 flip-6:40 flip-4:40 flip-2:40 stand+90:1 stand+60:12 stand+120:1 stand-90:33 stand-60:9 hop+90:1 hop+60:12 hop-90:14 hop-60:9"
+tasks_apart diayn "run+8:9 run+6:9 run+4:9 run+2:9 run-2:38 run-4:38 run-6:38 run-8:38 flip+8:38 flip+6:38 flip+4:38 flip+2:38 flip-8:38 flip-6:38 flip-4:38 flip-2:38 stand+90:20 stand+60:12 stand+120:20 stand-90:2 stand-60:13 hop+90:20 hop+60:12 hop-90:9 hop-60:9"

@@ -62,16 +62,18 @@ pub fn run_stage(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Result<
 /// Whether `run_stage` would reuse the stage as it stands — its directory holds its finished
 /// result for the same config — checked without moving or writing anything.
 pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {
+    if !p.stage_done(root, seed, stage).unwrap_or(false) {
+        return false;
+    }
     if stage.kind == StageKind::Profile {
-        return p.stage_done(root, seed, stage).unwrap_or(false);
+        return true; // its finished check has matched its inputs already
     }
     let dir = seed_dir(root, seed).join(&stage.name);
     let (Ok(config), Ok(found)) = (p.stage_config(root, seed, stage), Config::load(&dir.join(CONFIG_FILE), &[])) else {
         return false;
     };
     let comparable = learner::run::comparable;
-    learner::run::ended(&dir, Some(config.total_transitions())) == Some(learner::run::Status::Finished)
-        && learner::run::first_difference(&comparable(&found), &comparable(&config)).is_none()
+    learner::run::first_difference(&comparable(&found), &comparable(&config)).is_none()
 }
 
 /// Reward profiles of the original discriminator and every student (thesis Figure 12.2).

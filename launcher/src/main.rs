@@ -8,6 +8,7 @@ mod bench_resume;
 mod bench_transport;
 mod env_replay;
 mod experiment;
+mod herf_mean;
 mod inspect;
 mod pipeline;
 mod plan;

@@ -51,6 +51,13 @@ pub struct PipelineConfig {
     /// Whose policies run the HERF benchmark (half_cheetah only; empty to skip).
     #[serde(default = "default_herf_agents")]
     pub herf_agents: Vec<String>,
+    /// How HERF trains its 25 tasks: "together", in one network (the thesis, section 10.6, "to
+    /// save time in benchmarking"), or "apart": each task a fine-tuning run of its own from the
+    /// skill HERF's scoring gives it (CLAD-pytorch's `single_skill` HERF, `algos/diayn_herf.py`
+    /// `on_sanity_check_start`), 25 times the compute. Apart, stage `herf_<agent>` is the mean of
+    /// its stages `herf_<agent>/<task>`.
+    #[serde(default)]
+    pub herf_training: HerfTraining,
     /// α of the fresh agents (retrain, curriculum, distilled) (the thesis: 1.0).
     #[serde(default = "one")]
     pub retrain_alpha: f32,
@@ -94,6 +101,14 @@ fn alpha_one() -> Alpha {
     Alpha::Fixed(1.0)
 }
 
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HerfTraining {
+    #[default]
+    Together,
+    Apart,
+}
+
 /// What a stage does. Its name is the key of `[pipeline.epochs]` and `[pipeline.set]`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StageKind {
@@ -106,11 +121,14 @@ pub enum StageKind {
     /// A curriculum of one stage: the student alone.
     Distilled,
     Finetune,
+    /// HERF's tasks together (mode herf), or one task apart (mode finetune on it).
     Herf,
+    /// The mean of HERF's tasks trained apart: no training run.
+    HerfMean,
 }
 
 impl StageKind {
-    pub const ALL: [StageKind; 8] = [
+    pub const ALL: [StageKind; 9] = [
         StageKind::Diayn,
         StageKind::Distill,
         StageKind::Profile,
@@ -119,6 +137,7 @@ impl StageKind {
         StageKind::Distilled,
         StageKind::Finetune,
         StageKind::Herf,
+        StageKind::HerfMean,
     ];
 
     pub fn name(self) -> &'static str {
@@ -131,12 +150,13 @@ impl StageKind {
             StageKind::Distilled => "distilled",
             StageKind::Finetune => "finetune",
             StageKind::Herf => "herf",
+            StageKind::HerfMean => "herf_mean",
         }
     }
 
-    /// Kinds that are a training run (`launcher run`); the profile stage is not.
+    /// Kinds that are a training run (`launcher run`); the profile and HERF-mean stages are not.
     pub fn runs(self) -> bool {
-        self != StageKind::Profile
+        !matches!(self, StageKind::Profile | StageKind::HerfMean)
     }
 
     /// The kinds that are training runs, by name.
@@ -164,6 +184,17 @@ pub struct Stage {
     pub kind: StageKind,
     /// Stages whose outputs this one reads.
     pub needs: Vec<String>,
+    /// A HERF task trained apart (`herf_<agent>/<task>`).
+    pub task: Option<String>,
+}
+
+impl Stage {
+    /// Whether `--only NAMES` selects this stage: by its name, or a HERF task trained apart by its
+    /// HERF stage's name (`--only herf_diayn` runs its tasks and their mean).
+    pub fn selected_by(&self, only: &[String]) -> bool {
+        let parent = self.name.split_once('/').map(|(p, _)| p);
+        only.is_empty() || only.iter().any(|o| *o == self.name || Some(o.as_str()) == parent)
+    }
 }
 
 impl Pipeline {
@@ -245,6 +276,7 @@ impl Pipeline {
             name: name.to_string(),
             kind,
             needs: needs.iter().map(|n| n.to_string()).collect(),
+            task: None,
         };
         let mut out = vec![
             stage("diayn", StageKind::Diayn, &[]),
@@ -260,7 +292,22 @@ impl Pipeline {
             }
             for a in agents {
                 let needs: &[&str] = if a == "random" { &[] } else { &[a.as_str()] };
-                out.push(stage(&format!("{}_{a}", kind.name()), kind, needs));
+                let name = format!("{}_{a}", kind.name());
+                if kind == StageKind::Herf && s.herf_training == HerfTraining::Apart {
+                    let tasks: Vec<Stage> = common::tasks::HERF_TASKS
+                        .iter()
+                        .map(|t| Stage {
+                            task: Some(t.name.to_string()),
+                            ..stage(&format!("{name}/{}", t.name), kind, needs)
+                        })
+                        .collect();
+                    let task_names: Vec<&str> = tasks.iter().map(|t| t.name.as_str()).collect();
+                    let mean = stage(&name, StageKind::HerfMean, &task_names);
+                    out.extend(tasks);
+                    out.push(mean);
+                } else {
+                    out.push(stage(&name, kind, needs));
+                }
             }
         }
         out
@@ -275,7 +322,7 @@ impl Pipeline {
         let original = path("diayn", CHECKPOINT_FILE);
         let student = |w: usize| path("distill", &learner::objective::distill::student_file(w));
         let kind = stage.kind;
-        if kind == StageKind::Profile {
+        if !kind.runs() {
             bail!("stage {} has no experiment config", stage.name);
         }
         let edit = |c: &mut Config| {
@@ -290,7 +337,7 @@ impl Pipeline {
                 c.sac.alpha = Alpha::Fixed(s.retrain_alpha);
             };
             match kind {
-                StageKind::Diayn | StageKind::Profile => {}
+                StageKind::Diayn | StageKind::Profile | StageKind::HerfMean => {}
                 StageKind::Distill => {
                     c.mode = Mode::Distill;
                     c.distill.teacher = Some(original.clone());
@@ -315,6 +362,12 @@ impl Pipeline {
                     c.sac.alpha = s.finetune_alpha;
                     if kind == StageKind::Finetune {
                         c.task = s.finetune_task.clone();
+                    }
+                    // One HERF task apart: fine-tuning on it; scoring the skills on it alone
+                    // picks the skill HERF's scoring gives it (the same rollouts).
+                    if let Some(task) = &stage.task {
+                        c.mode = Mode::Finetune;
+                        c.task = task.clone();
                     }
                 }
             }
@@ -386,17 +439,24 @@ impl Pipeline {
     }
 
     /// Whether a stage's directory holds its finished result (of any config: `run_stage` refuses
-    /// a finished stage of another config).
+    /// a finished stage of another config; a training stage's result has its config).
     pub fn stage_done(&self, root: &Path, seed: u64, stage: &Stage) -> Result<bool> {
         let dir = seed_dir(root, seed).join(&stage.name);
         match stage.kind {
             StageKind::Profile => learner::profile::finished(&dir, &self.profile_input(root, seed)?),
+            StageKind::HerfMean => Ok(crate::herf_mean::done(&dir, &herf_tasks(stage))),
             _ => {
                 let target = self.stage_config(root, seed, stage)?.total_transitions();
-                Ok(learner::run::ended(&dir, Some(target)) == Some(learner::run::Status::Finished))
+                let finished = learner::run::ended(&dir, Some(target)) == Some(learner::run::Status::Finished);
+                Ok(finished && dir.join(learner::run::CONFIG_FILE).exists())
             }
         }
     }
+}
+
+/// The task names of a HERF-mean stage (its needs are `herf_<agent>/<task>`).
+pub fn herf_tasks(stage: &Stage) -> Vec<String> {
+    stage.needs.iter().filter_map(|n| n.split_once('/')).map(|(_, t)| t.to_string()).collect()
 }
 
 pub fn seed_dir(root: &Path, seed: u64) -> PathBuf {
@@ -478,6 +538,44 @@ mod tests {
             err.contains("pipeline.finetune_alpha: invalid value: string \"high\", expected a number or \"auto\""),
             "{err}"
         );
+    }
+
+    #[test]
+    fn herf_apart_is_a_finetuning_stage_per_task_then_their_mean() {
+        let text = format!(
+            "{BASE}[pipeline]\nseeds = [0]\nswitch_epochs = [3]\nfinetune_agents = []\n\
+             herf_agents = [\"diayn\", \"random\"]\nherf_training = \"apart\"\n[pipeline.epochs]\nherf = 7\n\
+             [pipeline.set]\nherf = [\"train.eval_every=7\"]\n"
+        );
+        let p = Pipeline::load(&write(&text), None).unwrap();
+        let stages = p.stages();
+        let herf: Vec<&Stage> = stages.iter().filter(|s| s.name.starts_with("herf_diayn")).collect();
+        assert_eq!(herf.len(), 26);
+        let (run8, mean) = (herf[0], herf[25]);
+        assert_eq!(
+            (run8.name.as_str(), run8.kind, run8.task.as_deref()),
+            ("herf_diayn/run+8", StageKind::Herf, Some("run+8"))
+        );
+        assert_eq!(run8.needs, ["diayn"]);
+        assert_eq!((mean.name.as_str(), mean.kind, mean.task.as_deref()), ("herf_diayn", StageKind::HerfMean, None));
+        let tasks: Vec<String> = common::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect();
+        assert_eq!(herf_tasks(mean), tasks);
+        assert_eq!(mean.needs, tasks.iter().map(|t| format!("herf_diayn/{t}")).collect::<Vec<_>>());
+        let c = p.stage_config(Path::new("out"), 0, herf[24]).unwrap();
+        assert_eq!((c.mode, c.task.as_str(), c.train.epochs, c.train.eval_every), (Mode::Finetune, "hop-60", 7, 7));
+        assert_eq!(c.finetune.policy, Some(PathBuf::from("out/seed0/diayn/checkpoint.ckpt")));
+        assert!(p.stage_config(Path::new("out"), 0, mean).is_err(), "the mean is no training run");
+        let random = stages.iter().find(|s| s.name == "herf_random/stand+90").unwrap();
+        assert!(random.needs.is_empty());
+        assert_eq!(p.stage_config(Path::new("out"), 0, random).unwrap().finetune.policy, None);
+        // `--only herf_diayn` selects its tasks and their mean; a task alone by its own name.
+        let only = |names: &[&str]| -> Vec<String> {
+            let only: Vec<String> = names.iter().map(|n| n.to_string()).collect();
+            stages.iter().filter(|s| s.selected_by(&only)).map(|s| s.name.clone()).collect()
+        };
+        assert_eq!(only(&["herf_diayn"]).len(), 26);
+        assert_eq!(only(&["herf_random/run+2", "diayn"]), ["diayn", "herf_random/run+2"]);
+        assert_eq!(only(&[]).len(), stages.len());
     }
 
     #[test]

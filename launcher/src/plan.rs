@@ -10,6 +10,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use common::tasks::HERF_TASKS;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
@@ -50,6 +51,17 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
     let seed = cal.settings.seeds[0];
     let mut rates = BTreeMap::new();
     for stage in cal.stages() {
+        // HERF's tasks trained apart run at one rate, the first task's, measured once per agent;
+        // their mean takes no time worth measuring (and is not run: the other tasks are not).
+        let first_task = stage.name.split_once('/').map(|(herf, _)| format!("{herf}/{}", HERF_TASKS[0].name));
+        if let Some(rate) = first_task.and_then(|t| rates.get(&t).copied()) {
+            rates.insert(stage.name.clone(), rate);
+            continue;
+        }
+        if stage.kind == StageKind::HerfMean {
+            rates.insert(stage.name.clone(), Rate { train_epoch_s: 0.0, eval_s: 0.0 });
+            continue;
+        }
         eprintln!("plan: calibrating {} ({} epochs)", stage.name, cal.stage_epochs(&stage));
         let start = Instant::now();
         crate::run_stages::run_stage(&cal, root, seed, &stage)?;
@@ -91,7 +103,7 @@ fn seconds(
 ) -> Result<(f64, usize)> {
     let rate = rates.get(&stage.name).with_context(|| format!("no rate for stage {}", stage.name))?;
     Ok(match stage.kind {
-        StageKind::Profile => (rate.train_epoch_s, 1),
+        StageKind::Profile | StageKind::HerfMean => (rate.train_epoch_s, 1),
         _ => {
             let c = p.stage_config(root, seed, stage)?;
             let evals = c.train.epochs.div_ceil(c.train.eval_every);
@@ -172,7 +184,9 @@ pub fn print(p: &Pipeline, root: &Path, cores: &[usize]) -> Result<()> {
         let rate = rates[&j.stage.name];
         let epochs = p.stage_epochs(&j.stage);
         match j.stage.kind {
-            StageKind::Profile => println!("{} | — | — | — | {} | {}", j.stage.name, hms(j.seconds), j.cores),
+            StageKind::Profile | StageKind::HerfMean => {
+                println!("{} | — | — | — | {} | {}", j.stage.name, hms(j.seconds), j.cores)
+            }
             _ => println!(
                 "{} | {epochs} | {:.2} | {:.2} | {} | {}",
                 j.stage.name,

@@ -20,7 +20,7 @@ pub fn run(p: &Pipeline, root: &Path, only: &[String], jobs: usize) -> Result<()
     let stages = p.stages();
     crate::stop::flag()?;
     for &seed in &p.settings.seeds {
-        for stage in stages.iter().filter(|s| only.is_empty() || only.contains(&s.name)) {
+        for stage in stages.iter().filter(|s| s.selected_by(only)) {
             if let Some(signal) = crate::stop::requested() {
                 let what = format!("the pipeline (before seed {seed} stage {})", stage.name);
                 let hint = "the same command runs what is left".to_string();
@@ -46,8 +46,13 @@ pub fn run_stage(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Result<
             bail!("seed {seed} stage {}: needs stage {need} finished in {}", stage.name, needed.display());
         }
     }
-    if stage.kind == StageKind::Profile {
-        return run_profile(p, root, seed, &dir);
+    match stage.kind {
+        StageKind::Profile => return run_profile(p, root, seed, &dir),
+        StageKind::HerfMean => return run_herf_mean(p, root, seed, stage, &dir),
+        _ => {}
+    }
+    if stage.task.is_some() {
+        crate::herf_mean::check_not_together(dir.parent().expect("a task stage is under its HERF stage"))?;
     }
     let config = p.stage_config(root, seed, stage)?;
     if finished(&dir, &config)? {
@@ -65,7 +70,7 @@ pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {
     if !p.stage_done(root, seed, stage).unwrap_or(false) {
         return false;
     }
-    if stage.kind == StageKind::Profile {
+    if !stage.kind.runs() {
         return true; // its finished check has matched its inputs already
     }
     let dir = seed_dir(root, seed).join(&stage.name);
@@ -88,6 +93,18 @@ fn run_profile(p: &Pipeline, root: &Path, seed: u64, dir: &Path) -> Result<()> {
     learner::profile::run(&input, dir)
 }
 
+/// HERF's tasks trained apart, written as one HERF run (their runs are its needs, finished).
+fn run_herf_mean(p: &Pipeline, root: &Path, seed: u64, stage: &Stage, dir: &Path) -> Result<()> {
+    let tasks = crate::pipeline::herf_tasks(stage);
+    if p.stage_done(root, seed, stage)? {
+        eprintln!("pipeline: seed {seed} {}: done, reused", stage.name);
+        return Ok(());
+    }
+    crate::herf_mean::write(dir, &tasks).with_context(|| format!("seed {seed} stage {}", stage.name))?;
+    eprintln!("pipeline: seed {seed} {}: the mean of its {} tasks trained apart", stage.name, tasks.len());
+    Ok(())
+}
+
 /// Whether `dir` holds a finished run of `config`. A finished run of another config is an error
 /// (it is the user's data); an unfinished one of another config is moved aside, of the same
 /// config left to be resumed.
@@ -95,11 +112,13 @@ fn finished(dir: &Path, config: &Config) -> Result<bool> {
     if !dir.exists() {
         return Ok(false);
     }
+    // No config: not a run (HERF's tasks trained apart, say): moved aside like another config's.
     let found = Config::load(&dir.join(CONFIG_FILE), &[]).ok();
     let difference = found
         .as_ref()
         .map(|f| learner::run::first_difference(&learner::run::comparable(f), &learner::run::comparable(config)));
-    if learner::run::ended(dir, Some(config.total_transitions())) != Some(learner::run::Status::Finished) {
+    let ended = learner::run::ended(dir, Some(config.total_transitions()));
+    if found.is_none() || ended != Some(learner::run::Status::Finished) {
         if difference.as_ref().is_none_or(|d| d.is_some()) {
             move_aside(dir)?;
         }
@@ -114,7 +133,7 @@ fn finished(dir: &Path, config: &Config) -> Result<bool> {
     Ok(true)
 }
 
-/// Renames an unfinished stage directory to `<name>.incomplete-<unix time>`; one that holds
+/// Renames a stage directory without a finished run of its config to `<name>.incomplete-<unix time>`; one that holds
 /// nothing but Slurm job logs (written before the job's stage starts) stays.
 fn move_aside(dir: &Path) -> Result<()> {
     let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
@@ -126,6 +145,6 @@ fn move_aside(dir: &Path) -> Result<()> {
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let aside = dir.with_file_name(format!("{name}.incomplete-{secs}"));
     std::fs::rename(dir, &aside).with_context(|| format!("{}: cannot move aside", dir.display()))?;
-    eprintln!("pipeline: moved unfinished {} to {}", dir.display(), aside.display());
+    eprintln!("pipeline: moved {} aside to {} (no finished run of this config)", dir.display(), aside.display());
     Ok(())
 }

@@ -50,13 +50,13 @@ impl Node {
 
 /// The graph of every seed's stages (of `only`, if given), with critical-path priorities.
 fn graph(p: &Pipeline, root: &Path, only: &[String]) -> Result<Vec<Node>> {
-    let stages: Vec<Stage> = p.stages().into_iter().filter(|s| only.is_empty() || only.contains(&s.name)).collect();
+    let stages: Vec<Stage> = p.stages().into_iter().filter(|s| s.selected_by(only)).collect();
     let mut nodes = Vec::new();
     for &seed in &p.settings.seeds {
         let first = nodes.len();
         for stage in &stages {
             let (cost, epochs) = match stage.kind {
-                StageKind::Profile => (1.0, 0),
+                StageKind::Profile | StageKind::HerfMean => (1.0, 0),
                 _ => {
                     let c = p.stage_config(root, seed, stage)?;
                     (c.total_transitions() as f64, c.train.epochs)

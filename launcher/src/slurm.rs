@@ -115,7 +115,7 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
     let mut jobs = load_jobs(root);
     let known: Vec<u64> = jobs.values().copied().collect();
     let queue = queued(&known)?;
-    let stages: Vec<Stage> = p.stages().into_iter().filter(|s| only.is_empty() || only.contains(&s.name)).collect();
+    let stages: Vec<Stage> = p.stages().into_iter().filter(|s| s.selected_by(only)).collect();
     let (mut submitted, mut done, mut waiting) = (Vec::new(), 0, 0);
     // Jobs of this pipeline that are (or will be) running: what a later stage waits for.
     let mut pending: BTreeMap<String, u64> = BTreeMap::new();
@@ -142,7 +142,7 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
                 .map(u64::to_string)
                 .collect();
             let cpus = match stage.kind {
-                StageKind::Profile => 1,
+                StageKind::Profile | StageKind::HerfMean => 1,
                 _ => p.stage_config(root, seed, stage)?.train.threads + p.settings.actors as usize,
             };
             let mut args = job_args(&format!("clad-s{seed}-{}", stage.name), &dir.join("slurm-%j.log"), opts)?;

@@ -410,7 +410,7 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
 
         let (code, stderr) = stop_during_diayn("TERM", first);
         assert_eq!(code, Some(143), "{stderr}");
-        assert!(!stderr.contains("diayn: done, reused") && !stderr.contains("moved unfinished"), "{stderr}");
+        assert!(!stderr.contains("diayn: done, reused") && !stderr.contains(" aside to "), "{stderr}");
         assert!(stderr.contains(&format!("resuming {} at epoch {first} (", diayn.display())), "{stderr}");
         assert_eq!(integration_tests::json_file(&diayn.join("summary.json"))["status"], "interrupted");
         let epochs: Vec<u64> = std::fs::read_to_string(diayn.join("metrics.jsonl"))
@@ -433,5 +433,106 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
             assert_eq!(integration_tests::json_file(&diayn.join("summary.json"))["status"], "interrupted");
         }
     }
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// HERF with its tasks trained apart: a fine-tuning run per task from the skill HERF's scoring
+/// gives it, then their mean written as the HERF stage the report reads; switching between
+/// together and apart moves the other's results aside or refuses them, never mixes them.
+#[test]
+fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
+    let root = integration_tests::scratch_dir("pipeline-test-herf-apart");
+    let text = TINY_PIPELINE.replace("herf_agents = [\"distilled\", \"random\"]", "herf_agents = [\"retrain\"]");
+    let (apart, together) = (root.join("apart.toml"), root.join("together.toml"));
+    std::fs::write(&apart, text.replace("[pipeline]\n", "[pipeline]\nherf_training = \"apart\"\n")).unwrap();
+    std::fs::write(&together, &text).unwrap();
+    let dir = root.join("p");
+    let run_jobs = |config: &Path, jobs: &str| {
+        let out = launcher(&[
+            "pipeline",
+            config.to_str().unwrap(),
+            "--run-dir",
+            dir.to_str().unwrap(),
+            "--only",
+            "diayn,retrain,herf_retrain",
+            "--jobs",
+            jobs,
+        ]);
+        (out.status.code(), String::from_utf8(out.stderr).unwrap())
+    };
+    let run = |config: &Path| run_jobs(config, "1");
+    // Through the scheduler: the tasks two at a time, their mean a stage process of its own.
+    let (code, stderr) = run_jobs(&apart, "2");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains("[seed 5 herf_retrain/hop-60] run directory: "), "{stderr}");
+    assert!(stderr.contains("pipeline: seed 5 herf_retrain: the mean of its 25 tasks trained apart"), "{stderr}");
+    let herf = dir.join("seed5/herf_retrain");
+    let tasks: Vec<&str> = common::tasks::HERF_TASKS.iter().map(|t| t.name).collect();
+    let rows = |d: &Path| -> Vec<Value> {
+        let text = std::fs::read_to_string(d.join("metrics.jsonl")).unwrap();
+        text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    };
+    let mean_rows = rows(&herf);
+    let task_rows: Vec<Vec<Value>> = tasks.iter().map(|t| rows(&herf.join(t))).collect();
+    let validated: Vec<u64> =
+        task_rows[0].iter().filter(|r| r.get("eval/return").is_some()).map(|r| r["epoch"].as_u64().unwrap()).collect();
+    assert_eq!(validated, [2]);
+    assert_eq!(mean_rows.len(), 1);
+    let row = &mean_rows[0];
+    let at = |rows: &[Value], key: &str| rows.iter().find(|r| r["epoch"] == 2).unwrap()[key].clone();
+    let returns: Vec<f64> = task_rows.iter().map(|r| at(r, "eval/return").as_f64().unwrap()).collect();
+    assert_eq!(row["eval/return"].as_f64().unwrap(), returns.iter().sum::<f64>() / 25.0);
+    for (t, v) in tasks.iter().zip(&returns) {
+        assert_eq!(row[format!("eval/herf/{t}")].as_f64().unwrap(), *v, "{t}");
+    }
+    assert_eq!(row["env_steps"], 25 * 400);
+    let summary = integration_tests::json_file(&herf.join("summary.json"));
+    assert_eq!(
+        (summary["status"].as_str(), summary["transitions_inserted"].as_u64()),
+        (Some("finished"), Some(10_000))
+    );
+    // Each task trained alone on the skill its own scoring picked: no clones.
+    let scores = integration_tests::json_file(&herf.join("skill_scores.json"));
+    for (i, t) in tasks.iter().enumerate() {
+        let alone = integration_tests::json_file(&herf.join(t).join("skill_scores.json"));
+        assert_eq!((&scores["scores"][i], &scores["assignment"][i]), (&alone["scores"][0], &alone["assignment"][0]));
+        assert_eq!(scores["assignment"][i]["skill"], scores["assignment"][i]["source"], "{t}");
+        let config = std::fs::read_to_string(herf.join(t).join("config.toml")).unwrap();
+        assert!(config.contains("mode = \"finetune\"") && config.contains(&format!("task = \"{t}\"")), "{config}");
+    }
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("Q/V loaded with the policy, α = 1, each task trained apart"), "{report}");
+    assert!(report.contains("| 5 | herf_retrain | 2 | 10000 |") && !report.contains("herf_retrain/"), "{report}");
+
+    // Rerun: all reused. The mean made stale (a task run redone: its summary changed) is rewritten.
+    let (code, stderr) = run(&apart);
+    assert_eq!((code, stderr.matches("done, reused").count()), (Some(0), 2 + 26), "{stderr}");
+    let task_summary = herf.join("hop-60/summary.json");
+    let redone = std::fs::read_to_string(&task_summary).unwrap().replace("\"wall_s\": ", "\"wall_s\": 1");
+    std::fs::write(&task_summary, redone).unwrap();
+    let (code, stderr) = run(&apart);
+    assert_eq!((code, stderr.matches("done, reused").count()), (Some(0), 2 + 25), "{stderr}");
+    assert!(stderr.contains("herf_retrain: the mean of its 25 tasks"), "{stderr}");
+    assert_eq!(rows(&herf), mean_rows);
+
+    // Together on the same directory: the apart results are moved aside, HERF runs in one network;
+    // its scoring of every task is the apart runs' own, number for number.
+    let (code, stderr) = run(&together);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains(&format!("pipeline: moved {} aside to ", herf.display())), "{stderr}");
+    let joint = integration_tests::json_file(&herf.join("skill_scores.json"));
+    assert_eq!(joint["scores"], scores["scores"]);
+    let sources =
+        |s: &Value| -> Vec<Value> { s["assignment"].as_array().unwrap().iter().map(|a| a["source"].clone()).collect() };
+    assert_eq!(sources(&joint), sources(&scores));
+    // Apart again: the HERF run trained together is the user's data; refused in one line.
+    let (code, stderr) = run(&apart);
+    assert_eq!(code, Some(1), "{stderr}");
+    let want = format!(
+        "error: {}: holds HERF trained together (pipeline.herf_training = \"apart\" here); move it away or use another --run-dir",
+        herf.display()
+    );
+    assert_eq!(stderr.lines().last().unwrap(), want);
+    assert!(!herf.join("run+8").exists() && herf.join("config.toml").exists());
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -231,10 +231,12 @@ fn finetune_start(root: &Path, pipeline: &Pipeline, kind: StageKind) -> String {
     if config.finetune.critic_warmup_epochs > 0 {
         critics += &format!(", the policy held for {} epochs", config.finetune.critic_warmup_epochs);
     }
-    match config.sac.alpha {
-        common::config::Alpha::Fixed(a) => format!("{critics}, α = {a}"),
-        common::config::Alpha::Auto => format!("{critics}, α learned"),
-    }
+    let alpha = match config.sac.alpha {
+        common::config::Alpha::Fixed(a) => format!("α = {a}"),
+        common::config::Alpha::Auto => "α learned".to_string(),
+    };
+    let apart = kind == StageKind::Herf && pipeline.settings.herf_training == crate::pipeline::HerfTraining::Apart;
+    format!("{critics}, {alpha}{}", if apart { ", each task trained apart" } else { "" })
 }
 
 /// Which stages ran, for how long.
@@ -242,7 +244,8 @@ fn stage_table(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pi
     let mut out =
         String::from("## Stages\n\n| seed | stage | epochs | env steps | wall (min) |\n|---|---|---|---|---|\n");
     for (&seed, seed_runs) in seeds.iter().zip(runs) {
-        for stage in pipeline.stages().iter().filter(|s| s.kind.runs()) {
+        // HERF's tasks trained apart show as their mean (its stage).
+        for stage in pipeline.stages().iter().filter(|s| s.kind != StageKind::Profile && s.task.is_none()) {
             let Some(lastrow) = seed_runs.get(&stage.name).and_then(|rows| rows.last()) else { continue };
             let get = |k: &str| lastrow.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
             let _ = writeln!(

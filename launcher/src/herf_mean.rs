@@ -1,0 +1,122 @@
+//! Stage `herf_<agent>` when HERF's tasks are trained apart (`pipeline.herf_training = "apart"`):
+//! the finished task runs `herf_<agent>/<task>` written as one HERF run, so the report reads it
+//! as it reads HERF trained together — `metrics.jsonl` with, at every epoch all tasks validated,
+//! `eval/return` the mean over tasks and `eval/herf/<task>` each (env steps and seconds summed
+//! over the tasks), and `skill_scores.json` with each task's scores and skill. `summary.json`
+//! records which task runs it was made from, so a task run redone makes it stale.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use common::checkpoint::write_atomic;
+use common::metrics::{EVAL_RETURN, WALL_S, eval_herf};
+use learner::run::{CONFIG_FILE, METRICS_FILE, SUMMARY_FILE};
+use serde_json::{Map, Value, json};
+
+const SCORES_FILE: &str = "skill_scores.json";
+
+/// Refuses a directory that holds a HERF run trained together (its `config.toml`): the task
+/// runs go inside it and the mean would overwrite its metrics.
+pub fn check_not_together(dir: &Path) -> Result<()> {
+    if dir.join(CONFIG_FILE).exists() {
+        bail!(
+            "{}: holds HERF trained together (pipeline.herf_training = \"apart\" here); move it away or use another --run-dir",
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+/// What the mean is made of: each task's name and its run's summary (as written).
+fn sources(dir: &Path, tasks: &[String]) -> Result<Vec<(String, Value)>> {
+    tasks
+        .iter()
+        .map(|t| {
+            let path = dir.join(t).join(SUMMARY_FILE);
+            let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+            let summary = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+            Ok((t.clone(), summary))
+        })
+        .collect()
+}
+
+/// Whether `dir` holds the mean of exactly these finished task runs.
+pub fn done(dir: &Path, tasks: &[String]) -> bool {
+    let (Ok(text), Ok(now)) = (std::fs::read_to_string(dir.join(SUMMARY_FILE)), sources(dir, tasks)) else {
+        return false;
+    };
+    let Ok(summary) = serde_json::from_str::<Value>(&text) else { return false };
+    summary.get("tasks") == Some(&Value::Object(now.into_iter().collect()))
+}
+
+/// Writes the mean of the finished task runs `dir/<task>` into `dir`.
+pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
+    check_not_together(dir)?;
+    let sources = sources(dir, tasks)?;
+    let mut per_task: Vec<BTreeMap<u64, Map<String, Value>>> = Vec::new();
+    for t in tasks {
+        let rows = crate::report::read_metrics(&dir.join(t))?;
+        per_task.push(rows.into_iter().filter_map(|r| Some((r.get("epoch")?.as_u64()?, r))).collect());
+    }
+    let validated = |rows: &BTreeMap<u64, Map<String, Value>>, e: u64| rows.get(&e)?.get(EVAL_RETURN)?.as_f64();
+    let epochs: Vec<u64> =
+        per_task[0].keys().copied().filter(|&e| per_task.iter().all(|rows| validated(rows, e).is_some())).collect();
+    if epochs.is_empty() {
+        bail!("{}: its task runs share no validated epoch", dir.display());
+    }
+    let mut metrics = String::new();
+    let sum = |e: u64, key: &str| {
+        per_task.iter().map(|rows| rows[&e].get(key).and_then(Value::as_f64).unwrap_or(0.0)).sum::<f64>()
+    };
+    let mut last_mean = 0.0;
+    for &e in &epochs {
+        let mut row = Map::new();
+        row.insert("epoch".into(), json!(e));
+        row.insert("env_steps".into(), json!(sum(e, "env_steps") as u64));
+        row.insert(WALL_S.into(), json!(sum(e, WALL_S)));
+        let returns: Vec<f64> = per_task.iter().map(|rows| validated(rows, e).expect("filtered")).collect();
+        last_mean = returns.iter().sum::<f64>() / returns.len() as f64;
+        row.insert(EVAL_RETURN.into(), json!(last_mean));
+        for (t, v) in tasks.iter().zip(&returns) {
+            row.insert(eval_herf(t), json!(v));
+        }
+        metrics += &serde_json::to_string(&row)?;
+        metrics.push('\n');
+    }
+    write_atomic(&dir.join(METRICS_FILE), metrics.as_bytes())?;
+    if let Some(scores) = scores(dir, tasks)? {
+        write_atomic(&dir.join(SCORES_FILE), serde_json::to_string_pretty(&scores)?.as_bytes())?;
+    }
+    let transitions: u64 = sources.iter().filter_map(|(_, s)| s["transitions_inserted"].as_u64()).sum();
+    let summary = json!({
+        "status": "finished",
+        "transitions_inserted": transitions,
+        "final_eval_return": last_mean,
+        "tasks": sources.into_iter().collect::<Map<String, Value>>(),
+    });
+    write_atomic(&dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    Ok(())
+}
+
+/// Every task's scoring (one task each) as one HERF scoring: `scores[task][skill]` and the
+/// assignment, each task on the skill it trained; none for a random agent (nothing scored).
+fn scores(dir: &Path, tasks: &[String]) -> Result<Option<Value>> {
+    if tasks.iter().all(|t| !dir.join(t).join(SCORES_FILE).exists()) {
+        return Ok(None);
+    }
+    let (mut rows, mut assignment) = (Vec::new(), Vec::new());
+    for t in tasks {
+        let path = dir.join(t).join(SCORES_FILE);
+        let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let doc: Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+        match (doc["scores"].get(0), doc["assignment"].get(0)) {
+            (Some(s), Some(a)) => {
+                rows.push(s.clone());
+                assignment.push(a.clone());
+            }
+            _ => bail!("{}: no scores for its task", path.display()),
+        }
+    }
+    Ok(Some(json!({ "tasks": tasks, "scores": rows, "assignment": assignment })))
+}

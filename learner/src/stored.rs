@@ -108,8 +108,12 @@ pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator>
 /// The policy parameters of a learner checkpoint with skills (modes `distill`, `finetune`,
 /// `herf` start from one): same env and skill count, and the config's policy shape.
 pub fn load_policy(path: &Path, config: &Config) -> Result<Vec<f32>> {
-    let c = Checkpoint::read(path)?;
-    let h = header(&c, path)?;
+    policy_of(&Checkpoint::read(path)?, path, config)
+}
+
+/// `load_policy` of a checkpoint already read.
+fn policy_of(c: &Checkpoint, path: &Path, config: &Config) -> Result<Vec<f32>> {
+    let h = header(c, path)?;
     let name = path.display();
     same_env(&h.env, config, path, "policy")?;
     if h.config.num_skills() != config.num_skills() {
@@ -130,8 +134,12 @@ pub fn load_policy(path: &Path, config: &Config) -> Result<Vec<f32>> {
 /// The critics of a learner checkpoint (Q's; v1: V and its target; v2: the Q targets) into
 /// `nets`, for a fine-tuning run of `config`: same env, skills, widths, SAC form and Q count.
 pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<()> {
-    let c = Checkpoint::read(path)?;
-    let h = header(&c, path)?;
+    critics_of(&Checkpoint::read(path)?, path, config, nets)
+}
+
+/// `load_critics` of a checkpoint already read.
+fn critics_of(c: &Checkpoint, path: &Path, config: &Config, nets: &mut SacNets) -> Result<()> {
+    let h = header(c, path)?;
     let name = path.display();
     same_env(&h.env, config, path, "critics")?;
     let (have, want) = (&h.config.sac, &config.sac);
@@ -170,8 +178,9 @@ pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<
 /// The policy (shaped as `config` says) and the critics (shaped as the checkpoint's own run) of a
 /// learner checkpoint: an agent to roll out deterministically.
 pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
-    let policy_params = load_policy(path, config)?;
-    let h = read_header(path)?;
+    let c = Checkpoint::read(path)?;
+    let policy_params = policy_of(&c, path, config)?;
+    let h = header(&c, path)?;
     let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
     let own =
         SacConfig { hidden: config.sac.hidden.clone(), components: config.sac.components, ..h.config.sac.clone() };
@@ -179,6 +188,6 @@ pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
     nets.policy_params = policy_params;
     let mut own_config = config.clone();
     own_config.sac = own;
-    load_critics(path, &own_config, &mut nets)?;
+    critics_of(&c, path, &own_config, &mut nets)?;
     Ok(nets)
 }

@@ -73,5 +73,38 @@ fn a_pipeline_on_slurm_matches_a_local_run() {
     }
     let csv = |d: &Path| std::fs::read_to_string(d.join("seed5/profile/profile.csv")).unwrap();
     assert_eq!(csv(&cluster), csv(&local));
+
+    // HERF's tasks trained apart: a job per task, their mean a job that waits for all 25.
+    let apart = root.join("apart.toml");
+    let text = TINY_PIPELINE.replace("herf_agents = [\"distilled\", \"random\"]", "herf_agents = [\"random\"]");
+    std::fs::write(&apart, text.replace("[pipeline]\n", "[pipeline]\nherf_training = \"apart\"\n")).unwrap();
+    let (cluster, local) = (root.join("apart-cluster"), root.join("apart-local"));
+    let args = |dir: &Path, extra: &[&str]| {
+        let mut a =
+            vec!["pipeline".to_string(), apart.display().to_string(), "--run-dir".into(), dir.display().to_string()];
+        a.extend(["--only".to_string(), "herf_random".into()]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let stderr = run(args(&cluster, &["--executor", "slurm"]));
+    assert!(stderr.contains("pipeline: submitted 26 job(s): seed5/herf_random/run+8 ("), "{stderr}");
+    let start = Instant::now();
+    loop {
+        let rows: Vec<String> =
+            status(&apart, &cluster).into_iter().filter(|r| r.starts_with("seed5/herf_random")).collect();
+        assert_eq!(rows.len(), 26, "{rows:?}");
+        if rows.iter().all(|r| r.contains(": done [job ")) && cluster.join("report.md").exists() {
+            break;
+        }
+        let failed: Vec<&String> = rows.iter().filter(|r| r.contains("failed") || r.contains("ended")).collect();
+        assert!(failed.is_empty(), "{failed:?}");
+        assert!(start.elapsed() < Duration::from_secs(600), "not done in 10 min: {rows:?}");
+        std::thread::sleep(Duration::from_secs(2));
+    }
+    run(args(&local, &["--jobs", "1"]));
+    for stage in ["herf_random", "herf_random/run+8", "herf_random/hop-60"] {
+        let (a, b) = (cluster.join("seed5").join(stage), local.join("seed5").join(stage));
+        assert_eq!(integration_tests::metrics_without_time(&a), integration_tests::metrics_without_time(&b), "{stage}");
+    }
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -22,8 +22,10 @@ use crate::sac::{Sac, SacNets};
 use super::Objective;
 
 pub struct FineTune {
-    /// Mode `herf`: the assignment's tasks, validated each on its own skill.
-    herf_tasks: Option<Vec<String>>,
+    /// The tasks validated: mode `finetune` the config's task; mode `herf` the assignment's,
+    /// each on its own skill.
+    tasks: Vec<Task>,
+    herf: bool,
     /// `finetune.critic_warmup_epochs`: the policy is held until this many epochs are done.
     critic_warmup_epochs: usize,
     epochs_done: usize,
@@ -44,9 +46,13 @@ impl FineTune {
             bail!("mode {}: finetune.assignment is empty (the launcher fills it in)", config.mode.name());
         }
         clone_skills(nets, &config.finetune.assignment);
-        let herf_tasks =
-            (config.mode == Mode::Herf).then(|| config.finetune.assignment.iter().map(|a| a.task.clone()).collect());
-        Ok(FineTune { herf_tasks, critic_warmup_epochs: config.finetune.critic_warmup_epochs, epochs_done: 0 })
+        let herf = config.mode == Mode::Herf;
+        let names: Vec<&str> = match herf {
+            true => config.finetune.assignment.iter().map(|a| a.task.as_str()).collect(),
+            false => vec![config.task.as_str()],
+        };
+        let tasks = names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?;
+        Ok(FineTune { tasks, herf, critic_warmup_epochs: config.finetune.critic_warmup_epochs, epochs_done: 0 })
     }
 }
 
@@ -70,24 +76,23 @@ impl Objective for FineTune {
         Ok(())
     }
 
-    fn validation_tasks(&self, config: &Config) -> Result<Vec<Task>> {
-        match &self.herf_tasks {
-            Some(names) => Ok(names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?),
-            None => Ok(vec![Task::from_name(&config.task, config.env.kind)?]),
-        }
+    fn validation_tasks(&self, _: &Config) -> Result<Vec<Task>> {
+        Ok(self.tasks.clone())
     }
 
     /// HERF: task k's return on skill k (the k-th validated skill).
     fn headline(&self, r: &EvalResult) -> Vec<f64> {
-        match &self.herf_tasks {
-            Some(names) => (0..names.len()).map(|k| r.task_return[k][k]).collect(),
-            None => r.task_return[0].clone(),
+        match self.herf {
+            true => (0..self.tasks.len()).map(|k| r.task_return[k][k]).collect(),
+            false => r.task_return[0].clone(),
         }
     }
 
     fn validation_metrics(&self, r: &EvalResult, m: &mut Map<String, Value>) {
-        for (task, v) in self.herf_tasks.iter().flatten().zip(self.headline(r)) {
-            m.insert(common::metrics::eval_herf(task), json!(v));
+        if self.herf {
+            for (task, v) in self.tasks.iter().zip(self.headline(r)) {
+                m.insert(common::metrics::eval_herf(task.name()), json!(v));
+            }
         }
     }
 }

@@ -413,7 +413,11 @@ impl Pipeline {
     pub fn prepare(&self, root: &Path, only: &[String]) -> Result<()> {
         let stages = self.stages();
         if let Some(name) = only.iter().find(|n| !stages.iter().any(|s| &s.name == *n)) {
-            let names: Vec<&str> = stages.iter().map(|s| s.name.as_str()).collect();
+            // HERF's tasks trained apart are named once, not 25 times per agent.
+            let mut names: Vec<&str> = stages.iter().filter(|s| s.task.is_none()).map(|s| s.name.as_str()).collect();
+            if stages.iter().any(|s| s.task.is_some()) {
+                names.push("herf_<agent>/<task> for each HERF task");
+            }
             bail!("--only {name}: no such stage; stages are {}", names.join(", "));
         }
         std::fs::create_dir_all(root).with_context(|| format!("{}: cannot create", root.display()))?;

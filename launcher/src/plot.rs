@@ -28,10 +28,11 @@ fn load(dir: &Path) -> Result<Run> {
     let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
     let rows = parse_metrics(&text, &path)?;
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap_or_default();
-    let seed = config.lines().find_map(|l| l.strip_prefix("seed = ")).unwrap_or("?").to_string();
+    // A directory without a config (the mean of HERF's tasks trained apart) has no seed to show.
+    let seed = config.lines().find_map(|l| l.strip_prefix("seed = ")).map(|s| format!("seed {s}, "));
     let wall = rows.last().and_then(|r| r.get(common::metrics::WALL_S)).and_then(Value::as_f64).unwrap_or(f64::NAN);
     let name = dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
-    Ok(Run { label: format!("{name} (seed {seed}, {:.0} min)", wall / 60.0), rows })
+    Ok(Run { label: format!("{name} ({}{:.0} min)", seed.unwrap_or_default(), wall / 60.0), rows })
 }
 
 pub fn plot(dirs: &[PathBuf], metrics: &[String], out: &Path, title: &str) -> Result<()> {

@@ -534,5 +534,13 @@ fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
     );
     assert_eq!(stderr.lines().last().unwrap(), want);
     assert!(!herf.join("run+8").exists() && herf.join("config.toml").exists());
+    // A stage that does not exist: the tasks are named once, not 25 times.
+    let out = launcher(&["pipeline", apart.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--only", "herf_x"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8(out.stderr).unwrap().trim_end(),
+        "error: --only herf_x: no such stage; stages are diayn, distill, profile, retrain, curriculum, distilled, \
+         finetune_retrain, finetune_curriculum, herf_retrain, herf_<agent>/<task> for each HERF task"
+    );
     std::fs::remove_dir_all(&root).unwrap();
 }

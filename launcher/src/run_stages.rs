@@ -133,8 +133,9 @@ fn finished(dir: &Path, config: &Config) -> Result<bool> {
     Ok(true)
 }
 
-/// Renames a stage directory without a finished run of its config to `<name>.incomplete-<unix time>`; one that holds
-/// nothing but Slurm job logs (written before the job's stage starts) stays.
+/// Renames a stage directory without a finished run of its config to
+/// `<name>.incomplete-<unix time>`; one that holds nothing but Slurm job logs (written before the
+/// job's stage starts) stays.
 fn move_aside(dir: &Path) -> Result<()> {
     let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
     let slurm_log = |n: &str| n.starts_with("slurm-") && n.ends_with(".log");

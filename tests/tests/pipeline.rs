@@ -47,6 +47,13 @@ fn pipeline_jobs(config: &Path, dir: &Path, jobs: &str) -> (bool, String) {
     (out.status.success(), String::from_utf8(out.stderr).unwrap())
 }
 
+/// `launcher pipeline CONFIG --run-dir DIR --only ONLY --jobs JOBS`: (exit code, stderr).
+fn pipeline_only(config: &Path, dir: &Path, only: &str, jobs: &str) -> (Option<i32>, String) {
+    let (config, dir) = (config.to_str().unwrap(), dir.to_str().unwrap());
+    let out = launcher(&["pipeline", config, "--run-dir", dir, "--only", only, "--jobs", jobs]);
+    (out.status.code(), String::from_utf8(out.stderr).unwrap())
+}
+
 /// Two stages at once give each stage the results it has one at a time; a stage that fails
 /// stops only the stages that need it, and the exit code and last line say so.
 #[test]
@@ -353,18 +360,9 @@ fn bad_pipeline_configs_fail_with_one_line() {
         ("curriculum", format!("error: seed 5 stage curriculum: needs stage diayn finished in {}", dir.join("seed5/diayn").display())),
         ("curricula", "error: --only curricula: no such stage; stages are diayn, distill, profile, retrain, curriculum, distilled, finetune_retrain, finetune_curriculum, herf_distilled, herf_random".into()),
     ] {
-        let out = launcher(&[
-            "pipeline",
-            config.to_str().unwrap(),
-            "--run-dir",
-            dir.to_str().unwrap(),
-            "--only",
-            only,
-            "--jobs",
-            "1",
-        ]);
-        assert_eq!(out.status.code(), Some(1));
-        assert_eq!(String::from_utf8(out.stderr).unwrap().trim_end(), want);
+        let (code, stderr) = pipeline_only(&config, &dir, only, "1");
+        assert_eq!(code, Some(1));
+        assert_eq!(stderr.trim_end(), want);
     }
     std::fs::remove_dir_all(&root).unwrap();
 }
@@ -447,19 +445,7 @@ fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
     std::fs::write(&apart, text.replace("[pipeline]\n", "[pipeline]\nherf_training = \"apart\"\n")).unwrap();
     std::fs::write(&together, &text).unwrap();
     let dir = root.join("p");
-    let run_jobs = |config: &Path, jobs: &str| {
-        let out = launcher(&[
-            "pipeline",
-            config.to_str().unwrap(),
-            "--run-dir",
-            dir.to_str().unwrap(),
-            "--only",
-            "diayn,retrain,herf_retrain",
-            "--jobs",
-            jobs,
-        ]);
-        (out.status.code(), String::from_utf8(out.stderr).unwrap())
-    };
+    let run_jobs = |config: &Path, jobs: &str| pipeline_only(config, &dir, "diayn,retrain,herf_retrain", jobs);
     let run = |config: &Path| run_jobs(config, "1");
     // Through the scheduler: the tasks two at a time, their mean a stage process of its own.
     let (code, stderr) = run_jobs(&apart, "2");
@@ -535,10 +521,10 @@ fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
     assert_eq!(stderr.lines().last().unwrap(), want);
     assert!(!herf.join("run+8").exists() && herf.join("config.toml").exists());
     // A stage that does not exist: the tasks are named once, not 25 times.
-    let out = launcher(&["pipeline", apart.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--only", "herf_x"]);
-    assert_eq!(out.status.code(), Some(1));
+    let (code, stderr) = pipeline_only(&apart, &dir, "herf_x", "1");
+    assert_eq!(code, Some(1));
     assert_eq!(
-        String::from_utf8(out.stderr).unwrap().trim_end(),
+        stderr.trim_end(),
         "error: --only herf_x: no such stage; stages are diayn, distill, profile, retrain, curriculum, distilled, \
          finetune_retrain, finetune_curriculum, herf_retrain, herf_<agent>/<task> for each HERF task"
     );

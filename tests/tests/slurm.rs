@@ -24,6 +24,23 @@ fn status(config: &Path, dir: &Path) -> Vec<String> {
     String::from_utf8_lossy(&out.stdout).lines().map(str::to_string).collect()
 }
 
+/// Waits until the `count` stages whose `--status` rows start with `prefix` are done and the report
+/// job has written the report; fails on a failed stage or after 10 min.
+fn wait_until_done(config: &Path, dir: &Path, prefix: &str, count: usize) {
+    let start = Instant::now();
+    loop {
+        let rows: Vec<String> = status(config, dir).into_iter().filter(|r| r.starts_with(prefix)).collect();
+        assert_eq!(rows.len(), count, "{rows:?}");
+        if rows.iter().all(|r| r.contains(": done [job ")) && dir.join("report.md").exists() {
+            return;
+        }
+        let failed: Vec<&String> = rows.iter().filter(|r| r.contains("failed") || r.contains("ended")).collect();
+        assert!(failed.is_empty(), "{failed:?}");
+        assert!(start.elapsed() < Duration::from_secs(600), "not done in 10 min: {rows:?}");
+        std::thread::sleep(Duration::from_secs(2));
+    }
+}
+
 #[test]
 fn a_pipeline_on_slurm_matches_a_local_run() {
     slurm_local("start");
@@ -31,7 +48,7 @@ fn a_pipeline_on_slurm_matches_a_local_run() {
     let config = root.join("tiny.toml");
     std::fs::write(&config, TINY_PIPELINE).unwrap();
     let (cluster, local) = (root.join("cluster"), root.join("local"));
-    let args = |dir: &Path, extra: &[&str]| {
+    let args = |config: &Path, dir: &Path, extra: &[&str]| {
         let mut a =
             vec!["pipeline".to_string(), config.display().to_string(), "--run-dir".into(), dir.display().to_string()];
         a.extend(extra.iter().map(|s| s.to_string()));
@@ -44,29 +61,18 @@ fn a_pipeline_on_slurm_matches_a_local_run() {
         assert!(out.status.success(), "{stderr}");
         stderr
     };
-    let stderr = run(args(&cluster, &["--executor", "slurm"]));
+    let stderr = run(args(&config, &cluster, &["--executor", "slurm"]));
     assert!(stderr.contains("pipeline: submitted 10 job(s): seed5/diayn ("), "{stderr}");
-    let start = Instant::now();
-    loop {
-        let rows = status(&config, &cluster);
-        assert_eq!(rows.len(), 10, "{rows:?}");
-        if rows.iter().all(|r| r.contains(": done [job ")) && cluster.join("report.md").exists() {
-            break;
-        }
-        let failed: Vec<&String> = rows.iter().filter(|r| r.contains("failed") || r.contains("ended")).collect();
-        assert!(failed.is_empty(), "{failed:?}");
-        assert!(start.elapsed() < Duration::from_secs(600), "not done in 10 min: {rows:?}");
-        std::thread::sleep(Duration::from_secs(2));
-    }
+    wait_until_done(&config, &cluster, "seed5/", 10);
     // Every stage's log is in its directory; nothing is left to submit.
     assert!(std::fs::read_dir(cluster.join("seed5/diayn")).unwrap().any(|e| {
         let n = e.unwrap().file_name().to_string_lossy().into_owned();
         n.starts_with("slurm-") && n.ends_with(".log")
     }));
-    let stderr = run(args(&cluster, &["--executor", "slurm"]));
+    let stderr = run(args(&config, &cluster, &["--executor", "slurm"]));
     assert!(stderr.contains("pipeline: submitted 0 job(s); 10 stage(s) already done, 0 still queued"), "{stderr}");
 
-    run(args(&local, &["--jobs", "1"]));
+    run(args(&config, &local, &["--jobs", "1"]));
     for stage in ["diayn", "distill", "retrain", "curriculum", "distilled", "finetune_retrain", "herf_random"] {
         let (a, b) = (cluster.join("seed5").join(stage), local.join("seed5").join(stage));
         assert_eq!(integration_tests::metrics_without_time(&a), integration_tests::metrics_without_time(&b), "{stage}");
@@ -79,29 +85,10 @@ fn a_pipeline_on_slurm_matches_a_local_run() {
     let text = TINY_PIPELINE.replace("herf_agents = [\"distilled\", \"random\"]", "herf_agents = [\"random\"]");
     std::fs::write(&apart, text.replace("[pipeline]\n", "[pipeline]\nherf_training = \"apart\"\n")).unwrap();
     let (cluster, local) = (root.join("apart-cluster"), root.join("apart-local"));
-    let args = |dir: &Path, extra: &[&str]| {
-        let mut a =
-            vec!["pipeline".to_string(), apart.display().to_string(), "--run-dir".into(), dir.display().to_string()];
-        a.extend(["--only".to_string(), "herf_random".into()]);
-        a.extend(extra.iter().map(|s| s.to_string()));
-        a
-    };
-    let stderr = run(args(&cluster, &["--executor", "slurm"]));
+    let stderr = run(args(&apart, &cluster, &["--executor", "slurm", "--only", "herf_random"]));
     assert!(stderr.contains("pipeline: submitted 26 job(s): seed5/herf_random/run+8 ("), "{stderr}");
-    let start = Instant::now();
-    loop {
-        let rows: Vec<String> =
-            status(&apart, &cluster).into_iter().filter(|r| r.starts_with("seed5/herf_random")).collect();
-        assert_eq!(rows.len(), 26, "{rows:?}");
-        if rows.iter().all(|r| r.contains(": done [job ")) && cluster.join("report.md").exists() {
-            break;
-        }
-        let failed: Vec<&String> = rows.iter().filter(|r| r.contains("failed") || r.contains("ended")).collect();
-        assert!(failed.is_empty(), "{failed:?}");
-        assert!(start.elapsed() < Duration::from_secs(600), "not done in 10 min: {rows:?}");
-        std::thread::sleep(Duration::from_secs(2));
-    }
-    run(args(&local, &["--jobs", "1"]));
+    wait_until_done(&apart, &cluster, "seed5/herf_random", 26);
+    run(args(&apart, &local, &["--jobs", "1", "--only", "herf_random"]));
     for stage in ["herf_random", "herf_random/run+8", "herf_random/hop-60"] {
         let (a, b) = (cluster.join("seed5").join(stage), local.join("seed5").join(stage));
         assert_eq!(integration_tests::metrics_without_time(&a), integration_tests::metrics_without_time(&b), "{stage}");

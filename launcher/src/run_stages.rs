@@ -38,11 +38,11 @@ pub fn run(p: &Pipeline, root: &Path, only: &[String], jobs: usize) -> Result<()
 /// for the same config, resumed if it holds an unfinished run of it, else run.
 pub fn run_stage(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Result<()> {
     let dir = seed_dir(root, seed).join(&stage.name);
+    let stages = p.stages();
     for need in &stage.needs {
-        let needed = seed_dir(root, seed).join(need);
-        let need_stage = p.stages().into_iter().find(|s| &s.name == need).expect("needs name stages");
-        let c = p.stage_config(root, seed, &need_stage)?;
-        if learner::run::ended(&needed, Some(c.total_transitions())) != Some(learner::run::Status::Finished) {
+        let need_stage = stages.iter().find(|s| &s.name == need).expect("needs name stages");
+        if !p.stage_done(root, seed, need_stage)? {
+            let needed = seed_dir(root, seed).join(need);
             bail!("seed {seed} stage {}: needs stage {need} finished in {}", stage.name, needed.display());
         }
     }

@@ -99,13 +99,14 @@ pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
     Ok(())
 }
 
-/// Every task's scoring (one task each) as one HERF scoring: `scores[task][skill]` and the
-/// assignment, each task on the skill it trained; none for a random agent (nothing scored).
+/// Every task's scoring (one task each) as one HERF scoring: `scores[task][skill]`, the
+/// assignment, each task on the skill it trained, and each task's fresh validation before
+/// training; none for a random agent (nothing scored).
 fn scores(dir: &Path, tasks: &[String]) -> Result<Option<Value>> {
     if tasks.iter().all(|t| !dir.join(t).join(SCORES_FILE).exists()) {
         return Ok(None);
     }
-    let (mut rows, mut assignment) = (Vec::new(), Vec::new());
+    let (mut rows, mut assignment, mut fresh) = (Vec::new(), Vec::new(), Vec::new());
     for t in tasks {
         let path = dir.join(t).join(SCORES_FILE);
         let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
@@ -114,9 +115,10 @@ fn scores(dir: &Path, tasks: &[String]) -> Result<Option<Value>> {
             (Some(s), Some(a)) => {
                 rows.push(s.clone());
                 assignment.push(a.clone());
+                fresh.push(doc["fresh"].get(0).cloned().unwrap_or(Value::Null));
             }
             _ => bail!("{}: no scores for its task", path.display()),
         }
     }
-    Ok(Some(json!({ "tasks": tasks, "scores": rows, "assignment": assignment })))
+    Ok(Some(json!({ "tasks": tasks, "scores": rows, "assignment": assignment, "fresh": fresh })))
 }

@@ -284,7 +284,7 @@ impl EpochStats {
 /// Deterministic validation of the current policy, with the mode's scores as `eval/*` fields;
 /// `eval/return` is the headline: the pseudo-reward on the discriminator that shapes the reward
 /// (diayn, retrain, curriculum; distill: the teacher's), else the task return.
-fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, Value>> {
+pub(crate) fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, Value>> {
     let config = &learner.config;
     let objective = &learner.objective;
     let tasks = objective.validation_tasks(config)?;

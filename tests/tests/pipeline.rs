@@ -482,6 +482,10 @@ fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
     for (i, t) in tasks.iter().enumerate() {
         let alone = integration_tests::json_file(&herf.join(t).join("skill_scores.json"));
         assert_eq!((&scores["scores"][i], &scores["assignment"][i]), (&alone["scores"][0], &alone["assignment"][0]));
+        assert!(
+            alone["fresh"][0].is_f64() && scores["fresh"][i] == alone["fresh"][0],
+            "{t}: validated before training"
+        );
         assert_eq!(scores["assignment"][i]["skill"], scores["assignment"][i]["source"], "{t}");
         let config = std::fs::read_to_string(herf.join(t).join("config.toml")).unwrap();
         assert!(config.contains("mode = \"finetune\"") && config.contains(&format!("task = \"{t}\"")), "{config}");
@@ -489,6 +493,16 @@ fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(report.contains("Q/V loaded with the policy, α = 1, each task trained apart"), "{report}");
     assert!(report.contains("| 5 | herf_retrain | 2 | 10000 |") && !report.contains("herf_retrain/"), "{report}");
+    let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
+    let selection = mean(
+        (0..25)
+            .map(|i| {
+                scores["scores"][i][scores["assignment"][i]["source"].as_u64().unwrap() as usize].as_f64().unwrap()
+            })
+            .collect(),
+    );
+    let fresh = mean((0..25).map(|i| scores["fresh"][i].as_f64().unwrap()).collect());
+    assert!(report.contains(&format!("| 5 | retrain | {selection:.1} | {fresh:.1} | ")), "{report}");
 
     // Rerun: all reused. The mean made stale (a task run redone: its summary changed) is rewritten.
     let (code, stderr) = run(&apart);

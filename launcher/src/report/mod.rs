@@ -78,6 +78,8 @@ pub struct Finetuned {
 pub struct Benchmarked {
     pub agent: String,
     pub selection: Option<f64>,
+    /// The selected skills on fresh validation episodes, before any update.
+    pub fresh: Option<f64>,
     pub lowest_first_20: Option<f64>,
     pub last: Option<f64>,
     pub classes: BTreeMap<String, f64>,
@@ -85,7 +87,7 @@ pub struct Benchmarked {
 
 /// The mean over tasks of each task's selected skill's return, from `DIR/skill_scores.json`.
 pub fn selection_mean(dir: &Path) -> Option<f64> {
-    let doc: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("skill_scores.json")).ok()?).ok()?;
+    let doc = skill_scores(dir)?;
     let (scores, assignment) = (doc.get("scores")?.as_array()?, doc.get("assignment")?.as_array()?);
     let picked: Vec<f64> = scores
         .iter()
@@ -93,6 +95,18 @@ pub fn selection_mean(dir: &Path) -> Option<f64> {
         .map(|(row, a)| row.get(a.get("source")?.as_u64()? as usize)?.as_f64())
         .collect::<Option<_>>()?;
     mean(picked.into_iter().map(Some))
+}
+
+/// The mean over tasks of the selected skills validated again before training (`fresh` in
+/// `DIR/skill_scores.json`; none in files written before it, or if a task lacks it).
+pub fn fresh_mean(dir: &Path) -> Option<f64> {
+    let fresh: Vec<f64> =
+        skill_scores(dir)?.get("fresh")?.as_array()?.iter().map(Value::as_f64).collect::<Option<_>>()?;
+    mean(fresh.into_iter().map(Some))
+}
+
+fn skill_scores(dir: &Path) -> Option<Value> {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("skill_scores.json")).ok()?).ok()
 }
 
 /// The thesis's % increase, 100·(to − from)/|from|; "n/m" (not meaningful) when |from| is below
@@ -174,6 +188,7 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
                 Some(Benchmarked {
                     agent: a.clone(),
                     selection: selection_mean(&seed_dir.join(&stage)),
+                    fresh: fresh_mean(&seed_dir.join(&stage)),
                     lowest_first_20: early.reduce(f64::min),
                     last: row.get(common::metrics::EVAL_RETURN).and_then(Value::as_f64),
                     classes: herf_classes(row),
@@ -275,6 +290,10 @@ mod tests {
         std::fs::write(dir.join("skill_scores.json"), doc).unwrap();
         // Task b trains a clone of skill 1 in slot 0: its selection value is skill 1's 0.5.
         assert_eq!(selection_mean(&dir), Some((5.0 + 0.5) / 2.0));
+        assert_eq!(fresh_mean(&dir), None, "written before the fresh validation existed");
+        let with_fresh = doc.replace(r#""tasks""#, r#""fresh": [3.0, -1.0], "tasks""#);
+        std::fs::write(dir.join("skill_scores.json"), with_fresh).unwrap();
+        assert_eq!((selection_mean(&dir), fresh_mean(&dir)), (Some((5.0 + 0.5) / 2.0), Some(1.0)));
         std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(selection_mean(&dir), None);
     }

@@ -106,10 +106,14 @@ pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[Str
     }
     if seeds.iter().any(|s| !s.herf.is_empty()) {
         let _ = writeln!(out, "## HERF: mean return over the 25 tasks ({})\n", starts[1]);
-        out.push_str("| seed | agent | at selection | lowest in epochs 1-20 | final |\n|---|---|---|---|---|\n");
+        out.push_str(
+            "At selection: each task's best skill's score, a maximum over skills (high where returns are noisy); \
+             before training: those skills validated again on fresh episodes, before any update.\n\n",
+        );
+        out.push_str("| seed | agent | at selection | before training | lowest in epochs 1-20 | final |\n|---|---|---|---|---|---|\n");
         for s in seeds {
             for h in &s.herf {
-                let cells = [h.selection, h.lowest_first_20, h.last].map(cell);
+                let cells = [h.selection, h.fresh, h.lowest_first_20, h.last].map(cell);
                 let _ = writeln!(out, "| {} | {} | {} |", s.seed, h.agent, cells.join(" | "));
             }
         }
@@ -164,6 +168,7 @@ mod tests {
                 herf: vec![Benchmarked {
                     agent: "diayn".into(),
                     selection: Some(40.0),
+                    fresh: Some(31.0),
                     lowest_first_20: Some(20.5),
                     last: Some(7.3),
                     classes: BTreeMap::from([("hop".into(), 7.3)]),
@@ -193,7 +198,7 @@ mod tests {
         assert!(t.contains("## Fine-tuning on the task (best skill; fresh Q/V, α = 1)\n"), "{t}");
         assert!(t.contains("| 0 | retrain | -3.0 | -10.0 | 150.0 | 120.0 |\n"), "{t}");
         assert!(t.contains("## HERF: mean return over the 25 tasks (Q/V loaded with the policy, α learned)\n"), "{t}");
-        assert!(t.contains("| 0 | diayn | 40.0 | 20.5 | 7.3 |\n"), "{t}");
+        assert!(t.contains("| 0 | diayn | 40.0 | 31.0 | 20.5 | 7.3 |\n"), "{t}");
         assert!(t.contains("| seed | agent | hop |\n|---|---|---|\n| 0 | diayn | 7.3 |\n"), "{t}");
     }
 }

@@ -159,7 +159,8 @@ pub fn clone_skills(nets: &mut SacNets, assignment: &[SkillAssignment]) {
 
 /// A fine-tuning config with its assignment filled in: every skill of `finetune.policy` scored
 /// on the mode's tasks (`finetune.paths_per_skill` deterministic episodes each). The scores go to
-/// `DIR/skill_scores.json` when `dir` is given. A config with an assignment is returned as is;
+/// `DIR/skill_scores.json` when `dir` is given, with `fresh`: each task's selected skill
+/// validated again before any update. A config with an assignment is returned as is;
 /// without `finetune.policy` (a random initialisation) task k gets skill k.
 pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
     if !config.mode.fine_tunes() || !config.finetune.assignment.is_empty() {
@@ -191,15 +192,58 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
     let mut resolved = config.clone();
     resolved.finetune.assignment = assign(&names, &r.task_return, config.num_skills())?;
     if let Some(dir) = dir {
-        let doc = json!({ "tasks": names, "scores": r.task_return, "assignment": resolved.finetune.assignment });
+        let sources: Vec<u32> = resolved.finetune.assignment.iter().map(|a| a.source).collect();
+        let spec = EvalSpec { skills: &sources, episodes: config.train.eval_episodes, ..spec };
+        let fresh =
+            evaluate(config, &agent.policy, &agent.policy_params, &spec, common::seeds::validation(config.seed, 0))?;
+        let doc = json!({
+            "tasks": names,
+            "scores": r.task_return,
+            "assignment": resolved.finetune.assignment,
+            "fresh": fresh_returns(&fresh.task_return),
+        });
         write_atomic(&dir.join("skill_scores.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     }
     Ok(resolved)
 }
 
+/// Each task's return on its own selected skill, from an evaluation of the selected skills
+/// (`[task][k]`, task k's skill k-th): the reference before any update. The scores a skill is
+/// selected by are a maximum over skills of few episodes, so they read high where returns are
+/// noisy; these are fresh episodes (validation's count and seed, epoch 0) of the same skills.
+fn fresh_returns(task_return: &[Vec<f64>]) -> Vec<f64> {
+    task_return.iter().enumerate().map(|(k, row)| row[k]).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `fresh` in skill_scores.json is what validating the HERF network (loaded, skills cloned)
+    /// would give before its first update, number for number.
+    #[test]
+    fn fresh_returns_are_the_herf_networks_validation_before_any_update() {
+        let diayn = "mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n[sac]\nhidden = [8]\n[diayn]\nnum_skills = 26\n\
+                     disc_hidden = [5]\n[train]\neval_max_steps = 30\neval_episodes = 2\n";
+        let dir = std::env::temp_dir().join(format!("finetune-fresh-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let agent = crate::agent::Learner::new(&Config::parse(diayn, "t", &[]).unwrap()).unwrap();
+        crate::checkpoint::save(&agent, &dir.join("a.ckpt")).unwrap();
+        let herf = diayn.replace("mode = \"diayn\"", "mode = \"herf\"")
+            + &format!("[finetune]\npolicy = {:?}\n", dir.join("a.ckpt").to_str().unwrap());
+        let resolved = resolve(&Config::parse(&herf, "t", &[]).unwrap(), Some(&dir)).unwrap();
+        assert!(resolved.finetune.assignment.iter().any(|a| a.skill != a.source), "some skills are cloned");
+
+        let doc: Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("skill_scores.json")).unwrap()).unwrap();
+        let learner = crate::agent::Learner::new(&resolved).unwrap();
+        let skills = common::plan::Plan::new(&resolved).unwrap().skills;
+        let m = crate::run::validate(&learner, &skills, common::seeds::validation(resolved.seed, 0)).unwrap();
+        let validated: Vec<Value> =
+            common::tasks::HERF_TASKS.iter().map(|t| m[&common::metrics::eval_herf(t.name)].clone()).collect();
+        assert_eq!(doc["fresh"].as_array().unwrap(), &validated);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     fn names(n: usize) -> Vec<String> {
         (0..n).map(|i| format!("t{i}")).collect()

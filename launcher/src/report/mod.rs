@@ -59,12 +59,14 @@ pub struct SeedResults {
     pub herf: Vec<Benchmarked>,
 }
 
-/// One fine-tuning stage: its skill's return when it was selected (`skill_scores.json`; none for
-/// a random initialisation) and its validations.
+/// One fine-tuning stage: its skill's return when it was selected and before training
+/// (`skill_scores.json`; none for a random initialisation) and its validations.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Finetuned {
     pub agent: String,
     pub selection: Option<f64>,
+    /// The selected skill on fresh validation episodes, before any update.
+    pub fresh: Option<f64>,
     pub first: Option<f64>,
     /// The best validation after the first.
     pub best_later: Option<f64>,
@@ -109,8 +111,7 @@ fn skill_scores(dir: &Path) -> Option<Value> {
     serde_json::from_str(&std::fs::read_to_string(dir.join("skill_scores.json")).ok()?).ok()
 }
 
-/// The thesis's % increase, 100·(to − from)/|from|; "n/m" (not meaningful) when |from| is below
-/// 1 % of the largest possible return, where any difference becomes thousands of percent.
+/// HERF class means of a run's last validation.
 pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
     let mut sums: BTreeMap<String, (f64, usize)> = BTreeMap::new();
     for (key, v) in row {
@@ -123,9 +124,6 @@ pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
     sums.into_iter().map(|(k, (s, n))| (k, s / n as f64)).collect()
 }
 
-/// The report's tables (markdown) from the seeds' final numbers; `max_return` is the largest
-/// possible validation return on a discriminator (episode length × ln(number of skills)).
-/// `starts` says how the fine-tuning and the HERF agents started ("fresh Q/V, α = 1").
 /// Every stage's metrics of one seed, by stage name.
 fn load_seed(root: &Path, seed: u64, pipeline: &Pipeline) -> Result<BTreeMap<String, Vec<Row>>> {
     let mut out = BTreeMap::new();
@@ -170,6 +168,7 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
                 Some(Finetuned {
                     agent: a.clone(),
                     selection: selection_mean(&seed_dir.join(&stage)),
+                    fresh: fresh_mean(&seed_dir.join(&stage)),
                     first: Some(first),
                     best_later: later.iter().copied().reduce(f64::max),
                     last: evals.last().copied(),

@@ -4,6 +4,8 @@ use std::fmt::Write as _;
 
 use super::SeedResults;
 
+/// The thesis's % increase, 100·(to − from)/|from|; "n/m" (not meaningful) when |from| is below
+/// 1 % of the largest possible return, where any difference becomes thousands of percent.
 fn increase(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
     match (from, to) {
         (Some(a), Some(_)) if a.abs() < 0.01 * max_return => "n/m".into(),
@@ -34,7 +36,13 @@ pub(super) fn mean(vals: impl Iterator<Item = Option<f64>>) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// HERF class means of a run's last validation.
+/// What the selection and before-training columns of the fine-tuning and HERF tables are.
+const SELECTED_SKILLS: &str = "At selection: the best skill's score on the task, a maximum over skills \
+     (high where returns are noisy); before training: that skill validated again on fresh episodes, before any update.\n\n";
+
+/// The report's tables (markdown) from the seeds' final numbers; `max_return` is the largest
+/// possible validation return on a discriminator (episode length × ln(number of skills)).
+/// `starts` says how the fine-tuning and the HERF agents started ("fresh Q/V, α = 1").
 pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[String; 2]) -> String {
     let mut out = String::new();
     let avg = |f: &dyn Fn(&SeedResults) -> Option<f64>| mean(seeds.iter().map(f));
@@ -95,10 +103,11 @@ pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[Str
     out.push('\n');
     if seeds.iter().any(|s| !s.finetune.is_empty()) {
         let _ = writeln!(out, "## Fine-tuning on the task (best skill; {})\n", starts[0]);
-        out.push_str("| seed | pre-trained agent | at selection | first validation | best later validation | final validation |\n|---|---|---|---|---|---|\n");
+        out.push_str(SELECTED_SKILLS);
+        out.push_str("| seed | pre-trained agent | at selection | before training | first validation | best later validation | final validation |\n|---|---|---|---|---|---|---|\n");
         for s in seeds {
             for f in &s.finetune {
-                let cells = [f.selection, f.first, f.best_later, f.last].map(cell);
+                let cells = [f.selection, f.fresh, f.first, f.best_later, f.last].map(cell);
                 let _ = writeln!(out, "| {} | {} | {} |", s.seed, f.agent, cells.join(" | "));
             }
         }
@@ -106,10 +115,7 @@ pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[Str
     }
     if seeds.iter().any(|s| !s.herf.is_empty()) {
         let _ = writeln!(out, "## HERF: mean return over the 25 tasks ({})\n", starts[1]);
-        out.push_str(
-            "At selection: each task's best skill's score, a maximum over skills (high where returns are noisy); \
-             before training: those skills validated again on fresh episodes, before any update.\n\n",
-        );
+        out.push_str(SELECTED_SKILLS);
         out.push_str("| seed | agent | at selection | before training | lowest in epochs 1-20 | final |\n|---|---|---|---|---|---|\n");
         for s in seeds {
             for h in &s.herf {
@@ -161,6 +167,7 @@ mod tests {
                 finetune: vec![Finetuned {
                     agent: "retrain".into(),
                     selection: Some(-3.0),
+                    fresh: Some(-4.0),
                     first: Some(-10.0),
                     best_later: Some(150.0),
                     last: Some(120.0),
@@ -196,7 +203,7 @@ mod tests {
         assert!(t.contains("| 0 | 20 | 0.500 | 0.625 |\n"), "{t}");
         assert!(t.contains("(chance: 0.020).\n\n| seed | accuracy |\n|---|---|\n| 0 | 0.400 |\n| 1 | — |\n"), "{t}");
         assert!(t.contains("## Fine-tuning on the task (best skill; fresh Q/V, α = 1)\n"), "{t}");
-        assert!(t.contains("| 0 | retrain | -3.0 | -10.0 | 150.0 | 120.0 |\n"), "{t}");
+        assert!(t.contains("| 0 | retrain | -3.0 | -4.0 | -10.0 | 150.0 | 120.0 |\n"), "{t}");
         assert!(t.contains("## HERF: mean return over the 25 tasks (Q/V loaded with the policy, α learned)\n"), "{t}");
         assert!(t.contains("| 0 | diayn | 40.0 | 31.0 | 20.5 | 7.3 |\n"), "{t}");
         assert!(t.contains("| seed | agent | hop |\n|---|---|---|\n| 0 | diayn | 7.3 |\n"), "{t}");

@@ -3,7 +3,8 @@
 //! as it reads HERF trained together — `metrics.jsonl` with, at every epoch all tasks validated,
 //! `eval/return` the mean over tasks and `eval/herf/<task>` each (env steps and seconds summed
 //! over the tasks), and `skill_scores.json` with each task's scores and skill. `summary.json`
-//! records which task runs it was made from, so a task run redone makes it stale.
+//! records which task runs it was made from and a CRC-32 of each file it wrote, so a task run
+//! redone, or a mean's file edited, makes it stale.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -41,13 +42,17 @@ fn sources(dir: &Path, tasks: &[String]) -> Result<Vec<(String, Value)>> {
         .collect()
 }
 
-/// Whether `dir` holds the mean of exactly these finished task runs.
+/// Whether `dir` holds the mean of exactly these finished task runs, its files as written.
 pub fn done(dir: &Path, tasks: &[String]) -> bool {
     let (Ok(text), Ok(now)) = (std::fs::read_to_string(dir.join(SUMMARY_FILE)), sources(dir, tasks)) else {
         return false;
     };
     let Ok(summary) = serde_json::from_str::<Value>(&text) else { return false };
-    summary.get("tasks") == Some(&Value::Object(now.into_iter().collect()))
+    let Some(written) = summary.get("written").and_then(Value::as_object) else { return false };
+    let intact = |(name, crc): (&String, &Value)| {
+        std::fs::read(dir.join(name)).is_ok_and(|bytes| crc.as_u64() == Some(crc32fast::hash(&bytes).into()))
+    };
+    summary.get("tasks") == Some(&Value::Object(now.into_iter().collect())) && written.iter().all(intact)
 }
 
 /// Writes the mean of the finished task runs `dir/<task>` into `dir`.
@@ -84,9 +89,14 @@ pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
         metrics += &serde_json::to_string(&row)?;
         metrics.push('\n');
     }
-    write_atomic(&dir.join(METRICS_FILE), metrics.as_bytes())?;
+    let mut written = Map::new();
+    let mut put = |name: &str, bytes: &[u8]| {
+        written.insert(name.into(), json!(crc32fast::hash(bytes)));
+        write_atomic(&dir.join(name), bytes)
+    };
+    put(METRICS_FILE, metrics.as_bytes())?;
     if let Some(scores) = scores(dir, tasks)? {
-        write_atomic(&dir.join(SCORES_FILE), serde_json::to_string_pretty(&scores)?.as_bytes())?;
+        put(SCORES_FILE, serde_json::to_string_pretty(&scores)?.as_bytes())?;
     }
     let transitions: u64 = sources.iter().filter_map(|(_, s)| s["transitions_inserted"].as_u64()).sum();
     let summary = json!({
@@ -94,6 +104,7 @@ pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
         "transitions_inserted": transitions,
         "final_eval_return": last_mean,
         "tasks": sources.into_iter().collect::<Map<String, Value>>(),
+        "written": written,
     });
     write_atomic(&dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
     Ok(())

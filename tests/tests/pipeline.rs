@@ -514,6 +514,15 @@ fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
     assert_eq!((code, stderr.matches("done, reused").count()), (Some(0), 2 + 25), "{stderr}");
     assert!(stderr.contains("herf_retrain: the mean of its 25 tasks"), "{stderr}");
     assert_eq!(rows(&herf), mean_rows);
+    // The mean's own metrics edited, every row still valid: rewritten from its tasks, not reused.
+    let metrics = herf.join("metrics.jsonl");
+    let written = std::fs::read_to_string(&metrics).unwrap();
+    let edited = written.replacen("\"epoch\":2", "\"epoch\":3", 1);
+    assert_ne!(edited, written);
+    std::fs::write(&metrics, edited).unwrap();
+    let (code, stderr) = run(&apart);
+    assert_eq!((code, stderr.matches("done, reused").count()), (Some(0), 2 + 25), "{stderr}");
+    assert_eq!(rows(&herf), mean_rows);
 
     // Together on the same directory: the apart results are moved aside, HERF runs in one network;
     // its scoring of every task is the apart runs' own, number for number.

@@ -135,19 +135,24 @@ fn eta(nodes: &[Node], root: &Path, jobs: usize) -> Option<f64> {
 }
 
 fn spawn(config: &Path, root: &Path, node: &Node) -> Result<Child> {
-    let exe = std::env::current_exe().context("cannot locate the launcher binary")?;
+    use std::os::unix::process::CommandExt;
+    let name = std::env::current_exe().context("cannot locate the launcher binary")?;
     let logs = root.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("{}: cannot create", logs.display()))?;
+    // Stages run this process's own binary: after a rebuild replaced the file (current_exe()
+    // then names a deleted path) /proc/self/exe still is the scheduler's code.
+    let mut cmd = Command::new("/proc/self/exe");
+    cmd.arg0(&name);
     // A stage gets SIGTERM if the scheduler dies (even by SIGKILL): it checkpoints and stops,
     // and the same command resumes it, instead of it running on, holding its directory's lock.
-    crate::supervise::die_with_launcher(&mut Command::new(exe))
+    crate::supervise::die_with_launcher(&mut cmd)
         .args(["pipeline-stage", &config.display().to_string(), "--run-dir", &root.display().to_string()])
         .args(["--seed", &node.seed.to_string(), "--stage", &node.stage.name])
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
-        .context("cannot start a pipeline stage")
+        .with_context(|| format!("cannot start stage {} ({})", node.label(), name.display()))
 }
 
 /// Copies a stage's stderr to `DIR/logs/seed<S>-<stage>.log`, and its lines other than per-epoch

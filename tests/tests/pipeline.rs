@@ -553,3 +553,39 @@ fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
     );
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// A rebuild replaces the launcher's file while a pipeline runs (cargo writes a new file and
+/// renames it over the old): the stages started after it still run, with the scheduler's code.
+#[test]
+fn a_rebuilt_launcher_binary_does_not_stop_a_running_pipeline() {
+    let root = integration_tests::scratch_dir("pipeline-test-rebuilt");
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, TINY_PIPELINE).unwrap();
+    let bin = root.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let exe = bin.join("launcher");
+    std::fs::copy(integration_tests::binary("launcher"), &exe).unwrap();
+    let dir = root.join("p");
+    let child = std::process::Command::new(&exe)
+        .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()])
+        .args(["--only", "diayn,distill", "--jobs", "2"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while !dir.join("seed5/diayn/config.toml").exists() {
+        assert!(started.elapsed().as_secs() < 60, "diayn never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // Replaced before the second stage starts: distill needs diayn finished.
+    assert!(!dir.join("seed5/diayn/summary.json").exists(), "diayn finished before the replacement");
+    std::fs::write(bin.join("launcher.new"), "#!/bin/sh\nexit 3\n").unwrap();
+    std::fs::rename(bin.join("launcher.new"), &exe).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    for stage in ["diayn", "distill"] {
+        let summary = integration_tests::json_file(&dir.join("seed5").join(stage).join("summary.json"));
+        assert_eq!(summary["status"], "finished", "{stage}");
+    }
+}

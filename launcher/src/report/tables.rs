@@ -22,13 +22,21 @@ fn gain(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
     }
 }
 
-/// The "increase | gain" cells of a comparison row.
-fn comparison(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
-    format!("{} | {}", increase(from, to, max_return), gain(from, to, max_return))
-}
-
 fn cell(v: Option<f64>) -> String {
     v.map_or("—".into(), |v| format!("{v:.1}"))
+}
+
+fn frac(v: Option<f64>) -> String {
+    v.map_or("—".into(), |v| format!("{v:.3}"))
+}
+
+/// A markdown table's heading row and the rule under it.
+fn header(out: &mut String, names: &[&str]) {
+    let _ = writeln!(out, "| {} |\n|{}", names.join(" | "), "---|".repeat(names.len()));
+}
+
+fn row(out: &mut String, cells: &[String]) {
+    let _ = writeln!(out, "| {} |", cells.join(" | "));
 }
 
 pub(super) fn mean(vals: impl Iterator<Item = Option<f64>>) -> Option<f64> {
@@ -46,69 +54,60 @@ const SELECTED_SKILLS: &str = "At selection: the best skill's score on the task,
 pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[String; 2]) -> String {
     let mut out = String::new();
     let avg = |f: &dyn Fn(&SeedResults) -> Option<f64>| mean(seeds.iter().map(f));
-    let frac = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.3}"));
     out.push_str("## DIAYN's discriminator on its validation rollouts\n\n");
     let _ = writeln!(out, "How often q(z|s') ranks the executed skill first (chance: {:.3}).\n", chance);
-    out.push_str("| seed | accuracy |\n|---|---|\n");
+    header(&mut out, &["seed", "accuracy"]);
     for s in seeds {
-        let _ = writeln!(out, "| {} | {} |", s.seed, frac(s.diayn_accuracy));
+        row(&mut out, &[s.seed.to_string(), frac(s.diayn_accuracy)]);
     }
     out.push('\n');
     out.push_str("## Retraining on the original discriminator (thesis Fig. 12.4 / 12.7)\n\n");
     let _ = writeln!(out, "Largest possible return: {max_return:.1}.\n");
-    out.push_str("| seed | DIAYN | discriminator-retrained | curriculum | increase (curriculum vs retrained) | gain (% of largest) |\n");
-    out.push_str("|---|---|---|---|---|---|\n");
-    for s in seeds {
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {} |",
-            s.seed,
-            cell(s.diayn),
-            cell(s.retrained),
-            cell(s.curriculum),
-            comparison(s.retrained, s.curriculum, max_return)
-        );
-    }
+    let versus = ["increase (curriculum vs retrained)", "gain (% of largest)"];
+    header(&mut out, &[&["seed", "DIAYN", "discriminator-retrained", "curriculum"][..], &versus].concat());
     let (r, c) = (avg(&|s| s.retrained), avg(&|s| s.curriculum));
-    let _ = writeln!(
-        out,
-        "| mean | {} | {} | {} | {} |\n",
-        cell(avg(&|s| s.diayn)),
-        cell(r),
-        cell(c),
-        comparison(r, c, max_return)
-    );
+    let rows = seeds.iter().map(|s| (s.seed.to_string(), s.diayn, s.retrained, s.curriculum));
+    for (label, diayn, retrained, curriculum) in rows.chain([("mean".into(), avg(&|s| s.diayn), r, c)]) {
+        let (inc, gain) = (increase(retrained, curriculum, max_return), gain(retrained, curriculum, max_return));
+        row(&mut out, &[label, cell(diayn), cell(retrained), cell(curriculum), inc, gain]);
+    }
+    out.push('\n');
     out.push_str("## Distilled-only vs curriculum (thesis Fig. 12.5)\n\n");
-    out.push_str("| seed | distilled only (original disc.) | curriculum (original disc.) | increase | gain (% of largest) | distilled score (own student) |\n");
-    out.push_str("|---|---|---|---|---|---|\n");
+    header(
+        &mut out,
+        &[
+            "seed",
+            "distilled only (original disc.)",
+            "curriculum (original disc.)",
+            "increase",
+            "gain (% of largest)",
+            "distilled score (own student)",
+        ],
+    );
     for s in seeds {
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {} |",
-            s.seed,
-            cell(s.distilled_original),
-            cell(s.curriculum),
-            comparison(s.distilled_original, s.curriculum, max_return),
-            cell(s.distilled_score)
-        );
+        let (from, to) = (s.distilled_original, s.curriculum);
+        let (inc, gain) = (increase(from, to, max_return), gain(from, to, max_return));
+        row(&mut out, &[s.seed.to_string(), cell(from), cell(to), inc, gain, cell(s.distilled_score)]);
     }
     out.push('\n');
     out.push_str("## Distillation: students on the DIAYN policy's validation rollouts\n\n");
-    out.push_str("| seed | width | accuracy (executed skill) | agreement with teacher |\n|---|---|---|---|\n");
+    header(&mut out, &["seed", "width", "accuracy (executed skill)", "agreement with teacher"]);
     for s in seeds {
         for (w, acc, agree) in &s.students {
-            let _ = writeln!(out, "| {} | {w} | {} | {} |", s.seed, frac(*acc), frac(*agree));
+            row(&mut out, &[s.seed.to_string(), w.to_string(), frac(*acc), frac(*agree)]);
         }
     }
     out.push('\n');
     if seeds.iter().any(|s| !s.finetune.is_empty()) {
         let _ = writeln!(out, "## Fine-tuning on the task (best skill; {})\n", starts[0]);
         out.push_str(SELECTED_SKILLS);
-        out.push_str("| seed | pre-trained agent | at selection | before training | first validation | best later validation | final validation |\n|---|---|---|---|---|---|---|\n");
+        let columns =
+            ["at selection", "before training", "first validation", "best later validation", "final validation"];
+        header(&mut out, &[&["seed", "pre-trained agent"][..], &columns].concat());
         for s in seeds {
             for f in &s.finetune {
                 let cells = [f.selection, f.fresh, f.first, f.best_later, f.last].map(cell);
-                let _ = writeln!(out, "| {} | {} | {} |", s.seed, f.agent, cells.join(" | "));
+                row(&mut out, &[&[s.seed.to_string(), f.agent.clone()][..], &cells].concat());
             }
         }
         out.push('\n');
@@ -116,11 +115,11 @@ pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[Str
     if seeds.iter().any(|s| !s.herf.is_empty()) {
         let _ = writeln!(out, "## HERF: mean return over the 25 tasks ({})\n", starts[1]);
         out.push_str(SELECTED_SKILLS);
-        out.push_str("| seed | agent | at selection | before training | lowest in epochs 1-20 | final |\n|---|---|---|---|---|---|\n");
+        header(&mut out, &["seed", "agent", "at selection", "before training", "lowest in epochs 1-20", "final"]);
         for s in seeds {
             for h in &s.herf {
                 let cells = [h.selection, h.fresh, h.lowest_first_20, h.last].map(cell);
-                let _ = writeln!(out, "| {} | {} | {} |", s.seed, h.agent, cells.join(" | "));
+                row(&mut out, &[&[s.seed.to_string(), h.agent.clone()][..], &cells].concat());
             }
         }
         out.push('\n');
@@ -132,12 +131,11 @@ pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[Str
             c
         };
         out.push_str("## HERF: final mean return per task class\n\n");
-        let _ = writeln!(out, "| seed | agent | {} |", classes.join(" | "));
-        let _ = writeln!(out, "|---|---|{}", "---|".repeat(classes.len()));
+        header(&mut out, &[&["seed", "agent"][..], &classes.iter().map(String::as_str).collect::<Vec<_>>()].concat());
         for s in seeds {
             for h in &s.herf {
-                let vals: Vec<String> = classes.iter().map(|c| cell(h.classes.get(c).copied())).collect();
-                let _ = writeln!(out, "| {} | {} | {} |", s.seed, h.agent, vals.join(" | "));
+                let vals = classes.iter().map(|c| cell(h.classes.get(c).copied()));
+                row(&mut out, &[s.seed.to_string(), h.agent.clone()].into_iter().chain(vals).collect::<Vec<_>>());
             }
         }
         out.push('\n');

@@ -68,8 +68,8 @@ pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[Str
     let (r, c) = (avg(&|s| s.retrained), avg(&|s| s.curriculum));
     let rows = seeds.iter().map(|s| (s.seed.to_string(), s.diayn, s.retrained, s.curriculum));
     for (label, diayn, retrained, curriculum) in rows.chain([("mean".into(), avg(&|s| s.diayn), r, c)]) {
-        let (inc, gain) = (increase(retrained, curriculum, max_return), gain(retrained, curriculum, max_return));
-        row(&mut out, &[label, cell(diayn), cell(retrained), cell(curriculum), inc, gain]);
+        let (inc, share) = (increase(retrained, curriculum, max_return), gain(retrained, curriculum, max_return));
+        row(&mut out, &[label, cell(diayn), cell(retrained), cell(curriculum), inc, share]);
     }
     out.push('\n');
     out.push_str("## Distilled-only vs curriculum (thesis Fig. 12.5)\n\n");
@@ -86,8 +86,8 @@ pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[Str
     );
     for s in seeds {
         let (from, to) = (s.distilled_original, s.curriculum);
-        let (inc, gain) = (increase(from, to, max_return), gain(from, to, max_return));
-        row(&mut out, &[s.seed.to_string(), cell(from), cell(to), inc, gain, cell(s.distilled_score)]);
+        let (inc, share) = (increase(from, to, max_return), gain(from, to, max_return));
+        row(&mut out, &[s.seed.to_string(), cell(from), cell(to), inc, share, cell(s.distilled_score)]);
     }
     out.push('\n');
     out.push_str("## Distillation: students on the DIAYN policy's validation rollouts\n\n");

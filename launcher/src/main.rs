@@ -107,6 +107,9 @@ enum Command {
     /// Rewrite a pipeline's report.md and plots from what its stages have written so far.
     Report {
         config: PathBuf,
+        /// Report these seeds instead of pipeline.seeds, e.g. --seeds 0 (as the pipeline ran).
+        #[arg(long, value_delimiter = ',')]
+        seeds: Option<Vec<u64>>,
         #[arg(long)]
         run_dir: Option<PathBuf>,
     },
@@ -392,8 +395,8 @@ fn run(command: Command) -> anyhow::Result<()> {
             let s = s.ok_or_else(|| anyhow::anyhow!("no stage {stage}"))?;
             run_stages::run_stage(&p, &run_dir, seed, &s)?;
         }
-        Command::Report { config, run_dir } => {
-            let p = pipeline::Pipeline::load(&config, None)?;
+        Command::Report { config, seeds, run_dir } => {
+            let p = pipeline::Pipeline::load(&config, seeds)?;
             let root = run_dir.unwrap_or_else(|| pipeline_dir(&config));
             anyhow::ensure!(root.is_dir(), "{}: no such pipeline directory", root.display());
             println!("{}", report::write(&root, &p)?.display());

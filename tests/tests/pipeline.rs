@@ -228,6 +228,14 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     let selection = picked.iter().sum::<f64>() / 25.0;
     assert!(report.contains(&format!("| 5 | distilled | {selection:.1} |")), "{selection}\n{report}");
     assert!(report.contains("## Fine-tuning on the task (best skill; Q/V loaded with the policy, α = 1)"), "{report}");
+    // `launcher report --seeds` reports other seeds than the config's: a seed not run is a row of dashes.
+    let out = launcher(&["report", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--seeds", "5,6"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let two = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(two.contains("seeds [5, 6]") && two.contains("| 6 | — |\n") && two.contains("| 5 | distilled |"), "{two}");
+    let out = launcher(&["report", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
+    assert!(out.status.success());
+    assert_eq!(std::fs::read_to_string(dir.join("report.md")).unwrap(), report);
 
     // A second run reuses everything.
     let before = std::fs::read_to_string(seed.join("retrain/metrics.jsonl")).unwrap();
@@ -276,8 +284,18 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     run_with_actors(&experiment, &herf_dist, &sets);
     let s = integration_tests::json_file(&herf_dist.join("summary.json"));
     assert_eq!(s["transitions_inserted"], 400);
-    assert_eq!(s["per_actor"].as_object().unwrap().len(), 2);
     assert_eq!(s["dropped"], 0);
+    // Which actor sent how many depends on timing (one may start late); the log holds each one's.
+    let csv = root.join("herf_actors.csv");
+    let out = launcher(&["inspect", herf_dist.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut logged = std::collections::BTreeMap::new();
+    for r in integration_tests::read_csv(&csv) {
+        *logged.entry(r["actor_id"].clone()).or_insert(0u64) += 1;
+    }
+    let sent: std::collections::BTreeMap<String, u64> =
+        s["per_actor"].as_object().unwrap().iter().map(|(k, v)| (k.clone(), v.as_u64().unwrap())).collect();
+    assert_eq!((logged.values().sum::<u64>(), &logged), (400, &sent));
     // Soft-label distillation with 2 actor processes.
     let soft = root.join("soft_actors");
     let teacher = seed.join("diayn/checkpoint.ckpt");

@@ -87,9 +87,18 @@ pub struct Benchmarked {
     pub classes: BTreeMap<String, f64>,
 }
 
-/// The mean over tasks of each task's selected skill's return, from `DIR/skill_scores.json`.
-pub fn selection_mean(dir: &Path) -> Option<f64> {
-    let doc = skill_scores(dir)?;
+/// From `DIR/skill_scores.json`, read once: the mean over tasks of each task's selected skill's
+/// return at selection, and of the same skills validated again before training (`fresh`; none in
+/// files written before it, or if a task lacks it).
+pub fn skill_means(dir: &Path) -> (Option<f64>, Option<f64>) {
+    let text = std::fs::read_to_string(dir.join("skill_scores.json")).ok();
+    match text.and_then(|t| serde_json::from_str::<Value>(&t).ok()) {
+        Some(doc) => (selection_mean(&doc), fresh_mean(&doc)),
+        None => (None, None),
+    }
+}
+
+fn selection_mean(doc: &Value) -> Option<f64> {
     let (scores, assignment) = (doc.get("scores")?.as_array()?, doc.get("assignment")?.as_array()?);
     let picked: Vec<f64> = scores
         .iter()
@@ -99,16 +108,9 @@ pub fn selection_mean(dir: &Path) -> Option<f64> {
     mean(picked.into_iter().map(Some))
 }
 
-/// The mean over tasks of the selected skills validated again before training (`fresh` in
-/// `DIR/skill_scores.json`; none in files written before it, or if a task lacks it).
-pub fn fresh_mean(dir: &Path) -> Option<f64> {
-    let fresh: Vec<f64> =
-        skill_scores(dir)?.get("fresh")?.as_array()?.iter().map(Value::as_f64).collect::<Option<_>>()?;
+fn fresh_mean(doc: &Value) -> Option<f64> {
+    let fresh: Vec<f64> = doc.get("fresh")?.as_array()?.iter().map(Value::as_f64).collect::<Option<_>>()?;
     mean(fresh.into_iter().map(Some))
-}
-
-fn skill_scores(dir: &Path) -> Option<Value> {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("skill_scores.json")).ok()?).ok()
 }
 
 /// HERF class means of a run's last validation.
@@ -165,10 +167,11 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
                 let evals: Vec<f64> =
                     rows(&stage).iter().filter_map(|m| m.get(common::metrics::EVAL_RETURN)?.as_f64()).collect();
                 let (&first, later) = evals.split_first()?;
+                let (selection, fresh) = skill_means(&seed_dir.join(&stage));
                 Some(Finetuned {
                     agent: a.clone(),
-                    selection: selection_mean(&seed_dir.join(&stage)),
-                    fresh: fresh_mean(&seed_dir.join(&stage)),
+                    selection,
+                    fresh,
                     first: Some(first),
                     best_later: later.iter().copied().reduce(f64::max),
                     last: evals.last().copied(),
@@ -184,10 +187,11 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
                 let row = r.iter().rev().find(|m| m.contains_key(common::metrics::EVAL_RETURN))?;
                 let early =
                     curve(r, common::metrics::EVAL_RETURN).into_iter().filter(|&(e, _)| e <= 20.0).map(|(_, v)| v);
+                let (selection, fresh) = skill_means(&seed_dir.join(&stage));
                 Some(Benchmarked {
                     agent: a.clone(),
-                    selection: selection_mean(&seed_dir.join(&stage)),
-                    fresh: fresh_mean(&seed_dir.join(&stage)),
+                    selection,
+                    fresh,
                     lowest_first_20: early.reduce(f64::min),
                     last: row.get(common::metrics::EVAL_RETURN).and_then(Value::as_f64),
                     classes: herf_classes(row),
@@ -288,13 +292,13 @@ mod tests {
             "assignment": [{"task": "a", "skill": 1, "source": 1}, {"task": "b", "skill": 0, "source": 1}]}"#;
         std::fs::write(dir.join("skill_scores.json"), doc).unwrap();
         // Task b trains a clone of skill 1 in slot 0: its selection value is skill 1's 0.5.
-        assert_eq!(selection_mean(&dir), Some((5.0 + 0.5) / 2.0));
-        assert_eq!(fresh_mean(&dir), None, "written before the fresh validation existed");
+        assert_eq!(skill_means(&dir).0, Some((5.0 + 0.5) / 2.0));
+        assert_eq!(skill_means(&dir).1, None, "written before the fresh validation existed");
         let with_fresh = doc.replace(r#""tasks""#, r#""fresh": [3.0, -1.0], "tasks""#);
         std::fs::write(dir.join("skill_scores.json"), with_fresh).unwrap();
-        assert_eq!((selection_mean(&dir), fresh_mean(&dir)), (Some((5.0 + 0.5) / 2.0), Some(1.0)));
+        assert_eq!(skill_means(&dir), (Some((5.0 + 0.5) / 2.0), Some(1.0)));
         std::fs::remove_dir_all(&dir).unwrap();
-        assert_eq!(selection_mean(&dir), None);
+        assert_eq!(skill_means(&dir).0, None);
     }
 
     #[test]

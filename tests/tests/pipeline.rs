@@ -22,6 +22,16 @@ const STAGES: [(&str, u64); 10] = [
     ("profile", 0),
 ];
 
+/// A HERF skill scoring's mean over its 25 tasks of each task's source skill's score.
+fn selection_mean(scores: &Value) -> f64 {
+    let assignment = scores["assignment"].as_array().unwrap();
+    let picked = assignment
+        .iter()
+        .enumerate()
+        .map(|(i, a)| scores["scores"][i][a["source"].as_u64().unwrap() as usize].as_f64().unwrap());
+    picked.sum::<f64>() / 25.0
+}
+
 fn last_metrics(dir: &Path) -> Value {
     let text = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
     serde_json::from_str(text.lines().last().unwrap()).unwrap()
@@ -218,14 +228,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
         assert_eq!(integration_tests::png_size(&dir.join(&file)), (6 * 240 + 8, 180 + 8));
     }
     // HERF's table starts from the selected skills' mean return (each task's source skill).
-    let picked: Vec<f64> = herf["assignment"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .enumerate()
-        .map(|(i, a)| herf["scores"][i][a["source"].as_u64().unwrap() as usize].as_f64().unwrap())
-        .collect();
-    let selection = picked.iter().sum::<f64>() / 25.0;
+    let selection = selection_mean(&herf);
     assert!(report.contains(&format!("| 5 | distilled | {selection:.1} |")), "{selection}\n{report}");
     assert!(report.contains("## Fine-tuning on the task (best skill; Q/V loaded with the policy, α = 1)"), "{report}");
     // `launcher report --seeds` reports other seeds than the config's: a seed not run is a row of dashes.
@@ -511,15 +514,8 @@ fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(report.contains("Q/V loaded with the policy, α = 1, each task trained apart"), "{report}");
     assert!(report.contains("| 5 | herf_retrain | 2 | 10000 |") && !report.contains("herf_retrain/"), "{report}");
-    let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
-    let selection = mean(
-        (0..25)
-            .map(|i| {
-                scores["scores"][i][scores["assignment"][i]["source"].as_u64().unwrap() as usize].as_f64().unwrap()
-            })
-            .collect(),
-    );
-    let fresh = mean((0..25).map(|i| scores["fresh"][i].as_f64().unwrap()).collect());
+    let selection = selection_mean(&scores);
+    let fresh = (0..25).map(|i| scores["fresh"][i].as_f64().unwrap()).sum::<f64>() / 25.0;
     assert!(report.contains(&format!("| 5 | retrain | {selection:.1} | {fresh:.1} | ")), "{report}");
 
     // Rerun: all reused. The mean made stale (a task run redone: its summary changed) is rewritten.

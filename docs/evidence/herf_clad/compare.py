@@ -1,0 +1,83 @@
+"""The table of docs/evidence/herf_clad/README.md from its runs, and run directories `launcher plot` reads.
+
+Usage: python3 compare.py PEER_DIR OURS_DIR PLOT_DIR
+  PEER_DIR: clad_<agent>_seed<k>.jsonl and .log from scripts/peers/clad_herf.py
+  OURS_DIR: slots{25,50}_<agent>_seed<k>/metrics.jsonl from `launcher run ... --inline`
+  PLOT_DIR: gets clad_<agent>_seed<k>/metrics.jsonl (env_steps, eval/return, wall_s) and a copy of ours
+"""
+import json
+import os
+import re
+import shutil
+import sys
+
+AGENTS = ["diayn", "retrain", "curriculum"]
+# Ours before training (validation of each task's selected skill before any update, 5 episodes; seed 0,
+# 25 inputs: docs/evidence/herf_apart "Before training") and at selection (skill_scores.json).
+OURS_BEFORE = {"diayn": 220.2, "retrain": 535.0, "curriculum": 669.0}
+OURS_SELECTION = {"diayn": 358.0, "retrain": 562.5, "curriculum": 660.2}
+
+
+def peer_selection(log):
+    """CLAD's `_match_best_skills` allocates a skill per reward slot with the sum of 2 rollouts' returns."""
+    sums = [float(m) for m in re.findall(r"Allocating skill \d+ with reward fn \d+ with retrun (\S+)", open(log).read())]
+    assert len(sums) == 50, f"{log}: {len(sums)} allocations"
+    return sum(sums) / len(sums) / 2
+
+
+def row(agent, run, selection, before, after):
+    """A table row; values below half the before-training value in bold."""
+    shown = " / ".join(f"**{v:.0f}**" if v < before / 2 else f"{v:.0f}" for v in after[4::5])
+    below = sum(v < before / 2 for v in after), sum(v < selection / 2 for v in after)
+    return (f"| {agent} | {run} | {selection:.1f} | {before:.1f} | {shown} | {min(after):.0f} | "
+            f"{sum(after) / len(after):.0f} | {below[0]} / {below[1]} of 20 |")
+
+
+def main(peer_dir, ours_dir, plot_dir):
+    os.makedirs(plot_dir, exist_ok=True)
+    print("| agent | run | selection | before training | epochs 5 / 10 / 15 / 20 | lowest, epochs 1-20 | mean, epochs 1-20 | validations below half of before training / of selection |")
+    print("|---|---|---|---|---|---|---|---|")
+    means = {}
+    for agent in AGENTS:
+        for seed in (1, 2, 3):
+            name = f"clad_{agent}_seed{seed}"
+            rows = [json.loads(l) for l in open(os.path.join(peer_dir, name + ".jsonl"))]
+            assert [r["epoch"] for r in rows] == list(range(21)), f"{name}: not 20 epochs validated every epoch"
+            before, after = rows[0]["herf"], [r["herf"] for r in rows[1:]]
+            sel = peer_selection(os.path.join(peer_dir, name + ".log"))
+            # Updates 1000…19000: CLAD's epochs 1-19, ours 2-20 (ours' epoch 1 fills the replay buffer).
+            means.setdefault((agent, "CLAD"), []).append(sum(after[:19]) / 19)
+            print(row(agent, f"CLAD, seed {seed}", sel, before, after))
+            os.makedirs(os.path.join(plot_dir, name), exist_ok=True)
+            with open(os.path.join(plot_dir, name, "metrics.jsonl"), "w") as f:
+                for r in rows:
+                    # CLAD fills its pool (min_pool_size, 1000 steps) before epoch 0; ours in epoch 1. At
+                    # equal env steps both have made the same number of updates (env steps − 1000).
+                    f.write(json.dumps({"epoch": r["epoch"], "env_steps": 1000 * (r["epoch"] + 1),
+                                        "eval/return": r["herf"], "time/wall_s": r["seconds"]}) + "\n")
+            with open(os.path.join(plot_dir, name, "config.toml"), "w") as f:
+                f.write(f"seed = {seed}\n")
+        for slots in (25, 50):
+            for seed in (0, 1, 2):
+                name = f"slots{slots}_{agent}_seed{seed}"
+                rows = [json.loads(l) for l in open(os.path.join(ours_dir, name, "metrics.jsonl"))]
+                after = [r["eval/return"] for r in rows if "eval/return" in r]
+                assert len(after) == 20, f"{name}: {len(after)} validations"
+                means.setdefault((agent, f"ours, {slots} inputs"), []).append(sum(after[1:]) / 19)
+                print(row(agent, f"ours, {slots} inputs, seed {seed}", OURS_SELECTION[agent], OURS_BEFORE[agent], after))
+                if slots == 50:
+                    dst = os.path.join(plot_dir, name)
+                    os.makedirs(dst, exist_ok=True)
+                    for f in ("metrics.jsonl", "config.toml"):
+                        shutil.copy(os.path.join(ours_dir, name, f), dst)
+    print()
+    print("| agent | mean over 3 seeds of validations after 1000…19000 updates: CLAD | ours, 25 inputs | ours, 50 inputs | CLAD − ours, 50 inputs |")
+    print("|---|---|---|---|---|")
+    for agent in AGENTS:
+        m = {k: sum(v) / len(v) for (a, k), v in means.items() if a == agent}
+        print(f"| {agent} | {m['CLAD']:.0f} | {m['ours, 25 inputs']:.0f} | {m['ours, 50 inputs']:.0f} | "
+              f"{m['CLAD'] - m['ours, 50 inputs']:+.0f} |")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:4])

@@ -65,7 +65,7 @@ def check_checkout(clad_dir):
 
 def stub_unavailable_modules():
     """Modules CLAD imports but this run never uses: pytorch-lightning is only DHERF's base class (the loop
-    is `fit` below), cv2 only renders (render_validation: false), gym only for a Box OptionWrapper imports."""
+    is `fit` below), cv2 only renders (render_validation: false), gym only for the Box OptionWrapper imports."""
     pl = types.ModuleType("pytorch_lightning")
     pl.LightningModule = torch.nn.Module
     cv2 = types.ModuleType("cv2")
@@ -140,18 +140,13 @@ def copy_mlp(flat, sequential, in_order=None):
     assert off == len(flat), f"{len(flat)} parameters, the net takes {off}"
 
 
-def load_agent(model, path, obs_dim, act_dim, num_skills):
-    header, t = read_checkpoint(path)
-    cfg = header["config"]
-    if cfg["sac"]["form"] != "v1" or cfg["diayn"]["num_skills"] != num_skills:
-        sys.exit(f"{path}: needs a SAC-v1 agent with {num_skills} skills")
+def load_agent(model, t, obs_dim, act_dim, num_skills):
     copy_mlp(t["policy"], model.policy.net)
     q_order = list(range(obs_dim)) + [obs_dim + act_dim + z for z in range(num_skills)] + \
         [obs_dim + j for j in range(act_dim)]
     copy_mlp(t["q0"], model.qf.mlp.net, q_order)
     copy_mlp(t["v"], model.vf.mlp.net)
     copy_mlp(t["v_target"], model.vf_target.mlp.net)
-    return cfg
 
 
 def hparams(args, layer_size):
@@ -233,12 +228,15 @@ def main():
     from utils.config import Config
     from algos.diayn_herf import DHERF
 
-    header, _ = read_checkpoint(args.checkpoint)
-    con = hparams(args, header["config"]["sac"]["hidden"][0])
+    header, tensors = read_checkpoint(args.checkpoint)
+    sac = header["config"]["sac"]
+    if sac["form"] != "v1" or header["config"]["diayn"]["num_skills"] != 50 or len(set(sac["hidden"])) != 1:
+        sys.exit(f"{args.checkpoint}: CLAD's HERF needs a SAC-v1 agent with 50 skills and equal hidden widths")
+    con = hparams(args, sac["hidden"][0])
     Config.set_seed(con.seed)  # main.py: Config.set_seed(con.seed), before the module is built
     model = DHERF(con)
     obs_dim = model.Do - con.num_skills
-    load_agent(model, args.checkpoint, obs_dim, model.Da, con.num_skills)
+    load_agent(model, tensors, obs_dim, model.Da, con.num_skills)
 
     batch_eval = model.batch_eval
 

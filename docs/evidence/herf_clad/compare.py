@@ -5,6 +5,7 @@ Usage: python3 compare.py PEER_DIR OURS_DIR PLOT_DIR
   OURS_DIR: slots{25,50}_<agent>_seed<k>/metrics.jsonl from `launcher run ... --inline`
   PLOT_DIR: gets clad_<agent>_seed<k>/metrics.jsonl (env_steps, eval/return, wall_s) and a copy of ours
 """
+import glob
 import json
 import os
 import re
@@ -16,6 +17,10 @@ AGENTS = ["diayn", "retrain", "curriculum"]
 # 25 inputs: docs/evidence/herf_apart "Before training") and at selection (skill_scores.json).
 OURS_BEFORE = {"diayn": 220.2, "retrain": 535.0, "curriculum": 669.0}
 OURS_SELECTION = {"diayn": 358.0, "retrain": 562.5, "curriculum": 660.2}
+
+
+def seeds(pattern):
+    return sorted(int(re.search(r"seed(\d+)", p).group(1)) for p in glob.glob(pattern))
 
 
 def peer_selection(log):
@@ -39,7 +44,7 @@ def main(peer_dir, ours_dir, plot_dir):
     print("|---|---|---|---|---|---|---|---|")
     means = {}
     for agent in AGENTS:
-        for seed in (1, 2, 3):
+        for seed in seeds(os.path.join(peer_dir, f"clad_{agent}_seed*.jsonl")):
             name = f"clad_{agent}_seed{seed}"
             rows = [json.loads(l) for l in open(os.path.join(peer_dir, name + ".jsonl"))]
             assert [r["epoch"] for r in rows] == list(range(21)), f"{name}: not 20 epochs validated every epoch"
@@ -58,7 +63,7 @@ def main(peer_dir, ours_dir, plot_dir):
             with open(os.path.join(plot_dir, name, "config.toml"), "w") as f:
                 f.write(f"seed = {seed}\n")
         for slots in (25, 50):
-            for seed in (0, 1, 2):
+            for seed in seeds(os.path.join(ours_dir, f"slots{slots}_{agent}_seed*")):
                 name = f"slots{slots}_{agent}_seed{seed}"
                 rows = [json.loads(l) for l in open(os.path.join(ours_dir, name, "metrics.jsonl"))]
                 after = [r["eval/return"] for r in rows if "eval/return" in r]
@@ -71,12 +76,13 @@ def main(peer_dir, ours_dir, plot_dir):
                     for f in ("metrics.jsonl", "config.toml"):
                         shutil.copy(os.path.join(ours_dir, name, f), dst)
     print()
-    print("| agent | mean over 3 seeds of validations after 1000…19000 updates: CLAD | ours, 25 inputs | ours, 50 inputs | CLAD − ours, 50 inputs |")
+    print("| agent | mean over the seeds of validations after 1000…19000 updates: CLAD | ours, 25 inputs | ours, 50 inputs | CLAD − ours, 50 inputs |")
     print("|---|---|---|---|---|")
     for agent in AGENTS:
-        m = {k: sum(v) / len(v) for (a, k), v in means.items() if a == agent}
-        print(f"| {agent} | {m['CLAD']:.0f} | {m['ours, 25 inputs']:.0f} | {m['ours, 50 inputs']:.0f} | "
-              f"{m['CLAD'] - m['ours, 50 inputs']:+.0f} |")
+        m = {k: (sum(v) / len(v), len(v)) for (a, k), v in means.items() if a == agent}
+        cell = lambda k: f"{m[k][0]:.0f} ({m[k][1]} seeds)"  # noqa: E731
+        print(f"| {agent} | {cell('CLAD')} | {cell('ours, 25 inputs')} | {cell('ours, 50 inputs')} | "
+              f"{m['CLAD'][0] - m['ours, 50 inputs'][0]:+.0f} |")
 
 
 if __name__ == "__main__":

@@ -143,7 +143,8 @@ pub fn assign(tasks: &[String], scores: &[Vec<f64>], num_skills: usize) -> Resul
 
 /// Applies the clones of an assignment to every network that takes the skill: the policy, the
 /// Q's and their targets, V and its target (CLAD-pytorch `algos/diayn_herf.py` copies the
-/// column in the policy, Q and V).
+/// column in the policy, Q and V, not in the target V; leaving ours uncloned changed nothing
+/// measurable, docs/evidence/herf_clad).
 pub fn clone_skills(nets: &mut SacNets, assignment: &[SkillAssignment]) {
     for a in assignment.iter().filter(|a| a.skill != a.source) {
         let (from, to) = (a.source as usize, a.skill as usize);

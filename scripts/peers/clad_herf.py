@@ -19,14 +19,14 @@ pytorch-lightning 0.7.5, gym 0.7.4 / mujoco-py 0.5.7 on MuJoCo 1.31):
 - the agent: this project's checkpoint (policy, Q, V and target V, as CLAD's HERF loads the whole state
   dict non-strictly, `utils/algo_selector.py`) copied into CLAD's modules, Q's input columns reordered
   (ours: obs, action, skill; CLAD's: obs, skill, action);
-- `--eval-every` sets `n_epochs_eval` (CLAD: 50), a measurement only: batch_eval steps its own 50
-  envs, never the training env or the pool.
+- `--eval-every` sets `n_epochs_eval` (CLAD: 50), a measurement only: batch_eval steps its own envs
+  (one per skill), never the training env or the pool.
 
 Usage: python3 scripts/peers/clad_herf.py CLAD_DIR CHECKPOINT OUT.jsonl [--epochs 20] [--seed 1]
   CLAD_DIR: a checkout of rahulsiripurapu/CLAD-pytorch at 456a56aacadf672b367557640521aa8cbea6677f.
 Needs: torch, numpy, python-dateutil, gymnasium[mujoco]==1.2.*, mujoco==3.17.0.
-Writes one JSON line per validation: epochs trained, the HERF mean over CLAD's 50 reward slots
-(`batch_return`), the 25 tasks' returns (each the mean of its two slots), the epoch's training task.
+Writes one JSON line per validation: epochs trained, the HERF mean over CLAD's reward slots (one per
+skill, `batch_return`), the 25 tasks' returns (each the mean of its slots), the epoch's training task.
 """
 import argparse
 import json
@@ -149,12 +149,14 @@ def load_agent(model, t, obs_dim, act_dim, num_skills):
     copy_mlp(t["v_target"], model.vf_target.mlp.net)
 
 
-def hparams(args, layer_size):
+def hparams(args, sac, num_skills):
     """CLAD's configs/config.yaml with configs/mode/herf.yaml over it (half_cheetah), all skills trained
-    together (`single_skill: null`, what the thesis's HERF benchmark runs)."""
+    together (`single_skill: null`, what the thesis's HERF benchmark runs); the network's shape (skills,
+    width, K) is the agent's — the thesis's (50, 300, 4) for its agents."""
     from utils.config import Config
     return Config(dict(
-        num_skills=50, K=4, scale_entropy=1.0, tau=0.01, reg=0.001, layer_size=layer_size,
+        num_skills=num_skills, K=sac["components"], scale_entropy=1.0, tau=0.01, reg=0.001,
+        layer_size=sac["hidden"][0],
         deterministic_eval=True, epoch_length=1000, lr=3e-4, batch_size=128, max_path_length=1000,
         discount=0.99, scale_reward=1.0, max_pool_size=1000000, min_pool_size=1000, seed=args.seed,
         save_full_state=True, render_validation=False, n_epochs_eval=args.eval_every, num_runs=2,
@@ -188,10 +190,10 @@ def fit(model, epochs, out, started):
 
 
 def report(out, epochs_trained, model, logs, started, task=None):
-    # batch_eval returns the 50 slots' returns and DHERF logs their mean; slots i and i + 25 hold task i.
+    # batch_eval returns every slot's return and DHERF logs their mean; slot i holds task i mod 25.
     returns = model.last_batch_returns
-    row = {"epoch": epochs_trained, "herf": float(np.mean(returns)),
-           "tasks": [float((returns[i] + returns[i + 25]) / 2) for i in range(25)],
+    tasks = [float(np.mean(returns[i::25])) for i in range(25)]
+    row = {"epoch": epochs_trained, "herf": float(np.mean(returns)), "tasks": tasks,
            "train_task": task, "val_return": float(logs["log"]["path_return"]),
            "seconds": round(time.time() - started, 1)}
     assert abs(row["herf"] - float(logs["log"]["batch_return"])) < 1e-6 * max(1.0, abs(row["herf"]))
@@ -230,9 +232,10 @@ def main():
 
     header, tensors = read_checkpoint(args.checkpoint)
     sac = header["config"]["sac"]
-    if sac["form"] != "v1" or header["config"]["diayn"]["num_skills"] != 50 or len(set(sac["hidden"])) != 1:
-        sys.exit(f"{args.checkpoint}: CLAD's HERF needs a SAC-v1 agent with 50 skills and equal hidden widths")
-    con = hparams(args, sac["hidden"][0])
+    num_skills = header["config"]["diayn"]["num_skills"]
+    if sac["form"] != "v1" or num_skills % 25 != 0 or len(set(sac["hidden"])) != 1:
+        sys.exit(f"{args.checkpoint}: CLAD's HERF needs a SAC-v1 agent with 25 or 50 skills and equal hidden widths")
+    con = hparams(args, sac, num_skills)
     Config.set_seed(con.seed)  # main.py: Config.set_seed(con.seed), before the module is built
     model = DHERF(con)
     obs_dim = model.Do - con.num_skills

@@ -208,9 +208,11 @@ def main():
     p.add_argument("checkpoint")
     p.add_argument("out")
     p.add_argument("--epochs", type=int, default=20)
-    p.add_argument("--seed", type=int, default=1, help="CLAD's config.yaml seed (default 1)")
+    p.add_argument("--seed", type=int, default=1, help="CLAD's config.yaml seed (default 1; 0 is refused)")
     p.add_argument("--eval-every", type=int, default=1, help="n_epochs_eval (CLAD: 50)")
     args = p.parse_args()
+    if args.seed == 0:
+        sys.exit("--seed 0 makes CLAD's Config.set_seed draw a seed from /dev/urandom; use 1 or more")
     if os.path.exists(args.out):
         sys.exit(f"{args.out} exists; remove it to run this peer again")
     clad_dir = os.path.abspath(args.clad_dir)

@@ -13,10 +13,17 @@ import shutil
 import sys
 
 AGENTS = ["diayn", "retrain", "curriculum"]
-# Ours before training (validation of each task's selected skill before any update, 5 episodes; seed 0,
-# 25 inputs: docs/evidence/herf_apart "Before training") and at selection (skill_scores.json).
-OURS_BEFORE = {"diayn": 220.2, "retrain": 535.0, "curriculum": 669.0}
-OURS_SELECTION = {"diayn": 358.0, "retrain": 562.5, "curriculum": 660.2}
+# Ours at selection and before training (each task's selected skill validated before any update,
+# 5 episodes; seed 0, 25 inputs): the skill scores of docs/evidence/herf_apart "Before training".
+OURS_SCORES = os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                           "../herf_apart/before_training/together_5_episodes/herf_{}/skill_scores.json")
+
+
+def ours_references(agent):
+    """(selection, before training): the means over tasks the report shows for these skill scores."""
+    doc = json.load(open(OURS_SCORES.format(agent)))
+    picked = [doc["scores"][i][a["source"]] for i, a in enumerate(doc["assignment"])]
+    return sum(picked) / len(picked), sum(doc["fresh"]) / len(doc["fresh"])
 
 
 def seeds(pattern):
@@ -69,7 +76,7 @@ def main(peer_dir, ours_dir, plot_dir):
                 after = [r["eval/return"] for r in rows if "eval/return" in r]
                 assert len(after) == 20, f"{name}: {len(after)} validations"
                 means.setdefault((agent, f"ours, {slots} inputs"), []).append(sum(after[1:]) / 19)
-                print(row(agent, f"ours, {slots} inputs, seed {seed}", OURS_SELECTION[agent], OURS_BEFORE[agent], after))
+                print(row(agent, f"ours, {slots} inputs, seed {seed}", *ours_references(agent), after))
                 if slots == 50:
                     dst = os.path.join(plot_dir, name)
                     os.makedirs(dst, exist_ok=True)

@@ -279,6 +279,11 @@ pub struct SacConfig {
     pub batch_size: usize,
     /// Entropy scale α (0.1 for DIAYN, 1.0 for fine-tuning and retraining), or "auto".
     pub alpha: Alpha,
+    /// Multiplies the reward in the Q target, whatever the mode's reward is (the env's, a task's,
+    /// DIAYN's or a frozen discriminator's pseudo-reward): CLAD-pytorch's `scale_reward`
+    /// (`ys = self._scale_reward * reward + …` in algos/sac.py, diayn.py, diayn_retrain.py), 3 for
+    /// ant. Returns are logged unscaled. An effective entropy weight of α / reward_scale.
+    pub reward_scale: f32,
     /// The entropy `alpha = "auto"` aims at (none: −|A|, the action dimension).
     pub target_entropy: Option<f32>,
     /// Policy (and V, α) steps only every k-th update, k of them at once (TD3's delay as CleanRL
@@ -317,6 +322,7 @@ impl Default for SacConfig {
             policy_lr: None,
             batch_size: 128,
             alpha: Alpha::Fixed(0.1),
+            reward_scale: 1.0,
             target_entropy: None,
             policy_every: 1,
             hidden: vec![300, 300],
@@ -553,6 +559,7 @@ impl Config {
             ("sac.policy_lr", s.policy_lr()),
             ("sac.alpha", alpha),
             ("sac.reg", s.reg),
+            ("sac.reward_scale", s.reward_scale),
             ("env.reward_scale", self.env.reward_scale as f32),
         ] {
             if !v.is_finite() || v < 0.0 {

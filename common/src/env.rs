@@ -53,6 +53,20 @@ pub enum ObsLayout {
     AntV1,
 }
 
+/// How ant's reward is computed (half_cheetah's is the same in both).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RewardForm {
+    /// Gymnasium's Ant-v5: forward velocity of the torso's position, the healthy bonus only on
+    /// healthy steps.
+    #[default]
+    V5,
+    /// gym 0.7.4's Ant-v1 (`gym/envs/mujoco/ant.py`, the thesis's env): forward velocity of the
+    /// torso's subtree centre of mass (`get_body_com` reads `com_subtree`), the survive bonus of 1
+    /// on every step, the terminating one too. Ant only.
+    AntV1,
+}
+
 /// Everything that defines an environment instance; part of configs and checkpoints.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -63,6 +77,8 @@ pub struct EnvSpec {
     /// Multiplies the environment's own reward (the thesis uses 3 for ant).
     #[serde(default = "one")]
     pub reward_scale: f64,
+    #[serde(default)]
+    pub reward_form: RewardForm,
     /// Load this MJCF file instead of the built-in model.
     #[serde(default)]
     pub model_path: Option<PathBuf>,
@@ -74,7 +90,7 @@ fn one() -> f64 {
 
 impl EnvSpec {
     pub fn new(kind: EnvKind) -> Self {
-        EnvSpec { kind, obs_layout: ObsLayout::V5, reward_scale: 1.0, model_path: None }
+        EnvSpec { kind, obs_layout: ObsLayout::V5, reward_scale: 1.0, reward_form: RewardForm::V5, model_path: None }
     }
 }
 
@@ -88,6 +104,8 @@ pub enum EnvError {
     ModelShape { path: String, env: &'static str, reason: String },
     #[error("observation layout {0:?} is not available for {1}")]
     Layout(ObsLayout, &'static str),
+    #[error("reward form {0:?} is not available for {1}")]
+    RewardForm(RewardForm, &'static str),
     #[error("action has {got} values, {env} takes {want}")]
     ActionLength { env: &'static str, got: usize, want: usize },
     #[error("action value {index} is {value}, not a finite number")]
@@ -135,7 +153,8 @@ const ANT_CONTACT_COST: f64 = 5e-4;
 const ANT_HEALTHY_REWARD: f64 = 1.0;
 const ANT_HEALTHY_Z: (f64, f64) = (0.2, 1.0);
 const ANT_CONTACT_FORCE_RANGE: (f64, f64) = (-1.0, 1.0);
-/// Ant's forward velocity is measured on this body's position (the torso).
+/// Ant's forward velocity is measured on this body (the torso): its position in v5, its subtree's
+/// centre of mass in ant_v1. Both reward forms share the cost weights above (gym 0.7.4: 0.5, 0.5e-3).
 const ANT_MAIN_BODY: usize = 1;
 const RESET_NOISE_SCALE: f64 = 0.1;
 
@@ -161,6 +180,9 @@ impl Env {
         let env_name = spec.kind.name();
         if spec.obs_layout == ObsLayout::AntV1 && spec.kind != EnvKind::Ant {
             return Err(EnvError::Layout(spec.obs_layout, env_name));
+        }
+        if spec.reward_form == RewardForm::AntV1 && spec.kind != EnvKind::Ant {
+            return Err(EnvError::RewardForm(spec.reward_form, env_name));
         }
         let (model, path) = match &spec.model_path {
             Some(p) => (MjModel::from_xml(p), p.display().to_string()),
@@ -359,7 +381,10 @@ impl Env {
                 let x_velocity = (self.main_body_xy()[0] - xy_before[0]) / self.dt;
                 let healthy = self.ant_is_healthy();
                 let contact_sq: f64 = self.data.cfrc_ext().iter().flatten().map(|f| clip_contact(*f).powi(2)).sum();
-                let healthy_reward = if healthy { ANT_HEALTHY_REWARD } else { 0.0 };
+                let healthy_reward = match (healthy, self.spec.reward_form) {
+                    (false, RewardForm::V5) => 0.0,
+                    _ => ANT_HEALTHY_REWARD,
+                };
                 let reward = x_velocity + healthy_reward - (ANT_CTRL_COST * ctrl_sq + ANT_CONTACT_COST * contact_sq);
                 (reward, !healthy)
             }
@@ -414,7 +439,10 @@ impl Env {
         match self.spec.kind {
             EnvKind::HalfCheetah => [0.0; 2],
             EnvKind::Ant => {
-                let p = self.data.xpos()[ANT_MAIN_BODY];
+                let p = match self.spec.reward_form {
+                    RewardForm::V5 => self.data.xpos()[ANT_MAIN_BODY],
+                    RewardForm::AntV1 => self.data.subtree_com()[ANT_MAIN_BODY],
+                };
                 [p[0], p[1]]
             }
         }
@@ -620,6 +648,49 @@ mod tests {
         assert_eq!(o1[..27], o5[..27]);
         assert_eq!(o1[27 + 6..], o5[27..]);
         assert!(o5[27..].iter().any(|f| *f != 0.0), "contact forces are computed");
+    }
+
+    /// ant_v1's reward differs from v5's by the forward-velocity body point (the torso's subtree
+    /// centre of mass against its position) and by the survive bonus on the terminating step; the
+    /// dynamics and observations are the same.
+    #[test]
+    fn ant_v1_reward_form_measures_the_subtree_com_and_pays_the_last_step() {
+        let mut spec = EnvSpec::new(EnvKind::Ant);
+        let mut v5 = Env::new(&spec).unwrap();
+        spec.reward_form = RewardForm::AntV1;
+        let mut v1 = Env::new(&spec).unwrap();
+        let (mut o5, mut o1) = (vec![0.0; 105], vec![0.0; 105]);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (mut terminations, mut com_differs) = (0, false);
+        for episode in 0..3 {
+            v5.seed(episode);
+            v1.seed(episode);
+            v5.reset(&mut o5);
+            v1.reset(&mut o1);
+            loop {
+                let com_before = v1.data.subtree_com()[ANT_MAIN_BODY][0];
+                let pos_before = v5.data.xpos()[ANT_MAIN_BODY][0];
+                let a: Vec<f64> = (0..8).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let s5 = v5.step(&a, &mut o5).unwrap();
+                let s1 = v1.step(&a, &mut o1).unwrap();
+                assert_eq!(o1, o5);
+                assert_eq!((s1.terminated, s1.truncated), (s5.terminated, s5.truncated));
+                let com_velocity = (v1.data.subtree_com()[ANT_MAIN_BODY][0] - com_before) / v1.dt;
+                let pos_velocity = (v5.data.xpos()[ANT_MAIN_BODY][0] - pos_before) / v5.dt;
+                let bonus = if s5.terminated { ANT_HEALTHY_REWARD } else { 0.0 };
+                let want = s5.reward - pos_velocity + com_velocity + bonus;
+                assert!((s1.reward - want).abs() < 1e-9, "{} vs {want}", s1.reward);
+                com_differs |= (com_velocity - pos_velocity).abs() > 1e-3;
+                if s5.terminated || s5.truncated {
+                    terminations += s5.terminated as usize;
+                    break;
+                }
+            }
+        }
+        assert!(terminations > 0, "random actions end an ant episode by falling");
+        assert!(com_differs, "the two velocities are different measurements");
+        let err = Env::new(&EnvSpec { reward_form: RewardForm::AntV1, ..EnvSpec::new(EnvKind::HalfCheetah) });
+        assert_eq!(err.err().unwrap().to_string(), "reward form AntV1 is not available for half_cheetah");
     }
 
     #[test]

@@ -28,7 +28,7 @@ use std::process::ExitCode;
 
 use actor::rollout::{RandomPolicy, run_episodes};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use common::env::{Env, EnvKind, EnvSpec, ObsLayout};
+use common::env::{Env, EnvKind, EnvSpec, ObsLayout, RewardForm};
 
 #[derive(Parser)]
 #[command(name = "launcher", version, about = "DIAYN / distilled-discriminator curriculum experiments")]
@@ -310,6 +310,7 @@ enum Executor {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+/// An env variant's name: Gymnasium's v5 or the thesis's Ant-v1.
 enum LayoutArg {
     V5,
     #[value(name = "ant_v1")]
@@ -328,6 +329,9 @@ struct VariantArgs {
     /// Multiplies the env's own reward.
     #[arg(long, default_value_t = 1.0)]
     reward_scale: f64,
+    /// Reward form (ant_v1 = gym 0.7.4's Ant-v1 reward: subtree centre of mass, survive bonus on every step).
+    #[arg(long, value_enum, default_value = "v5")]
+    reward_form: LayoutArg,
 }
 
 impl VariantArgs {
@@ -338,6 +342,10 @@ impl VariantArgs {
             LayoutArg::AntV1 => ObsLayout::AntV1,
         };
         spec.reward_scale = self.reward_scale;
+        spec.reward_form = match self.reward_form {
+            LayoutArg::V5 => RewardForm::V5,
+            LayoutArg::AntV1 => RewardForm::AntV1,
+        };
     }
 }
 

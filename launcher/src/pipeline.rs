@@ -521,6 +521,41 @@ mod tests {
         assert_eq!(config("diayn").sac.alpha, Alpha::Fixed(0.1));
     }
 
+    /// The shipped thesis config for ant runs every stage as CLAD-pytorch does: Ant-v1's
+    /// observation and reward, reward scale 3 in every Q target, the env's reward unscaled.
+    #[test]
+    fn thesis_ant_config_has_clad_pytorch_settings_in_every_stage() {
+        use common::env::{EnvKind, ObsLayout, RewardForm};
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/thesis/ant.toml");
+        let p = Pipeline::load(&path, None).unwrap();
+        let names: Vec<String> = p.stages().into_iter().map(|s| s.name).collect();
+        assert_eq!(
+            names,
+            [
+                "diayn",
+                "distill",
+                "profile",
+                "retrain",
+                "curriculum",
+                "distilled",
+                "finetune_diayn",
+                "finetune_retrain",
+                "finetune_curriculum",
+                "finetune_random"
+            ]
+        );
+        for stage in p.stages().iter().filter(|s| s.kind.runs()) {
+            let c = p.stage_config(Path::new("out"), 0, stage).unwrap();
+            let e = &c.env;
+            assert_eq!((e.kind, e.obs_layout, e.reward_form), (EnvKind::Ant, ObsLayout::AntV1, RewardForm::AntV1));
+            assert_eq!((c.sac.reward_scale, e.reward_scale, c.train.epochs), (3.0, 1.0, 1000), "{}", stage.name);
+            let alpha = if stage.kind == StageKind::Diayn { 0.1 } else { 1.0 };
+            if stage.kind != StageKind::Distill {
+                assert_eq!(c.sac.alpha, Alpha::Fixed(alpha), "{}", stage.name);
+            }
+        }
+    }
+
     #[test]
     fn finetune_alpha_may_be_learned_and_herf_set_apart() {
         let text = format!(

@@ -351,13 +351,13 @@ impl CriticWork {
             SacForm::V1 => {
                 nets.v.forward(&nets.v_target_params, next_in, &mut self.v_target);
                 for ((r, d), v) in rewards.iter().zip(&batch.dones).zip(self.v_target.output()) {
-                    self.targets.push(r + cfg.gamma * (1.0 - d) * v);
+                    self.targets.push(cfg.reward_scale * r + cfg.gamma * (1.0 - d) * v);
                 }
             }
             SacForm::V2 => {
                 self.next_soft_values(nets, batch, alpha);
                 for ((r, d), v) in rewards.iter().zip(&batch.dones).zip(&self.next_values) {
-                    self.targets.push(r + cfg.gamma * (1.0 - d) * v);
+                    self.targets.push(cfg.reward_scale * r + cfg.gamma * (1.0 - d) * v);
                 }
             }
         }
@@ -616,6 +616,25 @@ mod tests {
         let mut c = Cache::default();
         net.forward(params, input(dense, rows, skills), &mut c);
         c.output().to_vec()
+    }
+
+    /// `sac.reward_scale` is CLAD's `scale_reward`: the Q target of rewards r at scale 3 is the
+    /// target of rewards 3r at scale 1, to the bit, in both forms.
+    #[test]
+    fn reward_scale_multiplies_the_reward_in_the_q_target() {
+        for (form, loss) in [(SacForm::V1, PolicyLoss::LikelihoodRatio), (SacForm::V2, PolicyLoss::Reparameterized)] {
+            let cfg = SacConfig { form, ..small(loss, 2) };
+            let (mut plain, batch, rewards) = setup_with(cfg.clone());
+            let (mut scaled, _, _) = setup_with(SacConfig { reward_scale: 3.0, ..cfg });
+            let tripled: Vec<f32> = rewards.iter().map(|r| 3.0 * r).collect();
+            let a = plain.critic.grads(&plain.cfg, &plain.nets, &batch, &tripled, plain.nets.alpha(&plain.cfg));
+            let b = scaled.critic.grads(&scaled.cfg, &scaled.nets, &batch, &rewards, scaled.nets.alpha(&scaled.cfg));
+            assert_eq!(a, b, "{form:?}");
+            assert_eq!(plain.critic.targets, scaled.critic.targets, "{form:?}");
+            assert_eq!(plain.critic.grads, scaled.critic.grads, "{form:?}");
+            let (c, _) = plain.critic.grads(&plain.cfg, &plain.nets, &batch, &rewards, plain.nets.alpha(&plain.cfg));
+            assert_ne!(a.0, c, "{form:?}: the scale changes the loss");
+        }
     }
 
     #[test]

@@ -8,7 +8,8 @@
 # with torch, Gymnasium 1.2 and mujoco 3.17.0 (our MuJoCo), and adapts only what Gymnasium 1.x changed:
 # the vector env autoresets in the same step (infos["final_obs"], infos["final_info"] as a dict of
 # arrays). Everything else — networks, losses, hyper-parameters — is CleanRL's file as it is. It runs
-# on one thread and writes one line per finished training episode: step,episodic_return,seconds.
+# on one thread and writes one line per finished training episode, as it ends:
+# step,episodic_return,seconds.
 set -euo pipefail
 env_id=$1 seed=$2 steps=$3 out=$4
 if [ -s "$out" ]; then
@@ -19,7 +20,8 @@ peer_dir=${PEER_DIR:-/tmp/clad-peers}
 commit=fe8d8a03c41a7ef5b523e2e354bd01c363e786bb
 mkdir -p "$peer_dir"
 if [ ! -d "$peer_dir/cleanrl" ]; then
-    git clone -q https://github.com/vwxyzjn/cleanrl "$peer_dir/cleanrl"
+    # CLEANRL_REPO: another clone of the repository (a machine without GitHub access).
+    git clone -q "${CLEANRL_REPO:-https://github.com/vwxyzjn/cleanrl}" "$peer_dir/cleanrl"
 fi
 git -C "$peer_dir/cleanrl" checkout -q "$commit"
 if [ ! -x "$peer_dir/venv/bin/python" ]; then
@@ -55,4 +57,4 @@ cd "$peer_dir"
 echo "step,episodic_return,seconds" > "$out"
 PYTHONPATH="$peer_dir/cleanrl" OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 "$peer_dir/venv/bin/python" "$adapted" --env-id "$env_id" \
     --seed "$seed" --total-timesteps "$steps" --no-cuda \
-    | grep --line-buffered '^EPISODE,' | cut -d, -f2- >> "$out"
+    | grep --line-buffered '^EPISODE,' | stdbuf -oL cut -d, -f2- >> "$out"

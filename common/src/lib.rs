@@ -15,6 +15,7 @@ pub mod nn;
 pub mod plan;
 pub mod policy;
 pub mod seeds;
+pub mod stats;
 pub mod tasks;
 pub mod transport;
 pub mod wire;

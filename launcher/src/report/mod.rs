@@ -9,6 +9,7 @@
 
 mod pictures;
 mod plots;
+mod statistics;
 mod tables;
 
 use std::collections::BTreeMap;
@@ -85,6 +86,8 @@ pub struct Benchmarked {
     pub lowest_first_20: Option<f64>,
     pub last: Option<f64>,
     pub classes: BTreeMap<String, f64>,
+    /// Each task's final validation return.
+    pub tasks: BTreeMap<String, f64>,
 }
 
 /// From `DIR/skill_scores.json`, read once: the mean over tasks of each task's selected skill's
@@ -111,6 +114,13 @@ fn selection_mean(doc: &Value) -> Option<f64> {
 fn fresh_mean(doc: &Value) -> Option<f64> {
     let fresh: Vec<f64> = doc.get("fresh")?.as_array()?.iter().map(Value::as_f64).collect::<Option<_>>()?;
     mean(fresh.into_iter().map(Some))
+}
+
+/// Each HERF task's return in a run's validation row.
+pub fn herf_tasks(row: &Row) -> BTreeMap<String, f64> {
+    row.iter()
+        .filter_map(|(key, v)| Some((key.strip_prefix(common::metrics::EVAL_HERF_PREFIX)?.to_string(), v.as_f64()?)))
+        .collect()
 }
 
 /// HERF class means of a run's last validation.
@@ -195,6 +205,7 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
                     lowest_first_20: early.reduce(f64::min),
                     last: row.get(common::metrics::EVAL_RETURN).and_then(Value::as_f64),
                     classes: herf_classes(row),
+                    tasks: herf_tasks(row),
                 })
             })
             .collect(),
@@ -227,14 +238,31 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     let max_return = c.train.eval_max_steps as f64 * (c.diayn.num_skills as f64).ln();
     let notes = [finetune_start(root, pipeline, StageKind::Finetune), finetune_start(root, pipeline, StageKind::Herf)];
     md.push_str(&tables::tables(&per_seed, max_return, 1.0 / c.diayn.num_skills as f64, &notes));
+    md.push_str(&statistics::section(&per_seed));
     md.push_str("## Plots\n\n");
-    for (file, caption) in plots::plots(root, seeds, &runs, pipeline)? {
+    let mut figures = plots::plots(root, seeds, &runs, pipeline)?;
+    figures.extend(herf_profile_plot(root, &per_seed)?);
+    for (file, caption) in figures {
         let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
     }
     md.push_str(&pictures::skill_pictures(root, pipeline));
     let path = root.join("report.md");
     common::checkpoint::write_atomic(&path, md.as_bytes())?;
     Ok(path)
+}
+
+/// HERF's performance profiles (rliable's run-score distributions) as `herf_profile.svg`, if any
+/// HERF stage has finished: (file, caption).
+fn herf_profile_plot(root: &Path, per_seed: &[SeedResults]) -> Result<Option<(String, String)>> {
+    let profiles = statistics::herf_profiles(per_seed, 60);
+    let file = "herf_profile.svg";
+    let panel = ("fraction of task-runs with final return above τ".to_string(), profiles);
+    if !plots::svg_bands(&root.join(file), "HERF: performance profiles", "τ (final return)", &[panel])? {
+        let _ = std::fs::remove_file(root.join(file));
+        return Ok(None);
+    }
+    let caption = "HERF performance profiles over its tasks × seeds (line: the fraction; band: its 95 % stratified-bootstrap interval)";
+    Ok(Some((file.to_string(), caption.to_string())))
 }
 
 /// How the stages of `kind` (finetune or herf) start, from the first one's config, for the

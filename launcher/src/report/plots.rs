@@ -15,8 +15,9 @@ pub struct Series {
     pub per_seed: Vec<Vec<(f64, f64)>>,
 }
 
-/// (x, mean, min, max) over seeds at each x.
-type Envelope = Vec<(f64, f64, f64, f64)>;
+/// (x, line, band's low, band's high) at each x: the mean and min..max over seeds, or a point
+/// estimate and its interval.
+pub type Envelope = Vec<(f64, f64, f64, f64)>;
 
 /// Mean over seeds at each x every seed has (x rounded to an integer: epochs, percent), with the
 /// min and max.
@@ -39,18 +40,17 @@ fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
         .collect()
 }
 
-/// A panel of mean lines with shaded min/max envelopes; returns false if there was nothing to draw.
+/// A panel of lines with shaded bands; returns false if there was nothing to draw.
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
     x_desc: &str,
-    series: &[Series],
+    env: &[(String, Envelope)],
 ) -> Result<bool>
 where
     DB::ErrorType: 'static,
 {
-    let env: Vec<(String, Envelope)> =
-        series.iter().map(|s| (s.label.clone(), envelope(&s.per_seed))).filter(|(_, e)| !e.is_empty()).collect();
+    let env: Vec<&(String, Envelope)> = env.iter().filter(|(_, e)| !e.is_empty()).collect();
     if env.is_empty() {
         return Ok(false);
     }
@@ -96,6 +96,15 @@ where
 
 /// Draws `panels` (title, series) into one SVG, one panel per row; returns whether any was drawn.
 pub fn svg(path: &Path, title: &str, x_desc: &str, panels: &[(String, Vec<Series>)]) -> Result<bool> {
+    let bands: Vec<(String, Vec<(String, Envelope)>)> = panels
+        .iter()
+        .map(|(t, series)| (t.clone(), series.iter().map(|s| (s.label.clone(), envelope(&s.per_seed))).collect()))
+        .collect();
+    svg_bands(path, title, x_desc, &bands)
+}
+
+/// Like `svg`, with each line and band given as it is (e.g. an estimate and its interval).
+pub fn svg_bands(path: &Path, title: &str, x_desc: &str, panels: &[(String, Vec<(String, Envelope)>)]) -> Result<bool> {
     let root = SVGBackend::new(path, (900, 40 + 320 * panels.len().max(1) as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     let root = root.titled(title, ("sans-serif", 20)).map_err(|e| anyhow::anyhow!("plot: {e}"))?;

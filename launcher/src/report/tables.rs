@@ -31,11 +31,11 @@ fn frac(v: Option<f64>) -> String {
 }
 
 /// A markdown table's heading row and the rule under it.
-fn header(out: &mut String, names: &[&str]) {
+pub(super) fn header(out: &mut String, names: &[&str]) {
     let _ = writeln!(out, "| {} |\n|{}", names.join(" | "), "---|".repeat(names.len()));
 }
 
-fn row(out: &mut String, cells: &[String]) {
+pub(super) fn row(out: &mut String, cells: &[String]) {
     let _ = writeln!(out, "| {} |", cells.join(" | "));
 }
 
@@ -177,6 +177,7 @@ mod tests {
                     lowest_first_20: Some(20.5),
                     last: Some(7.3),
                     classes: BTreeMap::from([("hop".into(), 7.3)]),
+                    tasks: BTreeMap::new(),
                 }],
             },
             SeedResults {

@@ -1,0 +1,308 @@
+//! The report's statistics over seeds (`common::stats`, rliable's definitions): each agent's final
+//! return as per-seed values, mean, 95 % percentile-bootstrap interval and interquartile mean; the
+//! thesis's pairwise claims as its own % (the ratio of the means, as its tables compute it), the
+//! per-seed % and the probability of improvement P(X > Y) with its interval; HERF's 25 tasks × seeds
+//! with the stratified bootstrap (runs resampled within each task).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use common::stats::{self, Bootstrap, Estimate, MIN_RUNS_FOR_IQM, REPS};
+
+use super::SeedResults;
+
+/// Every interval of a report comes from this seed: the same results give the same report.
+const BOOTSTRAP_SEED: u64 = 0;
+
+/// One quantity over the seeds that have it: (seed, value).
+struct Measured {
+    name: String,
+    values: Vec<(u64, f64)>,
+}
+
+fn measured(name: &str, seeds: &[SeedResults], f: impl Fn(&SeedResults) -> Option<f64>) -> Measured {
+    Measured { name: name.into(), values: seeds.iter().filter_map(|s| Some((s.seed, f(s)?))).collect() }
+}
+
+fn column(values: &[(u64, f64)]) -> Vec<Vec<f64>> {
+    values.iter().map(|(_, v)| vec![*v]).collect()
+}
+
+fn interval(e: Estimate) -> String {
+    format!("[{:.1}, {:.1}]", e.low, e.high)
+}
+
+/// The quantities the thesis compares, in the report's order.
+fn quantities(seeds: &[SeedResults]) -> Vec<Measured> {
+    let mut q = vec![
+        measured("DIAYN", seeds, |s| s.diayn),
+        measured("discriminator-retrained", seeds, |s| s.retrained),
+        measured("curriculum", seeds, |s| s.curriculum),
+        measured("distilled only (original disc.)", seeds, |s| s.distilled_original),
+    ];
+    let agents = |pick: &dyn Fn(&SeedResults) -> Vec<String>| {
+        let mut a: Vec<String> = Vec::new();
+        for agent in seeds.iter().flat_map(pick) {
+            if !a.contains(&agent) {
+                a.push(agent);
+            }
+        }
+        a
+    };
+    for a in agents(&|s| s.finetune.iter().map(|f| f.agent.clone()).collect()) {
+        q.push(measured(&format!("finetune_{a} (final)"), seeds, |s| s.finetune.iter().find(|f| f.agent == a)?.last));
+    }
+    for a in agents(&|s| s.herf.iter().map(|h| h.agent.clone()).collect()) {
+        q.push(measured(&format!("herf_{a} (final mean of the tasks)"), seeds, |s| {
+            s.herf.iter().find(|h| h.agent == a)?.last
+        }));
+    }
+    q.retain(|m| !m.values.is_empty());
+    q
+}
+
+/// (claim, X, Y) as the thesis states them, by the quantities' names.
+fn claims(q: &[Measured]) -> Vec<(String, usize, usize)> {
+    let at = |name: &str| q.iter().position(|m| m.name == name);
+    let mut out = Vec::new();
+    let mut pair = |label: &str, x: Option<usize>, y: Option<usize>| {
+        if let (Some(x), Some(y)) = (x, y) {
+            out.push((label.to_string(), x, y));
+        }
+    };
+    pair("curriculum > retrained (Fig. 12.4 / 12.7)", at("curriculum"), at("discriminator-retrained"));
+    pair("curriculum > distilled only (Fig. 12.5)", at("curriculum"), at("distilled only (original disc.)"));
+    for prefix in ["finetune_", "herf_"] {
+        let random = q.iter().position(|m| m.name.starts_with(&format!("{prefix}random")));
+        for (i, m) in q.iter().enumerate() {
+            if m.name.starts_with(prefix) && Some(i) != random {
+                let agent = m.name.trim_start_matches(prefix).split(' ').next().unwrap_or("");
+                pair(&format!("{prefix}{agent} > {prefix}random"), Some(i), random);
+            }
+        }
+    }
+    out
+}
+
+/// The thesis's % increase of X over Y from two values.
+fn percent(x: f64, y: f64) -> String {
+    if y == 0.0 { "—".into() } else { format!("{:+.1} %", 100.0 * (x - y) / y.abs()) }
+}
+
+/// The statistics section of the report (markdown); empty without any finished stage.
+pub fn section(seeds: &[SeedResults]) -> String {
+    let q = quantities(seeds);
+    if q.is_empty() {
+        return String::new();
+    }
+    let mut boot = Bootstrap::new(BOOTSTRAP_SEED, REPS);
+    let mut out = String::from("## Over seeds: means, 95 % intervals, probabilities of improvement\n\n");
+    let _ = writeln!(
+        out,
+        "rliable's estimators (Agarwal et al., NeurIPS 2021; `common::stats`, checked against PyPI \
+         `rliable` 1.2.0): 95 % percentile-bootstrap intervals over seeds ({REPS} replications, seeded), \
+         the interquartile mean from {MIN_RUNS_FOR_IQM} seeds on. With fewer than 5 seeds an interval says \
+         little (2 seeds: it spans their range).\n"
+    );
+    super::tables::header(&mut out, &["final return", "seeds", "per seed", "mean", "95 % interval", "IQM"]);
+    for m in &q {
+        let col = column(&m.values);
+        let e = boot.estimate(&col, stats::mean);
+        let per_seed: Vec<String> = m.values.iter().map(|(s, v)| format!("{s}: {v:.1}")).collect();
+        let iqm = if col.len() >= MIN_RUNS_FOR_IQM { format!("{:.1}", stats::iqm(&col)) } else { "—".into() };
+        let ci = if col.len() >= 2 { interval(e) } else { "— (1 seed)".into() };
+        let cells = [m.name.clone(), col.len().to_string(), per_seed.join(", "), format!("{:.1}", e.point), ci, iqm];
+        super::tables::row(&mut out, &cells);
+    }
+    out.push('\n');
+    let pairs = claims(&q);
+    if !pairs.is_empty() {
+        out.push_str(
+            "The thesis's claims. Its % is the ratio of the means over seeds, as its tables compute it; \
+             per seed: the same on each seed both ran. P(X > Y): the chance that a run of X beats a run \
+             of Y (ties a half), with X's and Y's seeds resampled independently.\n\n",
+        );
+        super::tables::header(
+            &mut out,
+            &["claim", "seeds", "thesis's % (ratio of means)", "per seed %", "P(X > Y)", "95 % interval"],
+        );
+        for (label, x, y) in pairs {
+            let (mx, my) = (&q[x], &q[y]);
+            let (cx, cy) = (column(&mx.values), column(&my.values));
+            let by_seed: BTreeMap<u64, f64> = my.values.iter().copied().collect();
+            let per_seed: Vec<String> = mx
+                .values
+                .iter()
+                .filter_map(|(s, vx)| Some(format!("{s}: {}", percent(*vx, *by_seed.get(s)?))))
+                .collect();
+            let p = boot.probability_of_improvement(&cx, &cy);
+            let ci = if cx.len() >= 2 || cy.len() >= 2 { interval_p(p) } else { "— (1 seed each)".into() };
+            let seeds = format!("{} / {}", cx.len(), cy.len());
+            let cells = [
+                label,
+                seeds,
+                percent(stats::mean(&cx), stats::mean(&cy)),
+                per_seed.join(", "),
+                format!("{:.2}", p.point),
+                ci,
+            ];
+            super::tables::row(&mut out, &cells);
+        }
+        out.push('\n');
+    }
+    out.push_str(&herf_section(seeds, &mut boot));
+    out
+}
+
+fn interval_p(e: Estimate) -> String {
+    format!("[{:.2}, {:.2}]", e.low, e.high)
+}
+
+/// HERF's final return per task, agents × (seeds × tasks), with the stratified bootstrap: the mean
+/// and IQM over the task-runs, and P(agent > random) averaged over the tasks.
+fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
+    let mut by_agent: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
+    let tasks: Vec<String> = match seeds.iter().flat_map(|s| &s.herf).find(|h| !h.tasks.is_empty()) {
+        Some(h) => h.tasks.keys().cloned().collect(),
+        None => return String::new(),
+    };
+    for h in seeds.iter().flat_map(|s| &s.herf) {
+        if let Some(row) = tasks.iter().map(|t| h.tasks.get(t).copied()).collect::<Option<Vec<f64>>>() {
+            by_agent.entry(h.agent.clone()).or_default().push(row);
+        }
+    }
+    let mut out = format!(
+        "HERF's final return on each of its {} tasks, runs resampled within each task (the stratified \
+         bootstrap rliable was made for); P(agent > random) is averaged over the tasks.\n\n",
+        tasks.len()
+    );
+    super::tables::header(
+        &mut out,
+        &["HERF agent", "seeds", "mean", "95 % interval", "IQM", "95 % interval", "P(> random)", "95 % interval"],
+    );
+    let random = by_agent.get("random").cloned();
+    for (agent, scores) in &by_agent {
+        // One seed: nothing to resample within a task.
+        let several = scores.len() >= 2;
+        let show = |e: Estimate| if several { interval(e) } else { "— (1 seed)".into() };
+        let show_p = |e: Estimate| if several { interval_p(e) } else { "— (1 seed)".into() };
+        let m = boot.estimate(scores, stats::mean);
+        let i = boot.estimate(scores, stats::iqm);
+        let (p, pci) = match (&random, agent.as_str()) {
+            (Some(r), a) if a != "random" => {
+                let e = boot.probability_of_improvement(scores, r);
+                (format!("{:.2}", e.point), show_p(e))
+            }
+            _ => ("—".into(), "—".into()),
+        };
+        let cells = [
+            agent.clone(),
+            scores.len().to_string(),
+            format!("{:.1}", m.point),
+            show(m),
+            format!("{:.1}", i.point),
+            show(i),
+            p,
+            pci,
+        ];
+        super::tables::row(&mut out, &cells);
+    }
+    out.push('\n');
+    out
+}
+
+/// HERF's performance profiles: for each agent, the fraction of its task-runs whose final return
+/// is above τ, with the stratified-bootstrap band, at `points` thresholds over the range of all
+/// scores. (agent, [(τ, fraction, low, high)]).
+pub fn herf_profiles(seeds: &[SeedResults], points: usize) -> Vec<(String, Vec<(f64, f64, f64, f64)>)> {
+    let mut by_agent: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
+    for h in seeds.iter().flat_map(|s| &s.herf).filter(|h| !h.tasks.is_empty()) {
+        by_agent.entry(h.agent.clone()).or_default().push(h.tasks.values().copied().collect());
+    }
+    let all = by_agent.values().flatten().flatten().copied();
+    let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() || points < 2 {
+        return Vec::new();
+    }
+    let taus: Vec<f64> = (0..points).map(|k| lo + (hi - lo) * k as f64 / (points - 1) as f64).collect();
+    let mut boot = Bootstrap::new(BOOTSTRAP_SEED, REPS / 10);
+    by_agent
+        .into_iter()
+        .map(|(agent, scores)| {
+            let e = boot.estimate_all(&scores, |s| stats::performance_profile(s, &taus));
+            (agent, taus.iter().zip(e).map(|(t, e)| (*t, e.point, e.low, e.high)).collect())
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::{Benchmarked, Finetuned};
+
+    fn seed(seed: u64, retrained: f64, curriculum: f64, herf: [(&str, [f64; 2]); 2]) -> SeedResults {
+        SeedResults {
+            seed,
+            retrained: Some(retrained),
+            curriculum: Some(curriculum),
+            finetune: vec![
+                Finetuned { agent: "curriculum".into(), last: Some(curriculum * 2.0), ..Default::default() },
+                Finetuned { agent: "random".into(), last: Some(retrained * 2.0), ..Default::default() },
+            ],
+            herf: herf
+                .iter()
+                .map(|(a, t)| Benchmarked {
+                    agent: a.to_string(),
+                    last: Some((t[0] + t[1]) / 2.0),
+                    tasks: BTreeMap::from([("hop-60".into(), t[0]), ("run+2".into(), t[1])]),
+                    ..Default::default()
+                })
+                .collect(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn section_from_fixed_numbers() {
+        let seeds = [
+            seed(0, 2000.0, 2500.0, [("curriculum", [10.0, 30.0]), ("random", [5.0, 20.0])]),
+            seed(1, 1000.0, 1500.0, [("curriculum", [12.0, 10.0]), ("random", [6.0, 40.0])]),
+            seed(2, 3000.0, 2000.0, [("curriculum", [14.0, 50.0]), ("random", [4.0, 30.0])]),
+            seed(3, 1500.0, 3000.0, [("curriculum", [16.0, 20.0]), ("random", [8.0, 10.0])]),
+        ];
+        let t = section(&seeds);
+        assert_eq!(t, section(&seeds), "seeded: the same report twice");
+        // Four seeds: the IQM is the mean of the middle two (2000, 2500).
+        assert!(t.contains("| curriculum | 4 | 0: 2500.0, 1: 1500.0, 2: 2000.0, 3: 3000.0 | 2250.0 | ["), "{t}");
+        assert!(t.contains(" | 2250.0 |\n"), "{t}");
+        // Means 2250 vs 1875: +20.0 %; seed 2 went the other way. 9 of the 16 pairs favour the
+        // curriculum and 3 are ties (1500, 2000, 3000 in both): (9 + 1.5) / 16 = 0.66.
+        assert!(
+            t.contains(
+                "| curriculum > retrained (Fig. 12.4 / 12.7) | 4 / 4 | +20.0 % | 0: +25.0 %, 1: +50.0 %, 2: -33.3 %, 3: +100.0 % | 0.66 | ["
+            ),
+            "{t}"
+        );
+        assert!(t.contains("| finetune_curriculum > finetune_random | 4 / 4 | +20.0 % |"), "{t}");
+        assert!(!t.contains("distilled only"), "no distilled-only stage ran: {t}");
+        // HERF: curriculum's 8 task-runs have mean 20.25; P(> random): hop-60 every pair (1.0), run+2
+        // 7 of 16 pairs above and 3 ties: 8.5/16; mean (1 + 0.53125) / 2 = 0.77.
+        assert!(t.contains("| curriculum | 4 | 20.2 | ["), "{t}");
+        assert!(t.contains("| 0.77 | ["), "{t}");
+        assert!(t.contains("| random | 4 | 15.4 | ["), "{t}");
+        let p = herf_profiles(&seeds, 3);
+        assert_eq!(p.len(), 2);
+        // τ = 4 (the lowest score), 27, 50: curriculum has 8, 2 (30, 50) and 0 of 8 task-runs above.
+        let fractions: Vec<(f64, f64)> = p[0].1.iter().map(|(t, f, _, _)| (*t, *f)).collect();
+        assert_eq!((p[0].0.as_str(), fractions), ("curriculum", vec![(4.0, 1.0), (27.0, 0.25), (50.0, 0.0)]));
+    }
+
+    #[test]
+    fn one_seed_says_so() {
+        let t = section(&[seed(0, 2000.0, 2500.0, [("curriculum", [1.0, 2.0]), ("random", [0.0, 1.0])])]);
+        assert!(t.contains("| curriculum | 1 | 0: 2500.0 | 2500.0 | — (1 seed) | — |\n"), "{t}");
+        assert!(t.contains("| +25.0 % | 0: +25.0 % | 1.00 | — (1 seed each) |\n"), "{t}");
+        assert!(t.contains("| curriculum | 1 | 1.5 | — (1 seed) | 1.5 | — (1 seed) | 1.00 | — (1 seed) |\n"), "{t}");
+        assert_eq!(section(&[]), "");
+    }
+}

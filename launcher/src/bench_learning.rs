@@ -15,6 +15,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result, bail};
+use common::stats::{self, Bootstrap, REPS};
 use serde_json::Value;
 
 use crate::plot::parse_metrics;
@@ -171,9 +172,14 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
     let bin = bin_of(arms);
     let marks: Vec<u64> = [4, 2, 1].iter().map(|d| (steps / d / bin * bin).max(bin)).collect();
     let last = |a: &Arm| mean(a.seeds.iter().filter_map(|s| s.last(LAST_EPISODES)));
-    let reference = reference.and_then(|r| arms.iter().find(|a| a.label == r)).and_then(last);
+    let runs =
+        |a: &Arm| -> Vec<Vec<f64>> { a.seeds.iter().filter_map(|s| Some(vec![s.last(LAST_EPISODES)?])).collect() };
+    let reference_arm = reference.and_then(|r| arms.iter().find(|a| a.label == r));
+    let reference = reference_arm.and_then(last);
+    // rliable's estimators over seeds (common::stats), seeded: the same runs give the same table.
+    let mut boot = Bootstrap::new(0, REPS);
     let mut t = format!(
-        "| arm | seeds | return at {} | last {LAST_EPISODES} episodes: mean (min..max over seeds) | ratio | min per run | env steps/s |\n|---|---|---|---|---|---|---|\n",
+        "| arm | seeds | return at {} | last {LAST_EPISODES} episodes: mean (min..max over seeds) | 95 % interval | ratio | P(arm > reference) [95 % interval] | min per run | env steps/s |\n|---|---|---|---|---|---|---|---|---|\n",
         marks.iter().map(|m| format!("{} k", m / 1000)).collect::<Vec<_>>().join(" / ")
     );
     for a in arms {
@@ -185,11 +191,30 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
             (Some(x), Some(r)) if r != 0.0 => format!("{:.2}×", x / r),
             _ => "—".into(),
         };
+        let scores = runs(a);
+        let interval = match scores.len() {
+            0 | 1 => "—".into(),
+            _ => {
+                let e = boot.estimate(&scores, stats::mean);
+                format!("[{:.0}, {:.0}]", e.low, e.high)
+            }
+        };
+        let improvement = match reference_arm.map(runs) {
+            Some(r) if !r.is_empty() && !scores.is_empty() && reference_arm.map(|r| &r.label) != Some(&a.label) => {
+                let e = boot.probability_of_improvement(&scores, &r);
+                if scores.len() + r.len() > 2 {
+                    format!("{:.2} [{:.2}, {:.2}]", e.point, e.low, e.high)
+                } else {
+                    format!("{:.2} (1 seed each)", e.point)
+                }
+            }
+            _ => "—".into(),
+        };
         let wall = mean(a.seeds.iter().map(|s| s.wall_s).filter(|w| w.is_finite()));
         let sps = mean(a.seeds.iter().filter(|s| s.wall_s > 0.0).map(|s| s.steps as f64 / s.wall_s));
         let seeds: Vec<String> = a.seeds.iter().map(|s| s.seed.to_string()).collect();
         t += &format!(
-            "| {}{} | {} | {} | {} ({}..{}) | {ratio} | {} | {} |\n",
+            "| {}{} | {} | {} | {} ({}..{}) | {interval} | {ratio} | {improvement} | {} | {} |\n",
             a.label,
             if a.peer { " (peer)" } else { "" },
             seeds.join(","),
@@ -367,8 +392,12 @@ mod tests {
         let t = table(&[peer, ours], Some("peer"));
         let lines: Vec<&str> = t.lines().collect();
         assert_eq!(lines[0].split('|').nth(3).unwrap().trim(), "return at 5 k / 10 k / 20 k");
-        assert_eq!(lines[2], "| peer (peer) | 0 | 10 / 20 / 40 | 31 (31..31) | 1.00× | 1.7 | 200 |");
-        assert_eq!(lines[3], "| ours | 0,1 | 5 / 10 / 20 | 16 (16..16) | 0.50× | 1.7 | 200 |");
+        assert_eq!(lines[2], "| peer (peer) | 0 | 10 / 20 / 40 | 31 (31..31) | — | 1.00× | — | 1.7 | 200 |");
+        // Two equal seeds: the interval is the point; each of ours is below the peer's one run.
+        assert_eq!(
+            lines[3],
+            "| ours | 0,1 | 5 / 10 / 20 | 16 (16..16) | [16, 16] | 0.50× | 0.00 [0.00, 0.00] | 1.7 | 200 |"
+        );
     }
 
     #[test]

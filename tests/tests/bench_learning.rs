@@ -53,7 +53,9 @@ fn runs_seeds_beside_a_peer_and_reuses_finished_ones() {
     let rows: Vec<&str> = readme.lines().filter(|l| l.starts_with("| peer") || l.starts_with("| tiny")).collect();
     assert_eq!(rows.len(), 2, "{readme}");
     assert!(
-        rows[0].starts_with("| peer (peer) | 1,2 | -100 / -100 / -50 | -75 (-75..-75) | 1.00× | 0.1 | 500 |"),
+        rows[0].starts_with(
+            "| peer (peer) | 1,2 | -100 / -100 / -50 | -75 (-75..-75) | [-75, -75] | 1.00× | — | 0.1 | 500 |"
+        ),
         "{}",
         rows[0]
     );

@@ -20,7 +20,7 @@ use anyhow::Result;
 use serde_json::{Map, Value};
 
 use crate::pipeline::{Pipeline, StageKind, seed_dir};
-pub use plots::{Series, svg};
+pub use plots::{Series, band_note, svg};
 use tables::mean;
 
 type Row = Map<String, Value>;

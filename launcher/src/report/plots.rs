@@ -19,8 +19,16 @@ pub struct Series {
 /// estimate and its interval.
 pub type Envelope = Vec<(f64, f64, f64, f64)>;
 
+/// From this many seeds on, a curve's band is the 95 % bootstrap interval of the mean over seeds;
+/// below it, the min..max.
+pub const MIN_SEEDS_FOR_INTERVAL: usize = 3;
+
+/// Replications per point of a curve's interval (a curve has up to ~1000 points).
+const CURVE_REPS: usize = 2000;
+
 /// Mean over seeds at each x every seed has (x rounded to an integer: epochs, percent), with the
-/// min and max.
+/// 95 % percentile-bootstrap interval of that mean from `MIN_SEEDS_FOR_INTERVAL` seeds on, the min
+/// and max below (`band_note` says which).
 fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
     let mut at: BTreeMap<i64, Vec<f64>> = BTreeMap::new();
     for c in per_seed.iter().filter(|c| !c.is_empty()) {
@@ -29,15 +37,30 @@ fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
         }
     }
     let n = per_seed.iter().filter(|c| !c.is_empty()).count();
+    let mut boot = common::stats::Bootstrap::new(0, CURVE_REPS);
     at.into_iter()
         .filter(|(_, ys)| ys.len() == n)
         .map(|(x, ys)| {
+            if n >= MIN_SEEDS_FOR_INTERVAL {
+                let runs: Vec<Vec<f64>> = ys.iter().map(|y| vec![*y]).collect();
+                let e = boot.estimate(&runs, common::stats::mean);
+                return (x as f64, e.point, e.low, e.high);
+            }
             let m = ys.iter().sum::<f64>() / ys.len() as f64;
             let lo = ys.iter().copied().fold(f64::INFINITY, f64::min);
             let hi = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             (x as f64, m, lo, hi)
         })
         .collect()
+}
+
+/// What a curve's band is for `seeds` seeds.
+pub fn band_note(seeds: usize) -> &'static str {
+    if seeds >= MIN_SEEDS_FOR_INTERVAL {
+        "line = mean, band = its 95 % bootstrap interval over seeds"
+    } else {
+        "line = mean, band = min..max over seeds (an interval needs 3 or more)"
+    }
 }
 
 /// A panel of lines with shaded bands; returns false if there was nothing to draw.
@@ -127,7 +150,7 @@ pub(super) fn plots(
         runs.iter().map(|r| r.get(stage).map(|rows| curve(rows, key)).unwrap_or_default()).collect()
     };
     let series = |label: &str, stage: &str, key: &str| Series { label: label.into(), per_seed: curves(stage, key) };
-    let seeds_note = format!("seeds {seeds:?}; line = mean, band = min..max over seeds");
+    let seeds_note = format!("seeds {seeds:?}; {}", band_note(seeds.len()));
     let mut out = Vec::new();
     let mut emit =
         |file: &str, caption: String, title: &str, x: &str, panels: Vec<(String, Vec<Series>)>| -> Result<()> {
@@ -292,5 +315,17 @@ mod tests {
     fn envelopes_keep_the_epochs_every_seed_has() {
         let e = envelope(&[vec![(1.0, 2.0), (2.0, 4.0)], vec![(1.0, 6.0)], vec![]]);
         assert_eq!(e, [(1.0, 4.0, 2.0, 6.0)]);
+    }
+
+    #[test]
+    fn three_seeds_get_the_interval_of_their_mean() {
+        let three = envelope(&[vec![(1.0, 2.0)], vec![(1.0, 6.0)], vec![(1.0, 10.0)]]);
+        // Of 3 seeds, one drawn 3 times has probability 1/27 > 2.5 %: the interval is min..max.
+        assert_eq!(three, [(1.0, 6.0, 2.0, 10.0)]);
+        let curves: Vec<Vec<(f64, f64)>> = [2.0, 4.0, 6.0, 8.0, 10.0].iter().map(|y| vec![(1.0, *y)]).collect();
+        let (x, mean, low, high) = envelope(&curves)[0];
+        assert_eq!((x, mean), (1.0, 6.0));
+        assert!(2.0 < low && low < 6.0 && 6.0 < high && high < 10.0, "{low} {high}");
+        assert_eq!(envelope(&curves), envelope(&curves), "seeded");
     }
 }

@@ -101,8 +101,8 @@ pub fn section(seeds: &[SeedResults]) -> String {
         out,
         "rliable's estimators (Agarwal et al., NeurIPS 2021; `common::stats`, checked against PyPI \
          `rliable` 1.2.0): 95 % percentile-bootstrap intervals over seeds ({REPS} replications, seeded), \
-         the interquartile mean from {MIN_RUNS_FOR_IQM} seeds on. With fewer than 5 seeds an interval says \
-         little (2 seeds: it spans their range).\n"
+         the interquartile mean from {MIN_RUNS_FOR_IQM} seeds on. With 2 or 3 seeds the 95 % interval of a \
+         mean is their min..max (one seed drawn every time has a probability of 1/4 or 1/27, above 2.5 %).\n"
     );
     super::tables::header(&mut out, &["final return", "seeds", "per seed", "mean", "95 % interval", "IQM"]);
     for m in &q {

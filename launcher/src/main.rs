@@ -382,6 +382,7 @@ fn run(command: Command) -> anyhow::Result<()> {
                 return Ok(());
             }
             if executor == Executor::Slurm {
+                let _lock = run_stages::lock(&root)?;
                 p.prepare(&root, &only)?;
                 return slurm::submit(&p, &config, &root, &only, &slurm::SlurmOptions { partition, account });
             }

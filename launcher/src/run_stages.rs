@@ -13,6 +13,7 @@ use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
 /// Runs every stage of every seed that is not already done (or only the stages in `only`),
 /// `jobs` at once (1: in this process, one after another), then writes the report.
 pub fn run(p: &Pipeline, root: &Path, only: &[String], jobs: usize) -> Result<()> {
+    let _lock = lock(root)?;
     p.prepare(root, only)?;
     if jobs > 1 {
         return crate::schedule::run(p, &p.path, root, only, jobs);
@@ -32,6 +33,17 @@ pub fn run(p: &Pipeline, root: &Path, only: &[String], jobs: usize) -> Result<()
     let report = crate::report::write(root, p)?;
     eprintln!("pipeline: report at {}", report.display());
     Ok(())
+}
+
+/// The pipeline's own lock file in its directory (each stage's run directory has its own too).
+pub const PIPELINE_LOCK_FILE: &str = "pipeline.lock";
+
+/// Held while a pipeline runs or submits in `root`: a second pipeline command on the same directory
+/// is refused with the holder's pid, before either touches a stage.
+pub fn lock(root: &Path) -> Result<learner::run::RunLock> {
+    std::fs::create_dir_all(root)
+        .with_context(|| format!("{}: cannot create the pipeline directory", root.display()))?;
+    learner::run::RunLock::acquire_file(root, PIPELINE_LOCK_FILE, "another pipeline")
 }
 
 /// One stage of one seed, once its inputs are finished: reused if its directory holds the result

@@ -55,7 +55,12 @@ pub struct RunLock(std::fs::File);
 
 impl RunLock {
     pub fn acquire(dir: &Path) -> Result<RunLock> {
-        let path = dir.join(LOCK_FILE);
+        Self::acquire_file(dir, LOCK_FILE, "another run")
+    }
+
+    /// The same lock on another file of `dir`; `holder` names who holds it in the refusal.
+    pub fn acquire_file(dir: &Path, file: &str, holder: &str) -> Result<RunLock> {
+        let path = dir.join(file);
         let mut file = std::fs::OpenOptions::new()
             .create(true)
             .truncate(false)
@@ -65,7 +70,7 @@ impl RunLock {
             .with_context(|| format!("{}: cannot open", path.display()))?;
         if file.try_lock().is_err() {
             let pid = std::fs::read_to_string(&path).unwrap_or_default();
-            bail!("{}: another run is using this directory (pid {})", dir.display(), pid.trim());
+            bail!("{}: {holder} is using this directory (pid {})", dir.display(), pid.trim());
         }
         use std::io::Seek;
         let _ = file.set_len(0).and_then(|_| file.rewind()).and_then(|_| write!(file, "{}", std::process::id()));

@@ -455,6 +455,43 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
+/// Two pipeline commands on one directory: the second is refused at once with the first's pid,
+/// before it touches a stage or the report; the first finishes as if alone.
+#[test]
+fn a_second_pipeline_on_the_same_directory_is_refused() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let root = integration_tests::scratch_dir("pipeline-test-two");
+    let config = root.join("p.toml");
+    std::fs::write(&config, TINY_PIPELINE.replace("[pipeline.epochs]", "[pipeline.epochs]\ndiayn = 30")).unwrap();
+    let dir = root.join("p");
+    let first = Command::new(integration_tests::binary("launcher"))
+        .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while integration_tests::epochs_written(&dir.join("seed5/diayn")) < 1 {
+        assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    for jobs in ["1", "2"] {
+        let (code, stderr) = pipeline_only(&config, &dir, "diayn,distill", jobs);
+        assert_eq!(code, Some(1));
+        let want = format!("error: {}: another pipeline is using this directory (pid {})\n", dir.display(), first.id());
+        assert_eq!(stderr, want);
+    }
+    assert!(!dir.join("report.md").exists() && !dir.join("seed5/distill").exists());
+    let out = first.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(dir.join("report.md").exists());
+    // Released with the process: the next command reuses every stage.
+    let (ok, stderr) = pipeline(&config, &dir);
+    assert!(ok && stderr.contains("seed 5 diayn: done, reused"), "{stderr}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
 /// HERF with its tasks trained apart: a fine-tuning run per task from the skill HERF's scoring
 /// gives it, then their mean written as the HERF stage the report reads; switching between
 /// together and apart moves the other's results aside or refuses them, never mixes them.

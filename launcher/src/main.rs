@@ -350,6 +350,12 @@ impl VariantArgs {
 }
 
 fn main() -> ExitCode {
+    // A closed pipe ends the command quietly, as for any Unix tool (`launcher … | head -1`): Rust
+    // ignores SIGPIPE, and `println!` would then panic on the write.
+    // SAFETY: restoring a signal's default disposition before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     common::mujoco_log::install();
     common::nn::flush_denormals();

@@ -18,3 +18,33 @@ fn rollout_prints_returns_and_rate() {
     let again = String::from_utf8(again.stdout).unwrap();
     assert_eq!(again.lines().take(2).collect::<Vec<_>>(), lines[..2]);
 }
+
+/// A reader that closes the pipe early (`launcher … | head -1`) ends the command quietly, by
+/// SIGPIPE as any Unix tool, not with a panic (exit code 101): `env-replay` of 5000 steps writes
+/// ~1.7 MB of JSON lines, far beyond a pipe's buffer.
+#[test]
+fn a_closed_stdout_pipe_ends_the_command_quietly() {
+    use std::io::{BufRead, BufReader};
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::{Command, Stdio};
+    let dir = integration_tests::scratch_dir("rollout-pipe");
+    let input = dir.join("replay.json");
+    let actions = vec![vec![0.0; 6]; 5000];
+    let zeros = vec![0.0; 9];
+    let replay = serde_json::json!({"env": "half_cheetah", "qpos": zeros, "qvel": zeros, "actions": actions});
+    std::fs::write(&input, replay.to_string()).unwrap();
+    let mut child = Command::new(integration_tests::binary("launcher"))
+        .args(["env-replay", input.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut first).unwrap();
+    assert!(first.starts_with("{\"obs\":"), "{first}");
+    let out = child.wait_with_output().unwrap();
+    const SIGPIPE: i32 = 13;
+    assert_eq!(out.status.signal(), Some(SIGPIPE), "{:?}", out.status);
+    assert_eq!(String::from_utf8_lossy(&out.stderr), "");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

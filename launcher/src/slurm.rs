@@ -221,8 +221,13 @@ pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
                 true => Some("done".to_string()),
                 false => learner::run::ended(&dir, None).map(|s| format!("{s:?}").to_lowercase()),
             };
+            let local = learner::run::lock_holder(&dir);
             let state = match (job.and_then(|id| queue.get(&id)), from_files) {
                 (Some(s), _) if s == "RUNNING" => "running".to_string(),
+                // Run here (`launcher pipeline`, not Slurm): its process holds the stage's lock.
+                (_, f) if local.is_some() && f.as_deref() != Some("done") => {
+                    format!("running (pid {})", local.unwrap_or_default())
+                }
                 (Some(s), _) if active(s) => format!("queued ({})", s.to_lowercase()),
                 (_, Some(f)) => f,
                 (Some(s), None) => s.to_lowercase(),

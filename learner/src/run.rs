@@ -84,6 +84,23 @@ impl RunLock {
     }
 }
 
+/// The pid holding `dir`'s run lock, if a live process holds it, read from the kernel's table of
+/// locks (`/proc/locks`) without taking the lock: asking never turns a starting run away.
+pub fn lock_holder(dir: &Path) -> Option<u32> {
+    use std::os::unix::fs::MetadataExt;
+    let meta = std::fs::metadata(dir.join(LOCK_FILE)).ok()?;
+    let dev = meta.dev();
+    // Linux's encoding of a device number (glibc's gnu_dev_major / gnu_dev_minor).
+    let (major, minor) = (((dev >> 8) & 0xfff) | ((dev >> 32) & !0xfff), (dev & 0xff) | ((dev >> 12) & !0xff));
+    let id = format!("{major:02x}:{minor:02x}:{}", meta.ino());
+    let table = std::fs::read_to_string("/proc/locks").ok()?;
+    table.lines().find_map(|line| {
+        // "1: FLOCK  ADVISORY  WRITE 4242 fe:00:10135773 0 EOF"; waiters ("1: -> FLOCK …") hold nothing.
+        let f: Vec<&str> = line.split_whitespace().collect();
+        (f.get(1) == Some(&"FLOCK") && f.get(5) == Some(&id.as_str())).then(|| f.get(4)?.parse().ok()).flatten()
+    })
+}
+
 /// What `claim` found in a run directory.
 pub enum Claim {
     /// A new run, or an unfinished one to resume (`RunLoop::open` tells which): its config.

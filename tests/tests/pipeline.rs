@@ -483,6 +483,14 @@ fn a_second_pipeline_on_the_same_directory_is_refused() {
         assert_eq!(stderr, want);
     }
     assert!(!dir.join("report.md").exists() && !dir.join("seed5/distill").exists());
+    // `--status` sees the stage running here (its lock's holder), without taking the lock.
+    let status = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--status"]);
+    let status = String::from_utf8(status.stdout).unwrap();
+    let lines: Vec<&str> = status.lines().collect();
+    // The stage's process: a child of the first pipeline with --jobs 2 (the default on 2 cores).
+    let holder = std::fs::read_to_string(dir.join("seed5/diayn/run.lock")).unwrap();
+    assert_eq!(lines[0], format!("seed5/diayn: running (pid {holder})"), "{status}");
+    assert_eq!(lines[1], "seed5/distill: not started", "{status}");
     let out = first.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(dir.join("report.md").exists());

@@ -194,8 +194,8 @@ enum Command {
         /// Skills to draw, e.g. --skills 0,7,12 (default: all).
         #[arg(long, value_delimiter = ',')]
         skills: Vec<u32>,
-        /// Episodes per skill (a GIF each; the sheet shows the first).
-        #[arg(long, default_value_t = 1)]
+        /// Episodes per skill (a GIF each; the sheet shows the first), 1-100.
+        #[arg(long, default_value_t = 1, value_parser = count::<1, 100>)]
         episodes: usize,
         /// Episode length (default: the run's validation length).
         #[arg(long)]
@@ -203,11 +203,11 @@ enum Command {
         /// Frame size, WIDTHxHEIGHT.
         #[arg(long, default_value = "240x180", value_parser = parse_size)]
         size: (u32, u32),
-        /// A GIF frame every K env steps (0: the sheet only).
-        #[arg(long, default_value_t = 4)]
-        gif_every: u32,
-        /// Frames per sheet tile.
-        #[arg(long, default_value_t = 4)]
+        /// A GIF frame every K env steps (0: the sheet only), up to 1000.
+        #[arg(long, default_value_t = 4, value_parser = count::<0, 1000>)]
+        gif_every: usize,
+        /// Frames per sheet tile, 1-64.
+        #[arg(long, default_value_t = 4, value_parser = count::<1, 64>)]
         tile_frames: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -232,9 +232,9 @@ enum Command {
         /// Frame size of --out, WIDTHxHEIGHT.
         #[arg(long, default_value = "240x180", value_parser = parse_size)]
         size: (u32, u32),
-        /// A frame of --out every K env steps.
-        #[arg(long, default_value_t = 4)]
-        gif_every: u32,
+        /// A frame of --out every K env steps, 1-1000.
+        #[arg(long, default_value_t = 4, value_parser = count::<1, 1000>)]
+        gif_every: usize,
     },
     /// Replay actions from an exact state and print one JSON line per step (see env_replay.rs).
     EnvReplay {
@@ -485,11 +485,11 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Render { target, skills, episodes, steps, size, gif_every, tile_frames, seed, out } => {
             let spec = render::RenderSpec {
                 skills,
-                episodes: episodes.max(1),
+                episodes,
                 steps,
                 width: size.0,
                 height: size.1,
-                gif_every,
+                gif_every: gif_every as u32,
                 tile_frames,
                 seed,
                 ..Default::default()
@@ -499,8 +499,12 @@ fn run(command: Command) -> anyhow::Result<()> {
         }
         Command::Replay { target, episode, actor, env_index, out, size, gif_every } => {
             let key = replay::EpisodeKey { actor, env_index, episode };
-            let clip =
-                out.as_deref().map(|path| replay::Clip { path, width: size.0, height: size.1, every: gif_every });
+            let clip = out.as_deref().map(|path| replay::Clip {
+                path,
+                width: size.0,
+                height: size.1,
+                every: gif_every as u32,
+            });
             let r = replay::replay(&target, key, clip)?;
             let which = format!("episode {episode} of actor {actor} env {env_index}");
             if let Some(m) = r.mismatch {
@@ -608,6 +612,14 @@ fn run(command: Command) -> anyhow::Result<()> {
 }
 
 /// `WIDTHxHEIGHT`, each 16-4096 pixels.
+/// A count a user types, bounded before anything is created: MIN..=MAX.
+fn count<const MIN: usize, const MAX: usize>(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(n) if (MIN..=MAX).contains(&n) => Ok(n),
+        _ => Err(format!("{text:?}: expected a whole number from {MIN} to {MAX}")),
+    }
+}
+
 fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let bad = || format!("{text:?}: expected WIDTHxHEIGHT, e.g. 240x180, each 16-4096");
     let (w, h) = text.split_once('x').ok_or_else(bad)?;

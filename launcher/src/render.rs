@@ -296,6 +296,9 @@ pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> 
     // A policy without skills (mode sac) rolls out as "skill 0", as its validation does.
     let num_skills = (config.num_skills() as u32).max(1);
     let skills: Vec<u32> = if spec.skills.is_empty() { (0..num_skills).collect() } else { spec.skills.clone() };
+    if let Some(z) = skills.iter().enumerate().find_map(|(i, z)| skills[..i].contains(z).then_some(z)) {
+        bail!("--skills lists skill {z} more than once (each skill's GIF and tile is drawn once)");
+    }
     if let Some(z) = skills.iter().find(|&&z| z >= num_skills) {
         match config.num_skills() {
             0 => bail!(

@@ -102,6 +102,10 @@ fn says_in_one_line_why_it_cannot_render() {
     };
     let r = run.to_str().unwrap();
     assert!(fails(&[r, "--skills", "4"], &[]).contains("skill 4 does not exist: the agent has 4 skills (0-3)"));
+    assert_eq!(
+        fails(&[r, "--skills", "0,2,0"], &[]),
+        "error: --skills lists skill 0 more than once (each skill's GIF and tile is drawn once)\n"
+    );
     let missing = root.join("nothing");
     assert!(fails(&[missing.to_str().unwrap()], &[]).contains("no checkpoint"));
     // No EGL vendor library: glvnd finds no driver.
@@ -110,5 +114,24 @@ fn says_in_one_line_why_it_cannot_render() {
     assert!(!out.exists(), "a failed render leaves no output directory");
     let r = launcher(&["render", r, "--size", "8x8", "--out", out.to_str().unwrap()]);
     assert_eq!(r.status.code(), Some(2), "a bad --size is a usage error");
+    // Every count a user types is bounded before anything is created (0 or huge: a usage error).
+    for (command, flag, value, range) in [
+        ("render", "--episodes", "0", "1 to 100"),
+        ("render", "--tile-frames", "0", "1 to 64"),
+        ("render", "--tile-frames", "50000", "1 to 64"),
+        ("render", "--gif-every", "100000", "0 to 1000"),
+        ("replay", "--gif-every", "0", "1 to 1000"),
+    ] {
+        let mut args = vec![command, run.to_str().unwrap(), flag, value, "--out", out.to_str().unwrap()];
+        if command == "replay" {
+            args.extend(["--episode", "0"]);
+        }
+        let r = launcher(&args);
+        assert_eq!(r.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.starts_with(&format!("error: invalid value '{value}' for '{flag} ")), "{err}");
+        assert!(err.contains(&format!("\"{value}\": expected a whole number from {range}")), "{err}");
+    }
+    assert!(!out.exists());
     std::fs::remove_dir_all(&root).unwrap();
 }

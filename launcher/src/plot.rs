@@ -37,12 +37,9 @@ fn load(dir: &Path) -> Result<Run> {
 
 pub fn plot(dirs: &[PathBuf], metrics: &[String], out: &Path, title: &str) -> Result<()> {
     let runs = dirs.iter().map(|d| load(d)).collect::<Result<Vec<_>>>()?;
-    let height = 40 + 300 * metrics.len() as u32;
-    let root = SVGBackend::new(out, (900, height)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 20))?;
-    let panels = root.split_evenly((metrics.len(), 1));
-    for (panel, metric) in panels.iter().zip(metrics) {
+    // Every metric's points first: a missing metric is refused before the SVG file is created.
+    let mut all_series = Vec::new();
+    for metric in metrics {
         let series: Vec<Vec<(f64, f64)>> = runs
             .iter()
             .map(|r| {
@@ -53,13 +50,25 @@ pub fn plot(dirs: &[PathBuf], metrics: &[String], out: &Path, title: &str) -> Re
                     .collect()
             })
             .collect();
+        if series.iter().all(Vec::is_empty) {
+            let mut known: Vec<&String> = runs.iter().flat_map(|r| r.rows.iter().flat_map(|m| m.keys())).collect();
+            known.sort();
+            known.dedup();
+            let known: Vec<&str> = known.iter().map(|k| k.as_str()).filter(|k| !k.starts_with("actors/")).collect();
+            bail!("no values of {metric} in the runs (their metrics: {})", known.join(", "));
+        }
+        all_series.push(series);
+    }
+    let height = 40 + 300 * metrics.len() as u32;
+    let root = SVGBackend::new(out, (900, height)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 20))?;
+    let panels = root.split_evenly((metrics.len(), 1));
+    for ((panel, metric), series) in panels.iter().zip(metrics).zip(&all_series) {
         let points = series.iter().flatten();
         let (x_max, y_min, y_max) = points.fold((1.0f64, f64::INFINITY, f64::NEG_INFINITY), |(x, lo, hi), (px, py)| {
             (x.max(*px), lo.min(*py), hi.max(*py))
         });
-        if !y_min.is_finite() {
-            bail!("no values of {metric} in the runs");
-        }
         let pad = ((y_max - y_min) * 0.05).max(1e-6);
         let mut chart = ChartBuilder::on(panel)
             .margin(10)
@@ -68,7 +77,7 @@ pub fn plot(dirs: &[PathBuf], metrics: &[String], out: &Path, title: &str) -> Re
             .caption(metric, ("sans-serif", 16))
             .build_cartesian_2d(0.0..x_max, (y_min - pad)..(y_max + pad))?;
         chart.configure_mesh().x_desc("env steps").draw()?;
-        for (i, (run, pts)) in runs.iter().zip(&series).enumerate() {
+        for (i, (run, pts)) in runs.iter().zip(series).enumerate() {
             let color = Palette99::pick(i).to_rgba();
             chart
                 .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))?

@@ -10,6 +10,7 @@ use std::fmt::Write as _;
 use common::stats::{self, Bootstrap, Estimate, MIN_RUNS_FOR_IQM, REPS};
 
 use super::SeedResults;
+use super::plots::Envelope;
 
 /// Every interval of a report comes from this seed: the same results give the same report.
 const BOOTSTRAP_SEED: u64 = 0;
@@ -214,7 +215,7 @@ fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
 /// HERF's performance profiles: for each agent, the fraction of its task-runs whose final return
 /// is above τ, with the stratified-bootstrap band, at `points` thresholds over the range of all
 /// scores. (agent, [(τ, fraction, low, high)]).
-pub fn herf_profiles(seeds: &[SeedResults], points: usize) -> Vec<(String, Vec<(f64, f64, f64, f64)>)> {
+pub fn herf_profiles(seeds: &[SeedResults], points: usize) -> Vec<(String, Envelope)> {
     let mut by_agent: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
     for h in seeds.iter().flat_map(|s| &s.herf).filter(|h| !h.tasks.is_empty()) {
         by_agent.entry(h.agent.clone()).or_default().push(h.tasks.values().copied().collect());

@@ -293,6 +293,12 @@ pub struct SacConfig {
     pub hidden: Vec<usize>,
     /// Mixture components K of the GMM policy.
     pub components: usize,
+    /// How the policy's log σ is read from its output: "clip" (DIAYN's reference) or "tanh"
+    /// (CleanRL's; starts with σ ≈ 0.22 instead of 1).
+    pub log_std: crate::gmm::LogStd,
+    /// How the policy, Q and V networks start: "xavier" (DIAYN's reference) or "torch"
+    /// (PyTorch's `nn.Linear` default, as CleanRL's networks start).
+    pub init: crate::nn::Init,
     /// Weight of the policy regulariser ½(mean log σ² + mean μ²).
     pub reg: f32,
     /// 1 = one Q network (the reference); 2 = twin Q with the minimum.
@@ -327,6 +333,8 @@ impl Default for SacConfig {
             policy_every: 1,
             hidden: vec![300, 300],
             components: 4,
+            log_std: crate::gmm::LogStd::Clip,
+            init: crate::nn::Init::Xavier,
             reg: 1e-3,
             q_nets: 1,
             policy_loss: PolicyLoss::LikelihoodRatio,
@@ -661,6 +669,7 @@ impl Config {
     pub fn policy_shape(&self) -> crate::policy::PolicyShape {
         let (o, a) = (crate::env::obs_dim(&self.env), crate::env::act_dim(self.env.kind));
         crate::policy::PolicyShape::new(o, self.num_skills(), a, &self.sac.hidden, self.sac.components)
+            .with_log_std(self.sac.log_std)
     }
 
     /// The config as TOML, for the run directory.

@@ -2,10 +2,13 @@
 //! Gaussians over the pre-squash action x, actions a = tanh(x).
 //!
 //! Network output per sample, per component k: [log w_k, μ_k (A values), log σ_k (A values)].
-//! log w is clipped below at −10 and log σ to [−5, 2]; gradients do not pass a clip that is active.
+//! log w is clipped below at −10; log σ is either clipped to [−5, 2] (the reference's head;
+//! gradients do not pass a clip that is active) or squashed into it by tanh (CleanRL's, from
+//! SpinUp: a raw 0 is log σ = −1.5, σ ≈ 0.22, where the clipped head starts at σ = 1).
 
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
 
 pub const LOG_W_MIN: f32 = -10.0;
 pub const LOG_STD_MIN: f32 = -5.0;
@@ -14,16 +17,50 @@ pub const LOG_STD_MAX: f32 = 2.0;
 pub const SQUASH_EPS: f32 = 1e-6;
 const HALF_LOG_2PI: f32 = 0.918_938_5;
 
-/// Shape of the head: `k` components over `act_dim` actions.
+/// How the network's raw output becomes log σ.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogStd {
+    /// log σ = clip(raw, −5, 2): DIAYN's reference (`sac/policies/gmm.py`).
+    #[default]
+    Clip,
+    /// log σ = −5 + 3.5·(tanh(raw) + 1): CleanRL's `sac_continuous_action.py` `Actor.forward`.
+    Tanh,
+}
+
+impl LogStd {
+    /// log σ of a raw output and d log σ / d raw (0 where the clip is active).
+    pub fn of(self, raw: f32) -> (f32, f32) {
+        match self {
+            LogStd::Clip => {
+                let active = raw > LOG_STD_MIN && raw < LOG_STD_MAX;
+                (raw.clamp(LOG_STD_MIN, LOG_STD_MAX), if active { 1.0 } else { 0.0 })
+            }
+            LogStd::Tanh => {
+                let t = raw.tanh();
+                let half = 0.5 * (LOG_STD_MAX - LOG_STD_MIN);
+                (LOG_STD_MIN + half * (t + 1.0), half * (1.0 - t * t))
+            }
+        }
+    }
+}
+
+/// Shape of the head: `k` components over `act_dim` actions, and how log σ is read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Gmm {
     pub k: usize,
     pub act_dim: usize,
+    pub log_std: LogStd,
 }
 
 impl Gmm {
+    /// The reference's head (log σ clipped).
     pub fn new(k: usize, act_dim: usize) -> Self {
-        Gmm { k, act_dim }
+        Gmm { k, act_dim, log_std: LogStd::Clip }
+    }
+
+    pub fn with_log_std(self, log_std: LogStd) -> Self {
+        Gmm { log_std, ..self }
     }
 
     /// Network outputs per sample.
@@ -66,7 +103,7 @@ impl Gmm {
         let log_std = self.raw_log_std(out, comp);
         for j in 0..self.act_dim {
             let eps: f32 = rng.sample(StandardNormal);
-            x[j] = mu[j] + log_std[j].clamp(LOG_STD_MIN, LOG_STD_MAX).exp() * eps;
+            x[j] = mu[j] + self.log_std.of(log_std[j]).0.exp() * eps;
         }
         comp
     }
@@ -87,8 +124,8 @@ impl Gmm {
         for (k, j) in joint.iter_mut().enumerate().take(self.k) {
             let mu = self.mu(out, k);
             let mut log_n = 0.0;
-            for (i, ls) in self.raw_log_std(out, k).iter().enumerate() {
-                let ls = ls.clamp(LOG_STD_MIN, LOG_STD_MAX);
+            for (i, &raw) in self.raw_log_std(out, k).iter().enumerate() {
+                let ls = self.log_std.of(raw).0;
                 let z = (x[i] - mu[i]) * (-ls).exp();
                 log_n += -0.5 * z * z - ls - HALF_LOG_2PI;
             }
@@ -120,13 +157,12 @@ impl Gmm {
                 g[k * s] = if out[k * s] > LOG_W_MIN { resp - prior } else { 0.0 };
             }
             for i in 0..self.act_dim {
-                let ls = raw_ls[i].clamp(LOG_STD_MIN, LOG_STD_MAX);
+                let (ls, slope) = self.log_std.of(raw_ls[i]);
                 let inv_std = (-ls).exp();
                 let z = (x[i] - mu[i]) * inv_std;
                 if let Some(g) = grad.as_deref_mut() {
                     g[k * s + 1 + i] = resp * z * inv_std;
-                    let active = raw_ls[i] > LOG_STD_MIN && raw_ls[i] < LOG_STD_MAX;
-                    g[k * s + 1 + self.act_dim + i] = if active { resp * (z * z - 1.0) } else { 0.0 };
+                    g[k * s + 1 + self.act_dim + i] = resp * (z * z - 1.0) * slope;
                 }
                 if let Some(gx) = grad_x.as_deref_mut() {
                     gx[i] -= resp * z * inv_std;
@@ -146,13 +182,11 @@ impl Gmm {
             for i in 0..self.act_dim {
                 let mu = out[k * s + 1 + i];
                 let raw = out[k * s + 1 + self.act_dim + i];
-                let ls = raw.clamp(LOG_STD_MIN, LOG_STD_MAX);
+                let (ls, slope) = self.log_std.of(raw);
                 total += 0.5 * (ls * ls + mu * mu);
                 if let Some(g) = grad.as_deref_mut() {
                     g[k * s + 1 + i] += scale * mu;
-                    if raw > LOG_STD_MIN && raw < LOG_STD_MAX {
-                        g[k * s + 1 + self.act_dim + i] += scale * ls;
-                    }
+                    g[k * s + 1 + self.act_dim + i] += scale * ls * slope;
                 }
             }
         }
@@ -207,6 +241,27 @@ mod tests {
         out[1 + 3] = 3.0;
         gmm.log_prob(&out, &x0, Some(&mut g), None);
         assert_eq!((g[0], g[1 + 3]), (0.0, 0.0));
+    }
+
+    #[test]
+    fn tanh_log_std_head_gradients_and_range() {
+        let gmm = Gmm::new(3, 2).with_log_std(LogStd::Tanh);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut out = random_out(&gmm, &mut rng);
+        let mut x = vec![0.0; 2];
+        gmm.sample(&out, &mut rng, &mut x);
+        let mut g = vec![0.0; out.len()];
+        gmm.log_prob(&out, &x, Some(&mut g), None);
+        check_grads("out", &g, &mut out.clone(), &mut |o| gmm.log_prob(o, &x, None, None) as f64);
+        let mut g = vec![0.0; out.len()];
+        gmm.reg(&out, 1.0, Some(&mut g));
+        check_grads("reg", &g, &mut out, &mut |o| gmm.reg(o, 1.0, None) as f64);
+        // CleanRL's map: raw 0 is log σ = −1.5; far outside, the bounds, with a gradient still.
+        assert_eq!(LogStd::Tanh.of(0.0), (-1.5, 3.5));
+        assert_eq!(LogStd::Tanh.of(-20.0).0, LOG_STD_MIN);
+        assert_eq!(LogStd::Tanh.of(20.0).0, LOG_STD_MAX);
+        assert_eq!(LogStd::Clip.of(0.0), (0.0, 1.0));
+        assert_eq!(LogStd::Clip.of(3.0), (LOG_STD_MAX, 0.0));
     }
 
     #[test]

@@ -1,5 +1,5 @@
 //! Multi-layer perceptrons on faer (f32): ReLU hidden layers, a linear output, batched forward
-//! and backward, Xavier-uniform init and Adam.
+//! and backward, Xavier-uniform (or PyTorch's default) init and Adam.
 //!
 //! Layout: a batch is a column-major matrix with one column per sample (features × batch). A
 //! network's parameters live in one contiguous `[f32]` (layer by layer: W as out×in column-major,
@@ -11,6 +11,19 @@
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 use rand::{Rng, RngExt};
+use serde::{Deserialize, Serialize};
+
+/// How a network's parameters start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Init {
+    /// W ~ U(±√(6 / (in + out))), b = 0: the DIAYN reference's TensorFlow layers.
+    #[default]
+    Xavier,
+    /// W, b ~ U(±1/√in): PyTorch's `nn.Linear` default (kaiming-uniform with a = √5), which
+    /// CleanRL's networks use; an output layer of 256 inputs starts ~2.4× narrower than Xavier's.
+    Torch,
+}
 
 /// Shape of an MLP: `dense_in` real inputs, then `skills` one-hot inputs, hidden widths, output.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -76,13 +89,24 @@ impl Mlp {
 
     /// Xavier-uniform weights, zero biases.
     pub fn init(&self, params: &mut [f32], rng: &mut impl Rng) {
+        self.init_as(Init::Xavier, params, rng)
+    }
+
+    /// Weights and biases drawn as `init` says (the one-hot skill inputs count in the fan-in).
+    pub fn init_as(&self, init: Init, params: &mut [f32], rng: &mut impl Rng) {
         assert_eq!(params.len(), self.num_params());
         for (w, b, i, o) in self.layers() {
-            let limit = (6.0 / (i + o) as f64).sqrt() as f32;
+            let limit = match init {
+                Init::Xavier => (6.0 / (i + o) as f64).sqrt() as f32,
+                Init::Torch => (1.0 / i as f64).sqrt() as f32,
+            };
             for p in &mut params[w..b] {
                 *p = rng.random_range(-limit..limit);
             }
-            params[b..b + o].fill(0.0);
+            match init {
+                Init::Xavier => params[b..b + o].fill(0.0),
+                Init::Torch => params[b..b + o].iter_mut().for_each(|p| *p = rng.random_range(-limit..limit)),
+            }
         }
     }
 
@@ -338,6 +362,21 @@ mod tests {
         assert!(params[..67 * 300].iter().all(|w| w.abs() < limit));
         assert!(params[67 * 300..67 * 300 + 300].iter().all(|b| *b == 0.0));
         assert_eq!(net.num_params(), 67 * 300 + 300 + 300 * 52 + 52);
+    }
+
+    #[test]
+    fn torch_init_draws_weights_and_biases_within_one_over_root_fan_in() {
+        // Fan-in 17 + 3 skills = 20 for the first layer, 256 for the output layer.
+        let net = Mlp::new(17, 3, &[256], 6);
+        let mut params = vec![9.0; net.num_params()];
+        net.init_as(Init::Torch, &mut params, &mut ChaCha8Rng::seed_from_u64(0));
+        let (first, out) = params.split_at(20 * 256 + 256);
+        let (l1, l2) = (1.0 / 20f32.sqrt(), 1.0 / 256f32.sqrt());
+        assert!(first.iter().all(|p| p.abs() < l1));
+        assert!(out.iter().all(|p| p.abs() < l2));
+        // Biases are drawn, not zero, and the bounds are reached to within a few percent.
+        assert!(first[20 * 256..].iter().all(|b| *b != 0.0));
+        assert!(out.iter().fold(0f32, |m, p| m.max(p.abs())) > 0.95 * l2);
     }
 
     #[test]

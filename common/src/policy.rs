@@ -37,6 +37,11 @@ impl PolicyShape {
         PolicyShape { net: Mlp::new(obs_dim, num_skills, hidden, gmm.out_dim()), gmm }
     }
 
+    /// The same shape with log σ read as `log_std` says.
+    pub fn with_log_std(self, log_std: crate::gmm::LogStd) -> Self {
+        PolicyShape { gmm: self.gmm.with_log_std(log_std), ..self }
+    }
+
     pub fn obs_dim(&self) -> usize {
         self.net.dense_in
     }

@@ -49,12 +49,13 @@ pub struct SacNets {
 
 impl SacNets {
     pub fn new(cfg: &SacConfig, obs_dim: usize, act_dim: usize, num_skills: usize, rng: &mut ChaCha8Rng) -> Self {
-        let policy = PolicyShape::new(obs_dim, num_skills, act_dim, &cfg.hidden, cfg.components);
+        let policy =
+            PolicyShape::new(obs_dim, num_skills, act_dim, &cfg.hidden, cfg.components).with_log_std(cfg.log_std);
         let q = Mlp::new(obs_dim + act_dim, num_skills, &cfg.hidden, 1);
         let v = Mlp::new(obs_dim, num_skills, &cfg.hidden, 1);
         let init = |net: &Mlp, rng: &mut ChaCha8Rng| {
             let mut p = vec![0.0; net.num_params()];
-            net.init(&mut p, rng);
+            net.init_as(cfg.init, &mut p, rng);
             p
         };
         let policy_params = init(&policy.net, rng);
@@ -545,15 +546,13 @@ impl ActorWork {
             for (d, g) in d.iter_mut().zip(&self.g_logp[b * out_dim..][..out_dim]) {
                 *d = alpha * g / n as f32;
             }
-            // x = μ_c + e^{log σ_c}·ε: dx/dμ_c = 1, dx/d log σ_c = x − μ_c (inside the clip).
+            // x = μ_c + e^{log σ_c}·ε: dx/dμ_c = 1, dx/d log σ_c = x − μ_c (times the head's slope).
             let c = self.comps[b];
             for j in 0..a {
                 let mu = out[c * s + 1 + j];
-                let raw_ls = out[c * s + 1 + a + j];
+                let slope = gmm.log_std.of(out[c * s + 1 + a + j]).1;
                 d[c * s + 1 + j] += dx[j];
-                if raw_ls > common::gmm::LOG_STD_MIN && raw_ls < common::gmm::LOG_STD_MAX {
-                    d[c * s + 1 + a + j] += dx[j] * (x[j] - mu);
-                }
+                d[c * s + 1 + a + j] += dx[j] * (x[j] - mu) * slope;
             }
         }
     }
@@ -702,9 +701,16 @@ mod tests {
         check_grads("policy", &actor.pi_grads, &mut nets.policy_params.clone(), &mut |p| pi_loss(p));
     }
 
+    /// Both log σ heads: DIAYN's clipped one and CleanRL's tanh-squashed one.
     #[test]
     fn reparameterized_policy_gradient_matches_finite_differences() {
-        let (mut sac, batch, _) = setup(PolicyLoss::Reparameterized, 1);
+        for log_std in [common::gmm::LogStd::Clip, common::gmm::LogStd::Tanh] {
+            reparameterized_gradient_check(SacConfig { log_std, ..small(PolicyLoss::Reparameterized, 1) });
+        }
+    }
+
+    fn reparameterized_gradient_check(cfg: SacConfig) {
+        let (mut sac, batch, _) = setup_with(cfg);
         let losses = sac.actor.grads(&sac.cfg, &sac.nets, &batch, 0.3);
         let (nets, actor, alpha) = (&sac.nets, &sac.actor, 0.3);
         let gmm = nets.policy.gmm;
@@ -716,7 +722,7 @@ mod tests {
                 let (b, j) = (i / A, i % A);
                 let c = actor.comps[b];
                 let o = &out0[b * od..];
-                (actor.x[i] - o[c * s + 1 + j]) / o[c * s + 1 + A + j].clamp(-5.0, 2.0).exp()
+                (actor.x[i] - o[c * s + 1 + j]) / gmm.log_std.of(o[c * s + 1 + A + j]).0.exp()
             })
             .collect();
         let loss = |p: &[f32]| {
@@ -725,7 +731,7 @@ mod tests {
                 .map(|i| {
                     let (b, j) = (i / A, i % A);
                     let (c, o) = (actor.comps[b], &out[b * od..]);
-                    o[c * s + 1 + j] + o[c * s + 1 + A + j].clamp(-5.0, 2.0).exp() * eps[i]
+                    o[c * s + 1 + j] + gmm.log_std.of(o[c * s + 1 + A + j]).0.exp() * eps[i]
                 })
                 .collect();
             let (_, lp) = log_pi_at(nets, p, &batch, &x);

@@ -128,6 +128,13 @@ fn policy_of(c: &Checkpoint, path: &Path, config: &Config) -> Result<Vec<f32>> {
             config.sac.components
         );
     }
+    if h.config.sac.log_std != config.sac.log_std {
+        bail!(
+            "{name}: policy reads log σ by {:?}, the config says {:?} (sac.log_std)",
+            h.config.sac.log_std,
+            config.sac.log_std
+        );
+    }
     Ok(c.tensor_of_len(path, "policy", config.policy_shape().num_params())?)
 }
 
@@ -182,8 +189,12 @@ pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
     let policy_params = policy_of(&c, path, config)?;
     let h = header(&c, path)?;
     let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
-    let own =
-        SacConfig { hidden: config.sac.hidden.clone(), components: config.sac.components, ..h.config.sac.clone() };
+    let own = SacConfig {
+        hidden: config.sac.hidden.clone(),
+        components: config.sac.components,
+        log_std: config.sac.log_std,
+        ..h.config.sac.clone()
+    };
     let mut nets = SacNets::new(&own, o, a, config.num_skills(), &mut common::seeds::stream_rng(0, 0));
     nets.policy_params = policy_params;
     let mut own_config = config.clone();

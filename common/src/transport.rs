@@ -8,7 +8,18 @@
 //! - weights: one `[f32]` slice with a `WeightsHeader`, history 1 (a new subscriber gets the newest
 //!   weights once the learner's publisher updates its connections), safe overflow (only the newest
 //!   matters).
+//!
+//! Every process of a user runs in that user's own iceoryx2 domain (`domain`): its files in
+//! /dev/shm carry the prefix `clad<uid>_`, its node and service directories live in
+//! `$TMPDIR/clad<uid>.iceoryx2` (mode 0700, checked), not in iceoryx2's shared defaults
+//! (`iox2_`, /tmp/iceoryx2, the global management file mode 0666), where another user could
+//! pre-create or truncate files and hang every later run. No iceoryx2 config file is read (one
+//! in the working directory would otherwise change the domain). `CLAD_IPC_DOMAIN` names another
+//! domain (tests isolate themselves with it). Every set-up step is bounded by `SETUP_TIMEOUT`.
 
+use std::os::unix::fs::{MetadataExt, PermissionsExt};
+use std::path::{Path as StdPath, PathBuf};
+use std::sync::OnceLock;
 use std::time::Duration;
 
 use iceoryx2::port::publisher::Publisher;
@@ -38,13 +49,146 @@ fn err(what: &'static str, e: impl std::fmt::Debug) -> TransportError {
     TransportError { what, reason: format!("{e:?}") }
 }
 
+/// Longest a process waits for one transport set-up (its node, services and ports) before it
+/// gives up with an error naming the step and the domain's files.
+pub const SETUP_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// This user's iceoryx2 domain: the prefix of its /dev/shm files and its private directory.
+#[derive(Debug)]
+pub struct Domain {
+    pub prefix: String,
+    pub dir: PathBuf,
+    config: Config,
+}
+
+const SHM_DIR: &str = "/dev/shm";
+/// How iceoryx2's global management file's name ends (`global.node.global-mgmt-suffix`).
+const GLOBAL_MGMT_SUFFIX: &str = ".global_mgmt";
+
+fn uid() -> u32 {
+    // SAFETY: getuid has no preconditions and cannot fail.
+    unsafe { libc::getuid() }
+}
+
+/// The domain of this process (made and checked once).
+pub fn domain() -> Result<&'static Domain, TransportError> {
+    static DOMAIN: OnceLock<Result<Domain, TransportError>> = OnceLock::new();
+    DOMAIN.get_or_init(make_domain).as_ref().map_err(|e| TransportError { what: e.what, reason: e.reason.clone() })
+}
+
+fn make_domain() -> Result<Domain, TransportError> {
+    let name = std::env::var("CLAD_IPC_DOMAIN").unwrap_or_else(|_| format!("clad{}", uid()));
+    if name.is_empty() || !name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
+        return Err(TransportError {
+            what: "domain",
+            reason: format!("CLAD_IPC_DOMAIN {name:?}: only letters, digits and '-'"),
+        });
+    }
+    let prefix = format!("{name}_");
+    let dir = std::env::temp_dir().join(format!("{name}.iceoryx2"));
+    private_dir(&dir)?;
+    let mut config = Config::default();
+    config.global.prefix = prefix.as_str().try_into().map_err(|e| err("domain prefix", e))?;
+    let root = dir
+        .to_str()
+        .ok_or_else(|| TransportError { what: "domain", reason: format!("{} is not UTF-8", dir.display()) })?;
+    config.global.set_root_path(&root.try_into().map_err(|e| err("domain directory", e))?);
+    Ok(Domain { prefix, dir, config })
+}
+
+/// Creates `dir` mode 0700, or checks that the existing one is a directory of ours that nobody
+/// else can write (a neighbour's could hold or swap our node files).
+fn private_dir(dir: &StdPath) -> Result<(), TransportError> {
+    let fail = |reason: String| TransportError { what: "domain directory", reason };
+    match std::fs::create_dir(dir) {
+        Ok(()) => std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))
+            .map_err(|e| fail(format!("{}: {e}", dir.display())))?,
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => return Err(fail(format!("{}: {e}", dir.display()))),
+    }
+    let m = std::fs::symlink_metadata(dir).map_err(|e| fail(format!("{}: {e}", dir.display())))?;
+    if !m.is_dir() || m.uid() != uid() || m.mode() & 0o022 != 0 {
+        return Err(fail(format!(
+            "{}: {}, owned by uid {}, mode {:o}; it must be a directory of uid {} that only it can write: remove it, or set TMPDIR or CLAD_IPC_DOMAIN",
+            dir.display(),
+            if m.is_dir() { "a directory" } else { "not a directory" },
+            m.uid(),
+            m.mode() & 0o7777,
+            uid()
+        )));
+    }
+    Ok(())
+}
+
+impl Domain {
+    /// Refuses a file of the domain in /dev/shm that another user owns (made before ours to
+    /// control it) and makes ours readable by us only: iceoryx2 creates its global management
+    /// file for every user (mode 0666), so a neighbour could truncate it under a running job.
+    fn guard_shared_memory(&self) -> Result<(), TransportError> {
+        let Ok(entries) = std::fs::read_dir(SHM_DIR) else { return Ok(()) };
+        for entry in entries.flatten() {
+            let name = entry.file_name();
+            if !name.to_string_lossy().starts_with(&self.prefix) {
+                continue;
+            }
+            let Ok(m) = entry.metadata() else { continue };
+            if m.uid() != uid() {
+                return Err(TransportError {
+                    what: "shared memory",
+                    reason: format!(
+                        "{SHM_DIR}/{} belongs to uid {}, not to uid {}: another user made it; remove it (its owner or root), or set CLAD_IPC_DOMAIN",
+                        name.to_string_lossy(),
+                        m.uid(),
+                        uid()
+                    ),
+                });
+            }
+            // A readable, empty management file is damaged (iceoryx2 sizes it before it makes it
+            // readable) and would make every node wait on it: make it anew.
+            if name.to_string_lossy().ends_with(GLOBAL_MGMT_SUFFIX) && m.len() == 0 && m.mode() & 0o400 != 0 {
+                eprintln!("iceoryx2: {SHM_DIR}/{} was empty (damaged); removed it", name.to_string_lossy());
+                let _ = std::fs::remove_file(entry.path());
+                continue;
+            }
+            if m.mode() & 0o077 != 0 {
+                let _ = std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Runs one set-up step; if it has not returned after `SETUP_TIMEOUT` (an iceoryx2 wait that
+/// cannot be interrupted), the process ends with exit code 1 and a line naming the step.
+fn bounded<T>(what: &'static str, step: impl FnOnce() -> Result<T, TransportError>) -> Result<T, TransportError> {
+    let (done, wait) = std::sync::mpsc::channel::<()>();
+    let dir = domain().map(|d| format!("{} and {SHM_DIR}/{}*", d.dir.display(), d.prefix)).unwrap_or_default();
+    std::thread::spawn(move || {
+        if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = wait.recv_timeout(SETUP_TIMEOUT) {
+            eprintln!(
+                "error: iceoryx2: {what} did not finish in {} s; its files are {dir} (a damaged or foreign file there blocks it: remove them when no run is going)",
+                SETUP_TIMEOUT.as_secs()
+            );
+            std::process::exit(1);
+        }
+    });
+    let out = step();
+    drop(done);
+    out
+}
+
 /// A node that reacts to SIGINT/SIGTERM through `Node::wait` (the process then shuts down cleanly).
 pub fn node() -> Result<Node<ipc::Service>, TransportError> {
     quiet();
-    NodeBuilder::new()
+    let domain = domain()?;
+    domain.guard_shared_memory()?;
+    let node = NodeBuilder::new()
+        .config(&domain.config)
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()
-        .map_err(|e| err("node", e))
+        .map_err(|e| err("node", e))?;
+    domain.guard_shared_memory()?;
+    Ok(node)
 }
 
 /// iceoryx2 warns that it runs on its built-in defaults (no config file): that is intended.
@@ -55,7 +199,8 @@ fn quiet() {
 /// Removes what killed processes left in shared memory, so it never blocks a new run.
 pub fn remove_stale_resources() {
     quiet();
-    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+    let Ok(domain) = domain() else { return };
+    let _ = Node::<ipc::Service>::list(&domain.config, |state| {
         if let NodeState::<ipc::Service>::Dead(view) = state {
             let _ = view.try_remove_stale_resources();
         }
@@ -115,6 +260,10 @@ pub struct LearnerPorts {
 
 impl LearnerPorts {
     pub fn open(ns: &str, num_weights: usize, actors: u32) -> Result<Self, TransportError> {
+        bounded("the learner's set-up", || Self::open_now(ns, num_weights, actors))
+    }
+
+    fn open_now(ns: &str, num_weights: usize, actors: u32) -> Result<Self, TransportError> {
         let node = node()?;
         let transitions = (0..actors)
             .map(|a| {
@@ -175,6 +324,10 @@ pub struct ActorPorts {
 
 impl ActorPorts {
     pub fn open(ns: &str, actor_id: u32) -> Result<Self, TransportError> {
+        bounded("the actor's set-up", || Self::open_now(ns, actor_id))
+    }
+
+    fn open_now(ns: &str, actor_id: u32) -> Result<Self, TransportError> {
         let node = node()?;
         let transitions = transitions_service(&node, ns, actor_id)?
             .publisher_builder()

@@ -390,3 +390,88 @@ fn stopped_actors_are_noticed_killed_and_restarted() {
     assert!(summary["actor_restarts"].as_u64().unwrap() >= 3, "{summary}");
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// A run's iceoryx2 files belong to its user alone (`common::transport::domain`): a private
+/// directory and /dev/shm files readable by the owner only; a file or directory another user put
+/// where the run's go is refused in one line before anything waits on it, and a management file
+/// emptied under the run is made anew instead of hanging every later run.
+#[test]
+fn the_iceoryx2_domain_is_private_to_its_user() {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let root = integration_tests::scratch_dir("distributed-domain");
+    let config = write_config(&root, TINY);
+    let tmp = root.join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let domain = format!("probe{}", std::process::id());
+    let run = |name: &str| {
+        let out = Command::new(binary("launcher"))
+            .args(run_args(&config, root.join(name).to_str().unwrap(), "1"))
+            .env("CLAD_IPC_DOMAIN", &domain)
+            .env("TMPDIR", &tmp)
+            .output()
+            .unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let shm_files = || -> Vec<std::path::PathBuf> {
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(&format!("{domain}_")))
+            .collect()
+    };
+    let (code, stderr) = run("ok");
+    assert_eq!(code, Some(0), "{stderr}");
+    let dir = tmp.join(format!("{domain}.iceoryx2"));
+    assert_eq!(std::fs::metadata(&dir).unwrap().permissions().mode() & 0o777, 0o700);
+    let left = shm_files();
+    let mgmt: Vec<_> = left.iter().filter(|p| p.to_string_lossy().ends_with(".global_mgmt")).collect();
+    assert_eq!(mgmt.len(), 1, "{left:?}");
+    for f in &left {
+        assert_eq!(std::fs::metadata(f).unwrap().mode() & 0o777, 0o600, "{}", f.display());
+    }
+
+    // Emptied (a neighbour's truncation before the guard, or a crash): removed and made anew.
+    std::fs::File::create(mgmt[0]).unwrap();
+    let start = Instant::now();
+    let (code, stderr) = run("after-truncation");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(start.elapsed() < Duration::from_secs(15), "{:?}", start.elapsed());
+    assert!(std::fs::metadata(mgmt[0]).unwrap().len() > 0);
+
+    // Another user's file or directory (as root: made by us and given to `nobody`).
+    let me = std::fs::metadata("/proc/self").unwrap().uid();
+    if me == 0 {
+        let foreign = std::path::PathBuf::from(format!("/dev/shm/{domain}_foreign"));
+        std::fs::write(&foreign, b"").unwrap();
+        std::os::unix::fs::chown(&foreign, Some(65534), None).unwrap();
+        let (code, stderr) = run("foreign-file");
+        std::fs::remove_file(&foreign).unwrap();
+        assert_eq!(code, Some(1), "{stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "iceoryx2: shared memory: {} belongs to uid 65534, not to uid 0: another user made it",
+                foreign.display()
+            )),
+            "{stderr}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+        std::fs::create_dir(&dir).unwrap();
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
+        std::os::unix::fs::chown(&dir, Some(65534), None).unwrap();
+        let (code, stderr) = run("foreign-dir");
+        assert_eq!(code, Some(1), "{stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "iceoryx2: domain directory: {}: a directory, owned by uid 65534, mode 777; it must be a directory of uid 0 that only it can write",
+                dir.display()
+            )),
+            "{stderr}"
+        );
+    } else {
+        eprintln!("not root: the foreign-owner cases need root to give files to another user");
+    }
+    for f in shm_files() {
+        let _ = std::fs::remove_file(f);
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}

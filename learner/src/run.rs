@@ -184,8 +184,16 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             dir.display()
         );
     }
-    if ended(dir, Some(stored.total_transitions())) == Some(Status::Finished) {
+    let target = Some(stored.total_transitions());
+    if ended(dir, target) == Some(Status::Finished) {
         return Ok(Claim::Finished(std::fs::read_to_string(dir.join(SUMMARY_FILE))?));
+    }
+    if let Ok(summary) =
+        serde_json::from_str::<Value>(&std::fs::read_to_string(dir.join(SUMMARY_FILE)).unwrap_or_default())
+        && summary["status"] == "finished"
+        && let Some(why) = unfinished_files(dir, &summary, target)
+    {
+        eprintln!("{}: summary.json says finished, but {why}; resuming from its checkpoint", dir.display());
     }
     // A fine-tuning claim that died while scoring its skills left them unassigned.
     if stored.mode.fine_tunes() && stored.finetune.assignment.is_empty() {
@@ -362,18 +370,79 @@ pub struct Summary {
     pub final_eval_return: Option<f64>,
     /// Transitions inserted per actor id.
     pub per_actor: std::collections::BTreeMap<u32, u64>,
+    /// A finished run: the CRC-32 of each file it leaves for others (`output_crcs`), so a
+    /// summary that says finished is believed only with the files it finished with.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub files: std::collections::BTreeMap<String, u32>,
 }
 
 /// How the run in `dir` ended, from its `summary.json`: none if it has none (still running,
 /// killed, or never started). A summary from before `status` existed was written at the end or
 /// on a stop request: finished if it inserted `target` transitions (any, when `target` is none).
+/// A summary that says finished counts only if `unfinished_files` finds nothing (otherwise:
+/// interrupted, to be resumed from its checkpoint).
 pub fn ended(dir: &Path, target: Option<u64>) -> Option<Status> {
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(SUMMARY_FILE)).ok()?).ok()?;
-    match summary.get("status") {
-        Some(s) => serde_json::from_value(s.clone()).ok(),
-        None if target.is_none_or(|t| summary["transitions_inserted"].as_u64() == Some(t)) => Some(Status::Finished),
-        None => Some(Status::Interrupted),
+    let status = match summary.get("status") {
+        Some(s) => serde_json::from_value(s.clone()).ok()?,
+        None if target.is_none_or(|t| summary["transitions_inserted"].as_u64() == Some(t)) => Status::Finished,
+        None => Status::Interrupted,
+    };
+    match status {
+        Status::Finished if unfinished_files(dir, &summary, target).is_some() => Some(Status::Interrupted),
+        s => Some(s),
     }
+}
+
+/// Why a run whose summary says finished is not: its metrics stop short of `target` env steps
+/// (a summary edited, or copied from another run), or a file it finished with is missing or
+/// changed since (its CRC-32 in the summary's `files`; summaries from before `files` existed
+/// are checked by their metrics only).
+pub fn unfinished_files(dir: &Path, summary: &Value, target: Option<u64>) -> Option<String> {
+    if let Some(target) = target {
+        let text = std::fs::read_to_string(dir.join(METRICS_FILE)).unwrap_or_default();
+        let last = text.lines().rev().find_map(|l| serde_json::from_str::<Value>(l).ok());
+        let steps = last.as_ref().and_then(|m| m["env_steps"].as_u64()).unwrap_or(0);
+        if steps != target {
+            return Some(format!("{METRICS_FILE} ends at {steps} of {target} env steps"));
+        }
+    }
+    let files = summary.get("files").and_then(Value::as_object)?;
+    for (name, crc) in files {
+        match std::fs::read(dir.join(name)) {
+            Err(_) => return Some(format!("{name} is missing")),
+            Ok(bytes) if crc.as_u64() != Some(crc32fast::hash(&bytes).into()) => {
+                return Some(format!("{name} is not the file it finished with (CRC-32 differs)"));
+            }
+            Ok(_) => {}
+        }
+    }
+    None
+}
+
+/// The files a finished run leaves for later stages and reports, each with its CRC-32: all but
+/// the MCAP logs (large; their chunks carry CRCs), `*.log`, older checkpoints, the lock, the
+/// summary and hidden files.
+fn output_crcs(dir: &Path) -> Result<std::collections::BTreeMap<String, u32>> {
+    let older_checkpoint = |n: &str| {
+        n.strip_prefix("checkpoint.").and_then(|r| r.strip_suffix(".ckpt")).is_some_and(|k| k.parse::<u32>().is_ok())
+    };
+    let mut files = std::collections::BTreeMap::new();
+    for entry in std::fs::read_dir(dir).with_context(|| format!("{}", dir.display()))? {
+        let entry = entry?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let skip = name.starts_with('.')
+            || name.ends_with(".mcap")
+            || name.ends_with(".log")
+            || older_checkpoint(&name)
+            || name == LOCK_FILE
+            || name == SUMMARY_FILE;
+        if !skip && entry.file_type()?.is_file() {
+            let bytes = std::fs::read(entry.path()).with_context(|| format!("{}", entry.path().display()))?;
+            files.insert(name, crc32fast::hash(&bytes));
+        }
+    }
+    Ok(files)
 }
 
 /// Follows every (actor, env) episode through its transitions: returns of finished episodes, and
@@ -764,6 +833,7 @@ impl RunLoop {
             wall_s: self.wall_before + self.start.elapsed().as_secs_f64(),
             final_eval_return: self.state.final_eval,
             per_actor: self.state.episodes.per_actor.clone(),
+            files: Default::default(),
         }
     }
 
@@ -777,7 +847,10 @@ impl RunLoop {
         if let Some(log) = self.mcap.take() {
             log.finish().map_err(|e| anyhow::anyhow!("{}: MCAP: {e}", self.dir.display()))?;
         }
-        let summary = self.summary(status, None, actor_restarts);
+        let mut summary = self.summary(status, None, actor_restarts);
+        if status == Status::Finished {
+            summary.files = output_crcs(&self.dir)?;
+        }
         write_atomic(&self.dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
         Ok(summary)
     }

@@ -86,7 +86,16 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
     let stopped = epochs_written(&term);
     assert!(stopped < 40, "stopped at epoch {stopped}");
     assert_eq!(integration_tests::json_file(&term.join("summary.json"))["status"], "interrupted");
+    // A summary edited to say finished is not believed: its metrics stop short.
+    let summary = std::fs::read_to_string(term.join("summary.json")).unwrap();
+    std::fs::write(term.join("summary.json"), summary.replace("\"interrupted\"", "\"finished\"")).unwrap();
     let stderr = rerun(&config, &term, &["--inline"]);
+    let doubt = format!(
+        "{}: summary.json says finished, but metrics.jsonl ends at {} of 4000 env steps; resuming from its checkpoint",
+        term.display(),
+        stopped * 100
+    );
+    assert!(stderr.contains(&doubt), "{stderr}");
     assert!(stderr.contains(&format!("resuming {} at epoch {stopped} (", term.display())), "{stderr}");
     assert_eq!(integration_tests::metrics_without_time(&term), want);
     assert_eq!(std::fs::read(term.join("checkpoint.ckpt")).unwrap(), want_ckpt);
@@ -130,6 +139,25 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
     let whole_report: Value =
         serde_json::from_slice(&launcher(&["inspect", whole.to_str().unwrap(), "--json"]).stdout).unwrap();
     assert_eq!(report["per_skill"], whole_report["per_skill"], "the same episodes as the run never stopped");
+
+    // A finished run's summary holds the CRC-32 of the files it finished with; one changed
+    // since (its structure intact) makes the run resume from its checkpoint to its end.
+    let files = integration_tests::json_file(&whole.join("summary.json"))["files"].clone();
+    let names: Vec<&str> = files.as_object().unwrap().keys().map(String::as_str).collect();
+    assert_eq!(names, ["checkpoint.ckpt", "config.toml", "metrics.jsonl"]);
+    let metrics = std::fs::read_to_string(whole.join("metrics.jsonl")).unwrap();
+    let edited = metrics.replacen("\"epoch\":1,", "\"epoch\":1 ,", 1);
+    assert_ne!(edited, metrics);
+    std::fs::write(whole.join("metrics.jsonl"), &edited).unwrap();
+    let stderr = rerun(&config, &whole, &["--inline"]);
+    let doubt = format!(
+        "{}: summary.json says finished, but metrics.jsonl is not the file it finished with (CRC-32 differs); resuming from its checkpoint",
+        whole.display()
+    );
+    assert!(stderr.contains(&doubt), "{stderr}");
+    assert_eq!(integration_tests::json_file(&whole.join("summary.json"))["status"], "finished");
+    assert_eq!(integration_tests::metrics_without_time(&whole), want);
+    assert_eq!(rerun(&config, &whole, &["--inline"]), format!("{}: finished; nothing to do\n", whole.display()));
 
     // Finished: reported and left alone. Another config: refused, naming the key.
     let before = std::fs::read(kill.join("metrics.jsonl")).unwrap();

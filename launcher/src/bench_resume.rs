@@ -47,7 +47,7 @@ pub fn bench(config: &Config, transitions: u64, scratch: &Path) -> Result<Resume
     let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
     let start = Instant::now();
     let mut replay = learner::replay::ReplayBuffer::new(o, a, config.sac.replay_capacity);
-    learner::run::rebuild_replay(scratch, &mut replay, transitions)?;
+    learner::run::rebuild_replay(scratch, &mut replay, transitions, learner::run::LogFingerprint::new(&config))?;
     let rebuild_s = start.elapsed().as_secs_f64();
     anyhow::ensure!(replay.len() as u64 == transitions.min(config.sac.replay_capacity as u64), "replay not rebuilt");
 

@@ -155,6 +155,7 @@ pub fn run(
         common::config::Config::load(&dir.join(learner::run::CONFIG_FILE), &[])?.train.actor_stall_s,
     );
     let mut learner_stopped_said = false;
+    let mut learner_gave_up = None;
     let status = loop {
         while let Ok(line) = learner.lines.try_recv() {
             if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
@@ -199,7 +200,9 @@ pub fn run(
             let killed = status.signal().is_some() && !stop_sent && !stop.load(Ordering::Relaxed);
             if !killed || learner_restarts >= MAX_LEARNER_RESTARTS {
                 if killed {
-                    eprintln!("launcher: the learner died ({status}); restart limit {MAX_LEARNER_RESTARTS} reached");
+                    let why = format!("the learner died ({status}); restart limit {MAX_LEARNER_RESTARTS} reached");
+                    eprintln!("launcher: {why}");
+                    learner_gave_up = Some(why);
                 }
                 break status;
             }
@@ -284,23 +287,35 @@ pub fn run(
         }
     }
     common::transport::remove_stale_resources();
-    record_restarts(dir, total_restarts, learner_restarts)?;
-    if no_actor_left {
-        bail!(
+    let no_actor = no_actor_left.then(|| {
+        format!(
             "every actor failed {MAX_RESTARTS} restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
             dir.display()
-        );
+        )
+    });
+    record_ending(dir, total_restarts, learner_restarts, no_actor.as_ref().or(learner_gave_up.as_ref()))?;
+    if let Some(why) = no_actor {
+        bail!(why);
     }
     Ok(status)
 }
 
-/// The learner writes summary.json; the restart counts are the launcher's to add.
-fn record_restarts(dir: &Path, restarts: u64, learner_restarts: u32) -> Result<()> {
+/// The learner writes summary.json; the restart counts are the launcher's to add, and so is the
+/// failure when the launcher gave up (no actor left, or the learner's restarts used up: then
+/// the learner wrote none), as status "failed" with the reason.
+fn record_ending(dir: &Path, restarts: u64, learner_restarts: u32, failure: Option<&String>) -> Result<()> {
     let path = dir.join(learner::run::SUMMARY_FILE);
-    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(()) };
-    let mut v: Value = serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?;
+    let mut v: Value = match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?,
+        Err(_) if failure.is_some() => serde_json::json!({}),
+        Err(_) => return Ok(()),
+    };
     v["actor_restarts"] = restarts.into();
     v["learner_restarts"] = learner_restarts.into();
+    if let Some(why) = failure {
+        v["status"] = "failed".into();
+        v["error"] = why.as_str().into();
+    }
     write_atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
     Ok(())
 }

@@ -51,7 +51,7 @@ pub fn bench_checkpoint(
     let mut data = "random";
     if real_data && !common::mcap_log::log_files(dir).is_empty() {
         let steps = learner.counters.env_steps;
-        crate::run::rebuild_replay(dir, &mut learner.replay, steps)?;
+        crate::run::rebuild_replay(dir, &mut learner.replay, steps, crate::run::LogFingerprint::new(&config))?;
         data = "the run's own";
     }
     if learner.replay.len() < config.sac.batch_size {

@@ -184,14 +184,13 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             dir.display()
         );
     }
-    let target = Some(stored.total_transitions());
-    if ended(dir, target) == Some(Status::Finished) {
+    if ended(dir, Some(stored.total_transitions())) == Some(Status::Finished) {
         return Ok(Claim::Finished(std::fs::read_to_string(dir.join(SUMMARY_FILE))?));
     }
     if let Ok(summary) =
         serde_json::from_str::<Value>(&std::fs::read_to_string(dir.join(SUMMARY_FILE)).unwrap_or_default())
         && summary["status"] == "finished"
-        && let Some(why) = unfinished_files(dir, &summary, target)
+        && let Some(why) = unfinished_files(dir, &summary)
     {
         eprintln!("{}: summary.json says finished, but {why}; resuming from its checkpoint", dir.display());
     }
@@ -389,17 +388,18 @@ pub fn ended(dir: &Path, target: Option<u64>) -> Option<Status> {
         None => Status::Interrupted,
     };
     match status {
-        Status::Finished if unfinished_files(dir, &summary, target).is_some() => Some(Status::Interrupted),
+        Status::Finished if unfinished_files(dir, &summary).is_some() => Some(Status::Interrupted),
         s => Some(s),
     }
 }
 
-/// Why a run whose summary says finished is not: its metrics stop short of `target` env steps
-/// (a summary edited, or copied from another run), or a file it finished with is missing or
-/// changed since (its CRC-32 in the summary's `files`; summaries from before `files` existed
-/// are checked by their metrics only).
-pub fn unfinished_files(dir: &Path, summary: &Value, target: Option<u64>) -> Option<String> {
-    if let Some(target) = target {
+/// Why a run whose summary says finished is not: its metrics stop short of the env steps its
+/// own config.toml asks for (a summary edited, or copied from another run), or a file it
+/// finished with is missing or changed since (its CRC-32 in the summary's `files`; summaries
+/// from before `files` existed are checked by their metrics only).
+pub fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
+    if let Ok(own) = Config::load(&dir.join(CONFIG_FILE), &[]) {
+        let target = own.total_transitions();
         let text = std::fs::read_to_string(dir.join(METRICS_FILE)).unwrap_or_default();
         let last = text.lines().rev().find_map(|l| serde_json::from_str::<Value>(l).ok());
         let steps = last.as_ref().and_then(|m| m["env_steps"].as_u64()).unwrap_or(0);
@@ -509,6 +509,40 @@ struct RunState {
     actor: Option<ActorState>,
     /// Each a `Transition`'s bytes in hex.
     pending: Vec<String>,
+    /// `LogFingerprint` of every transition inserted so far, in order: binds the checkpoint to
+    /// the MCAP log its replay is rebuilt from (none: a checkpoint from before it existed).
+    #[serde(default)]
+    log_crc: Option<u32>,
+}
+
+/// A running CRC-32 over what the replay takes of each transition (ids, step, skill, the env's
+/// own sizes of obs, action and next obs, rewards, ends), in insertion order. A resumed run
+/// recomputes it from its MCAP files: another run's log, or another run's checkpoint, differs.
+#[derive(Clone, Copy)]
+pub struct LogFingerprint {
+    obs: usize,
+    act: usize,
+}
+
+impl LogFingerprint {
+    pub fn new(config: &Config) -> Self {
+        LogFingerprint { obs: common::env::obs_dim(&config.env), act: common::env::act_dim(config.env.kind) }
+    }
+
+    pub fn add(&self, crc: u32, t: &Transition) -> u32 {
+        let mut h = crc32fast::Hasher::new_with_initial(crc);
+        for v in [t.actor_id, t.env_index, t.step, t.skill] {
+            h.update(&v.to_le_bytes());
+        }
+        h.update(&t.episode_id.to_le_bytes());
+        for v in t.obs[..self.obs].iter().chain(&t.action[..self.act]).chain(&t.next_obs[..self.obs]) {
+            h.update(&v.to_le_bytes());
+        }
+        h.update(&t.env_reward.to_le_bytes());
+        h.update(&t.task_reward.to_le_bytes());
+        h.update(&[t.terminated, t.truncated]);
+        h.finalize()
+    }
 }
 
 fn to_hex(bytes: &[u8]) -> String {
@@ -519,6 +553,32 @@ fn from_hex(text: &str) -> Option<Vec<u8>> {
     (0..text.len()).step_by(2).map(|i| text.get(i..i + 2).and_then(|h| u8::from_str_radix(h, 16).ok())).collect()
 }
 
+/// A run directory with logs or metrics but no checkpoint (killed before its first one, or its
+/// checkpoints deleted) starts over; what the earlier attempt wrote is moved to
+/// `DIR/discarded.<k>/`, not overwritten, and a line says so.
+fn set_aside_without_checkpoint(dir: &Path) -> Result<()> {
+    let metrics = dir.join(METRICS_FILE);
+    let mut earlier = common::mcap_log::log_files(dir);
+    if std::fs::metadata(&metrics).is_ok_and(|m| m.len() > 0) {
+        earlier.push(metrics);
+    }
+    if earlier.is_empty() {
+        return Ok(());
+    }
+    let aside = (1..).map(|k| dir.join(format!("discarded.{k}"))).find(|p| !p.exists()).expect("a free name");
+    std::fs::create_dir(&aside).with_context(|| format!("{}", aside.display()))?;
+    for f in earlier.iter().chain([&dir.join(SUMMARY_FILE)]).filter(|f| f.exists()) {
+        let to = aside.join(f.file_name().expect("a file"));
+        std::fs::rename(f, &to).with_context(|| format!("{} -> {}", f.display(), to.display()))?;
+    }
+    eprintln!(
+        "{}: no checkpoint to resume from; starting over (the earlier files are in {})",
+        dir.display(),
+        aside.display()
+    );
+    Ok(())
+}
+
 /// Where a resumed run picks up: the actor loop (single-process) and the transitions to take first.
 pub struct Resumed {
     pub actor: Option<ActorState>,
@@ -527,22 +587,25 @@ pub struct Resumed {
 
 /// Inserts the first `steps` transitions of the run in `dir` (its MCAP files read as one log) into
 /// `replay`, in the order the run took them: the buffer as the run had it after that many.
-/// Streamed: a million transitions are ~1 GB decoded. Returns how many there were.
+/// Streamed: a million transitions are ~1 GB decoded. Returns how many there were and their
+/// `LogFingerprint`.
 pub fn rebuild_replay(
     dir: &Path,
     replay: &mut crate::replay::ReplayBuffer,
     steps: u64,
-) -> Result<(u64, common::mcap_log::LogSummary), common::mcap_log::McapLogError> {
-    let mut taken = 0u64;
+    fingerprint: LogFingerprint,
+) -> Result<(u64, u32, common::mcap_log::LogSummary), common::mcap_log::McapLogError> {
+    let (mut taken, mut crc) = (0u64, 0u32);
     let log = common::mcap_log::visit_run(dir, &mut |e| {
         if let common::mcap_log::Entry::Transition(l) = e
             && taken < steps
         {
             replay.insert(&l.t);
+            crc = fingerprint.add(crc, &l.t);
             taken += 1;
         }
     })?;
-    Ok((taken, log))
+    Ok((taken, crc, log))
 }
 
 /// The learner side of a run, fed one transition at a time by either mode: inserts it, logs it,
@@ -561,6 +624,7 @@ pub struct RunLoop {
     wall_before: f64,
     epoch_start: Instant,
     checkpoint_due: bool,
+    fingerprint: LogFingerprint,
 }
 
 impl RunLoop {
@@ -575,12 +639,12 @@ impl RunLoop {
     }
 
     fn new(config: &Config, dir: &Path) -> Result<Self> {
-        for stale in common::mcap_log::log_files(dir).into_iter().chain([dir.join(SUMMARY_FILE)]) {
-            let _ = std::fs::remove_file(stale);
-        }
+        set_aside_without_checkpoint(dir)?;
+        let _ = std::fs::remove_file(dir.join(SUMMARY_FILE));
         let metrics_path = dir.join(METRICS_FILE);
         let metrics = std::fs::File::create(&metrics_path).with_context(|| format!("{}", metrics_path.display()))?;
-        Self::with(config, dir, Learner::new(config)?, metrics, RunState::default(), 0.0)
+        let state = RunState { log_crc: Some(0), ..RunState::default() };
+        Self::with(config, dir, Learner::new(config)?, metrics, state, 0.0)
     }
 
     fn with(
@@ -612,6 +676,7 @@ impl RunLoop {
             wall_before,
             epoch_start: Instant::now(),
             checkpoint_due: false,
+            fingerprint: LogFingerprint::new(config),
         })
     }
 
@@ -639,6 +704,14 @@ impl RunLoop {
         };
         let state: RunState =
             serde_json::from_value(c.meta["run"].clone()).with_context(|| format!("{}: run state", path.display()))?;
+        let written_by = crate::stored::header(&c, &path)?.config;
+        if let Some((key, there, here)) = first_difference(&comparable(&written_by), &comparable(config)) {
+            bail!(
+                "{}: written by a run of another config ({key} is {there} there, {here} in {}); cannot resume",
+                path.display(),
+                dir.join(CONFIG_FILE).display()
+            );
+        }
         let (epochs, steps) = (learner.counters.epochs, learner.counters.env_steps);
 
         // Epochs logged after the checkpoint are taken again.
@@ -672,14 +745,21 @@ impl RunLoop {
                     dir.display()
                 );
             }
-            let (taken, log) =
-                rebuild_replay(dir, &mut learner.replay, steps).map_err(|e| anyhow::anyhow!("cannot resume: {e}"))?;
+            let (taken, crc, log) = rebuild_replay(dir, &mut learner.replay, steps, LogFingerprint::new(config))
+                .map_err(|e| anyhow::anyhow!("cannot resume: {e}"))?;
             if taken < steps {
                 bail!(
                     "{}: cannot resume: the MCAP log holds {taken} of the {steps} transitions {} needs{}",
                     dir.display(),
                     path.display(),
                     if log.damage.is_empty() { String::new() } else { format!(" ({})", log.damage.join("; ")) }
+                );
+            }
+            if state.log_crc.is_some_and(|want| want != crc) {
+                bail!(
+                    "{}: cannot resume: its MCAP files' first {steps} transitions are not the ones {} was trained on (a log or a checkpoint from another run?)",
+                    dir.display(),
+                    path.display()
                 );
             }
         }
@@ -717,6 +797,9 @@ impl RunLoop {
     /// Takes one transition; returns the epoch's metrics when it completes an epoch.
     pub fn accept(&mut self, t: &Transition) -> Result<Option<Map<String, Value>>> {
         self.learner.insert(t);
+        if let Some(crc) = self.state.log_crc {
+            self.state.log_crc = Some(self.fingerprint.add(crc, t));
+        }
         if let Some(log) = &self.mcap {
             log.transition(t, self.learner.counters.updates);
         }

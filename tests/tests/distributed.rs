@@ -331,6 +331,10 @@ fn a_run_whose_actors_all_fail_ends_with_an_error() {
             dir.display()
         )
     );
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
+    assert_eq!(summary["status"], "failed");
+    assert_eq!(summary["error"].as_str(), last.strip_prefix("error: "));
+    assert_eq!(summary["actor_restarts"], 5);
     std::fs::remove_dir_all(&root).unwrap();
 }
 

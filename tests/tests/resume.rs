@@ -176,6 +176,139 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
+/// A learner that keeps dying: after its third restart the launcher gives up, exits non-zero
+/// and leaves a summary that says failed and why (the learner, killed, wrote none).
+#[test]
+fn a_learner_killed_past_its_restart_limit_leaves_a_failed_summary() {
+    let root = integration_tests::scratch_dir("resume-learner-limit");
+    let config = root.join("run.toml");
+    std::fs::write(
+        &config,
+        RUN.replace("epochs = 40", "epochs = 4000").replace("envs_per_actor = 3", "envs_per_actor = 1"),
+    )
+    .unwrap();
+    let dir = root.join("r");
+    let child = start(&config, &dir, &["--actors", "1"]);
+    wait_for_epochs(&dir, 1);
+    let needle = dir.to_str().unwrap().to_string();
+    let learner = || {
+        integration_tests::processes_with(&needle)
+            .into_iter()
+            .find(|(_, c)| c.contains("/learner ") && c.contains("--actors"))
+            .map(|(pid, _)| pid)
+    };
+    let mut killed = Vec::new();
+    for _ in 0..4 {
+        let start = Instant::now();
+        let pid = loop {
+            match learner() {
+                Some(pid) if !killed.contains(&pid) => break pid,
+                _ => assert!(start.elapsed() < Duration::from_secs(30), "no new learner after {killed:?}"),
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        send_signal(&pid, "KILL");
+        killed.push(pid);
+    }
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let why = "the learner died (signal: 9 (SIGKILL)); restart limit 3 reached";
+    assert!(stderr.contains(&format!("launcher: {why}")), "{stderr}");
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
+    assert_eq!((summary["status"].as_str(), summary["error"].as_str()), (Some("failed"), Some(why)));
+    assert_eq!(summary["learner_restarts"], 3);
+    assert!(integration_tests::processes_with(&needle).is_empty());
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// Resume checks where its files came from: another run's MCAP log (over the run's own, or
+/// dropped in beside it) or another run's checkpoint is refused in one line, and the run's own
+/// files then resume; a run whose checkpoints are all gone starts over with the earlier files
+/// kept aside, not overwritten.
+#[test]
+fn a_resume_refuses_another_runs_log_or_checkpoint() {
+    let root = integration_tests::scratch_dir("resume-provenance");
+    let config = root.join("run.toml");
+    std::fs::write(&config, RUN).unwrap();
+    let stopped = |dir: &Path, extra: &[&str]| {
+        let mut a = vec!["--inline"];
+        a.extend_from_slice(extra);
+        let child = start(&config, dir, &a);
+        wait_for_epochs(dir, 3);
+        send_signal(child.id(), "TERM");
+        let out = child.wait_with_output().unwrap();
+        assert_eq!(out.status.code(), Some(143), "{}", String::from_utf8_lossy(&out.stderr));
+        epochs_written(dir)
+    };
+    let (a, b) = (root.join("a"), root.join("b"));
+    stopped(&a, &[]);
+    stopped(&b, &["--set", "seed=9"]);
+    let keep = |dir: &Path, name: &str| std::fs::read(dir.join(name)).unwrap();
+    let (a_log, a_ckpt) = (keep(&a, "transitions.mcap"), keep(&a, "checkpoint.ckpt"));
+    let refused = |extra: &[&str]| {
+        let mut a_args = vec!["--inline"];
+        a_args.extend_from_slice(extra);
+        let out = launcher(&args(&config, &a, &a_args));
+        assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stderr).lines().last().unwrap().to_string()
+    };
+    let steps = |dir: &Path| integration_tests::json_file(&dir.join("summary.json"))["transitions_inserted"].clone();
+    let log_refusal = format!(
+        "error: {}: cannot resume: its MCAP files' first {} transitions are not the ones {} was trained on (a log or a checkpoint from another run?)",
+        a.display(),
+        steps(&a),
+        a.join("checkpoint.ckpt").display()
+    );
+
+    // Another run's log over the run's own, then beside it as the next incarnation's file.
+    std::fs::copy(b.join("transitions.mcap"), a.join("transitions.mcap")).unwrap();
+    assert_eq!(refused(&[]), log_refusal);
+    std::fs::write(a.join("transitions.mcap"), &a_log).unwrap();
+    std::fs::copy(b.join("transitions.mcap"), a.join("transitions.1.mcap")).unwrap();
+    assert_eq!(refused(&[]), log_refusal);
+    std::fs::remove_file(a.join("transitions.1.mcap")).unwrap();
+
+    // Another run's checkpoint (seed 9): named by the first key that differs.
+    std::fs::copy(b.join("checkpoint.ckpt"), a.join("checkpoint.ckpt")).unwrap();
+    assert_eq!(
+        refused(&[]),
+        format!(
+            "error: {}: written by a run of another config (seed is 9 there, 8 in {}); cannot resume",
+            a.join("checkpoint.ckpt").display(),
+            a.join("config.toml").display()
+        )
+    );
+    std::fs::write(a.join("checkpoint.ckpt"), &a_ckpt).unwrap();
+
+    // Its own files again: it resumes and finishes.
+    rerun(&config, &a, &["--inline"]);
+    assert_eq!(integration_tests::json_file(&a.join("summary.json"))["status"], "finished");
+
+    // Every checkpoint gone: a new start, the earlier log and metrics kept aside.
+    for f in std::fs::read_dir(&b).unwrap().map(|e| e.unwrap().path()) {
+        if f.extension().is_some_and(|e| e == "ckpt") {
+            std::fs::remove_file(f).unwrap();
+        }
+    }
+    let (b_log, b_metrics) = (keep(&b, "transitions.mcap"), keep(&b, "metrics.jsonl"));
+    let out = launcher(&args(&config, &b, &["--inline", "--set", "seed=9"]));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let aside = b.join("discarded.1");
+    let said = format!(
+        "{}: no checkpoint to resume from; starting over (the earlier files are in {})",
+        b.display(),
+        aside.display()
+    );
+    assert!(stderr.contains(&said), "{stderr}");
+    assert_eq!(std::fs::read(aside.join("transitions.mcap")).unwrap(), b_log);
+    assert_eq!(std::fs::read(aside.join("metrics.jsonl")).unwrap(), b_metrics);
+    assert_eq!(integration_tests::json_file(&aside.join("summary.json"))["status"], "interrupted");
+    assert_eq!(integration_tests::json_file(&b.join("summary.json"))["status"], "finished");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
 /// Two commands on one running directory: the second is refused at once, the first goes on.
 #[test]
 fn a_second_command_on_a_running_directory_is_refused() {

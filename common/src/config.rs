@@ -428,6 +428,8 @@ pub const MAX_WIDTH: usize = 4096;
 pub const MAX_SKILLS: usize = 1024;
 /// The largest minibatch.
 pub const MAX_BATCH: usize = 65536;
+/// The largest replay buffer (the thesis: 1 M; 20 M Ant transitions are ~18 GB).
+pub const MAX_REPLAY: usize = 20_000_000;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -505,6 +507,22 @@ impl Config {
         ];
         if let Some((key, _)) = positive.iter().find(|(_, v)| *v == 0) {
             return Err(format!("{key} must be at least 1"));
+        }
+        // Sizes that allocate, bounded before anything is created: a mistyped one would otherwise
+        // abort the run on its allocation after its directory (and config) were written.
+        let at_most = [
+            ("train.eval_episodes", self.train.eval_episodes, 1000),
+            ("train.eval_max_steps", self.train.eval_max_steps as usize, 1_000_000),
+            ("train.envs_per_actor", self.train.envs_per_actor, 4096),
+            ("train.threads", self.train.threads, 1024),
+            ("train.keep_checkpoints", self.train.keep_checkpoints, 1000),
+            ("sac.replay_capacity", s.replay_capacity, MAX_REPLAY),
+            ("distill.depth", self.distill.depth, 64),
+            ("distill.samples_per_skill", self.distill.samples_per_skill, 1_000_000),
+            ("finetune.paths_per_skill", self.finetune.paths_per_skill, 1000),
+        ];
+        if let Some((key, v, max)) = at_most.iter().find(|(_, v, max)| v > max) {
+            return Err(format!("{key} must be at most {max}, not {v}"));
         }
         if s.components > 16 {
             return Err("sac.components must be at most 16".into());
@@ -774,6 +792,11 @@ mod tests {
             ("retrain.log_q_min=2.0", "retrain.log_q_min must be a finite number at most 0 (a log-probability), not 2"),
             ("diayn.num_skills=65535", "diayn.num_skills must be in 2..=1024, not 65535"),
             ("sac.batch_size=1000000", "sac.batch_size must be at most 65536, not 1000000"),
+            ("train.eval_episodes=100000000", "train.eval_episodes must be at most 1000, not 100000000"),
+            ("train.envs_per_actor=1000000", "train.envs_per_actor must be at most 4096, not 1000000"),
+            ("sac.replay_capacity=1000000000000", "sac.replay_capacity must be at most 20000000, not 1000000000000"),
+            ("train.keep_checkpoints=5000", "train.keep_checkpoints must be at most 1000, not 5000"),
+            ("distill.depth=100000", "distill.depth must be at most 64, not 100000"),
         ];
         for (set, want) in cases {
             let err = Config::parse(MINIMAL, "t.toml", &[set.into()]).unwrap_err().to_string();

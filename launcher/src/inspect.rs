@@ -114,6 +114,13 @@ impl Report {
             writeln!(out, "  {topic}: {count} messages")?;
         }
         writeln!(out, "transitions: {} over {:.1} s", j["transitions"], j["time_span_s"].as_f64().unwrap_or(0.0))?;
+        if j["undecodable"].as_u64().is_some_and(|n| n > 0) {
+            writeln!(
+                out,
+                "undecodable: {} transition messages skipped (a foreign encoding, or malformed)",
+                j["undecodable"]
+            )?;
+        }
         for (actor, count) in j["per_actor"].as_object().into_iter().flatten() {
             writeln!(out, "  actor {actor}: {count}")?;
         }

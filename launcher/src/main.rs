@@ -235,6 +235,10 @@ enum Command {
         /// A frame of --out every K env steps, 1-1000.
         #[arg(long, default_value_t = 4, value_parser = count::<1, 1000>)]
         gif_every: usize,
+        /// The MJCF model to re-simulate with, when the log's env names a model file (a log does
+        /// not choose the files replay opens).
+        #[arg(long)]
+        model_path: Option<PathBuf>,
     },
     /// Replay actions from an exact state and print one JSON line per step (see env_replay.rs).
     EnvReplay {
@@ -497,7 +501,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             let drawn = render::render(&target, &spec, &out)?;
             println!("{}: {} GIFs and {}", out.display(), drawn.gifs.len(), drawn.sheet.display());
         }
-        Command::Replay { target, episode, actor, env_index, out, size, gif_every } => {
+        Command::Replay { target, episode, actor, env_index, out, size, gif_every, model_path } => {
             let key = replay::EpisodeKey { actor, env_index, episode };
             let clip = out.as_deref().map(|path| replay::Clip {
                 path,
@@ -505,7 +509,7 @@ fn run(command: Command) -> anyhow::Result<()> {
                 height: size.1,
                 every: gif_every as u32,
             });
-            let r = replay::replay(&target, key, clip)?;
+            let r = replay::replay(&target, key, clip, model_path.as_deref())?;
             let which = format!("episode {episode} of actor {actor} env {env_index}");
             if let Some(m) = r.mismatch {
                 anyhow::bail!("{}: {which} is not reproduced: at step {}, {}", target.display(), m.step, m.what);

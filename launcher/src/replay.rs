@@ -44,7 +44,7 @@ fn first_difference(what: &str, logged: &[f32], replayed: &[f64]) -> Option<Stri
     Some(format!("{what}[{i}] is {} in the log, {} replayed", logged[i], replayed[i] as f32))
 }
 
-pub fn replay(target: &Path, key: EpisodeKey, clip: Option<Clip>) -> Result<Replayed> {
+pub fn replay(target: &Path, key: EpisodeKey, clip: Option<Clip>, model_path: Option<&Path>) -> Result<Replayed> {
     let (mut steps, mut episodes): (Vec<Transition>, Vec<u64>) = (Vec::new(), Vec::new());
     let summary = visit_path(target, &mut |e| {
         if let Entry::Transition(l) = e
@@ -68,9 +68,19 @@ pub fn replay(target: &Path, key: EpisodeKey, clip: Option<Clip>) -> Result<Repl
         };
         bail!("{name}: no {which}: {held}");
     }
-    let Some(spec) = summary.env else {
+    let Some(mut spec) = summary.env else {
         bail!("{name}: the log does not record its env (written before replay records were logged)");
     };
+    // The log names its env; it does not choose a file to open: that takes --model-path.
+    match (&spec.model_path, model_path) {
+        (Some(logged), None) => bail!(
+            "{name}: its env was simulated with the model file {}; pass --model-path {} to replay with it",
+            logged.display(),
+            logged.display()
+        ),
+        (_, Some(m)) => spec.model_path = Some(m.to_path_buf()),
+        (None, None) => {}
+    }
     steps.sort_by_key(|t| t.step);
     if steps[0].step != 0 {
         bail!("{name}: {which} starts at step {} in this log: pass the run directory for its start", steps[0].step);

@@ -115,3 +115,34 @@ fn a_generic_protobuf_reader_decodes_every_transition() {
     assert_eq!(lines.last().unwrap()[common::metrics::EVAL_RETURN], summary["final_eval_return"]);
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// Transition messages that do not decode (written here with PyPI `mcap`: protobuf-labelled
+/// bytes that are not a transition) are counted and reported, not dropped in silence.
+#[test]
+fn inspect_reports_transition_messages_it_cannot_decode() {
+    let root = scratch_dir("mcap-undecodable");
+    let file = root.join("bad.mcap");
+    let script = r#"
+import sys
+from mcap.writer import Writer
+with open(sys.argv[1], "wb") as f:
+    w = Writer(f)
+    w.start()
+    schema = w.register_schema(name="clad.Transition", encoding="protobuf", data=b"")
+    channel = w.register_channel(topic="transitions/actor0", message_encoding="protobuf", schema_id=schema)
+    for i in range(3):
+        w.add_message(channel_id=channel, log_time=i, publish_time=i, data=b"\xff\xff\xff\xff")
+    w.finish()
+"#;
+    let out = Command::new("python3").args(["-c", script, file.to_str().unwrap()]).output().expect("python3");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = integration_tests::launcher(&["inspect", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("transitions: 0 over 0.0 s\n"), "{text}");
+    assert!(text.contains("undecodable: 3 transition messages skipped (a foreign encoding, or malformed)\n"), "{text}");
+    let out = integration_tests::launcher(&["inspect", file.to_str().unwrap(), "--json"]);
+    let report: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["undecodable"], 3);
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -72,6 +72,27 @@ fn logged_episodes_are_reproduced_exactly_and_changed_ones_are_caught() {
     // Other episodes of the same file are untouched.
     assert!(launcher(&["replay", t, "--actor", "0", "--episode", "0"]).status.success());
 
+    // A log whose env names a model file does not make replay open it: that takes --model-path.
+    let model = integration_tests::repo_root().join("assets/ant.xml");
+    let named = root.join("named-model.mcap");
+    let spec = EnvSpec { model_path: Some(model.clone()), ..EnvSpec::new(EnvKind::Ant) };
+    let mut writer = McapLog::create(&named, 0, &spec).unwrap();
+    for l in &log.transitions {
+        writer.transition(&l.t, l.learner_version);
+    }
+    writer.sync().unwrap();
+    writer.finish().unwrap();
+    let n = named.to_str().unwrap();
+    let err = one_line_failure(&["replay", n, "--episode", "0"]);
+    let m = model.display();
+    assert_eq!(
+        err,
+        format!("error: {n}: its env was simulated with the model file {m}; pass --model-path {m} to replay with it\n")
+    );
+    let r = launcher(&["replay", n, "--episode", "0", "--model-path", model.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(String::from_utf8_lossy(&r.stdout).contains("reproduced exactly"));
+
     // Drawn: a GIF of the replayed episode.
     let gif = root.join("episode.gif");
     let r = launcher(&[

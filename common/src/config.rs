@@ -673,6 +673,37 @@ impl Config {
     }
 
     /// Transitions the whole run takes.
+    /// The files a run of this config reads from earlier runs (a pipeline's stage inputs), in a
+    /// fixed order: curriculum.discriminators, distill.teacher, finetune.policy,
+    /// retrain.discriminator.
+    pub fn input_paths(&self) -> Vec<std::path::PathBuf> {
+        let c = self;
+        c.curriculum
+            .discriminators
+            .iter()
+            .chain(&c.distill.teacher)
+            .chain(&c.finetune.policy)
+            .chain(&c.retrain.discriminator)
+            .cloned()
+            .collect()
+    }
+
+    /// Replaces the input paths, given as `input_paths` lists them (the same number).
+    pub fn set_input_paths(&mut self, paths: &[std::path::PathBuf]) {
+        let mut it = paths.iter().cloned();
+        let c = self;
+        for p in c
+            .curriculum
+            .discriminators
+            .iter_mut()
+            .chain(&mut c.distill.teacher)
+            .chain(&mut c.finetune.policy)
+            .chain(&mut c.retrain.discriminator)
+        {
+            *p = it.next().expect("one path per input");
+        }
+    }
+
     pub fn total_transitions(&self) -> u64 {
         (self.train.epochs * self.train.steps_per_epoch) as u64
     }

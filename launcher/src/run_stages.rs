@@ -2,9 +2,10 @@
 //! or `--jobs N` at once through the scheduler, then the report; a stage's result reused when its
 //! directory holds it for the same config.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use common::checkpoint::write_atomic;
 use common::config::Config;
 use learner::run::CONFIG_FILE;
 
@@ -67,6 +68,7 @@ pub fn run_stage(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Result<
         crate::herf_mean::check_not_together(dir.parent().expect("a task stage is under its HERF stage"))?;
     }
     let config = p.stage_config(root, seed, stage)?;
+    relocate(&dir, &config, root)?;
     if finished(&dir, &config)? {
         eprintln!("pipeline: seed {seed} {}: done, reused", stage.name);
         return Ok(());
@@ -91,6 +93,7 @@ pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {
     };
     let comparable = learner::run::comparable;
     learner::run::first_difference(&comparable(&found), &comparable(&config)).is_none()
+        || relocated(&found, &config, root).is_some()
 }
 
 /// Reward profiles of the original discriminator and every student (thesis Figure 12.2).
@@ -114,6 +117,58 @@ fn run_herf_mean(p: &Pipeline, root: &Path, seed: u64, stage: &Stage, dir: &Path
     }
     crate::herf_mean::write(dir, &tasks).with_context(|| format!("seed {seed} stage {}", stage.name))?;
     eprintln!("pipeline: seed {seed} {}: the mean of its {} tasks trained apart", stage.name, tasks.len());
+    Ok(())
+}
+
+/// A stage copied with its pipeline directory (`cp -a D E`, then the pipeline on E) holds a
+/// config whose inputs name D's stages. If `found` differs from `want` only in input paths, and
+/// each of its paths is `want`'s below `root` (E) placed under one same old root (D), the stage
+/// is that one moved: returns `found` with `want`'s paths, and the old root.
+fn relocated(found: &Config, want: &Config, root: &Path) -> Option<(Config, PathBuf)> {
+    let (old, new) = (found.input_paths(), want.input_paths());
+    if old == new || old.len() != new.len() {
+        return None;
+    }
+    let mut moved = found.clone();
+    moved.set_input_paths(&new);
+    let comparable = learner::run::comparable;
+    if learner::run::first_difference(&comparable(&moved), &comparable(want)).is_some() {
+        return None;
+    }
+    let mut old_root = None;
+    for (o, n) in old.iter().zip(&new).filter(|(o, n)| o != n) {
+        let rest = n.strip_prefix(root).ok()?;
+        let keep = o.components().count().checked_sub(rest.components().count())?;
+        let base: PathBuf = o.components().take(keep).collect();
+        if !o.ends_with(rest) || old_root.get_or_insert_with(|| base.clone()) != &base {
+            return None;
+        }
+    }
+    Some((moved, old_root?))
+}
+
+/// `relocated`, written: config.toml takes the new paths (the summary the new file's CRC), and a
+/// line says so.
+fn relocate(dir: &Path, want: &Config, root: &Path) -> Result<()> {
+    let path = dir.join(CONFIG_FILE);
+    let Ok(found) = Config::load(&path, &[]) else { return Ok(()) };
+    let Some((moved, old_root)) = relocated(&found, want, root) else { return Ok(()) };
+    let text = moved.to_toml();
+    write_atomic(&path, text.as_bytes())?;
+    let summary_path = dir.join(learner::run::SUMMARY_FILE);
+    if let Ok(mut summary) =
+        serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&summary_path).unwrap_or_default())
+        && summary["files"].get(CONFIG_FILE).is_some()
+    {
+        summary["files"][CONFIG_FILE] = crc32fast::hash(text.as_bytes()).into();
+        write_atomic(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    }
+    eprintln!(
+        "{}: its inputs were in {} (a copied pipeline directory); config.toml now names them in {}",
+        dir.display(),
+        old_root.display(),
+        root.display()
+    );
     Ok(())
 }
 

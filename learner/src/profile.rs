@@ -60,6 +60,19 @@ impl ProfileInput {
             "spec": self.spec,
         })
     }
+
+    /// `describe` with each input named by its last three components (`seed<N>/<stage>/<file>`):
+    /// a pipeline directory copied elsewhere holds the same profile.
+    fn describe_in_place(&self) -> serde_json::Value {
+        let tail = |p: &Path| -> PathBuf {
+            let parts: Vec<_> = p.components().collect();
+            parts[parts.len().saturating_sub(3)..].iter().collect()
+        };
+        let mut d = self.describe();
+        d["policy"] = json!(tail(&self.policy));
+        d["discriminators"] = json!(self.discriminators.iter().map(|(n, p)| (n, tail(p))).collect::<Vec<_>>());
+        d
+    }
 }
 
 /// Mean and std of each discriminator's reward at each point, over all lines.
@@ -203,7 +216,15 @@ impl Profile {
 pub fn finished(dir: &Path, input: &ProfileInput) -> Result<bool> {
     let Ok(text) = std::fs::read_to_string(dir.join(JSON_FILE)) else { return Ok(false) };
     let doc: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
-    Ok(doc.get("input") == Some(&input.describe()) && dir.join(CSV_FILE).exists())
+    let Some(stored) = doc.get("input") else { return Ok(false) };
+    let moved = ProfileInput {
+        policy: serde_json::from_value(stored["policy"].clone()).unwrap_or_default(),
+        discriminators: serde_json::from_value(stored["discriminators"].clone()).unwrap_or_default(),
+        ..input.clone()
+    };
+    let same = *stored == input.describe()
+        || (moved.describe() == *stored && moved.describe_in_place() == input.describe_in_place());
+    Ok(same && dir.join(CSV_FILE).exists())
 }
 
 /// Computes the profile and writes `DIR/profile.csv` and `DIR/profile.json` (inputs, wall time).

@@ -704,8 +704,15 @@ impl RunLoop {
         };
         let state: RunState =
             serde_json::from_value(c.meta["run"].clone()).with_context(|| format!("{}: run state", path.display()))?;
+        // Input paths aside: a pipeline directory copied elsewhere names its inputs anew
+        // (launcher/src/run_stages.rs `relocate`); the MCAP fingerprint below binds the data.
+        let without_inputs = |c: &Config| {
+            let mut c = comparable(c);
+            c.set_input_paths(&vec![PathBuf::new(); c.input_paths().len()]);
+            c
+        };
         let written_by = crate::stored::header(&c, &path)?.config;
-        if let Some((key, there, here)) = first_difference(&comparable(&written_by), &comparable(config)) {
+        if let Some((key, there, here)) = first_difference(&without_inputs(&written_by), &without_inputs(config)) {
             bail!(
                 "{}: written by a run of another config ({key} is {there} there, {here} in {}); cannot resume",
                 path.display(),

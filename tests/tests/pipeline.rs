@@ -3,6 +3,7 @@
 //! reuse a stage made with another config; then the fine-tuning modes with 2 actor processes.
 
 use std::path::Path;
+use std::process::Command;
 
 use integration_tests::launcher;
 use serde_json::Value;
@@ -246,6 +247,25 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert!(ok, "{stderr}");
     assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
     assert_eq!(std::fs::read_to_string(seed.join("retrain/metrics.jsonl")).unwrap(), before);
+
+    // The directory copied elsewhere (`cp -a`): every stage is the same stage moved, reused,
+    // its config naming its inputs in the copy; a second run says nothing more.
+    let copy = root.join("copy");
+    assert!(Command::new("cp").args(["-a"]).arg(&dir).arg(&copy).status().unwrap().success());
+    let (ok, stderr) = pipeline(&config, &copy);
+    assert!(ok, "{stderr}");
+    assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
+    let moved = format!(
+        "{}: its inputs were in {} (a copied pipeline directory); config.toml now names them in {}",
+        copy.join("seed5/retrain").display(),
+        dir.display(),
+        copy.display()
+    );
+    assert!(stderr.contains(&moved), "{stderr}");
+    let retrain = std::fs::read_to_string(copy.join("seed5/retrain/config.toml")).unwrap();
+    assert!(retrain.contains(&copy.join("seed5/diayn/checkpoint.ckpt").display().to_string()), "{retrain}");
+    let (ok, stderr) = pipeline(&config, &copy);
+    assert!(ok && !stderr.contains("copied pipeline directory"), "{stderr}");
 
     // An unfinished stage of the same config continues from its checkpoint (here its last one:
     // nothing is left to take); nothing else reruns, nothing is moved aside.

@@ -83,7 +83,7 @@ fn seed_of(name: &str, prefix: &str) -> Option<u64> {
 /// A finished run's episodes from `metrics.jsonl` (`charts/episode_returns` per epoch; older
 /// runs with one episode per epoch: `charts/episodic_return`).
 pub fn read_run(dir: &Path, seed: u64) -> Result<SeedCurve> {
-    let path = dir.join(learner::run::METRICS_FILE);
+    let path = dir.join(learner::run_dir::METRICS_FILE);
     let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
     let rows = parse_metrics(&text, &path)?;
     let mut episodes = Vec::new();
@@ -148,7 +148,7 @@ pub fn read_arms(out: &Path) -> Result<Vec<Arm>> {
                 let Some(seed) = seed_of(&name, "seed") else { continue };
                 if peer {
                     seeds.push(read_peer_csv(&p, seed)?);
-                } else if learner::run::ended(&p, None) == Some(learner::run::Status::Finished) {
+                } else if learner::run_dir::ended(&p, None) == Some(learner::run_dir::Status::Finished) {
                     seeds.push(read_run(&p, seed)?);
                 }
             }
@@ -171,9 +171,10 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
     let steps = arms.iter().flat_map(|a| a.seeds.iter().map(|s| s.steps)).max().unwrap_or(0);
     let bin = bin_of(arms);
     let marks: Vec<u64> = [4, 2, 1].iter().map(|d| (steps / d / bin * bin).max(bin)).collect();
-    let last = |a: &Arm| mean(a.seeds.iter().filter_map(|s| s.last(LAST_EPISODES)));
-    let runs =
-        |a: &Arm| -> Vec<Vec<f64>> { a.seeds.iter().filter_map(|s| Some(vec![s.last(LAST_EPISODES)?])).collect() };
+    // Each seed's mean of its last episodes: the headline and the statistics' one run each.
+    let lasts = |a: &Arm| -> Vec<f64> { a.seeds.iter().filter_map(|s| s.last(LAST_EPISODES)).collect() };
+    let last = |a: &Arm| mean(lasts(a).into_iter());
+    let runs = |a: &Arm| -> Vec<Vec<f64>> { lasts(a).into_iter().map(|v| vec![v]).collect() };
     let reference_arm = reference.and_then(|r| arms.iter().find(|a| a.label == r));
     let reference = reference_arm.and_then(last);
     // rliable's estimators over seeds (common::stats), seeded: the same runs give the same table.
@@ -184,14 +185,13 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
     );
     for a in arms {
         let at: Vec<String> = marks.iter().map(|&m| cell(mean(a.seeds.iter().filter_map(|s| s.at(m, bin))))).collect();
-        let lasts: Vec<f64> = a.seeds.iter().filter_map(|s| s.last(LAST_EPISODES)).collect();
-        let lo = lasts.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = lasts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let scores = runs(a);
+        let lo = scores.iter().flatten().copied().fold(f64::INFINITY, f64::min);
+        let hi = scores.iter().flatten().copied().fold(f64::NEG_INFINITY, f64::max);
         let ratio = match (last(a), reference) {
             (Some(x), Some(r)) if r != 0.0 => format!("{:.2}×", x / r),
             _ => "—".into(),
         };
-        let scores = runs(a);
         let interval = match scores.len() {
             0 | 1 => "—".into(),
             _ => {
@@ -297,7 +297,7 @@ pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], job
     let mut pending: Vec<u64> = Vec::new();
     for &seed in seeds {
         let dir = root.join(format!("seed{seed}"));
-        if learner::run::ended(&dir, Some(target)) == Some(learner::run::Status::Finished) {
+        if learner::run_dir::ended(&dir, Some(target)) == Some(learner::run_dir::Status::Finished) {
             eprintln!("{label} seed {seed}: finished, reused");
             continue;
         }

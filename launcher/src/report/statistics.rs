@@ -15,14 +15,28 @@ use super::plots::Envelope;
 /// Every interval of a report comes from this seed: the same results give the same report.
 const BOOTSTRAP_SEED: u64 = 0;
 
+/// What a quantity is, for the claims that pair them (the name is for the reader).
+#[derive(Clone, PartialEq)]
+enum Quantity {
+    Diayn,
+    Retrained,
+    Curriculum,
+    DistilledOnly,
+    /// Fine-tuning of an agent (its name: diayn, retrain, curriculum, random) on the task.
+    Finetune(String),
+    /// HERF's mean over the tasks, of an agent.
+    Herf(String),
+}
+
 /// One quantity over the seeds that have it: (seed, value).
 struct Measured {
+    what: Quantity,
     name: String,
     values: Vec<(u64, f64)>,
 }
 
-fn measured(name: &str, seeds: &[SeedResults], f: impl Fn(&SeedResults) -> Option<f64>) -> Measured {
-    Measured { name: name.into(), values: seeds.iter().filter_map(|s| Some((s.seed, f(s)?))).collect() }
+fn measured(what: Quantity, name: &str, seeds: &[SeedResults], f: impl Fn(&SeedResults) -> Option<f64>) -> Measured {
+    Measured { what, name: name.into(), values: seeds.iter().filter_map(|s| Some((s.seed, f(s)?))).collect() }
 }
 
 fn column(values: &[(u64, f64)]) -> Vec<Vec<f64>> {
@@ -36,10 +50,10 @@ fn interval(e: Estimate) -> String {
 /// The quantities the thesis compares, in the report's order.
 fn quantities(seeds: &[SeedResults]) -> Vec<Measured> {
     let mut q = vec![
-        measured("DIAYN", seeds, |s| s.diayn),
-        measured("discriminator-retrained", seeds, |s| s.retrained),
-        measured("curriculum", seeds, |s| s.curriculum),
-        measured("distilled only (original disc.)", seeds, |s| s.distilled_original),
+        measured(Quantity::Diayn, "DIAYN", seeds, |s| s.diayn),
+        measured(Quantity::Retrained, "discriminator-retrained", seeds, |s| s.retrained),
+        measured(Quantity::Curriculum, "curriculum", seeds, |s| s.curriculum),
+        measured(Quantity::DistilledOnly, "distilled only (original disc.)", seeds, |s| s.distilled_original),
     ];
     let agents = |pick: &dyn Fn(&SeedResults) -> Vec<String>| {
         let mut a: Vec<String> = Vec::new();
@@ -51,35 +65,40 @@ fn quantities(seeds: &[SeedResults]) -> Vec<Measured> {
         a
     };
     for a in agents(&|s| s.finetune.iter().map(|f| f.agent.clone()).collect()) {
-        q.push(measured(&format!("finetune_{a} (final)"), seeds, |s| s.finetune.iter().find(|f| f.agent == a)?.last));
+        let name = format!("finetune_{a} (final)");
+        q.push(measured(Quantity::Finetune(a.clone()), &name, seeds, |s| {
+            s.finetune.iter().find(|f| f.agent == a)?.last
+        }));
     }
     for a in agents(&|s| s.herf.iter().map(|h| h.agent.clone()).collect()) {
-        q.push(measured(&format!("herf_{a} (final mean of the tasks)"), seeds, |s| {
-            s.herf.iter().find(|h| h.agent == a)?.last
-        }));
+        let name = format!("herf_{a} (final mean of the tasks)");
+        q.push(measured(Quantity::Herf(a.clone()), &name, seeds, |s| s.herf.iter().find(|h| h.agent == a)?.last));
     }
     q.retain(|m| !m.values.is_empty());
     q
 }
 
-/// (claim, X, Y) as the thesis states them, by the quantities' names.
+/// (claim, X, Y) as the thesis states them: the curriculum over the retrained and the
+/// distilled-only agents, every pre-trained agent over the random one in fine-tuning and HERF.
 fn claims(q: &[Measured]) -> Vec<(String, usize, usize)> {
-    let at = |name: &str| q.iter().position(|m| m.name == name);
+    let at = |what: &Quantity| q.iter().position(|m| m.what == *what);
     let mut out = Vec::new();
-    let mut pair = |label: &str, x: Option<usize>, y: Option<usize>| {
+    let mut pair = |label: String, x: Option<usize>, y: Option<usize>| {
         if let (Some(x), Some(y)) = (x, y) {
-            out.push((label.to_string(), x, y));
+            out.push((label, x, y));
         }
     };
-    pair("curriculum > retrained (Fig. 12.4 / 12.7)", at("curriculum"), at("discriminator-retrained"));
-    pair("curriculum > distilled only (Fig. 12.5)", at("curriculum"), at("distilled only (original disc.)"));
-    for prefix in ["finetune_", "herf_"] {
-        let random = q.iter().position(|m| m.name.starts_with(&format!("{prefix}random")));
-        for (i, m) in q.iter().enumerate() {
-            if m.name.starts_with(prefix) && Some(i) != random {
-                let agent = m.name.trim_start_matches(prefix).split(' ').next().unwrap_or("");
-                pair(&format!("{prefix}{agent} > {prefix}random"), Some(i), random);
+    let curriculum = at(&Quantity::Curriculum);
+    pair("curriculum > retrained (Fig. 12.4 / 12.7)".into(), curriculum, at(&Quantity::Retrained));
+    pair("curriculum > distilled only (Fig. 12.5)".into(), curriculum, at(&Quantity::DistilledOnly));
+    let random = (at(&Quantity::Finetune("random".into())), at(&Quantity::Herf("random".into())));
+    for (i, m) in q.iter().enumerate() {
+        match &m.what {
+            Quantity::Finetune(a) if a != "random" => {
+                pair(format!("finetune_{a} > finetune_random"), Some(i), random.0)
             }
+            Quantity::Herf(a) if a != "random" => pair(format!("herf_{a} > herf_random"), Some(i), random.1),
+            _ => {}
         }
     }
     out
@@ -161,17 +180,22 @@ fn interval_p(e: Estimate) -> String {
 
 /// HERF's final return per task, agents × (seeds × tasks), with the stratified bootstrap: the mean
 /// and IQM over the task-runs, and P(agent > random) averaged over the tasks.
-fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
+/// HERF's final returns per agent: one row per seed of every task's return (tasks in name order;
+/// a run missing a task is left out), and the task names.
+fn herf_scores(seeds: &[SeedResults]) -> Option<(Vec<String>, BTreeMap<String, Vec<Vec<f64>>>)> {
+    let tasks: Vec<String> =
+        seeds.iter().flat_map(|s| &s.herf).find(|h| !h.tasks.is_empty())?.tasks.keys().cloned().collect();
     let mut by_agent: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
-    let tasks: Vec<String> = match seeds.iter().flat_map(|s| &s.herf).find(|h| !h.tasks.is_empty()) {
-        Some(h) => h.tasks.keys().cloned().collect(),
-        None => return String::new(),
-    };
     for h in seeds.iter().flat_map(|s| &s.herf) {
         if let Some(row) = tasks.iter().map(|t| h.tasks.get(t).copied()).collect::<Option<Vec<f64>>>() {
             by_agent.entry(h.agent.clone()).or_default().push(row);
         }
     }
+    Some((tasks, by_agent))
+}
+
+fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
+    let Some((tasks, by_agent)) = herf_scores(seeds) else { return String::new() };
     let mut out = format!(
         "HERF's final return on each of its {} tasks, runs resampled within each task (the stratified \
          bootstrap rliable was made for); P(agent > random) is averaged over the tasks.\n\n",
@@ -216,10 +240,7 @@ fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
 /// is above τ, with the stratified-bootstrap band, at `points` thresholds over the range of all
 /// scores. (agent, [(τ, fraction, low, high)]).
 pub fn herf_profiles(seeds: &[SeedResults], points: usize) -> Vec<(String, Envelope)> {
-    let mut by_agent: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
-    for h in seeds.iter().flat_map(|s| &s.herf).filter(|h| !h.tasks.is_empty()) {
-        by_agent.entry(h.agent.clone()).or_default().push(h.tasks.values().copied().collect());
-    }
+    let Some((_, by_agent)) = herf_scores(seeds) else { return Vec::new() };
     let all = by_agent.values().flatten().flatten().copied();
     let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     if !lo.is_finite() || points < 2 {

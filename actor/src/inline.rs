@@ -7,7 +7,8 @@ use std::path::Path;
 
 use anyhow::Result;
 use common::config::Config;
-use learner::run::{RunLoop, Summary};
+use learner::run::RunLoop;
+use learner::run_dir::Summary;
 use serde_json::{Map, Value};
 
 use crate::worker::ActorLoop;

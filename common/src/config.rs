@@ -48,12 +48,18 @@ impl Mode {
 
     /// Modes whose policy takes a one-hot skill input.
     pub fn uses_skills(self) -> bool {
-        self != Mode::Sac
+        match self {
+            Mode::Sac => false,
+            Mode::Diayn | Mode::Retrain | Mode::Curriculum | Mode::Distill | Mode::Finetune | Mode::Herf => true,
+        }
     }
 
     /// Modes that start from a pre-trained policy fixed to the skills in `finetune.assignment`.
     pub fn fine_tunes(self) -> bool {
-        matches!(self, Mode::Finetune | Mode::Herf)
+        match self {
+            Mode::Finetune | Mode::Herf => true,
+            Mode::Sac | Mode::Diayn | Mode::Retrain | Mode::Curriculum | Mode::Distill => false,
+        }
     }
 }
 
@@ -610,9 +616,11 @@ impl Config {
 
     fn validate_mode(&self) -> Result<(), String> {
         match self.mode {
+            Mode::Sac | Mode::Diayn => Ok(()),
             Mode::Retrain if self.retrain.discriminator.is_none() => {
                 Err("mode retrain needs retrain.discriminator (a DIAYN run's checkpoint)".into())
             }
+            Mode::Retrain => Ok(()),
             Mode::Curriculum => {
                 let c = &self.curriculum;
                 if c.discriminators.is_empty() {
@@ -668,11 +676,9 @@ impl Config {
                 }
                 Ok(())
             }
-            _ => Ok(()),
         }
     }
 
-    /// Transitions the whole run takes.
     /// The files a run of this config reads from earlier runs (a pipeline's stage inputs), in a
     /// fixed order: curriculum.discriminators, distill.teacher, finetune.policy,
     /// retrain.discriminator.
@@ -704,6 +710,7 @@ impl Config {
         }
     }
 
+    /// Transitions the whole run takes.
     pub fn total_transitions(&self) -> u64 {
         (self.train.epochs * self.train.steps_per_epoch) as u64
     }

@@ -35,7 +35,7 @@ impl Plan {
                     assigned.iter().map(|a| task(&a.task)).collect::<Result<_, _>>()?,
                 )
             }
-            _ => {
+            Mode::Diayn | Mode::Retrain | Mode::Curriculum | Mode::Distill => {
                 let task = Task::from_name(&config.task, kind)?;
                 ((0..config.diayn.num_skills as u32).collect(), vec![task; config.diayn.num_skills])
             }

@@ -13,14 +13,15 @@ use crate::{progress, stop, supervise};
 /// `actors = None` runs everything in this process (`--inline`).
 pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
     let stop = stop::flag()?;
-    let (config, lock) = match learner::run::claim(dir, config)? {
-        learner::run::Claim::Run(config, lock) => (*config, lock),
-        learner::run::Claim::Finished(summary) => {
+    let (config, lock) = match learner::run_dir::claim(dir, config)? {
+        learner::run_dir::Claim::Run(config, lock) => (*config, lock),
+        learner::run_dir::Claim::Finished(summary) => {
             eprintln!("{}: finished; nothing to do", dir.display());
             println!("{}", serde_json::from_str::<serde_json::Value>(&summary)?);
             return Ok(());
         }
     };
+    let config = learner::objective::finetune::assigned_in(dir, config)?;
     eprintln!("run directory: {}", dir.display());
     let epochs = config.train.epochs;
     let bar = progress::Progress::new(epochs);
@@ -36,13 +37,13 @@ pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
             let status = supervise::run(dir, n, &lock, &mut show)?;
             bar.finish();
             anyhow::ensure!(status.success(), "learner failed ({status}); see the messages above");
-            let text = std::fs::read_to_string(dir.join(learner::run::SUMMARY_FILE))?;
+            let text = std::fs::read_to_string(dir.join(learner::run_dir::SUMMARY_FILE))?;
             println!("{}", text.trim());
             let summary: serde_json::Value = serde_json::from_str(&text)?;
             serde_json::from_value(summary["status"].clone())?
         }
     };
-    if status == learner::run::Status::Interrupted {
+    if status == learner::run_dir::Status::Interrupted {
         let signal = stop::requested().unwrap_or(signal_hook::consts::SIGTERM);
         let hint = format!("{} holds its last checkpoint and summary.json with status \"interrupted\"", dir.display());
         return Err(stop::Interrupted { what: "the run".into(), hint, signal }.into());

@@ -12,7 +12,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
 use common::metrics::{EVAL_RETURN, WALL_S, eval_herf};
-use learner::run::{CONFIG_FILE, METRICS_FILE, SUMMARY_FILE};
+use learner::run_dir::{CONFIG_FILE, METRICS_FILE, SUMMARY_FILE};
 use serde_json::{Map, Value, json};
 
 const SCORES_FILE: &str = "skill_scores.json";

@@ -379,7 +379,7 @@ fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Run { config, actors, inline, run_dir, sets } => {
             let cfg = common::config::Config::load(&config, &sets)?;
-            let dir = run_dir.unwrap_or_else(|| learner::run::default_run_dir(&config));
+            let dir = run_dir.unwrap_or_else(|| learner::run_dir::default_run_dir(&config));
             experiment::run(&cfg, &dir, (!inline).then_some(actors))?;
         }
         Command::Pipeline { config, seeds, run_dir, only, jobs, plan, cores, executor, partition, account, status } => {

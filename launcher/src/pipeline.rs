@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
 use common::config::{Alpha, Config, Mode};
-use learner::run::CHECKPOINT_FILE;
+use learner::run_dir::CHECKPOINT_FILE;
 use serde::Deserialize;
 
 /// The `[pipeline]` section.
@@ -451,8 +451,8 @@ impl Pipeline {
             StageKind::HerfMean => Ok(crate::herf_mean::done(&dir, &herf_tasks(stage))),
             _ => {
                 let target = self.stage_config(root, seed, stage)?.total_transitions();
-                let finished = learner::run::ended(&dir, Some(target)) == Some(learner::run::Status::Finished);
-                Ok(finished && dir.join(learner::run::CONFIG_FILE).exists())
+                let finished = learner::run_dir::ended(&dir, Some(target)) == Some(learner::run_dir::Status::Finished);
+                Ok(finished && dir.join(learner::run_dir::CONFIG_FILE).exists())
             }
         }
     }

@@ -31,7 +31,7 @@ struct Calibration {
 
 /// Epoch ends (`time/wall_s`) of a calibration stage.
 fn walls(dir: &Path) -> Result<Vec<f64>> {
-    let text = std::fs::read_to_string(dir.join(learner::run::METRICS_FILE))
+    let text = std::fs::read_to_string(dir.join(learner::run_dir::METRICS_FILE))
         .with_context(|| format!("{}: no metrics", dir.display()))?;
     Ok(text.lines().filter_map(|l| serde_json::from_str::<Value>(l).ok()?[common::metrics::WALL_S].as_f64()).collect())
 }

@@ -274,9 +274,9 @@ pub struct Rendered {
 /// The checkpoint of a run directory (its newest) or a checkpoint file, and the run's config from
 /// its header.
 pub fn run_config(target: &Path) -> Result<(PathBuf, Config)> {
-    let ckpt = if target.is_dir() { target.join(learner::run::CHECKPOINT_FILE) } else { target.to_path_buf() };
+    let ckpt = if target.is_dir() { target.join(learner::run_dir::CHECKPOINT_FILE) } else { target.to_path_buf() };
     if !ckpt.exists() {
-        bail!("{}: no checkpoint (a run directory holds {})", ckpt.display(), learner::run::CHECKPOINT_FILE);
+        bail!("{}: no checkpoint (a run directory holds {})", ckpt.display(), learner::run_dir::CHECKPOINT_FILE);
     }
     let config = learner::stored::read_header(&ckpt)?.config;
     Ok((ckpt, config))

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
 use common::config::Config;
-use learner::run::CONFIG_FILE;
+use learner::run_dir::CONFIG_FILE;
 
 use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
 
@@ -41,10 +41,10 @@ pub const PIPELINE_LOCK_FILE: &str = "pipeline.lock";
 
 /// Held while a pipeline runs or submits in `root`: a second pipeline command on the same directory
 /// is refused with the holder's pid, before either touches a stage.
-pub fn lock(root: &Path) -> Result<learner::run::RunLock> {
+pub fn lock(root: &Path) -> Result<learner::run_dir::RunLock> {
     std::fs::create_dir_all(root)
         .with_context(|| format!("{}: cannot create the pipeline directory", root.display()))?;
-    learner::run::RunLock::acquire_file(root, PIPELINE_LOCK_FILE, "another pipeline")
+    learner::run_dir::RunLock::acquire_file(root, PIPELINE_LOCK_FILE, "another pipeline")
 }
 
 /// One stage of one seed, once its inputs are finished: reused if its directory holds the result
@@ -91,8 +91,8 @@ pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {
     let (Ok(config), Ok(found)) = (p.stage_config(root, seed, stage), Config::load(&dir.join(CONFIG_FILE), &[])) else {
         return false;
     };
-    let comparable = learner::run::comparable;
-    learner::run::first_difference(&comparable(&found), &comparable(&config)).is_none()
+    let comparable = learner::run_dir::comparable;
+    learner::run_dir::first_difference(&comparable(&found), &comparable(&config)).is_none()
         || relocated(&found, &config, root).is_some()
 }
 
@@ -131,8 +131,8 @@ fn relocated(found: &Config, want: &Config, root: &Path) -> Option<(Config, Path
     }
     let mut moved = found.clone();
     moved.set_input_paths(&new);
-    let comparable = learner::run::comparable;
-    if learner::run::first_difference(&comparable(&moved), &comparable(want)).is_some() {
+    let comparable = learner::run_dir::comparable;
+    if learner::run_dir::first_difference(&comparable(&moved), &comparable(want)).is_some() {
         return None;
     }
     let mut old_root = None;
@@ -155,7 +155,7 @@ fn relocate(dir: &Path, want: &Config, root: &Path) -> Result<()> {
     let Some((moved, old_root)) = relocated(&found, want, root) else { return Ok(()) };
     let text = moved.to_toml();
     write_atomic(&path, text.as_bytes())?;
-    let summary_path = dir.join(learner::run::SUMMARY_FILE);
+    let summary_path = dir.join(learner::run_dir::SUMMARY_FILE);
     if let Ok(mut summary) =
         serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&summary_path).unwrap_or_default())
         && summary["files"].get(CONFIG_FILE).is_some()
@@ -181,11 +181,11 @@ fn finished(dir: &Path, config: &Config) -> Result<bool> {
     }
     // No config: not a run (HERF's tasks trained apart, say): moved aside like another config's.
     let found = Config::load(&dir.join(CONFIG_FILE), &[]).ok();
-    let difference = found
-        .as_ref()
-        .map(|f| learner::run::first_difference(&learner::run::comparable(f), &learner::run::comparable(config)));
-    let ended = learner::run::ended(dir, Some(config.total_transitions()));
-    if found.is_none() || ended != Some(learner::run::Status::Finished) {
+    let difference = found.as_ref().map(|f| {
+        learner::run_dir::first_difference(&learner::run_dir::comparable(f), &learner::run_dir::comparable(config))
+    });
+    let ended = learner::run_dir::ended(dir, Some(config.total_transitions()));
+    if found.is_none() || ended != Some(learner::run_dir::Status::Finished) {
         if difference.as_ref().is_none_or(|d| d.is_some()) {
             move_aside(dir)?;
         }

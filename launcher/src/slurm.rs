@@ -219,9 +219,9 @@ pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
             let job = jobs.get(&k).copied();
             let from_files = match p.stage_done(root, seed, &stage)? {
                 true => Some("done".to_string()),
-                false => learner::run::ended(&dir, None).map(|s| format!("{s:?}").to_lowercase()),
+                false => learner::run_dir::ended(&dir, None).map(|s| format!("{s:?}").to_lowercase()),
             };
-            let local = learner::run::lock_holder(&dir);
+            let local = learner::run_dir::lock_holder(&dir);
             let state = match (job.and_then(|id| queue.get(&id)), from_files) {
                 (Some(s), _) if s == "RUNNING" => "running".to_string(),
                 // Run here (`launcher pipeline`, not Slurm): its process holds the stage's lock.

@@ -99,7 +99,7 @@ struct LearnerProcess {
 }
 
 /// Starts the learner of `dir` (it resumes from the newest checkpoint if there is one).
-fn spawn_learner(bin: &Path, dir: &Path, actors: u32, lock: &learner::run::RunLock) -> Result<LearnerProcess> {
+fn spawn_learner(bin: &Path, dir: &Path, actors: u32, lock: &learner::run_dir::RunLock) -> Result<LearnerProcess> {
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
     let namespace = format!("{}-{nanos}", std::process::id());
     let mut cmd = Command::new(bin);
@@ -132,7 +132,7 @@ pub const MAX_LEARNER_RESTARTS: u32 = 3;
 pub fn run(
     dir: &Path,
     actors: u32,
-    lock: &learner::run::RunLock,
+    lock: &learner::run_dir::RunLock,
     progress: &mut dyn FnMut(&serde_json::Map<String, Value>),
 ) -> Result<ExitStatus> {
     use std::os::unix::process::ExitStatusExt;
@@ -152,7 +152,7 @@ pub fn run(
     let mut stop_sent = false;
     let mut no_actor_left = false;
     let stall = Duration::from_secs_f64(
-        common::config::Config::load(&dir.join(learner::run::CONFIG_FILE), &[])?.train.actor_stall_s,
+        common::config::Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[])?.train.actor_stall_s,
     );
     let mut learner_stopped_said = false;
     let mut learner_gave_up = None;
@@ -304,7 +304,7 @@ pub fn run(
 /// failure when the launcher gave up (no actor left, or the learner's restarts used up: then
 /// the learner wrote none), as status "failed" with the reason.
 fn record_ending(dir: &Path, restarts: u64, learner_restarts: u32, failure: Option<&String>) -> Result<()> {
-    let path = dir.join(learner::run::SUMMARY_FILE);
+    let path = dir.join(learner::run_dir::SUMMARY_FILE);
     let mut v: Value = match std::fs::read_to_string(&path) {
         Ok(text) => serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?,
         Err(_) if failure.is_some() => serde_json::json!({}),

@@ -11,7 +11,8 @@ use anyhow::Result;
 use common::config::Config;
 use common::transport::LearnerPorts;
 
-use crate::run::{CONFIG_FILE, RunLoop, Summary};
+use crate::run::RunLoop;
+use crate::run_dir::{CONFIG_FILE, Summary};
 
 /// Runs until the configured number of transitions is in, or SIGINT/SIGTERM arrives.
 pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> {

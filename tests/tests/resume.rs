@@ -231,19 +231,20 @@ fn a_resume_refuses_another_runs_log_or_checkpoint() {
     let root = integration_tests::scratch_dir("resume-provenance");
     let config = root.join("run.toml");
     std::fs::write(&config, RUN).unwrap();
-    let stopped = |dir: &Path, extra: &[&str]| {
+    let stopped = |dir: &Path, extra: &[&str], epochs: usize| {
         let mut a = vec!["--inline"];
         a.extend_from_slice(extra);
         let child = start(&config, dir, &a);
-        wait_for_epochs(dir, 3);
+        wait_for_epochs(dir, epochs);
         send_signal(child.id(), "TERM");
         let out = child.wait_with_output().unwrap();
         assert_eq!(out.status.code(), Some(143), "{}", String::from_utf8_lossy(&out.stderr));
         epochs_written(dir)
     };
     let (a, b) = (root.join("a"), root.join("b"));
-    stopped(&a, &[]);
-    stopped(&b, &["--set", "seed=9"]);
+    // b runs longer, so its log holds more transitions than a's checkpoint took.
+    let at = stopped(&a, &[], 3);
+    stopped(&b, &["--set", "seed=9"], at + 3);
     let keep = |dir: &Path, name: &str| std::fs::read(dir.join(name)).unwrap();
     let (a_log, a_ckpt) = (keep(&a, "transitions.mcap"), keep(&a, "checkpoint.ckpt"));
     let refused = |extra: &[&str]| {

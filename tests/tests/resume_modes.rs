@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use actor::inline::run_inline;
 use common::config::Config;
-use learner::run::{Claim, Status, claim};
+use learner::run_dir::{Claim, Status, claim};
 use serde_json::Value;
 
 const BASE: &str = r#"
@@ -39,6 +39,7 @@ fn config(sets: &[String]) -> Config {
 /// Runs `config` in `dir` (new or unfinished), stopping once epoch `stop_after` is written.
 fn run(config: &Config, dir: &Path, stop_after: Option<u64>) -> Status {
     let Claim::Run(config, _lock) = claim(dir, config).unwrap() else { panic!("{}: finished", dir.display()) };
+    let config = learner::objective::finetune::assigned_in(dir, *config).unwrap();
     let stop = AtomicBool::new(false);
     let mut progress = |m: &serde_json::Map<String, Value>| {
         if stop_after.is_some_and(|k| m["epoch"].as_u64() == Some(k)) {

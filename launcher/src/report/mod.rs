@@ -27,7 +27,7 @@ type Row = Map<String, Value>;
 
 /// The per-epoch metrics of a run directory (none if it has not written any).
 pub fn read_metrics(dir: &Path) -> Result<Vec<Row>> {
-    let path = dir.join(learner::run::METRICS_FILE);
+    let path = dir.join(learner::run_dir::METRICS_FILE);
     let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
     crate::plot::parse_metrics(&text, &path)
 }

@@ -44,7 +44,7 @@ pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> String {
     }
     for (stage, caption, skills) in sheets {
         let run = dir.join(&stage);
-        let summary = std::fs::read_to_string(run.join(learner::run::SUMMARY_FILE)).ok();
+        let summary = std::fs::read_to_string(run.join(learner::run_dir::SUMMARY_FILE)).ok();
         let status = summary.and_then(|t| serde_json::from_str::<Value>(&t).ok()).map(|v| v["status"].clone());
         let finished = status.is_some_and(|s| s == "finished");
         if !finished {
@@ -52,7 +52,7 @@ pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> String {
         }
         let file = format!("{PICTURES_DIR}/{stage}_seed{seed}/sheet.png");
         let (sheet, out) = (root.join(&file), root.join(PICTURES_DIR).join(format!("{stage}_seed{seed}")));
-        let checkpoint = run.join(learner::run::CHECKPOINT_FILE);
+        let checkpoint = run.join(learner::run_dir::CHECKPOINT_FILE);
         let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
         if modified(&sheet).is_none() || modified(&sheet) < modified(&checkpoint) {
             let one = skills.len() == 1;

@@ -158,6 +158,18 @@ pub fn clone_skills(nets: &mut SacNets, assignment: &[SkillAssignment]) {
     }
 }
 
+/// The config a run claimed in `dir` trains: a fine-tuning one without its assignment (a new
+/// run, or one that died while scoring its skills) gets it (`resolve`), written to its
+/// config.toml; any other is returned as it is.
+pub fn assigned_in(dir: &Path, config: Config) -> Result<Config> {
+    if !config.mode.fine_tunes() || !config.finetune.assignment.is_empty() {
+        return Ok(config);
+    }
+    let resolved = resolve(&config, Some(dir))?;
+    common::checkpoint::write_atomic(&dir.join(crate::run_dir::CONFIG_FILE), resolved.to_toml().as_bytes())?;
+    Ok(resolved)
+}
+
 /// A fine-tuning config with its assignment filled in: every skill of `finetune.policy` scored
 /// on the mode's tasks (`finetune.paths_per_skill` deterministic episodes each). The scores go to
 /// `DIR/skill_scores.json` when `dir` is given, with `fresh`: each task's selected skill
@@ -169,7 +181,8 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
     }
     let names = match config.mode {
         Mode::Herf => common::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect(),
-        _ => vec![config.task.clone()],
+        Mode::Finetune => vec![config.task.clone()],
+        Mode::Sac | Mode::Diayn | Mode::Retrain | Mode::Curriculum | Mode::Distill => unreachable!("not fine-tuning"),
     };
     let Some(path) = config.finetune.policy.as_deref() else {
         // A randomly initialised policy has no skills to score: task k trains skill k.

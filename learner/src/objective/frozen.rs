@@ -39,7 +39,10 @@ impl Curriculum {
     pub fn load(config: &Config) -> Result<Self> {
         let (paths, switch_epochs) = match config.mode {
             Mode::Curriculum => (config.curriculum.discriminators.clone(), config.curriculum.switch_epochs.clone()),
-            _ => (vec![config.retrain.discriminator.clone().expect("validated config")], Vec::new()),
+            Mode::Retrain => (vec![config.retrain.discriminator.clone().expect("validated config")], Vec::new()),
+            Mode::Sac | Mode::Diayn | Mode::Distill | Mode::Finetune | Mode::Herf => {
+                anyhow::bail!("mode {} trains on no frozen discriminator", config.mode.name())
+            }
         };
         let stages = paths.iter().map(|p| load_discriminator(p, config)).collect::<Result<Vec<_>>>()?;
         let original = match &config.retrain.discriminator {

@@ -230,8 +230,8 @@ pub fn ended(dir: &Path, target: Option<u64>) -> Option<Status> {
 
 /// Why a run whose summary says finished is not: its metrics stop short of the env steps its
 /// own config.toml asks for (a summary edited, or copied from another run), or a file it
-/// finished with is missing or changed since (its CRC-32 in the summary's `files`; summaries
-/// from before `files` existed are checked by their metrics only).
+/// finished with changed since (its CRC-32 in the summary's `files`; summaries from before
+/// `files` existed are checked by their metrics only).
 pub fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
     if let Ok(own) = Config::load(&dir.join(CONFIG_FILE), &[]) {
         let target = own.total_transitions();
@@ -244,8 +244,10 @@ pub fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
     }
     let files = summary.get("files").and_then(Value::as_object)?;
     for (name, crc) in files {
+        // A file taken away is not a changed one (evidence directories keep only what later
+        // stages read); a later stage that needs it says so when it opens it.
         match std::fs::read(dir.join(name)) {
-            Err(_) => return Some(format!("{name} is missing")),
+            Err(_) => {}
             Ok(bytes) if crc.as_u64() != Some(crc32fast::hash(&bytes).into()) => {
                 return Some(format!("{name} is not the file it finished with (CRC-32 differs)"));
             }

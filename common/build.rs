@@ -1,7 +1,7 @@
 //! Build script of `common`: the MuJoCo rpath every MuJoCo-linking crate records
 //! (tools/mujoco_rpath.rs), and the MCAP log's protobuf messages: proto/ compiled by protox (no
 //! protoc needed) into Rust types (prost-build) and into the FileDescriptorSet the log stores as
-//! its schema.
+//! its schema; and TensorBoard's event records (proto/tensorboard).
 
 #[path = "../tools/mujoco_rpath.rs"]
 mod mujoco_rpath;
@@ -15,4 +15,7 @@ fn main() {
     let out = std::path::PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     std::fs::write(out.join("clad_descriptor_set.bin"), files.encode_to_vec()).expect("cannot write to OUT_DIR");
     prost_build::Config::new().compile_fds(files).unwrap_or_else(|e| panic!("prost-build: {e}"));
+    // TensorBoard's event records (common/src/tensorboard.rs).
+    let events = protox::compile(["tensorboard/event.proto"], ["proto"]).unwrap_or_else(|e| panic!("proto/: {e}"));
+    prost_build::Config::new().compile_fds(events).unwrap_or_else(|e| panic!("prost-build: {e}"));
 }

@@ -17,5 +17,6 @@ pub mod policy;
 pub mod seeds;
 pub mod stats;
 pub mod tasks;
+pub mod tensorboard;
 pub mod transport;
 pub mod wire;

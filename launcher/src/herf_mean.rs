@@ -95,6 +95,9 @@ pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
         write_atomic(&dir.join(name), bytes)
     };
     put(METRICS_FILE, metrics.as_bytes())?;
+    let rows: Vec<Map<String, Value>> = metrics.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    common::tensorboard::EventWriter::rewrite(dir, &rows, &[])
+        .with_context(|| format!("{}: cannot write the TensorBoard event file", dir.display()))?;
     if let Some(scores) = scores(dir, tasks)? {
         put(SCORES_FILE, serde_json::to_string_pretty(&scores)?.as_bytes())?;
     }

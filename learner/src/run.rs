@@ -163,6 +163,7 @@ pub struct RunLoop {
     epoch_start: Instant,
     checkpoint_due: bool,
     fingerprint: LogFingerprint,
+    events: common::tensorboard::EventWriter,
 }
 
 impl RunLoop {
@@ -193,6 +194,15 @@ impl RunLoop {
         state: RunState,
         wall_before: f64,
     ) -> Result<Self> {
+        // TensorBoard's view: written anew from the metrics the run keeps, then one event per epoch.
+        let kept: Vec<Map<String, Value>> = std::fs::read_to_string(dir.join(METRICS_FILE))
+            .unwrap_or_default()
+            .lines()
+            .filter_map(|l| serde_json::from_str(l).ok())
+            .collect();
+        let hparams = common::tensorboard::hparams_of(&serde_json::to_value(crate::run_dir::comparable(config))?);
+        let events = common::tensorboard::EventWriter::rewrite(dir, &kept, &hparams)
+            .with_context(|| format!("{}: cannot write the TensorBoard event file", dir.display()))?;
         let mcap = match config.train.log_mcap {
             true => {
                 let path = common::mcap_log::log_file(dir, common::mcap_log::log_files(dir).len() as u32);
@@ -215,6 +225,7 @@ impl RunLoop {
             epoch_start: Instant::now(),
             checkpoint_due: false,
             fingerprint: LogFingerprint::new(config),
+            events,
         })
     }
 
@@ -396,6 +407,8 @@ impl RunLoop {
         let line = Value::Object(m.clone()).to_string();
         let metrics_path = || self.dir.join(METRICS_FILE).display().to_string();
         writeln!(self.metrics, "{line}").and_then(|_| self.metrics.flush()).with_context(metrics_path)?;
+        let events_path = self.events.path().display().to_string();
+        self.events.epoch(&m).with_context(|| events_path)?;
         if let Some(log) = &mut self.mcap {
             log.check().map_err(|e| anyhow::anyhow!("{}: MCAP log: {e}", self.dir.display()))?;
             log.metrics(line);

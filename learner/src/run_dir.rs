@@ -259,7 +259,7 @@ pub fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
 
 /// The files a finished run leaves for later stages and reports, each with its CRC-32: all but
 /// the MCAP logs (large; their chunks carry CRCs), `*.log`, older checkpoints, the lock, the
-/// summary and hidden files.
+/// summary, TensorBoard's event file (a view of metrics.jsonl) and hidden files.
 pub(crate) fn output_crcs(dir: &Path) -> Result<std::collections::BTreeMap<String, u32>> {
     let older_checkpoint = |n: &str| {
         n.strip_prefix("checkpoint.").and_then(|r| r.strip_suffix(".ckpt")).is_some_and(|k| k.parse::<u32>().is_ok())
@@ -273,7 +273,8 @@ pub(crate) fn output_crcs(dir: &Path) -> Result<std::collections::BTreeMap<Strin
             || name.ends_with(".log")
             || older_checkpoint(&name)
             || name == LOCK_FILE
-            || name == SUMMARY_FILE;
+            || name == SUMMARY_FILE
+            || name.contains(common::tensorboard::FILE_MARK);
         if !skip && entry.file_type()?.is_file() {
             let bytes = std::fs::read(entry.path()).with_context(|| format!("{}", entry.path().display()))?;
             files.insert(name, crc32fast::hash(&bytes));

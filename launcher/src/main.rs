@@ -2,6 +2,7 @@
 //! `common`, `actor` and `learner` libraries and this crate's modules (pipeline, scheduling, Slurm,
 //! reports, inspection, benchmarks).
 
+mod act;
 mod bench_env;
 mod bench_learning;
 mod bench_resume;
@@ -129,6 +130,16 @@ enum Command {
         skill: Option<u32>,
         #[arg(long)]
         episode: Option<u64>,
+    },
+    /// The deterministic action of a checkpoint's policy on one observation, as JSON.
+    Act {
+        checkpoint: PathBuf,
+        /// The observation, comma-separated.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+        obs: Vec<f64>,
+        /// The skill input (policies with skills).
+        #[arg(long, default_value_t = 0)]
+        skill: u16,
     },
     /// Plot per-epoch metrics of one or more runs against env steps (SVG).
     Plot {
@@ -466,6 +477,9 @@ fn run(command: Command) -> anyhow::Result<()> {
                 bench_learning::run_seeds(&config, &label, &seeds, &sets, jobs, &out)?;
             }
             println!("{}", bench_learning::write_report(&out, &title, reference.as_deref(), horizon)?.display());
+        }
+        Command::Act { checkpoint, obs, skill } => {
+            println!("{}", serde_json::json!({ "action": act::act(&checkpoint, &obs, skill)? }));
         }
         Command::Plot { run_dirs, metrics, out, title } => plot::plot(&run_dirs, &metrics, &out, &title)?,
         Command::Rollout { env, episodes, seed, variant } => {

@@ -31,7 +31,7 @@ skill, `batch_return`), the 25 tasks' returns (each the mean of its slots), the 
 import argparse
 import json
 import os
-import struct
+from pathlib import Path
 import subprocess
 import sys
 import time
@@ -110,17 +110,15 @@ class _QposView:
 
 
 def read_checkpoint(path):
-    """This project's checkpoint file (common/src/checkpoint.rs): magic, version, JSON header, f32 tensors."""
-    raw = open(path, "rb").read()
-    if raw[:8] != b"CLADCKPT":
-        sys.exit(f"{path}: not a checkpoint")
-    (header_len,) = struct.unpack("<Q", raw[12:20])
-    header = json.loads(raw[20:20 + header_len])
-    tensors, off = {}, 20 + header_len
-    for t in header["tensors"]:
-        tensors[t["name"]] = np.frombuffer(raw, dtype="<f4", count=t["len"], offset=off)
-        off += 4 * t["len"]
-    return header, tensors
+    """This project's checkpoint file, read by its own Python reader (python/clad_checkpoint.py,
+    CRC checked): the header and the tensors by name."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "python"))
+    import clad_checkpoint
+    try:
+        ckpt = clad_checkpoint.read(path)
+    except clad_checkpoint.CheckpointError as e:
+        sys.exit(str(e))
+    return ckpt.header, ckpt.tensors
 
 
 def copy_mlp(flat, sequential, in_order=None):

@@ -1,0 +1,144 @@
+"""Read this project's checkpoints and metrics from Python (numpy only).
+
+A checkpoint (common/src/checkpoint.rs) is `CLADCKPT`, a format version (u32), a header length
+(u64), a JSON header (config, env spec, counters, ...; "tensors" lists each tensor's name and
+length), the tensors' float32 values, and (format 2) the CRC-32 of everything before it.
+
+    import clad_checkpoint as cc
+    ckpt = cc.read("runs/quickstart/seed0/diayn/checkpoint.ckpt")
+    policy = cc.Policy.of(ckpt)
+    action = policy.act(obs, skill=3)        # tanh of the heaviest component's mean
+    rows = cc.read_metrics("runs/quickstart/seed0/diayn")
+
+Networks are MLPs with ReLU hidden layers and a linear output; a policy's input is the observation
+followed by a one-hot skill (none in mode "sac"); Q's is the observation, the action, then the skill.
+The policy's output per component k is [log w_k, mu_k (A values), log sigma_k (A values)].
+"""
+
+import json
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+MAGIC = b"CLADCKPT"
+# The envs' sizes (common/src/env.rs): actions per kind, observations per kind and layout.
+ACT_DIM = {"half_cheetah": 6, "ant": 8}
+OBS_DIM = {("half_cheetah", "v5"): 17, ("ant", "v5"): 105, ("ant", "ant_v1"): 111}
+PREFIX = 8 + 4 + 8
+
+
+class CheckpointError(Exception):
+    pass
+
+
+class Checkpoint:
+    """A checkpoint's header (a dict) and tensors (name -> float32 array)."""
+
+    def __init__(self, header, tensors):
+        self.header = header
+        self.tensors = tensors
+
+    @property
+    def config(self):
+        return self.header.get("config", {})
+
+    def __getitem__(self, name):
+        return self.tensors[name]
+
+
+def read(path):
+    """The checkpoint at `path`; a foreign, truncated or damaged file raises CheckpointError."""
+    raw = Path(path).read_bytes()
+    if raw[:8] != MAGIC:
+        raise CheckpointError(f"{path}: not a checkpoint (no CLADCKPT header)")
+    if len(raw) < PREFIX:
+        raise CheckpointError(f"{path}: truncated or corrupt: {len(raw)} bytes")
+    (version,) = struct.unpack("<I", raw[8:12])
+    if version == 2:
+        body, (stored,) = raw[:-4], struct.unpack("<I", raw[-4:])
+        if zlib.crc32(body) != stored:
+            raise CheckpointError(f"{path}: truncated or corrupt: checksum mismatch")
+    elif version == 1:
+        body = raw
+    else:
+        raise CheckpointError(f"{path}: checkpoint format version {version}, this reader reads 1 and 2")
+    (header_len,) = struct.unpack("<Q", body[12:20])
+    if PREFIX + header_len > len(body):
+        raise CheckpointError(f"{path}: truncated or corrupt: header of {header_len} bytes")
+    header = json.loads(body[PREFIX:PREFIX + header_len])
+    infos = header.pop("tensors", [])
+    off = PREFIX + header_len
+    if off + 4 * sum(t["len"] for t in infos) != len(body):
+        raise CheckpointError(f"{path}: truncated or corrupt: the tensor list does not match the data")
+    tensors = {}
+    for t in infos:
+        tensors[t["name"]] = np.frombuffer(body, dtype="<f4", count=t["len"], offset=off).copy()
+        off += 4 * t["len"]
+    return Checkpoint(header, tensors)
+
+
+def mlp_layers(flat, widths):
+    """A flat MLP parameter vector (per layer: W out x in stored column-major, then b) as a list of
+    (W, b) with W of shape (out, in); `widths` = [inputs, hidden..., outputs]."""
+    layers, off = [], 0
+    for i, o in zip(widths[:-1], widths[1:]):
+        w = flat[off:off + i * o].reshape(i, o).T
+        off += i * o
+        layers.append((w, flat[off:off + o]))
+        off += o
+    if off != len(flat):
+        raise CheckpointError(f"{len(flat)} parameters, widths {widths} take {off}")
+    return layers
+
+
+def forward(layers, x):
+    """The MLP on one input vector (float32): ReLU between layers, linear output."""
+    h = np.asarray(x, dtype=np.float32)
+    for n, (w, b) in enumerate(layers):
+        h = w @ h + b
+        if n + 1 < len(layers):
+            h = np.maximum(h, 0.0)
+    return h
+
+
+class Policy:
+    """The skill-conditioned GMM policy of a learner checkpoint."""
+
+    def __init__(self, layers, obs_dim, act_dim, num_skills, components):
+        self.layers, self.obs_dim, self.act_dim = layers, obs_dim, act_dim
+        self.num_skills, self.components = num_skills, components
+
+    @classmethod
+    def of(cls, ckpt):
+        config = ckpt.config
+        sac = config.get("sac", {})
+        num_skills = config.get("diayn", {}).get("num_skills", 0) if config.get("mode") != "sac" else 0
+        components, hidden = sac.get("components", 4), sac.get("hidden", [300, 300])
+        act_dim = ACT_DIM[ckpt.header["env"]["kind"]]
+        obs_dim = OBS_DIM[(ckpt.header["env"]["kind"], ckpt.header["env"].get("obs_layout", "v5"))]
+        out = components * (2 * act_dim + 1)
+        layers = mlp_layers(ckpt["policy"], [obs_dim + num_skills] + hidden + [out])
+        return cls(layers, obs_dim, act_dim, num_skills, components)
+
+    def output(self, obs, skill=0):
+        x = np.zeros(self.obs_dim + self.num_skills, dtype=np.float32)
+        x[:self.obs_dim] = obs
+        if self.num_skills:
+            x[self.obs_dim + skill] = 1.0
+        return forward(self.layers, x)
+
+    def act(self, obs, skill=0):
+        """The deterministic action: tanh of the mean of the component with the largest log w
+        (log w clipped below at -10, as the head does)."""
+        out = self.output(obs, skill)
+        stride = 2 * self.act_dim + 1
+        log_w = [max(out[k * stride], -10.0) for k in range(self.components)]
+        k = int(np.argmax(log_w))
+        return np.tanh(out[k * stride + 1:k * stride + 1 + self.act_dim])
+
+
+def read_metrics(run_dir):
+    """metrics.jsonl of a run directory: one dict per epoch."""
+    return [json.loads(line) for line in (Path(run_dir) / "metrics.jsonl").read_text().splitlines() if line.strip()]

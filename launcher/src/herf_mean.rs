@@ -61,7 +61,7 @@ pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
     let sources = sources(dir, tasks)?;
     let mut per_task: Vec<BTreeMap<u64, Map<String, Value>>> = Vec::new();
     for t in tasks {
-        let rows = crate::report::read_metrics(&dir.join(t))?;
+        let rows = crate::plot::read_metrics(&dir.join(t))?;
         per_task.push(rows.into_iter().filter_map(|r| Some((r.get("epoch")?.as_u64()?, r))).collect());
     }
     let validated = |rows: &BTreeMap<u64, Map<String, Value>>, e: u64| rows.get(&e)?.get(EVAL_RETURN)?.as_f64();

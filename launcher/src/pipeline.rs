@@ -458,6 +458,53 @@ impl Pipeline {
     }
 }
 
+/// Whether `run_stage` would reuse the stage as it stands — its directory holds its finished
+/// result for the same config — checked without moving or writing anything.
+pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {
+    if !p.stage_done(root, seed, stage).unwrap_or(false) {
+        return false;
+    }
+    if !stage.kind.runs() {
+        return true; // its finished check has matched its inputs already
+    }
+    let dir = seed_dir(root, seed).join(&stage.name);
+    let (Ok(config), Ok(found)) =
+        (p.stage_config(root, seed, stage), Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[]))
+    else {
+        return false;
+    };
+    let comparable = learner::run_dir::comparable;
+    learner::run_dir::first_difference(&comparable(&found), &comparable(&config)).is_none()
+        || relocated(&found, &config, root).is_some()
+}
+
+/// A stage copied with its pipeline directory (`cp -a D E`, then the pipeline on E) holds a
+/// config whose inputs name D's stages. If `found` differs from `want` only in input paths, and
+/// each of its paths is `want`'s below `root` (E) placed under one same old root (D), the stage
+/// is that one moved: returns `found` with `want`'s paths, and the old root.
+pub fn relocated(found: &Config, want: &Config, root: &Path) -> Option<(Config, PathBuf)> {
+    let (old, new) = (found.input_paths(), want.input_paths());
+    if old == new || old.len() != new.len() {
+        return None;
+    }
+    let mut moved = found.clone();
+    moved.set_input_paths(&new);
+    let comparable = learner::run_dir::comparable;
+    if learner::run_dir::first_difference(&comparable(&moved), &comparable(want)).is_some() {
+        return None;
+    }
+    let mut old_root = None;
+    for (o, n) in old.iter().zip(&new).filter(|(o, n)| o != n) {
+        let rest = n.strip_prefix(root).ok()?;
+        let keep = o.components().count().checked_sub(rest.components().count())?;
+        let base: PathBuf = o.components().take(keep).collect();
+        if !o.ends_with(rest) || old_root.get_or_insert_with(|| base.clone()) != &base {
+            return None;
+        }
+    }
+    Some((moved, old_root?))
+}
+
 /// The task names of a HERF-mean stage (its needs are `herf_<agent>/<task>`).
 pub fn herf_tasks(stage: &Stage) -> Vec<String> {
     stage.needs.iter().filter_map(|n| n.split_once('/')).map(|(_, t)| t.to_string()).collect()

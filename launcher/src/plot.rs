@@ -12,6 +12,13 @@ struct Run {
     rows: Vec<serde_json::Map<String, Value>>,
 }
 
+/// The per-epoch metrics of a run directory (none if it has not written any).
+pub fn read_metrics(dir: &Path) -> Result<Vec<serde_json::Map<String, serde_json::Value>>> {
+    let path = dir.join(learner::run_dir::METRICS_FILE);
+    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
+    parse_metrics(&text, &path)
+}
+
 /// The lines of a `metrics.jsonl` file, each one JSON object.
 pub fn parse_metrics(text: &str, path: &Path) -> Result<Vec<serde_json::Map<String, Value>>> {
     text.lines()

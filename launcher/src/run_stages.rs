@@ -2,7 +2,7 @@
 //! or `--jobs N` at once through the scheduler, then the report; a stage's result reused when its
 //! directory holds it for the same config.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use common::checkpoint::write_atomic;
@@ -78,24 +78,6 @@ pub fn run_stage(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Result<
     crate::experiment::run(&config, &dir, actors).with_context(|| format!("seed {seed} stage {}", stage.name))
 }
 
-/// Whether `run_stage` would reuse the stage as it stands — its directory holds its finished
-/// result for the same config — checked without moving or writing anything.
-pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {
-    if !p.stage_done(root, seed, stage).unwrap_or(false) {
-        return false;
-    }
-    if !stage.kind.runs() {
-        return true; // its finished check has matched its inputs already
-    }
-    let dir = seed_dir(root, seed).join(&stage.name);
-    let (Ok(config), Ok(found)) = (p.stage_config(root, seed, stage), Config::load(&dir.join(CONFIG_FILE), &[])) else {
-        return false;
-    };
-    let comparable = learner::run_dir::comparable;
-    learner::run_dir::first_difference(&comparable(&found), &comparable(&config)).is_none()
-        || relocated(&found, &config, root).is_some()
-}
-
 /// Reward profiles of the original discriminator and every student (thesis Figure 12.2).
 fn run_profile(p: &Pipeline, root: &Path, seed: u64, dir: &Path) -> Result<()> {
     let input = p.profile_input(root, seed)?;
@@ -120,39 +102,12 @@ fn run_herf_mean(p: &Pipeline, root: &Path, seed: u64, stage: &Stage, dir: &Path
     Ok(())
 }
 
-/// A stage copied with its pipeline directory (`cp -a D E`, then the pipeline on E) holds a
-/// config whose inputs name D's stages. If `found` differs from `want` only in input paths, and
-/// each of its paths is `want`'s below `root` (E) placed under one same old root (D), the stage
-/// is that one moved: returns `found` with `want`'s paths, and the old root.
-fn relocated(found: &Config, want: &Config, root: &Path) -> Option<(Config, PathBuf)> {
-    let (old, new) = (found.input_paths(), want.input_paths());
-    if old == new || old.len() != new.len() {
-        return None;
-    }
-    let mut moved = found.clone();
-    moved.set_input_paths(&new);
-    let comparable = learner::run_dir::comparable;
-    if learner::run_dir::first_difference(&comparable(&moved), &comparable(want)).is_some() {
-        return None;
-    }
-    let mut old_root = None;
-    for (o, n) in old.iter().zip(&new).filter(|(o, n)| o != n) {
-        let rest = n.strip_prefix(root).ok()?;
-        let keep = o.components().count().checked_sub(rest.components().count())?;
-        let base: PathBuf = o.components().take(keep).collect();
-        if !o.ends_with(rest) || old_root.get_or_insert_with(|| base.clone()) != &base {
-            return None;
-        }
-    }
-    Some((moved, old_root?))
-}
-
 /// `relocated`, written: config.toml takes the new paths (the summary the new file's CRC), and a
 /// line says so.
 fn relocate(dir: &Path, want: &Config, root: &Path) -> Result<()> {
     let path = dir.join(CONFIG_FILE);
     let Ok(found) = Config::load(&path, &[]) else { return Ok(()) };
-    let Some((moved, old_root)) = relocated(&found, want, root) else { return Ok(()) };
+    let Some((moved, old_root)) = crate::pipeline::relocated(&found, want, root) else { return Ok(()) };
     let text = moved.to_toml();
     write_atomic(&path, text.as_bytes())?;
     let summary_path = dir.join(learner::run_dir::SUMMARY_FILE);

@@ -180,7 +180,7 @@ pub fn run(p: &Pipeline, config: &Path, root: &Path, only: &[String], jobs: usiz
     // and hold back nothing that needs them.
     for i in 0..nodes.len() {
         let inputs_done = nodes[i].needs.iter().all(|&j| nodes[j].state == State::Done);
-        if inputs_done && crate::run_stages::reusable(p, root, nodes[i].seed, &nodes[i].stage) {
+        if inputs_done && crate::pipeline::reusable(p, root, nodes[i].seed, &nodes[i].stage) {
             nodes[i].state = State::Done;
             eprintln!("pipeline: {}: done, reused", nodes[i].label());
         }

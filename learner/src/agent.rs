@@ -6,21 +6,13 @@ use common::env::{act_dim, obs_dim};
 use common::wire::Transition;
 use rand_chacha::ChaCha8Rng;
 
-use crate::discriminator::{DiscStats, StudentStats};
 use crate::objective::Objective;
 use crate::replay::{Batch, ReplayBuffer};
-use crate::sac::{Sac, SacLosses, SacNets, SacOptimizers};
+use crate::sac::{Sac, SacNets, SacOptimizers};
 
 pub use common::seeds::{stream_rng, streams};
 
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct UpdateStats {
-    pub sac: SacLosses,
-    pub disc: Option<DiscStats>,
-    /// Mode `distill`: one entry per student.
-    pub students: Vec<StudentStats>,
-}
-
+pub use crate::objective::UpdateStats;
 pub use crate::stored::Counters;
 
 pub struct Learner {

@@ -9,18 +9,10 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::config::{Alpha, Config, SacForm};
-use common::nn::Adam;
 use serde_json::{Value, json};
 
 use crate::agent::Learner;
-use crate::stored::{KIND, header, same_env};
-
-/// An Adam state's moments as tensors `adam/NAME/{m,v}`; its scalars, for the header.
-pub fn push_adam(c: &mut Checkpoint, name: &str, adam: &Adam) -> Value {
-    c.push(format!("adam/{name}/m"), &adam.m);
-    c.push(format!("adam/{name}/v"), &adam.v);
-    json!({ "lr": adam.lr, "beta1": adam.beta1, "beta2": adam.beta2, "eps": adam.eps, "step": adam.step })
-}
+use crate::stored::{KIND, header, load_adam, push_adam, same_env};
 
 pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
     let mut c = Checkpoint::new();
@@ -61,29 +53,6 @@ pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
 
 pub fn save(learner: &Learner, path: &Path) -> Result<()> {
     to_checkpoint(learner).write(path).with_context(|| format!("{}: cannot write checkpoint", path.display()))
-}
-
-/// The Adam state `push_adam` wrote for `name`, its moments `len` long.
-pub fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam> {
-    let meta = c
-        .meta
-        .get("adam")
-        .and_then(|a| a.get(name))
-        .with_context(|| format!("{}: no Adam state for {name}", path.display()))?;
-    let scalar =
-        |k: &str| meta.get(k).and_then(Value::as_f64).with_context(|| format!("{}: adam/{name}/{k}", path.display()));
-    Ok(Adam {
-        lr: scalar("lr")? as f32,
-        beta1: scalar("beta1")? as f32,
-        beta2: scalar("beta2")? as f32,
-        eps: scalar("eps")? as f32,
-        step: meta
-            .get("step")
-            .and_then(Value::as_u64)
-            .with_context(|| format!("{}: adam/{name}/step", path.display()))?,
-        m: c.tensor_of_len(path, &format!("adam/{name}/m"), len)?,
-        v: c.tensor_of_len(path, &format!("adam/{name}/v"), len)?,
-    })
 }
 
 /// Restores a learner of `config` from its checkpoint, refusing one whose env or network shapes

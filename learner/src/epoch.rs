@@ -3,8 +3,8 @@
 
 use serde_json::{Map, Value, json};
 
-use crate::agent::UpdateStats;
 use crate::objective::EpochFields;
+use crate::objective::UpdateStats;
 
 /// Sums of the update statistics over an epoch, one field per metric.
 #[derive(Clone, Copy, Default, serde::Serialize, serde::Deserialize)]

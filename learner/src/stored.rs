@@ -9,7 +9,7 @@ use common::checkpoint::Checkpoint;
 use common::config::{Config, SacConfig, SacForm};
 use common::env::EnvSpec;
 use common::nn::{Adam, Mlp};
-use serde_json::json;
+use serde_json::{Value, json};
 
 use crate::discriminator::Discriminator;
 use crate::sac::SacNets;
@@ -201,4 +201,34 @@ pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
     own_config.sac = own;
     critics_of(&c, path, &own_config, &mut nets)?;
     Ok(nets)
+}
+
+/// An Adam state's moments as tensors `adam/NAME/{m,v}`; its scalars, for the header.
+pub fn push_adam(c: &mut Checkpoint, name: &str, adam: &Adam) -> Value {
+    c.push(format!("adam/{name}/m"), &adam.m);
+    c.push(format!("adam/{name}/v"), &adam.v);
+    json!({ "lr": adam.lr, "beta1": adam.beta1, "beta2": adam.beta2, "eps": adam.eps, "step": adam.step })
+}
+
+/// The Adam state `push_adam` wrote for `name`, its moments `len` long.
+pub fn load_adam(c: &Checkpoint, path: &Path, name: &str, len: usize) -> Result<Adam> {
+    let meta = c
+        .meta
+        .get("adam")
+        .and_then(|a| a.get(name))
+        .with_context(|| format!("{}: no Adam state for {name}", path.display()))?;
+    let scalar =
+        |k: &str| meta.get(k).and_then(Value::as_f64).with_context(|| format!("{}: adam/{name}/{k}", path.display()));
+    Ok(Adam {
+        lr: scalar("lr")? as f32,
+        beta1: scalar("beta1")? as f32,
+        beta2: scalar("beta2")? as f32,
+        eps: scalar("eps")? as f32,
+        step: meta
+            .get("step")
+            .and_then(Value::as_u64)
+            .with_context(|| format!("{}: adam/{name}/step", path.display()))?,
+        m: c.tensor_of_len(path, &format!("adam/{name}/m"), len)?,
+        v: c.tensor_of_len(path, &format!("adam/{name}/v"), len)?,
+    })
 }

@@ -25,13 +25,6 @@ use tables::mean;
 
 type Row = Map<String, Value>;
 
-/// The per-epoch metrics of a run directory (none if it has not written any).
-pub fn read_metrics(dir: &Path) -> Result<Vec<Row>> {
-    let path = dir.join(learner::run_dir::METRICS_FILE);
-    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
-    crate::plot::parse_metrics(&text, &path)
-}
-
 /// The last value of `key` in a run's metrics.
 fn last(rows: &[Row], key: &str) -> Option<f64> {
     rows.iter().rev().find_map(|r| r.get(key)?.as_f64())
@@ -140,7 +133,7 @@ pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
 fn load_seed(root: &Path, seed: u64, pipeline: &Pipeline) -> Result<BTreeMap<String, Vec<Row>>> {
     let mut out = BTreeMap::new();
     for stage in pipeline.stages() {
-        let rows = read_metrics(&seed_dir(root, seed).join(&stage.name))?;
+        let rows = crate::plot::read_metrics(&seed_dir(root, seed).join(&stage.name))?;
         out.insert(stage.name, rows);
     }
     Ok(out)

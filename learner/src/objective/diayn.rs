@@ -10,11 +10,12 @@ use common::env::obs_dim;
 use rand::Rng;
 use serde_json::{Map, Value};
 
-use crate::agent::{Counters, UpdateStats};
-use crate::checkpoint::{load_adam, push_adam};
 use crate::discriminator::Discriminator;
+use crate::objective::UpdateStats;
 use crate::replay::Batch;
 use crate::sac::Sac;
+use crate::stored::Counters;
+use crate::stored::{load_adam, push_adam};
 
 use super::{EpochFields, Objective};
 

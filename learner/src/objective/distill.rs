@@ -14,12 +14,13 @@ use common::nn::Cache;
 use rand::Rng;
 use serde_json::{Map, Value, json};
 
-use crate::agent::{Counters, UpdateStats};
-use crate::checkpoint::{load_adam, push_adam};
 use crate::discriminator::Discriminator;
 use crate::eval::EvalResult;
+use crate::objective::UpdateStats;
 use crate::replay::Batch;
 use crate::sac::{Sac, SacNets};
+use crate::stored::Counters;
+use crate::stored::{load_adam, push_adam};
 
 use super::{EpochFields, Objective};
 

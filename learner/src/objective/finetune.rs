@@ -14,10 +14,11 @@ use common::config::{Config, Mode, SkillAssignment};
 use common::tasks::Task;
 use serde_json::{Map, Value, json};
 
-use crate::agent::{Counters, UpdateStats};
 use crate::eval::{EvalResult, EvalSpec, evaluate};
+use crate::objective::UpdateStats;
 use crate::replay::Batch;
 use crate::sac::{Sac, SacNets};
+use crate::stored::Counters;
 
 use super::Objective;
 

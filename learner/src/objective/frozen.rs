@@ -10,11 +10,12 @@ use common::checkpoint::Checkpoint;
 use common::config::{Config, Mode};
 use serde_json::{Map, Value, json};
 
-use crate::agent::{Counters, UpdateStats};
 use crate::discriminator::Discriminator;
 use crate::eval::EvalResult;
+use crate::objective::UpdateStats;
 use crate::replay::Batch;
 use crate::sac::Sac;
+use crate::stored::Counters;
 use crate::stored::load_discriminator;
 
 use super::{EpochFields, Objective};

@@ -21,11 +21,21 @@ use common::tasks::Task;
 use rand_chacha::ChaCha8Rng;
 use serde_json::{Map, Value};
 
-use crate::agent::{Counters, UpdateStats};
 use crate::discriminator::Discriminator;
 use crate::eval::EvalResult;
 use crate::replay::Batch;
 use crate::sac::{Sac, SacNets};
+use crate::stored::Counters;
+
+/// What one update measured: SAC's losses, the discriminator's, and (mode `distill`) each
+/// student's — what an epoch sums.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct UpdateStats {
+    pub sac: crate::sac::SacLosses,
+    pub disc: Option<crate::discriminator::DiscStats>,
+    /// Mode `distill`: one entry per student.
+    pub students: Vec<crate::discriminator::StudentStats>,
+}
 
 /// The mode of `config`, built: what it needs from earlier stages is loaded, and what it starts
 /// from is written into `nets` (a pre-trained policy, its critics). `rng` is the learner's

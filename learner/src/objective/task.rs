@@ -1,6 +1,6 @@
 //! Mode `sac`: plain SAC on the transitions' task reward, no skills.
 
-use crate::agent::UpdateStats;
+use crate::objective::UpdateStats;
 use crate::replay::Batch;
 use crate::sac::Sac;
 

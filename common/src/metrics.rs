@@ -37,6 +37,8 @@ pub const ACTORS_TRANSITIONS: &str = "actors/transitions";
 pub const WALL_S: &str = "time/wall_s";
 pub const SPS: &str = "time/sps";
 pub const UPS: &str = "time/ups";
+/// Wall seconds of the epoch's validation (validated epochs only): the plan's calibration reads it.
+pub const EVAL_S: &str = "time/eval_s";
 
 /// A HERF task's validation score.
 pub fn eval_herf(task: &str) -> String {

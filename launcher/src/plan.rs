@@ -30,10 +30,17 @@ struct Calibration {
 }
 
 /// Epoch ends (`time/wall_s`) of a calibration stage.
-fn walls(dir: &Path) -> Result<Vec<f64>> {
+/// Each epoch's `time/wall_s` and, if it validated, its `time/eval_s`.
+fn walls(dir: &Path) -> Result<Vec<(f64, Option<f64>)>> {
     let text = std::fs::read_to_string(dir.join(learner::run_dir::METRICS_FILE))
         .with_context(|| format!("{}: no metrics", dir.display()))?;
-    Ok(text.lines().filter_map(|l| serde_json::from_str::<Value>(l).ok()?[common::metrics::WALL_S].as_f64()).collect())
+    Ok(text
+        .lines()
+        .filter_map(|l| {
+            let m = serde_json::from_str::<Value>(l).ok()?;
+            Some((m[common::metrics::WALL_S].as_f64()?, m[common::metrics::EVAL_S].as_f64()))
+        })
+        .collect())
 }
 
 /// Measures every stage of one seed in `root` (reusing a calibration of the same pipeline file).
@@ -71,8 +78,12 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
                 let w = walls(&seed_dir(root, seed).join(&stage.name))?;
                 let n = w.len();
                 anyhow::ensure!(n >= 3, "{}: calibration needs 3 epochs, has {n}", stage.name);
-                let train = w[n - 2] - w[n - 3];
-                Rate { train_epoch_s: train, eval_s: (w[n - 1] - w[n - 2] - train).max(0.0) }
+                // Epochs after the first (its start-up is not a rate), each less its validation's
+                // own time (`time/eval_s`; fine-tuning validates every epoch).
+                let evals: Vec<f64> = w[1..].iter().filter_map(|(_, e)| *e).collect();
+                let eval_s = if evals.is_empty() { 0.0 } else { evals.iter().sum::<f64>() / evals.len() as f64 };
+                let train = w.windows(2).map(|p| p[1].0 - p[0].0 - p[1].1.unwrap_or(0.0)).sum::<f64>() / (n - 1) as f64;
+                Rate { train_epoch_s: train.max(0.0), eval_s }
             }
         };
         rates.insert(stage.name.clone(), rate);

@@ -387,7 +387,9 @@ impl RunLoop {
         let last = epoch == config.train.epochs;
         if last || epoch.is_multiple_of(config.train.eval_every) {
             let seed = common::seeds::validation(config.seed, epoch as u64);
+            let started = Instant::now();
             m.extend(validate(learner, &self.skills, seed)?);
+            m.insert(common::metrics::EVAL_S.into(), json!(started.elapsed().as_secs_f64()));
             self.state.final_eval = m.get(common::metrics::EVAL_RETURN).and_then(Value::as_f64);
         }
         let every = config.train.checkpoint_every;

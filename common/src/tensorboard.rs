@@ -193,8 +193,8 @@ mod tests {
     fn records_are_framed_with_masked_crc32c() {
         // CRC-32C check value of "123456789" is 0xE3069283 (the Castagnoli polynomial's).
         assert_eq!(crc32c::crc32c(b"123456789"), 0xE306_9283);
-        let crc = 0xE306_9283u32;
-        assert_eq!(masked_crc(b"123456789"), ((crc >> 15) | (crc << 17)).wrapping_add(0xa282_ead8));
+        // Masked: rotated right by 15, plus 0xa282ead8 (worked out by hand from 0xE3069283).
+        assert_eq!(masked_crc(b"123456789"), 0xC78A_B0E5);
         let r = record(b"abc");
         assert_eq!(r.len(), 8 + 4 + 3 + 4);
         assert_eq!(&r[..8], &3u64.to_le_bytes());

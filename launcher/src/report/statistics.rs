@@ -180,12 +180,15 @@ fn interval_p(e: Estimate) -> String {
 
 /// HERF's final return per task, agents × (seeds × tasks), with the stratified bootstrap: the mean
 /// and IQM over the task-runs, and P(agent > random) averaged over the tasks.
-/// HERF's final returns per agent: one row per seed of every task's return (tasks in name order;
-/// a run missing a task is left out), and the task names.
-fn herf_scores(seeds: &[SeedResults]) -> Option<(Vec<String>, BTreeMap<String, Vec<Vec<f64>>>)> {
+/// Per agent: one row per seed of every HERF task's final return.
+type ScoresByAgent = BTreeMap<String, Vec<Vec<f64>>>;
+
+/// HERF's final returns per agent (tasks in name order; a run missing a task is left out), and
+/// the task names.
+fn herf_scores(seeds: &[SeedResults]) -> Option<(Vec<String>, ScoresByAgent)> {
     let tasks: Vec<String> =
         seeds.iter().flat_map(|s| &s.herf).find(|h| !h.tasks.is_empty())?.tasks.keys().cloned().collect();
-    let mut by_agent: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
+    let mut by_agent = ScoresByAgent::new();
     for h in seeds.iter().flat_map(|s| &s.herf) {
         if let Some(row) = tasks.iter().map(|t| h.tasks.get(t).copied()).collect::<Option<Vec<f64>>>() {
             by_agent.entry(h.agent.clone()).or_default().push(row);

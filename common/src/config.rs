@@ -208,7 +208,8 @@ impl RetrainConfig {
     }
 }
 
-fn default_task() -> String {
+/// `task`'s default: the env's own reward (the pipeline's `[pipeline] task` defaults to it too).
+pub fn default_task() -> String {
     "env".into()
 }
 

@@ -110,7 +110,10 @@ impl Task {
 }
 
 /// Six HERF task classes for the report's per-class curves (the thesis's Figures 12.9-12.14 show one
-/// task of each): run and flip forward and backward, stand, hop. The class of a task name.
+/// task of each), in the report's order.
+pub const HERF_CLASSES: [&str; 6] = ["run forward", "run backward", "flip forward", "flip backward", "stand", "hop"];
+
+/// The class (one of `HERF_CLASSES`) of a task name.
 pub fn herf_class(name: &str) -> Option<&'static str> {
     let t = HERF_TASKS.iter().find(|t| t.name == name)?;
     Some(match (t.kind, t.target > 0.0) {

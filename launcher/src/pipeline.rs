@@ -42,7 +42,7 @@ pub struct PipelineConfig {
     /// The student the `distilled` stage trains on alone (default: the first curriculum width).
     pub distilled_width: Option<usize>,
     /// The task of the `finetune_*` stages ("env" = the env's own reward, or a HERF task name).
-    #[serde(default = "default_task")]
+    #[serde(default = "common::config::default_task")]
     pub finetune_task: String,
     /// Whose policies are fine-tuned: any of diayn, retrain, curriculum, distilled, and random
     /// (a randomly initialised agent, the baseline).
@@ -84,9 +84,6 @@ pub struct PipelineConfig {
 
 fn default_curriculum_widths() -> Vec<usize> {
     vec![20]
-}
-fn default_task() -> String {
-    "env".into()
 }
 fn default_finetune_agents() -> Vec<String> {
     ["diayn", "retrain", "curriculum", "random"].map(String::from).to_vec()

@@ -273,7 +273,7 @@ pub(super) fn plots(
                 .collect(),
         )],
     )?;
-    let classes = ["run forward", "run backward", "flip forward", "flip backward", "stand", "hop"];
+    let classes = common::tasks::HERF_CLASSES;
     let herf_class_curve = |stage: &str, class: &str| -> Vec<Vec<(f64, f64)>> {
         runs.iter()
             .map(|r| {

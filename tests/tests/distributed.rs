@@ -396,9 +396,10 @@ fn stopped_actors_are_noticed_killed_and_restarted() {
 }
 
 /// A run's iceoryx2 files belong to its user alone (`common::transport::domain`): a private
-/// directory and /dev/shm files readable by the owner only; a file or directory another user put
-/// where the run's go is refused in one line before anything waits on it, and a management file
-/// emptied under the run is made anew instead of hanging every later run.
+/// directory and /dev/shm files readable by the owner only, so another user cannot truncate them;
+/// a file or directory another user put where the run's go is refused in one line before
+/// anything waits on it, and a management file emptied (by a crash, or before this guard) is
+/// made anew instead of hanging every later run.
 #[test]
 fn the_iceoryx2_domain_is_private_to_its_user() {
     use std::os::unix::fs::{MetadataExt, PermissionsExt};
@@ -442,12 +443,24 @@ fn the_iceoryx2_domain_is_private_to_its_user() {
     assert!(start.elapsed() < Duration::from_secs(15), "{:?}", start.elapsed());
     assert!(std::fs::metadata(mgmt[0]).unwrap().len() > 0);
 
-    // Another user's file or directory (as root: made by us and given to `nobody`).
+    // Another user (`nobody`, a real second uid through util-linux's setpriv; needs root): it
+    // cannot truncate the run's management file, and what it puts where the run's files go is
+    // refused in one line.
     let me = std::fs::metadata("/proc/self").unwrap().uid();
     if me == 0 {
+        let nobody = |args: &[&str]| {
+            Command::new("setpriv")
+                .args(["--reuid=65534", "--regid=65534", "--clear-groups"])
+                .args(args)
+                .status()
+                .expect("setpriv")
+                .success()
+        };
+        let size = std::fs::metadata(mgmt[0]).unwrap().len();
+        assert!(!nobody(&["truncate", "-s", "0", mgmt[0].to_str().unwrap()]), "nobody truncated the management file");
+        assert_eq!(std::fs::metadata(mgmt[0]).unwrap().len(), size);
         let foreign = std::path::PathBuf::from(format!("/dev/shm/{domain}_foreign"));
-        std::fs::write(&foreign, b"").unwrap();
-        std::os::unix::fs::chown(&foreign, Some(65534), None).unwrap();
+        assert!(nobody(&["touch", foreign.to_str().unwrap()]));
         let (code, stderr) = run("foreign-file");
         std::fs::remove_file(&foreign).unwrap();
         assert_eq!(code, Some(1), "{stderr}");
@@ -459,9 +472,8 @@ fn the_iceoryx2_domain_is_private_to_its_user() {
             "{stderr}"
         );
         std::fs::remove_dir_all(&dir).unwrap();
-        std::fs::create_dir(&dir).unwrap();
-        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
-        std::os::unix::fs::chown(&dir, Some(65534), None).unwrap();
+        std::fs::set_permissions(&tmp, std::fs::Permissions::from_mode(0o1777)).unwrap();
+        assert!(nobody(&["mkdir", "-m", "777", dir.to_str().unwrap()]));
         let (code, stderr) = run("foreign-dir");
         assert_eq!(code, Some(1), "{stderr}");
         assert!(
@@ -472,7 +484,7 @@ fn the_iceoryx2_domain_is_private_to_its_user() {
             "{stderr}"
         );
     } else {
-        eprintln!("not root: the foreign-owner cases need root to give files to another user");
+        eprintln!("not root: the other-user cases need root to run a process as another uid");
     }
     for f in shm_files() {
         let _ = std::fs::remove_file(f);

@@ -75,6 +75,7 @@ pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
         per_task.iter().map(|rows| rows[&e].get(key).and_then(Value::as_f64).unwrap_or(0.0)).sum::<f64>()
     };
     let mut last_mean = 0.0;
+    let mut rows = Vec::new();
     for &e in &epochs {
         let mut row = Map::new();
         row.insert("epoch".into(), json!(e));
@@ -88,6 +89,7 @@ pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
         }
         metrics += &serde_json::to_string(&row)?;
         metrics.push('\n');
+        rows.push(row);
     }
     let mut written = Map::new();
     let mut put = |name: &str, bytes: &[u8]| {
@@ -95,7 +97,6 @@ pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
         write_atomic(&dir.join(name), bytes)
     };
     put(METRICS_FILE, metrics.as_bytes())?;
-    let rows: Vec<Map<String, Value>> = metrics.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
     common::tensorboard::EventWriter::rewrite(dir, &rows, &[])
         .with_context(|| format!("{}: cannot write the TensorBoard event file", dir.display()))?;
     if let Some(scores) = scores(dir, tasks)? {

@@ -183,7 +183,7 @@ impl RunLoop {
         let metrics_path = dir.join(METRICS_FILE);
         let metrics = std::fs::File::create(&metrics_path).with_context(|| format!("{}", metrics_path.display()))?;
         let state = RunState { log_crc: Some(0), ..RunState::default() };
-        Self::with(config, dir, Learner::new(config)?, metrics, state, 0.0)
+        Self::with(config, dir, Learner::new(config)?, metrics, state, 0.0, &[])
     }
 
     fn with(
@@ -193,15 +193,11 @@ impl RunLoop {
         metrics: std::fs::File,
         state: RunState,
         wall_before: f64,
+        kept: &[Map<String, Value>],
     ) -> Result<Self> {
         // TensorBoard's view: written anew from the metrics the run keeps, then one event per epoch.
-        let kept: Vec<Map<String, Value>> = std::fs::read_to_string(dir.join(METRICS_FILE))
-            .unwrap_or_default()
-            .lines()
-            .filter_map(|l| serde_json::from_str(l).ok())
-            .collect();
         let hparams = common::tensorboard::hparams_of(&serde_json::to_value(crate::run_dir::comparable(config))?);
-        let events = common::tensorboard::EventWriter::rewrite(dir, &kept, &hparams)
+        let events = common::tensorboard::EventWriter::rewrite(dir, kept, &hparams)
             .with_context(|| format!("{}: cannot write the TensorBoard event file", dir.display()))?;
         let mcap = match config.train.log_mcap {
             true => {
@@ -273,10 +269,10 @@ impl RunLoop {
         // Epochs logged after the checkpoint are taken again.
         let metrics_path = dir.join(METRICS_FILE);
         let text = std::fs::read_to_string(&metrics_path).unwrap_or_default();
-        let kept: Vec<Value> = text
+        let kept: Vec<Map<String, Value>> = text
             .lines()
-            .filter_map(|l| serde_json::from_str::<Value>(l).ok())
-            .filter(|m| m["epoch"].as_u64().is_some_and(|e| e <= epochs))
+            .filter_map(|l| serde_json::from_str::<Map<String, Value>>(l).ok())
+            .filter(|m| m.get("epoch").and_then(Value::as_u64).is_some_and(|e| e <= epochs))
             .collect();
         if kept.len() as u64 != epochs {
             bail!(
@@ -286,9 +282,9 @@ impl RunLoop {
                 path.display()
             );
         }
-        let lines: String = kept.iter().map(|m| format!("{m}\n")).collect();
+        let lines: String = kept.iter().map(|m| format!("{}\n", Value::Object(m.clone()))).collect();
         write_atomic(&metrics_path, lines.as_bytes()).with_context(|| format!("{}", metrics_path.display()))?;
-        let wall_before = kept.last().and_then(|m| m[common::metrics::WALL_S].as_f64()).unwrap_or(0.0);
+        let wall_before = kept.last().and_then(|m| m.get(common::metrics::WALL_S)?.as_f64()).unwrap_or(0.0);
         let metrics = std::fs::OpenOptions::new()
             .append(true)
             .open(&metrics_path)
@@ -327,7 +323,7 @@ impl RunLoop {
             .with_context(|| format!("{}: run state: a pending transition does not decode", path.display()))?;
         let actor = state.actor.clone();
         eprintln!("resuming {} at epoch {epochs} ({steps} transitions) from {}", dir.display(), path.display());
-        let run = Self::with(config, dir, learner, metrics, state, wall_before)?;
+        let run = Self::with(config, dir, learner, metrics, state, wall_before, &kept)?;
         Ok((run, Resumed { actor, pending }))
     }
 

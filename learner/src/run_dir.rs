@@ -162,15 +162,14 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             dir.display()
         );
     }
-    if ended(dir, Some(stored.total_transitions())) == Some(Status::Finished) {
-        return Ok(Claim::Finished(std::fs::read_to_string(dir.join(SUMMARY_FILE))?));
-    }
-    if let Ok(summary) =
-        serde_json::from_str::<Value>(&std::fs::read_to_string(dir.join(SUMMARY_FILE)).unwrap_or_default())
-        && summary["status"] == "finished"
-        && let Some(why) = unfinished_files(dir, &summary)
-    {
-        eprintln!("{}: summary.json says finished, but {why}; resuming from its checkpoint", dir.display());
+    match ending(dir, Some(stored.total_transitions())) {
+        Some((Status::Finished, _)) => {
+            return Ok(Claim::Finished(std::fs::read_to_string(dir.join(SUMMARY_FILE))?));
+        }
+        Some((_, Some(why))) => {
+            eprintln!("{}: summary.json says finished, but {why}; resuming from its checkpoint", dir.display());
+        }
+        _ => {}
     }
     Ok(Claim::Run(Box::new(stored), lock))
 }
@@ -216,23 +215,31 @@ pub struct Summary {
 /// A summary that says finished counts only if `unfinished_files` finds nothing (otherwise:
 /// interrupted, to be resumed from its checkpoint).
 pub fn ended(dir: &Path, target: Option<u64>) -> Option<Status> {
+    ending(dir, target).map(|(status, _)| status)
+}
+
+/// `ended`, with why a summary that says finished was not believed.
+fn ending(dir: &Path, target: Option<u64>) -> Option<(Status, Option<String>)> {
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(SUMMARY_FILE)).ok()?).ok()?;
     let status = match summary.get("status") {
         Some(s) => serde_json::from_value(s.clone()).ok()?,
         None if target.is_none_or(|t| summary["transitions_inserted"].as_u64() == Some(t)) => Status::Finished,
         None => Status::Interrupted,
     };
-    match status {
-        Status::Finished if unfinished_files(dir, &summary).is_some() => Some(Status::Interrupted),
-        s => Some(s),
-    }
+    Some(match status {
+        Status::Finished => match unfinished_files(dir, &summary) {
+            Some(why) => (Status::Interrupted, Some(why)),
+            None => (Status::Finished, None),
+        },
+        s => (s, None),
+    })
 }
 
 /// Why a run whose summary says finished is not: its metrics stop short of the env steps its
 /// own config.toml asks for (a summary edited, or copied from another run), or a file it
 /// finished with changed since (its CRC-32 in the summary's `files`; summaries from before
 /// `files` existed are checked by their metrics only).
-pub fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
+fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
     if let Ok(own) = Config::load(&dir.join(CONFIG_FILE), &[]) {
         let target = own.total_transitions();
         let text = std::fs::read_to_string(dir.join(METRICS_FILE)).unwrap_or_default();

@@ -48,11 +48,7 @@ fn expected(dir: &Path) -> Map<String, Value> {
 }
 
 fn event_file(dir: &Path) -> std::path::PathBuf {
-    let files: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("events.out.tfevents."))
-        .collect();
+    let files = common::tensorboard::event_files(dir);
     assert_eq!(files.len(), 1, "{files:?}");
     files[0].clone()
 }

@@ -2,7 +2,7 @@
 //! policy on one observation (the heaviest component's mean, squashed), as JSON — what the Python
 //! reader (python/clad_checkpoint.py) computes, for comparing the two.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 use rand::SeedableRng;
@@ -29,4 +29,23 @@ pub fn act(checkpoint: &Path, obs: &[f64], skill: u16) -> Result<Vec<f32>> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     shape.act(&params, &obs, &skills, true, &mut rng, &mut Default::default(), &mut action);
     Ok(action)
+}
+
+/// `launcher act`: the deterministic action of a checkpoint's policy on one observation, as JSON.
+#[derive(clap::Args)]
+pub struct ActArgs {
+    checkpoint: PathBuf,
+    /// The observation, comma-separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+    obs: Vec<f64>,
+    /// The skill input (policies with skills).
+    #[arg(long, default_value_t = 0)]
+    skill: u16,
+}
+
+impl ActArgs {
+    pub fn run(self) -> Result<()> {
+        println!("{}", serde_json::json!({ "action": act(&self.checkpoint, &self.obs, self.skill)? }));
+        Ok(())
+    }
 }

@@ -66,3 +66,31 @@ pub fn bench(kind: EnvKind, steps: usize, rounds: usize) -> Result<BenchRow> {
     }
     Ok(BenchRow { env: kind.name(), wrapper_steps_per_s: wrapper, raw_steps_per_s: raw })
 }
+
+/// `launcher bench-env`: env steps/s with random actions next to raw mj_step throughput (×5) of
+/// the same model.
+#[derive(clap::Args)]
+pub struct BenchEnvArgs {
+    /// Env steps per measurement.
+    #[arg(long, default_value_t = 20_000, value_parser = crate::args::count::<1, 100_000_000>)]
+    steps: usize,
+    /// Alternating wrapper/raw measurements; the best of each is reported.
+    #[arg(long, default_value_t = 3, value_parser = crate::args::count::<1, 1000>)]
+    rounds: usize,
+}
+
+impl BenchEnvArgs {
+    pub fn run(self) -> Result<()> {
+        for kind in EnvKind::ALL {
+            let row = bench(kind, self.steps, self.rounds)?;
+            println!(
+                "{}: env steps/s={:.0}  raw mj_step x5 steps/s={:.0}  wrapper overhead={:.1}%",
+                row.env,
+                row.wrapper_steps_per_s,
+                row.raw_steps_per_s,
+                row.overhead_pct()
+            );
+        }
+        Ok(())
+    }
+}

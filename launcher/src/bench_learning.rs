@@ -369,6 +369,65 @@ pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], job
     Ok(())
 }
 
+/// `launcher bench-learning`: SAC learning over seeds beside a peer's: runs CONFIG for each seed
+/// (inline, --jobs at once) into OUT/runs/LABEL/, takes --peer CSVs into OUT/peers/, writes
+/// OUT/README.md and curves.svg.
+#[derive(clap::Args)]
+pub struct BenchLearningArgs {
+    /// An experiment config to run (none: only rewrite the report from what OUT holds).
+    config: Option<PathBuf>,
+    #[arg(long)]
+    out: PathBuf,
+    /// The arm's name (default: the config's file name).
+    #[arg(long)]
+    label: Option<String>,
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+    seeds: Vec<u64>,
+    /// Env steps per run (sets train.epochs; default: the config's).
+    #[arg(long)]
+    steps: Option<usize>,
+    /// Runs at once (one core each).
+    #[arg(long, default_value_t = 2, value_parser = crate::args::count::<1, 4096>)]
+    jobs: usize,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// A peer's per-episode CSVs for --seeds, in order: LABEL=FILE,FILE,... (scripts/peers/).
+    #[arg(long = "peer", value_name = "LABEL=CSV,...")]
+    peers: Vec<String>,
+    /// The arm the table's ratio divides by (e.g. the peer's label).
+    #[arg(long)]
+    reference: Option<String>,
+    #[arg(long, default_value = "SAC learning")]
+    title: String,
+    /// Cut every run at this many env steps in the table and curves.
+    #[arg(long)]
+    horizon: Option<u64>,
+}
+
+impl BenchLearningArgs {
+    pub fn run(mut self) -> Result<()> {
+        for p in &self.peers {
+            take_peer(&self.out, p, &self.seeds)?;
+        }
+        if let Some(config) = &self.config {
+            if let Some(steps) = self.steps {
+                let per_epoch = common::config::Config::load(config, &self.sets)?.train.steps_per_epoch;
+                anyhow::ensure!(
+                    steps > 0 && steps % per_epoch == 0,
+                    "--steps must be a positive multiple of train.steps_per_epoch ({per_epoch})"
+                );
+                self.sets.push(format!("train.epochs={}", steps / per_epoch));
+            }
+            let label = self.label.clone().unwrap_or_else(|| {
+                config.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into())
+            });
+            run_seeds(config, &label, &self.seeds, &self.sets, self.jobs, &self.out)?;
+        }
+        println!("{}", write_report(&self.out, &self.title, self.reference.as_deref(), self.horizon)?.display());
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

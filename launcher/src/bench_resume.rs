@@ -2,7 +2,7 @@
 //! does, rebuilding the replay buffer from that log (as `RunLoop::open` does on resume), and
 //! writing, reading and restoring a checkpoint of the config's learner.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -71,4 +71,41 @@ pub fn bench(config: &Config, transitions: u64, scratch: &Path) -> Result<Resume
         checkpoint_write_s,
         checkpoint_restore_s,
     })
+}
+
+/// `launcher bench-resume`: what resuming costs: logging N transitions to MCAP, rebuilding the
+/// replay buffer from them, writing and restoring the config's checkpoint.
+#[derive(clap::Args)]
+pub struct BenchResumeArgs {
+    /// An experiment config (its env, networks and replay capacity).
+    config: PathBuf,
+    #[arg(long, default_value_t = 1_000_000)]
+    transitions: u64,
+    /// Scratch directory (removed afterwards).
+    #[arg(long, default_value = "runs/bench-resume")]
+    scratch: PathBuf,
+}
+
+impl BenchResumeArgs {
+    pub fn run(self) -> Result<()> {
+        let cfg = Config::load(&self.config, &[])?;
+        let c = bench(&cfg, self.transitions, &self.scratch)?;
+        let mb = |b: u64| b as f64 / 1e6;
+        println!(
+            "{} transitions: MCAP {:.1} MB written in {:.2} s ({:.0}/s); replay rebuilt in {:.2} s ({:.0}/s)",
+            c.transitions,
+            mb(c.mcap_bytes),
+            c.log_s,
+            c.transitions as f64 / c.log_s,
+            c.rebuild_s,
+            c.transitions as f64 / c.rebuild_s
+        );
+        println!(
+            "checkpoint: {:.2} MB, written in {:.3} s (with fsync), read and restored in {:.3} s",
+            mb(c.checkpoint_bytes),
+            c.checkpoint_write_s,
+            c.checkpoint_restore_s
+        );
+        Ok(())
+    }
 }

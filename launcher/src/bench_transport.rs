@@ -136,3 +136,57 @@ pub fn bench_actor(config: &Config, envs: usize, steps: usize) -> Result<(f64, f
     }
     Ok((with_inference, (rounds * envs) as f64 / t.elapsed().as_secs_f64()))
 }
+
+/// `launcher bench-transport`: iceoryx2 transitions/s and latency, and the time to broadcast the
+/// policy weights.
+#[derive(clap::Args)]
+pub struct BenchTransportArgs {
+    #[arg(long, default_value_t = 3.0)]
+    seconds: f64,
+}
+
+impl BenchTransportArgs {
+    pub fn run(self) -> Result<()> {
+        let policy = learner::bench::diayn_config(1, 1).policy_shape();
+        let r = bench_transport(self.seconds, policy.num_params())?;
+        println!(
+            "transitions_per_s={:.0} latency_p50_us={:.1} latency_p99_us={:.1} broadcast_{}_floats_ms={:.3}",
+            r.transitions_per_s,
+            r.latency_p50_us,
+            r.latency_p99_us,
+            policy.num_params(),
+            r.broadcast_ms
+        );
+        Ok(())
+    }
+}
+
+/// `launcher bench-actor`: actor-loop env steps/s with batched policy inference vs the raw env,
+/// half_cheetah DIAYN shapes.
+#[derive(clap::Args)]
+pub struct BenchActorArgs {
+    #[arg(long, default_value_t = 20_000, value_parser = crate::args::count::<1, 100_000_000>)]
+    steps: usize,
+    /// Envs per actor to measure, e.g. --envs 64,256.
+    #[arg(long, value_delimiter = ',', default_value = "1,4,16,64", value_parser = crate::args::count::<1, 4096>)]
+    envs: Vec<usize>,
+}
+
+impl BenchActorArgs {
+    pub fn run(self) -> Result<()> {
+        let config = learner::bench::diayn_config(1, 1);
+        for envs in self.envs {
+            // Best of 3 alternating measurements each: the machine is shared and noisy.
+            let (mut with, mut raw) = (0.0f64, 0.0f64);
+            for _ in 0..3 {
+                let (w, r) = bench_actor(&config, envs, self.steps)?;
+                (with, raw) = (with.max(w), raw.max(r));
+            }
+            println!(
+                "envs_per_actor={envs} actor_steps_per_s={with:.0} raw_env_steps_per_s={raw:.0} ratio={:.2}",
+                with / raw
+            );
+        }
+        Ok(())
+    }
+}

@@ -6,7 +6,7 @@
 //! "terminated": bool}` per action, stopping after a termination.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use common::env::{Env, EnvKind, EnvSpec};
@@ -61,4 +61,18 @@ pub fn run(file: &Path, spec_overrides: impl FnOnce(&mut EnvSpec), out: &mut imp
     }
     out.flush()?;
     Ok(())
+}
+
+/// `launcher env-replay`: replay actions from an exact state, one JSON line per step.
+#[derive(clap::Args)]
+pub struct EnvReplayArgs {
+    file: PathBuf,
+    #[command(flatten)]
+    variant: crate::args::VariantArgs,
+}
+
+impl EnvReplayArgs {
+    pub fn run(self) -> Result<()> {
+        run(&self.file, |spec| self.variant.apply(spec), &mut std::io::stdout().lock())
+    }
 }

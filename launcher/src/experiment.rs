@@ -3,7 +3,7 @@
 //! same config is resumed; a finished one is reported and left alone), then run inline or with N
 //! actor processes, showing progress. A run stopped by Ctrl-C/SIGTERM returns `stop::Interrupted`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use common::config::Config;
@@ -49,4 +49,31 @@ pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
         return Err(stop::Interrupted { what: "the run".into(), hint, signal }.into());
     }
     Ok(())
+}
+
+/// `launcher run`: run an experiment config (see configs/): a learner process and N actor
+/// processes, or everything in one process with --inline.
+#[derive(clap::Args)]
+pub struct RunArgs {
+    config: PathBuf,
+    /// Actor processes (distributed mode).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=16))]
+    actors: u32,
+    /// Actor loop and learner in one process, no IPC; bit-identical for the same seed.
+    #[arg(long)]
+    inline: bool,
+    /// Where the run's files go (default: runs/<config name>-<unix time>); must be new or empty.
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+    /// Override a config value, e.g. --set sac.alpha=0.2 --set train.epochs=5.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+}
+
+impl RunArgs {
+    pub fn run(self) -> Result<()> {
+        let config = Config::load(&self.config, &self.sets)?;
+        let dir = self.run_dir.unwrap_or_else(|| learner::run_dir::default_run_dir(&self.config));
+        run(&config, &dir, (!self.inline).then_some(self.actors))
+    }
 }

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use common::wire::Transition;
@@ -164,6 +164,44 @@ impl Report {
         }
         common::checkpoint::write_atomic(path, text.as_bytes())
             .with_context(|| format!("{}: cannot write", path.display()))
+    }
+}
+
+/// `launcher inspect`: what a run's MCAP log holds: channels, transitions per actor, episodes,
+/// skills, policy lag.
+#[derive(clap::Args)]
+pub struct InspectArgs {
+    /// A run directory or an .mcap file.
+    target: PathBuf,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Also write the (filtered) transitions as CSV.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    #[arg(long)]
+    actor: Option<u32>,
+    #[arg(long)]
+    skill: Option<u32>,
+    #[arg(long)]
+    episode: Option<u64>,
+}
+
+impl InspectArgs {
+    pub fn run(self) -> Result<()> {
+        let report = inspect(&self.target, &Filters { actor: self.actor, skill: self.skill, episode: self.episode })?;
+        if self.json {
+            println!("{}", report.json());
+        } else {
+            report.print_text(&mut std::io::stdout().lock())?;
+        }
+        if let Some(csv) = self.csv {
+            report.write_csv(&csv)?;
+        }
+        if report.json()["complete"] == false {
+            eprintln!("warning: the MCAP file is truncated; the numbers above cover what was recovered");
+        }
+        Ok(())
     }
 }
 

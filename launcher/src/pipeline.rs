@@ -151,6 +151,11 @@ impl StageKind {
         }
     }
 
+    /// The stage of this kind for pre-trained agent `agent` (`finetune_retrain`, `herf_random`).
+    pub fn of_agent(self, agent: &str) -> String {
+        format!("{}_{agent}", self.name())
+    }
+
     /// Kinds that are a training run (`launcher run`); the profile and HERF-mean stages are not.
     pub fn runs(self) -> bool {
         !matches!(self, StageKind::Profile | StageKind::HerfMean)
@@ -195,6 +200,12 @@ impl Stage {
 }
 
 impl Pipeline {
+    /// `runs/<config name>`: a pipeline's directory unless one is given (stable, so a rerun resumes).
+    pub fn default_dir(config: &Path) -> PathBuf {
+        let stem = config.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "pipeline".into());
+        PathBuf::from("runs").join(stem)
+    }
+
     pub fn load(path: &Path, seeds: Option<Vec<u64>>) -> Result<Self> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).with_context(|| format!("{name}: cannot read"))?;
@@ -289,7 +300,7 @@ impl Pipeline {
             }
             for a in agents {
                 let needs: &[&str] = if a == "random" { &[] } else { &[a.as_str()] };
-                let name = format!("{}_{a}", kind.name());
+                let name = kind.of_agent(a);
                 if kind == StageKind::Herf && s.herf_training == HerfTraining::Apart {
                     let tasks: Vec<Stage> = common::tasks::HERF_TASKS
                         .iter()

@@ -96,3 +96,23 @@ pub fn plot(dirs: &[PathBuf], metrics: &[String], out: &Path, title: &str) -> Re
     root.present().with_context(|| format!("{}: cannot write", out.display()))?;
     Ok(())
 }
+
+/// `launcher plot`: per-epoch metrics of one or more runs against env steps (SVG).
+#[derive(clap::Args)]
+pub struct PlotArgs {
+    #[arg(required = true)]
+    run_dirs: Vec<PathBuf>,
+    /// Metric names as in metrics.jsonl; one panel each.
+    #[arg(long = "metric", default_value = common::metrics::EVAL_RETURN)]
+    metrics: Vec<String>,
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value = "")]
+    title: String,
+}
+
+impl PlotArgs {
+    pub fn run(self) -> Result<()> {
+        plot(&self.run_dirs, &self.metrics, &self.out, &self.title)
+    }
+}

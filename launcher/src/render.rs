@@ -391,6 +391,55 @@ pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> 
     Ok(Rendered { sheet, gifs })
 }
 
+/// `launcher render`: each skill's deterministic rollout drawn offscreen (MuJoCo's renderer
+/// through EGL): an animated GIF per rollout and a contact sheet PNG, one tile per skill.
+#[derive(clap::Args)]
+pub struct RenderArgs {
+    /// A run directory (its newest checkpoint) or a learner checkpoint file.
+    target: PathBuf,
+    /// Skills to draw, e.g. --skills 0,7,12 (default: all).
+    #[arg(long, value_delimiter = ',')]
+    skills: Vec<u32>,
+    /// Episodes per skill (a GIF each; the sheet shows the first), 1-100.
+    #[arg(long, default_value_t = 1, value_parser = crate::args::count::<1, 100>)]
+    episodes: usize,
+    /// Episode length (default: the run's validation length).
+    #[arg(long)]
+    steps: Option<u32>,
+    /// Frame size, WIDTHxHEIGHT.
+    #[arg(long, default_value = "240x180", value_parser = crate::args::parse_size)]
+    size: (u32, u32),
+    /// A GIF frame every K env steps (0: the sheet only), up to 1000.
+    #[arg(long, default_value_t = 4, value_parser = crate::args::count::<0, 1000>)]
+    gif_every: usize,
+    /// Frames per sheet tile, 1-64.
+    #[arg(long, default_value_t = 4, value_parser = crate::args::count::<1, 64>)]
+    tile_frames: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+impl RenderArgs {
+    pub fn run(self) -> Result<()> {
+        let spec = RenderSpec {
+            skills: self.skills,
+            episodes: self.episodes,
+            steps: self.steps,
+            width: self.size.0,
+            height: self.size.1,
+            gif_every: self.gif_every as u32,
+            tile_frames: self.tile_frames,
+            seed: self.seed,
+            ..Default::default()
+        };
+        let drawn = render(&self.target, &spec, &self.out)?;
+        println!("{}: {} GIFs and {}", self.out.display(), drawn.gifs.len(), drawn.sheet.display());
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,7 +4,7 @@
 //! env is deterministic and the log keeps the f32 actions the env stepped with). With `--out`, it
 //! also draws the episode to a GIF.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use common::env::{Env, state_dims};
@@ -144,4 +144,55 @@ pub fn replay(target: &Path, key: EpisodeKey, clip: Option<Clip>, model_path: Op
         }
     }
     Ok(Replayed { steps: steps.len(), mismatch: None })
+}
+
+/// `launcher replay`: re-simulate a logged episode from its logged reset state and actions and
+/// check that it reproduces the logged observations, rewards and end exactly; --out draws it.
+#[derive(clap::Args)]
+pub struct ReplayArgs {
+    /// A run directory (its MCAP files as one log) or an .mcap file.
+    target: PathBuf,
+    #[arg(long)]
+    episode: u64,
+    #[arg(long, default_value_t = 0)]
+    actor: u32,
+    /// Which of the actor's envs.
+    #[arg(long, default_value_t = 0)]
+    env_index: u32,
+    /// Also draw the episode to this GIF.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Frame size of --out, WIDTHxHEIGHT.
+    #[arg(long, default_value = "240x180", value_parser = crate::args::parse_size)]
+    size: (u32, u32),
+    /// A frame of --out every K env steps, 1-1000.
+    #[arg(long, default_value_t = 4, value_parser = crate::args::count::<1, 1000>)]
+    gif_every: usize,
+    /// The MJCF model to re-simulate with, when the log's env names a model file (a log does
+    /// not choose the files replay opens).
+    #[arg(long)]
+    model_path: Option<PathBuf>,
+}
+
+impl ReplayArgs {
+    pub fn run(self) -> Result<()> {
+        let ReplayArgs { target, episode, actor, env_index, out, size, gif_every, model_path } = self;
+        let key = EpisodeKey { actor, env_index, episode };
+        let clip = out.as_deref().map(|path| Clip { path, width: size.0, height: size.1, every: gif_every as u32 });
+        let r = replay(&target, key, clip, model_path.as_deref())?;
+        let which = format!("episode {episode} of actor {actor} env {env_index}");
+        if let Some(m) = r.mismatch {
+            bail!("{}: {which} is not reproduced: at step {}, {}", target.display(), m.step, m.what);
+        }
+        println!(
+            "{}: {which}: {} steps re-simulated from its reset state; every observation, env reward and the \
+             end flag reproduced exactly",
+            target.display(),
+            r.steps
+        );
+        if let Some(path) = out {
+            println!("drawn to {}", path.display());
+        }
+        Ok(())
+    }
 }

@@ -15,6 +15,14 @@ pub struct DiscStats {
     pub mean_reward: f32,
 }
 
+impl DiscStats {
+    /// Each statistic under its metric name.
+    pub fn named(&self) -> [(&'static str, f32); 3] {
+        use common::metrics::*;
+        [(DISC_LOSS, self.loss), (DISC_ACCURACY, self.accuracy), (PSEUDO_REWARD, self.mean_reward)]
+    }
+}
+
 #[derive(Clone)]
 pub struct Discriminator {
     pub net: Mlp,
@@ -109,6 +117,14 @@ pub struct StudentStats {
     pub accuracy: f32,
     /// Fraction where the student's most likely skill is the teacher's.
     pub agreement: f32,
+}
+
+impl StudentStats {
+    /// Each statistic under its metric name, for the student of hidden width `width`.
+    pub fn named(&self, width: usize) -> [(String, f32); 3] {
+        let name = |what| common::metrics::student(width, what);
+        [(name("loss"), self.loss), (name("accuracy"), self.accuracy), (name("agreement"), self.agreement)]
+    }
 }
 
 impl Discriminator {

@@ -247,8 +247,9 @@ impl RunLoop {
         let Some((mut learner, c, path)) = found else {
             bail!("{}: cannot resume: no usable checkpoint ({})", dir.display(), errors.join("; "));
         };
-        let state: RunState =
+        let mut state: RunState =
             serde_json::from_value(c.meta["run"].clone()).with_context(|| format!("{}: run state", path.display()))?;
+        state.epoch.name_students(&config.distill.widths);
         // Input paths aside: a pipeline directory copied elsewhere names its inputs anew
         // (launcher/src/run_stages.rs `relocate`); the MCAP fingerprint below binds the data.
         let without_inputs = |c: &Config| {
@@ -379,7 +380,7 @@ impl RunLoop {
         m.insert("epoch".into(), json!(epoch));
         m.insert("env_steps".into(), json!(learner.counters.env_steps));
         m.insert("updates".into(), json!(learner.counters.updates));
-        std::mem::take(&mut self.state.epoch).write(&mut m, &learner.objective.epoch_fields());
+        std::mem::take(&mut self.state.epoch).write(&mut m);
         let last = epoch == config.train.epochs;
         if last || epoch.is_multiple_of(config.train.eval_every) {
             let seed = common::seeds::validation(config.seed, epoch as u64);

@@ -123,6 +123,22 @@ pub struct SacLosses {
     pub alpha: f32,
 }
 
+impl SacLosses {
+    /// Each statistic under its metric name (CleanRL's where it has one).
+    pub fn named(&self) -> [(&'static str, f32); 7] {
+        use common::metrics::*;
+        [
+            (QF_LOSS, self.q_loss),
+            (VF_LOSS, self.v_loss),
+            (POLICY_LOSS, self.policy_loss),
+            (ENTROPY, self.entropy),
+            (Q_MEAN, self.q_mean),
+            (V_MEAN, self.v_mean),
+            (ALPHA, self.alpha),
+        ]
+    }
+}
+
 /// Buffers of the critic half.
 struct CriticWork {
     /// v2: samples a' ~ π(·|s').

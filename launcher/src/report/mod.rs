@@ -145,16 +145,16 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
     let s = &pipeline.settings;
     SeedResults {
         seed,
-        diayn: last(rows("diayn"), common::metrics::EVAL_RETURN),
-        diayn_accuracy: last(rows("diayn"), common::metrics::EVAL_DISC_ACCURACY),
-        retrained: last(rows("retrain"), common::metrics::EVAL_RETURN),
-        curriculum: last(rows("curriculum"), common::metrics::EVAL_ORIGINAL_RETURN),
-        distilled_original: last(rows("distilled"), common::metrics::EVAL_ORIGINAL_RETURN),
-        distilled_score: last(rows("distilled"), common::metrics::EVAL_RETURN),
+        diayn: last(rows(StageKind::Diayn.name()), common::metrics::EVAL_RETURN),
+        diayn_accuracy: last(rows(StageKind::Diayn.name()), common::metrics::EVAL_DISC_ACCURACY),
+        retrained: last(rows(StageKind::Retrain.name()), common::metrics::EVAL_RETURN),
+        curriculum: last(rows(StageKind::Curriculum.name()), common::metrics::EVAL_ORIGINAL_RETURN),
+        distilled_original: last(rows(StageKind::Distilled.name()), common::metrics::EVAL_ORIGINAL_RETURN),
+        distilled_score: last(rows(StageKind::Distilled.name()), common::metrics::EVAL_RETURN),
         students: widths
             .iter()
             .map(|w| {
-                let d = rows("distill");
+                let d = rows(StageKind::Distill.name());
                 (
                     *w,
                     last(d, &common::metrics::eval_student(w, "accuracy")),
@@ -166,7 +166,7 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
             .finetune_agents
             .iter()
             .filter_map(|a| {
-                let stage = format!("finetune_{a}");
+                let stage = StageKind::Finetune.of_agent(a);
                 let evals: Vec<f64> =
                     rows(&stage).iter().filter_map(|m| m.get(common::metrics::EVAL_RETURN)?.as_f64()).collect();
                 let (&first, later) = evals.split_first()?;
@@ -185,7 +185,7 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
             .herf_agents
             .iter()
             .filter_map(|a| {
-                let stage = format!("herf_{a}");
+                let stage = StageKind::Herf.of_agent(a);
                 let r = rows(&stage);
                 let row = r.iter().rev().find(|m| m.contains_key(common::metrics::EVAL_RETURN))?;
                 let early =
@@ -299,6 +299,28 @@ fn stage_table(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pi
     }
     out.push('\n');
     out
+}
+
+/// `launcher report`: rewrite a pipeline's report.md and plots from what its stages have written
+/// so far.
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    config: PathBuf,
+    /// Report these seeds instead of pipeline.seeds, e.g. --seeds 0 (as the pipeline ran).
+    #[arg(long, value_delimiter = ',')]
+    seeds: Option<Vec<u64>>,
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+}
+
+impl ReportArgs {
+    pub fn run(self) -> Result<()> {
+        let p = Pipeline::load(&self.config, self.seeds)?;
+        let root = self.run_dir.unwrap_or_else(|| Pipeline::default_dir(&self.config));
+        anyhow::ensure!(root.is_dir(), "{}: no such pipeline directory", root.display());
+        println!("{}", write(&root, &p)?.display());
+        Ok(())
+    }
 }
 
 #[cfg(test)]

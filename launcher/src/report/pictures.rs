@@ -5,7 +5,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use crate::pipeline::{Pipeline, seed_dir};
+use crate::pipeline::{Pipeline, StageKind, seed_dir};
 use crate::render;
 
 const RETRAINED: &str = "retrained agent (rewarded by the frozen DIAYN discriminator)";
@@ -26,13 +26,16 @@ pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> String {
          the skill's number in the corner.\n\n"
     );
     let mut drawn = 0;
-    let mut sheets: Vec<(String, String, Vec<u32>)> =
-        [("diayn", "DIAYN agent"), ("retrain", RETRAINED), ("curriculum", "curriculum agent")]
-            .iter()
-            .map(|(stage, label)| (stage.to_string(), format!("Skills of the {label}"), Vec::new()))
-            .collect();
+    let mut sheets: Vec<(String, String, Vec<u32>)> = [
+        (StageKind::Diayn, "DIAYN agent"),
+        (StageKind::Retrain, RETRAINED),
+        (StageKind::Curriculum, "curriculum agent"),
+    ]
+    .iter()
+    .map(|(stage, label)| (stage.name().to_string(), format!("Skills of the {label}"), Vec::new()))
+    .collect();
     for agent in &pipeline.settings.finetune_agents {
-        let stage = format!("finetune_{agent}");
+        let stage = StageKind::Finetune.of_agent(agent);
         // The trained skill is in the checkpoint's header: no networks needed for it.
         let skill = render::run_config(&dir.join(&stage))
             .ok()

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use plotters::prelude::*;
 
 use super::{Row, curve, herf_classes};
-use crate::pipeline::{Pipeline, seed_dir};
+use crate::pipeline::{Pipeline, StageKind, seed_dir};
 
 /// One labelled quantity over seeds: a curve per seed.
 pub struct Series {
@@ -171,17 +171,17 @@ pub(super) fn plots(
             (
                 "sum of max(log q(z|s'), -8) - log p(z), mean over skills".into(),
                 vec![
-                    series("DIAYN", "diayn", common::metrics::EVAL_RETURN),
-                    series("retrained", "retrain", common::metrics::EVAL_RETURN),
-                    series("curriculum", "curriculum", common::metrics::EVAL_ORIGINAL_RETURN),
-                    series("distilled only", "distilled", common::metrics::EVAL_ORIGINAL_RETURN),
+                    series("DIAYN", StageKind::Diayn.name(), common::metrics::EVAL_RETURN),
+                    series("retrained", StageKind::Retrain.name(), common::metrics::EVAL_RETURN),
+                    series("curriculum", StageKind::Curriculum.name(), common::metrics::EVAL_ORIGINAL_RETURN),
+                    series("distilled only", StageKind::Distilled.name(), common::metrics::EVAL_ORIGINAL_RETURN),
                 ],
             ),
             (
                 "on the discriminator that shapes the reward (curriculum: the current stage)".into(),
                 vec![
-                    series("curriculum", "curriculum", common::metrics::EVAL_RETURN),
-                    series("distilled only", "distilled", common::metrics::EVAL_RETURN),
+                    series("curriculum", StageKind::Curriculum.name(), common::metrics::EVAL_RETURN),
+                    series("distilled only", StageKind::Distilled.name(), common::metrics::EVAL_RETURN),
                 ],
             ),
         ],
@@ -197,14 +197,26 @@ pub(super) fn plots(
                 "validation accuracy".into(),
                 widths
                     .iter()
-                    .map(|w| series(&format!("w{w}"), "distill", &common::metrics::eval_student(w, "accuracy")))
+                    .map(|w| {
+                        series(
+                            &format!("w{w}"),
+                            StageKind::Distill.name(),
+                            &common::metrics::eval_student(w, "accuracy"),
+                        )
+                    })
                     .collect(),
             ),
             (
                 "validation agreement with the teacher".into(),
                 widths
                     .iter()
-                    .map(|w| series(&format!("w{w}"), "distill", &common::metrics::eval_student(w, "agreement")))
+                    .map(|w| {
+                        series(
+                            &format!("w{w}"),
+                            StageKind::Distill.name(),
+                            &common::metrics::eval_student(w, "agreement"),
+                        )
+                    })
                     .collect(),
             ),
         ],
@@ -233,9 +245,12 @@ pub(super) fn plots(
         "per-skill validation return on the original discriminator",
         "epoch",
         vec![
-            ("DIAYN".into(), per_skill("diayn", common::metrics::EVAL_DISC_RETURN_PER_SKILL)),
-            ("retrained".into(), per_skill("retrain", common::metrics::EVAL_DISC_RETURN_PER_SKILL)),
-            ("curriculum".into(), per_skill("curriculum", common::metrics::EVAL_ORIGINAL_RETURN_PER_SKILL)),
+            ("DIAYN".into(), per_skill(StageKind::Diayn.name(), common::metrics::EVAL_DISC_RETURN_PER_SKILL)),
+            ("retrained".into(), per_skill(StageKind::Retrain.name(), common::metrics::EVAL_DISC_RETURN_PER_SKILL)),
+            (
+                "curriculum".into(),
+                per_skill(StageKind::Curriculum.name(), common::metrics::EVAL_ORIGINAL_RETURN_PER_SKILL),
+            ),
         ],
     )?;
     let profile_path = seed_dir(root, seeds[0]).join("profile").join(learner::profile::CSV_FILE);
@@ -269,7 +284,7 @@ pub(super) fn plots(
             format!("validation return on {}", s.finetune_task),
             s.finetune_agents
                 .iter()
-                .map(|a| series(a, &format!("finetune_{a}"), common::metrics::EVAL_RETURN))
+                .map(|a| series(a, &StageKind::Finetune.of_agent(a), common::metrics::EVAL_RETURN))
                 .collect(),
         )],
     )?;
@@ -299,7 +314,7 @@ pub(super) fn plots(
                 let series = s
                     .herf_agents
                     .iter()
-                    .map(|a| Series { label: a.clone(), per_seed: herf_class_curve(&format!("herf_{a}"), c) });
+                    .map(|a| Series { label: a.clone(), per_seed: herf_class_curve(&StageKind::Herf.of_agent(a), c) });
                 (c.to_string(), series.collect())
             })
             .collect(),

@@ -17,7 +17,7 @@ use crate::sac::Sac;
 use crate::stored::Counters;
 use crate::stored::{load_adam, push_adam};
 
-use super::{EpochFields, Objective};
+use super::Objective;
 
 pub struct Diayn {
     pub disc: Discriminator,
@@ -43,11 +43,7 @@ impl Objective for Diayn {
             },
             pool,
         );
-        UpdateStats { sac: losses, disc: stats, students: Vec::new() }
-    }
-
-    fn epoch_fields(&self) -> EpochFields {
-        EpochFields { sac: true, discriminator: true, students: Vec::new() }
+        UpdateStats::of(losses.named()).and(stats.iter().flat_map(|s| s.named()))
     }
 
     fn save(&self, c: &mut Checkpoint, adam: &mut Map<String, Value>) {

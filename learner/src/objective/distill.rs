@@ -22,7 +22,7 @@ use crate::sac::{Sac, SacNets};
 use crate::stored::Counters;
 use crate::stored::{load_adam, push_adam};
 
-use super::{EpochFields, Objective};
+use super::Objective;
 
 pub struct Distillation {
     pub teacher: Discriminator,
@@ -58,18 +58,17 @@ impl Objective for Distillation {
         self.teacher.log_probabilities(&batch.obs, &mut self.cache, &mut self.teacher_probs);
         self.teacher_probs.iter_mut().for_each(|p| *p = p.exp());
         let soft = self.labels == Labels::Soft;
-        let students =
-            self.students.iter_mut().map(|s| s.distill_step(&batch.obs, &batch.skills, &self.teacher_probs, soft));
-        UpdateStats { students: students.collect(), ..Default::default() }
+        let mut stats = UpdateStats::default();
+        for s in &mut self.students {
+            let width = s.net.hidden[0];
+            stats = stats.and(s.distill_step(&batch.obs, &batch.skills, &self.teacher_probs, soft).named(width));
+        }
+        stats
     }
 
     /// `distill.samples_per_skill` for every skill.
     fn warm_up(&self, config: &Config) -> usize {
         config.distill.samples_per_skill * config.diayn.num_skills
-    }
-
-    fn epoch_fields(&self) -> EpochFields {
-        EpochFields { sac: false, discriminator: false, students: self.widths() }
     }
 
     fn save(&self, c: &mut Checkpoint, adam: &mut Map<String, Value>) {

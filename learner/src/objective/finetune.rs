@@ -64,7 +64,7 @@ impl Objective for FineTune {
             true => sac.update_critics(batch, rewards, pool),
             false => sac.update(batch, rewards, pool),
         };
-        UpdateStats { sac, ..Default::default() }
+        UpdateStats::of(sac.named())
     }
 
     fn end_epoch(&mut self, epochs_done: usize) -> Option<usize> {

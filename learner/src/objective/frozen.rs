@@ -18,7 +18,7 @@ use crate::sac::Sac;
 use crate::stored::Counters;
 use crate::stored::load_discriminator;
 
-use super::{EpochFields, Objective};
+use super::Objective;
 
 /// The stage that shapes the reward after `epochs_done` completed epochs.
 pub fn stage_at(switch_epochs: &[usize], epochs_done: usize) -> usize {
@@ -68,7 +68,7 @@ impl Objective for Curriculum {
             },
             pool,
         );
-        UpdateStats { sac: losses, disc: stats, students: Vec::new() }
+        UpdateStats::of(losses.named()).and(stats.iter().flat_map(|s| s.named()))
     }
 
     /// Moves to the stage for `epochs_done`; returns the new stage index if it changed.
@@ -78,10 +78,6 @@ impl Objective for Curriculum {
             self.current = stage;
             stage
         })
-    }
-
-    fn epoch_fields(&self) -> EpochFields {
-        EpochFields { sac: true, discriminator: true, students: Vec::new() }
     }
 
     /// The stage shaping the reward, for the record (stages are loaded again from their files).

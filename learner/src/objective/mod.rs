@@ -11,6 +11,7 @@ pub mod finetune;
 pub mod frozen;
 pub mod task;
 
+use std::borrow::Cow;
 use std::path::Path;
 
 use anyhow::Result;
@@ -27,14 +28,28 @@ use crate::replay::Batch;
 use crate::sac::{Sac, SacNets};
 use crate::stored::Counters;
 
-/// What one update measured: SAC's losses, the discriminator's, and (mode `distill`) each
-/// student's — what an epoch sums.
+/// What one update measured, each statistic under its metric name (`common::metrics`), as the
+/// part that computed it names it (`SacLosses::named`, `DiscStats::named`, …): an epoch sums
+/// whatever names arrive, so a new statistic is one more entry here and nowhere else.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct UpdateStats {
-    pub sac: crate::sac::SacLosses,
-    pub disc: Option<crate::discriminator::DiscStats>,
-    /// Mode `distill`: one entry per student.
-    pub students: Vec<crate::discriminator::StudentStats>,
+pub struct UpdateStats(pub Vec<(Cow<'static, str>, f32)>);
+
+impl UpdateStats {
+    /// Statistics `named`, in order.
+    pub fn of<N: Into<Cow<'static, str>>>(named: impl IntoIterator<Item = (N, f32)>) -> Self {
+        UpdateStats(named.into_iter().map(|(n, v)| (n.into(), v)).collect())
+    }
+
+    /// These, then `named`.
+    pub fn and<N: Into<Cow<'static, str>>>(mut self, named: impl IntoIterator<Item = (N, f32)>) -> Self {
+        self.0.extend(named.into_iter().map(|(n, v)| (n.into(), v)));
+        self
+    }
+
+    /// The value reported under `name`, if any.
+    pub fn get(&self, name: &str) -> Option<f32> {
+        self.0.iter().find(|(n, _)| n == name).map(|&(_, v)| v)
+    }
 }
 
 /// The mode of `config`, built: what it needs from earlier stages is loaded, and what it starts
@@ -50,16 +65,6 @@ pub fn build(config: &Config, nets: &mut SacNets, rng: &mut ChaCha8Rng) -> Resul
     })
 }
 
-/// Which epoch statistics a mode reports.
-pub struct EpochFields {
-    /// SAC's losses, entropy, values, α.
-    pub sac: bool,
-    /// The discriminator's loss, accuracy and pseudo-reward.
-    pub discriminator: bool,
-    /// Per distilled student (its width): loss, accuracy, agreement.
-    pub students: Vec<usize>,
-}
-
 pub trait Objective: Send {
     /// One gradient step on `batch`: SAC's with this mode's rewards, and whatever else trains.
     fn update(&mut self, sac: &mut Sac, batch: &Batch, pool: Option<&rayon::ThreadPool>) -> UpdateStats;
@@ -72,10 +77,6 @@ pub trait Objective: Send {
     /// After `epochs_done` complete epochs: `Some(stage)` when the reward moves to a new stage.
     fn end_epoch(&mut self, _epochs_done: usize) -> Option<usize> {
         None
-    }
-
-    fn epoch_fields(&self) -> EpochFields {
-        EpochFields { sac: true, discriminator: false, students: Vec::new() }
     }
 
     /// What it trains, into the learner's checkpoint (tensors in `c`, Adam headers in `adam`).

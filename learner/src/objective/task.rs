@@ -10,6 +10,6 @@ pub struct TaskReward;
 
 impl Objective for TaskReward {
     fn update(&mut self, sac: &mut Sac, batch: &Batch, pool: Option<&rayon::ThreadPool>) -> UpdateStats {
-        UpdateStats { sac: sac.update(batch, || &batch.rewards, pool), ..Default::default() }
+        UpdateStats::of(sac.update(batch, || &batch.rewards, pool).named())
     }
 }

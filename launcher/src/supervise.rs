@@ -135,31 +135,94 @@ pub fn run(
     lock: &learner::run_dir::RunLock,
     progress: &mut dyn FnMut(&serde_json::Map<String, Value>),
 ) -> Result<ExitStatus> {
-    use std::os::unix::process::ExitStatusExt;
-    let (learner_bin, actor_bin) = (sibling_binary("learner")?, sibling_binary("actor")?);
-    common::transport::remove_stale_resources();
-    let stop = crate::stop::flag()?;
-    let mut generation = common::mcap_log::log_files(dir).len() as u32;
-    let mut learner = spawn_learner(&learner_bin, dir, actors, lock)?;
-    let mut learner_restarts = 0u32;
-
-    let mut slots: Vec<ActorSlot> = Vec::new();
-    for id in 0..actors {
-        let child = Some(spawn_actor(&actor_bin, dir, &learner.namespace, id, generation, 0)?);
-        slots.push(ActorSlot { child, restarts: 0, restart_at: None, sent: 0, progress_at: Instant::now() });
-    }
-    let mut total_restarts = 0u64;
-    let mut stop_sent = false;
-    let mut no_actor_left = false;
-    let stall = Duration::from_secs_f64(
-        common::config::Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[])?.train.actor_stall_s,
-    );
-    let mut learner_stopped_said = false;
-    let mut learner_gave_up = None;
+    let mut s = Supervisor::start(dir, actors, lock)?;
     let status = loop {
-        while let Ok(line) = learner.lines.try_recv() {
+        s.take_lines(progress);
+        s.watch_learner_stopped();
+        s.kill_stalled_actors();
+        match s.learner_exit()? {
+            LearnerExit::Running => {}
+            LearnerExit::Restarted => continue,
+            LearnerExit::Ended(status) => break status,
+        }
+        s.forward_stop();
+        s.tend_actors()?;
+        s.stop_without_actors();
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    s.finish(status, progress)
+}
+
+/// What the learner process did since the last look.
+enum LearnerExit {
+    Running,
+    /// Killed by a signal and started again from its checkpoint, with new actors.
+    Restarted,
+    /// Exited (or killed past the restart limit): the run is over.
+    Ended(ExitStatus),
+}
+
+/// The processes of one distributed run and what the launcher has decided about them.
+struct Supervisor<'a> {
+    dir: &'a Path,
+    actors: u32,
+    lock: &'a learner::run_dir::RunLock,
+    learner_bin: PathBuf,
+    actor_bin: PathBuf,
+    stop: &'static std::sync::atomic::AtomicBool,
+    /// The run's resumes so far (its MCAP files before the current learner's).
+    generation: u32,
+    learner: LearnerProcess,
+    learner_restarts: u32,
+    slots: Vec<ActorSlot>,
+    actor_restarts: u64,
+    /// An actor sending nothing for this long is killed (and restarted).
+    stall: Duration,
+    /// The learner has been sent SIGTERM (Ctrl-C forwarded, or no actor left).
+    stop_sent: bool,
+    no_actor_left: bool,
+    learner_stopped_said: bool,
+    learner_gave_up: Option<String>,
+}
+
+impl<'a> Supervisor<'a> {
+    fn start(dir: &'a Path, actors: u32, lock: &'a learner::run_dir::RunLock) -> Result<Self> {
+        let (learner_bin, actor_bin) = (sibling_binary("learner")?, sibling_binary("actor")?);
+        common::transport::remove_stale_resources();
+        let stop = crate::stop::flag()?;
+        let generation = common::mcap_log::log_files(dir).len() as u32;
+        let learner = spawn_learner(&learner_bin, dir, actors, lock)?;
+        let mut slots = Vec::new();
+        for id in 0..actors {
+            let child = Some(spawn_actor(&actor_bin, dir, &learner.namespace, id, generation, 0)?);
+            slots.push(ActorSlot { child, restarts: 0, restart_at: None, sent: 0, progress_at: Instant::now() });
+        }
+        let config = common::config::Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[])?;
+        Ok(Supervisor {
+            dir,
+            actors,
+            lock,
+            learner_bin,
+            actor_bin,
+            stop,
+            generation,
+            learner,
+            learner_restarts: 0,
+            slots,
+            actor_restarts: 0,
+            stall: Duration::from_secs_f64(config.train.actor_stall_s),
+            stop_sent: false,
+            no_actor_left: false,
+            learner_stopped_said: false,
+            learner_gave_up: None,
+        })
+    }
+
+    /// The learner's epoch lines: progress, and each actor's transitions so far (its stall clock).
+    fn take_lines(&mut self, progress: &mut dyn FnMut(&serde_json::Map<String, Value>)) {
+        while let Ok(line) = self.learner.lines.try_recv() {
             if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
-                for (id, slot) in slots.iter_mut().enumerate() {
+                for (id, slot) in self.slots.iter_mut().enumerate() {
                     let sent = m
                         .get(common::metrics::ACTORS_TRANSITIONS)
                         .and_then(|a| a.get(id.to_string()))
@@ -171,74 +234,92 @@ pub fn run(
                 progress(&m);
             }
         }
-        // A stopped learner stalls every actor: say so once instead of killing them.
-        let learner_stopped = process_state(learner.child.id()) == Some('T');
-        if learner_stopped && !learner_stopped_said {
-            eprintln!("launcher: the learner (pid {}) is stopped; actors wait for it", learner.child.id());
+    }
+
+    /// A stopped learner stalls every actor: say so once instead of killing them, and pause
+    /// the stall clock while the learner cannot take anything.
+    fn watch_learner_stopped(&mut self) {
+        let stopped = process_state(self.learner.child.id()) == Some('T');
+        if stopped && !self.learner_stopped_said {
+            eprintln!("launcher: the learner (pid {}) is stopped; actors wait for it", self.learner.child.id());
         }
-        learner_stopped_said = learner_stopped;
-        if learner_stopped {
-            // The stall clock pauses while the learner cannot take anything.
-            slots.iter_mut().for_each(|s| s.progress_at = Instant::now());
+        self.learner_stopped_said = stopped;
+        if stopped {
+            self.slots.iter_mut().for_each(|s| s.progress_at = Instant::now());
         }
-        for (id, slot) in slots.iter_mut().enumerate() {
+    }
+
+    /// Kills an actor that sent nothing for `stall` (it is then restarted as if it had died).
+    fn kill_stalled_actors(&mut self) {
+        if self.stop_sent || self.learner_stopped_said {
+            return;
+        }
+        for (id, slot) in self.slots.iter_mut().enumerate() {
             if let Some(child) = &mut slot.child
-                && !stop_sent
-                && !learner_stopped
-                && slot.progress_at.elapsed() > stall
+                && slot.progress_at.elapsed() > self.stall
             {
                 eprintln!(
                     "launcher: actor {id} sent nothing for {:.0} s (state {}); killing it",
-                    stall.as_secs_f64(),
+                    self.stall.as_secs_f64(),
                     process_state(child.id()).unwrap_or('?')
                 );
                 let _ = child.kill();
                 slot.progress_at = Instant::now();
             }
         }
-        if let Some(status) = learner.child.try_wait()? {
-            let killed = status.signal().is_some() && !stop_sent && !stop.load(Ordering::Relaxed);
-            if !killed || learner_restarts >= MAX_LEARNER_RESTARTS {
-                if killed {
-                    let why = format!("the learner died ({status}); restart limit {MAX_LEARNER_RESTARTS} reached");
-                    eprintln!("launcher: {why}");
-                    learner_gave_up = Some(why);
-                }
-                break status;
+    }
+
+    /// Whether the learner exited; one killed by a signal (not by us) is restarted from its
+    /// last checkpoint with new actors, up to `MAX_LEARNER_RESTARTS`.
+    fn learner_exit(&mut self) -> Result<LearnerExit> {
+        use std::os::unix::process::ExitStatusExt;
+        let Some(status) = self.learner.child.try_wait()? else { return Ok(LearnerExit::Running) };
+        let killed = status.signal().is_some() && !self.stop_sent && !self.stop.load(Ordering::Relaxed);
+        if !killed || self.learner_restarts >= MAX_LEARNER_RESTARTS {
+            if killed {
+                let why = format!("the learner died ({status}); restart limit {MAX_LEARNER_RESTARTS} reached");
+                eprintln!("launcher: {why}");
+                self.learner_gave_up = Some(why);
             }
-            learner_restarts += 1;
-            let backoff = Duration::from_millis(500 << learner_restarts);
-            eprintln!(
-                "launcher: the learner died ({status}); restart {learner_restarts}/{MAX_LEARNER_RESTARTS} from its last checkpoint in {:.1} s, with new actors",
-                backoff.as_secs_f64()
-            );
-            for slot in &mut slots {
-                if let Some(child) = &mut slot.child {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                }
-            }
-            std::thread::sleep(backoff);
-            common::transport::remove_stale_resources();
-            generation = common::mcap_log::log_files(dir).len() as u32;
-            learner = spawn_learner(&learner_bin, dir, actors, lock)?;
-            for (id, slot) in slots.iter_mut().enumerate() {
-                slot.child = Some(spawn_actor(&actor_bin, dir, &learner.namespace, id as u32, generation, 0)?);
-                (slot.restart_at, slot.progress_at) = (None, Instant::now());
-            }
-            continue;
+            return Ok(LearnerExit::Ended(status));
         }
-        if stop.load(Ordering::Relaxed) && !stop_sent {
+        self.learner_restarts += 1;
+        let backoff = Duration::from_millis(500 << self.learner_restarts);
+        eprintln!(
+            "launcher: the learner died ({status}); restart {}/{MAX_LEARNER_RESTARTS} from its last checkpoint in {:.1} s, with new actors",
+            self.learner_restarts,
+            backoff.as_secs_f64()
+        );
+        self.kill_actors();
+        std::thread::sleep(backoff);
+        common::transport::remove_stale_resources();
+        self.generation = common::mcap_log::log_files(self.dir).len() as u32;
+        self.learner = spawn_learner(&self.learner_bin, self.dir, self.actors, self.lock)?;
+        for (id, slot) in self.slots.iter_mut().enumerate() {
+            let ns = &self.learner.namespace;
+            slot.child = Some(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, self.generation, 0)?);
+            (slot.restart_at, slot.progress_at) = (None, Instant::now());
+        }
+        Ok(LearnerExit::Restarted)
+    }
+
+    /// Ctrl-C/SIGTERM: the learner is told to stop (final checkpoint, MCAP finished).
+    fn forward_stop(&mut self) {
+        if self.stop.load(Ordering::Relaxed) && !self.stop_sent {
             eprintln!("launcher: stopping (final checkpoint, MCAP finished)");
-            terminate(&learner.child);
-            stop_sent = true;
+            terminate(&self.learner.child);
+            self.stop_sent = true;
         }
-        for (id, slot) in slots.iter_mut().enumerate() {
+    }
+
+    /// Notes exited actors and starts each again after its backoff, up to `MAX_RESTARTS`.
+    fn tend_actors(&mut self) -> Result<()> {
+        for (id, slot) in self.slots.iter_mut().enumerate() {
             if let Some(child) = &mut slot.child
                 && let Some(s) = child.try_wait()?
             {
                 slot.child = None;
-                if stop_sent {
+                if self.stop_sent {
                     continue;
                 }
                 if slot.restarts >= MAX_RESTARTS {
@@ -258,46 +339,64 @@ pub fn run(
             if slot.restart_at.is_some_and(|t| Instant::now() >= t) {
                 slot.restart_at = None;
                 slot.restarts += 1;
-                total_restarts += 1;
+                self.actor_restarts += 1;
                 common::transport::remove_stale_resources();
-                let ns = &learner.namespace;
-                slot.child = Some(spawn_actor(&actor_bin, dir, ns, id as u32, generation, slot.restarts)?);
+                let ns = &self.learner.namespace;
+                let (generation, n) = (self.generation, slot.restarts);
+                slot.child = Some(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, generation, n)?);
                 slot.progress_at = Instant::now();
             }
         }
+        Ok(())
+    }
+
+    /// Every actor used up its restarts: the learner stops with its checkpoint.
+    fn stop_without_actors(&mut self) {
         let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none();
-        if !stop_sent && !slots.is_empty() && slots.iter().all(gone) {
+        if !self.stop_sent && !self.slots.is_empty() && self.slots.iter().all(gone) {
             eprintln!("launcher: no actor left (each reached its restart limit {MAX_RESTARTS}); stopping the learner");
-            terminate(&learner.child);
-            stop_sent = true;
-            no_actor_left = true;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    while let Ok(line) = learner.lines.recv_timeout(Duration::from_millis(200)) {
-        if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
-            progress(&m);
+            terminate(&self.learner.child);
+            self.stop_sent = true;
+            self.no_actor_left = true;
         }
     }
-    // Actors may be waiting on a learner that is gone: stop them for good.
-    for slot in &mut slots {
-        if let Some(child) = &mut slot.child {
-            let _ = child.kill();
-            let _ = child.wait();
+
+    fn kill_actors(&mut self) {
+        for slot in &mut self.slots {
+            if let Some(child) = &mut slot.child {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
         }
     }
-    common::transport::remove_stale_resources();
-    let no_actor = no_actor_left.then(|| {
-        format!(
-            "every actor failed {MAX_RESTARTS} restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
-            dir.display()
-        )
-    });
-    record_ending(dir, total_restarts, learner_restarts, no_actor.as_ref().or(learner_gave_up.as_ref()))?;
-    if let Some(why) = no_actor {
-        bail!(why);
+
+    /// After the learner's end: its last lines, the actors stopped for good (they may be
+    /// waiting on a learner that is gone), the ending recorded in summary.json.
+    fn finish(
+        mut self,
+        status: ExitStatus,
+        progress: &mut dyn FnMut(&serde_json::Map<String, Value>),
+    ) -> Result<ExitStatus> {
+        while let Ok(line) = self.learner.lines.recv_timeout(Duration::from_millis(200)) {
+            if let Ok(Value::Object(m)) = serde_json::from_str::<Value>(&line) {
+                progress(&m);
+            }
+        }
+        self.kill_actors();
+        common::transport::remove_stale_resources();
+        let no_actor = self.no_actor_left.then(|| {
+            format!(
+                "every actor failed {MAX_RESTARTS} restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
+                self.dir.display()
+            )
+        });
+        let failure = no_actor.as_ref().or(self.learner_gave_up.as_ref());
+        record_ending(self.dir, self.actor_restarts, self.learner_restarts, failure)?;
+        if let Some(why) = no_actor {
+            bail!(why);
+        }
+        Ok(status)
     }
-    Ok(status)
 }
 
 /// The learner writes summary.json; the restart counts are the launcher's to add, and so is the

@@ -14,6 +14,7 @@ mod experiment;
 mod herf_mean;
 mod inspect;
 mod pipeline;
+mod pipeline_command;
 mod plan;
 mod plot;
 mod progress;
@@ -47,10 +48,10 @@ enum Command {
     Run(experiment::RunArgs),
     /// The thesis's chain per seed (DIAYN, distill, profile, retrain, curriculum, distilled-only,
     /// fine-tuning, HERF), resuming at the first missing stage; writes DIR/report.md.
-    Pipeline(run_stages::PipelineArgs),
+    Pipeline(pipeline_command::PipelineArgs),
     /// One stage of a pipeline (what `pipeline --jobs N` starts per stage).
     #[command(hide = true)]
-    PipelineStage(run_stages::PipelineStageArgs),
+    PipelineStage(pipeline_command::PipelineStageArgs),
     /// Rewrite a pipeline's report.md and plots from what its stages have written so far.
     Report(report::ReportArgs),
     /// What a run's MCAP log holds: channels, transitions per actor, episodes, skills, policy lag.

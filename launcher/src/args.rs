@@ -29,6 +29,13 @@ pub fn parse_env(name: &str) -> Result<EnvKind, String> {
     EnvKind::from_name(name).map_err(|e| e.to_string())
 }
 
+/// Where a command's runs go: this machine, or one `sbatch` job each.
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
+pub enum Executor {
+    Local,
+    Slurm,
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 /// An env variant's name: Gymnasium's v5 or the thesis's Ant-v1.
 pub enum LayoutArg {

@@ -8,11 +8,7 @@
 //! (`OUT/README.md`) and the training-return curves (`OUT/curves.svg`: mean and min/max over seeds
 //! per bin of 1/20 of the steps, 5000 at 100 k). Training return = the undiscounted return of each finished training episode.
 
-use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result, bail};
 use common::stats::{self, Bootstrap, REPS};
@@ -286,87 +282,19 @@ pub fn take_peer(out: &Path, spec: &str, seeds: &[u64]) -> Result<()> {
 }
 
 /// Runs `config` for every seed not finished under OUT/runs/<label>, `jobs` at a time, each as
-/// `launcher run --inline` in its own process (a run that fails is reported with its log). On
-/// SIGINT/SIGTERM the runs are stopped and left unfinished; the runs die with this process too.
+/// `launcher run --inline` in its own process, without MCAP logs (`jobs`: an unfinished run
+/// starts again).
 pub fn run_seeds(config: &Path, label: &str, seeds: &[u64], sets: &[String], jobs: usize, out: &Path) -> Result<()> {
-    let c = common::config::Config::load(config, sets)?;
-    let target = c.total_transitions();
-    let exe = std::env::current_exe().context("cannot find the launcher binary")?;
     let root = out.join("runs").join(label);
-    std::fs::create_dir_all(&root)?;
-    let mut pending: Vec<u64> = Vec::new();
-    for &seed in seeds {
-        let dir = root.join(format!("seed{seed}"));
-        if learner::run_dir::ended(&dir, Some(target)) == Some(learner::run_dir::Status::Finished) {
-            eprintln!("{label} seed {seed}: finished, reused");
-            continue;
-        }
-        if dir.exists() {
-            let secs =
-                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-            let aside = root.join(format!("seed{seed}.incomplete-{secs}"));
-            std::fs::rename(&dir, &aside).with_context(|| format!("{}: cannot move aside", dir.display()))?;
-            eprintln!("{label} seed {seed}: unfinished run moved to {}", aside.display());
-        }
-        pending.push(seed);
-    }
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, stop.clone()).context("cannot install signal handlers")?;
-    }
-    let mut running: Vec<(u64, Child)> = Vec::new();
-    let mut failed = Vec::new();
-    while !pending.is_empty() || !running.is_empty() {
-        if stop.load(Ordering::Relaxed) {
-            for (_, child) in &mut running {
-                let _ = child.kill();
-                let _ = child.wait();
-            }
-            let seeds: Vec<u64> = running.iter().map(|r| r.0).collect();
-            bail!("{label}: interrupted; seeds {seeds:?} stopped unfinished (a rerun starts them again)");
-        }
-        while running.len() < jobs.max(1) && !pending.is_empty() {
-            let seed = pending.remove(0);
-            let dir = root.join(format!("seed{seed}"));
-            let log = std::fs::File::create(root.join(format!("seed{seed}.log")))?;
-            let mut cmd = Command::new(&exe);
-            cmd.arg("run").arg(config).arg("--inline").arg("--run-dir").arg(&dir);
-            cmd.args(["--set", &format!("seed={seed}"), "--set", "train.log_mcap=false"]);
-            for s in sets {
-                cmd.args(["--set", s]);
-            }
-            // SAFETY: prctl(2) in the child before exec; it only sets the child's own death signal.
-            unsafe {
-                cmd.pre_exec(|| {
-                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
-                    Ok(())
-                });
-            }
-            let child = cmd.stdout(Stdio::null()).stderr(log).spawn().context("cannot start launcher run")?;
-            eprintln!("{label} seed {seed}: started");
-            running.push((seed, child));
-        }
-        std::thread::sleep(std::time::Duration::from_millis(200));
-        let mut still = Vec::new();
-        for (seed, mut child) in running {
-            match child.try_wait()? {
-                None => still.push((seed, child)),
-                Some(status) if status.success() => eprintln!("{label} seed {seed}: done"),
-                Some(status) => {
-                    eprintln!(
-                        "{label} seed {seed}: failed ({status}); see {}",
-                        root.join(format!("seed{seed}.log")).display()
-                    );
-                    failed.push(seed);
-                }
-            }
-        }
-        running = still;
-    }
-    if !failed.is_empty() {
-        bail!("{label}: seeds {failed:?} failed");
-    }
-    Ok(())
+    let runs: Vec<crate::jobs::Job> = seeds
+        .iter()
+        .map(|seed| {
+            let mut all = vec![format!("seed={seed}"), "train.log_mcap=false".to_string()];
+            all.extend(sets.iter().cloned());
+            crate::jobs::Job { label: format!("{label} seed {seed}"), dir: root.join(format!("seed{seed}")), sets: all }
+        })
+        .collect();
+    crate::jobs::run(config, &runs, jobs, &format!("bench-learning {label}"))
 }
 
 /// `launcher bench-learning`: SAC learning over seeds beside a peer's: runs CONFIG for each seed

@@ -13,6 +13,7 @@ mod env_replay;
 mod experiment;
 mod herf_mean;
 mod inspect;
+mod jobs;
 mod pipeline;
 mod pipeline_command;
 mod plan;
@@ -27,6 +28,7 @@ mod schedule;
 mod slurm;
 mod stop;
 mod supervise;
+mod sweep;
 
 use std::process::ExitCode;
 
@@ -52,6 +54,9 @@ enum Command {
     /// One stage of a pipeline (what `pipeline --jobs N` starts per stage).
     #[command(hide = true)]
     PipelineStage(pipeline_command::PipelineStageArgs),
+    /// A grid of settings × seeds of one experiment config, each an inline run (--jobs at once,
+    /// finished runs reused, cut ones resumed); writes DIR/report.md with a row per arm.
+    Sweep(sweep::SweepArgs),
     /// Rewrite a pipeline's report.md and plots from what its stages have written so far.
     Report(report::ReportArgs),
     /// What a run's MCAP log holds: channels, transitions per actor, episodes, skills, policy lag.
@@ -100,6 +105,7 @@ fn main() -> ExitCode {
         Command::Run(a) => a.run(),
         Command::Pipeline(a) => a.run(),
         Command::PipelineStage(a) => a.run(),
+        Command::Sweep(a) => a.run(),
         Command::Report(a) => a.run(),
         Command::Inspect(a) => a.run(),
         Command::Act(a) => a.run(),

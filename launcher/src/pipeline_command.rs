@@ -6,14 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
+use crate::args::Executor;
 use crate::pipeline::Pipeline;
 use crate::run_stages::{lock, run, run_stage};
-
-#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
-pub enum Executor {
-    Local,
-    Slurm,
-}
 
 /// `launcher pipeline`: the thesis's chain per seed (DIAYN, distill, profile, retrain,
 /// curriculum, distilled-only, fine-tuning, HERF), resuming at the first missing stage; writes

@@ -30,11 +30,11 @@ fn key(seed: u64, stage: &Stage) -> String {
     format!("seed{seed}/{}", stage.name)
 }
 
-fn load_jobs(root: &Path) -> BTreeMap<String, u64> {
+pub(crate) fn load_jobs(root: &Path) -> BTreeMap<String, u64> {
     std::fs::read_to_string(root.join(JOBS_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
 }
 
-fn save_jobs(root: &Path, jobs: &BTreeMap<String, u64>) -> Result<()> {
+pub(crate) fn save_jobs(root: &Path, jobs: &BTreeMap<String, u64>) -> Result<()> {
     std::fs::create_dir_all(root.join("slurm"))?;
     common::checkpoint::write_atomic(&root.join(JOBS_FILE), serde_json::to_string_pretty(jobs)?.as_bytes())?;
     Ok(())
@@ -52,7 +52,7 @@ fn slurm(program: &str, args: &[String]) -> Result<String> {
 }
 
 /// Job id → state (PENDING, RUNNING, ...) of the given jobs Slurm still has in its queue.
-fn queued(ids: &[u64]) -> Result<BTreeMap<u64, String>> {
+pub(crate) fn queued(ids: &[u64]) -> Result<BTreeMap<u64, String>> {
     if ids.is_empty() {
         return Ok(BTreeMap::new());
     }
@@ -72,18 +72,18 @@ fn queued(ids: &[u64]) -> Result<BTreeMap<u64, String>> {
 }
 
 /// A finished job's state from `scontrol` (kept for `MinJobAge` after it ends), if it knows it.
-fn ended_state(id: u64) -> Option<String> {
+pub(crate) fn ended_state(id: u64) -> Option<String> {
     let out = Command::new("scontrol").args(["show", "job", &id.to_string()]).output().ok()?;
     let text = String::from_utf8_lossy(&out.stdout);
     text.split_whitespace().find_map(|w| w.strip_prefix("JobState=")).map(str::to_string)
 }
 
-fn active(state: &str) -> bool {
+pub(crate) fn active(state: &str) -> bool {
     matches!(state, "PENDING" | "RUNNING" | "CONFIGURING" | "COMPLETING" | "SUSPENDED" | "REQUEUED" | "RESIZING")
 }
 
 /// A single-quoted shell word.
-fn quote(s: &str) -> String {
+pub(crate) fn quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', r"'\''"))
 }
 
@@ -104,6 +104,19 @@ fn job_args(name: &str, log: &Path, opts: &SlurmOptions) -> Result<Vec<String>> 
     args.extend(opts.partition.iter().map(|v| format!("--partition={v}")));
     args.extend(opts.account.iter().map(|v| format!("--account={v}")));
     Ok(args)
+}
+
+/// `sbatch` of one shell command with our options (`job_args`) and `extra` ones; its job id.
+pub(crate) fn sbatch(name: &str, log: &Path, opts: &SlurmOptions, extra: &[String], command: &str) -> Result<u64> {
+    let mut args = job_args(name, log, opts)?;
+    args.extend(extra.iter().cloned());
+    args.push(format!("--wrap={command}"));
+    let out = slurm("sbatch", &args)?;
+    out.trim()
+        .split(';')
+        .next()
+        .and_then(|i| i.parse().ok())
+        .with_context(|| format!("sbatch printed {out:?}, not a job id"))
 }
 
 /// Submits every stage that is neither finished nor queued, then the report job.
@@ -145,8 +158,7 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
                 StageKind::Profile | StageKind::HerfMean => 1,
                 _ => p.stage_config(root, seed, stage)?.train.threads + p.settings.actors as usize,
             };
-            let mut args = job_args(&format!("clad-s{seed}-{}", stage.name), &dir.join("slurm-%j.log"), opts)?;
-            args.push(format!("--cpus-per-task={cpus}"));
+            let mut args = vec![format!("--cpus-per-task={cpus}")];
             args.push("--kill-on-invalid-dep=yes".into());
             args.extend(time_limit(p, root, seed, stage).map(|m| format!("--time={m}")));
             if !deps.is_empty() {
@@ -165,14 +177,7 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
                 quote(&stage.name),
             ]
             .join(" ");
-            args.push(format!("--wrap={command}"));
-            let out = slurm("sbatch", &args)?;
-            let id: u64 = out
-                .trim()
-                .split(';')
-                .next()
-                .and_then(|i| i.parse().ok())
-                .with_context(|| format!("sbatch printed {out:?}, not a job id"))?;
+            let id = sbatch(&format!("clad-s{seed}-{}", stage.name), &dir.join("slurm-%j.log"), opts, &args, &command)?;
             jobs.insert(k.clone(), id);
             save_jobs(root, &jobs)?;
             pending.insert(k.clone(), id);
@@ -189,11 +194,9 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
             quote(&root.display().to_string()),
         ]
         .join(" ");
-        let mut args = job_args("clad-report", &root.join("slurm/report-%j.log"), opts)?;
-        args.push(format!("--dependency=afterany:{}", ids.join(":")));
-        args.push(format!("--wrap={report}"));
-        let id = slurm("sbatch", &args)?;
-        jobs.insert("report".into(), id.trim().split(';').next().unwrap_or("").parse().unwrap_or(0));
+        let after = [format!("--dependency=afterany:{}", ids.join(":"))];
+        let id = sbatch("clad-report", &root.join("slurm/report-%j.log"), opts, &after, &report)?;
+        jobs.insert("report".into(), id);
         save_jobs(root, &jobs)?;
     }
     eprintln!(
@@ -241,6 +244,94 @@ pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
             let job = job.map_or(String::new(), |id| format!(" [job {id}]"));
             rows.push((k, format!("{state}{job}")));
         }
+    }
+    Ok(rows)
+}
+
+/// Independent runs (`launcher sweep --executor slurm`): each job neither finished nor queued as
+/// one `sbatch` job running `launcher run CONFIG --inline` (its log `<run dir>.slurm-<job>.log`
+/// beside the run), then `report` (a shell command) once all have ended. Job ids are kept in
+/// `ROOT/slurm/jobs.json` by run directory. Returns how many were submitted.
+pub fn submit_runs(
+    config: &Path,
+    jobs: &[crate::jobs::Job],
+    root: &Path,
+    opts: &SlurmOptions,
+    report: &str,
+) -> Result<usize> {
+    let exe = std::env::current_exe().context("cannot locate the launcher binary")?;
+    let mut ids = load_jobs(root);
+    let queue = queued(&ids.values().copied().collect::<Vec<_>>())?;
+    let (mut submitted, mut done, mut waiting) = (0, 0, Vec::new());
+    for job in jobs {
+        let c = common::config::Config::load(config, &job.sets)?;
+        let k = job.dir.strip_prefix(root).unwrap_or(&job.dir).display().to_string();
+        if learner::run_dir::ended(&job.dir, Some(c.total_transitions())) == Some(learner::run_dir::Status::Finished) {
+            done += 1;
+            continue;
+        }
+        if let Some(&id) = ids.get(&k)
+            && queue.get(&id).is_some_and(|s| active(s))
+        {
+            waiting.push(id.to_string());
+            continue;
+        }
+        if let Some(parent) = job.dir.parent() {
+            std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create", parent.display()))?;
+        }
+        let mut command = vec![quote(&exe.display().to_string()), "run".into(), quote(&config.display().to_string())];
+        command.extend(["--inline".into(), "--run-dir".into(), quote(&job.dir.display().to_string())]);
+        for set in &job.sets {
+            command.extend(["--set".into(), quote(set)]);
+        }
+        let mut log = job.dir.file_name().unwrap_or_default().to_os_string();
+        log.push(".slurm-%j.log");
+        let extra = [format!("--cpus-per-task={}", c.train.threads)];
+        let id = sbatch(
+            &format!("clad-{}", k.replace('/', "-")),
+            &job.dir.with_file_name(log),
+            opts,
+            &extra,
+            &command.join(" "),
+        )?;
+        eprintln!("{}: submitted (job {id})", job.label);
+        ids.insert(k, id);
+        save_jobs(root, &ids)?;
+        waiting.push(id.to_string());
+        submitted += 1;
+    }
+    if !waiting.is_empty() {
+        let after = [format!("--dependency=afterany:{}", waiting.join(":"))];
+        let id = sbatch("clad-sweep-report", &root.join("slurm/report-%j.log"), opts, &after, report)?;
+        ids.insert("report".into(), id);
+        save_jobs(root, &ids)?;
+    }
+    eprintln!(
+        "sweep: submitted {submitted} job(s); {done} run(s) already finished, {} still queued",
+        waiting.len() - submitted
+    );
+    Ok(submitted)
+}
+
+/// One line per run: finished, running, queued, interrupted, failed or not started.
+pub fn runs_status(jobs: &[crate::jobs::Job], root: &Path) -> Result<Vec<(String, String)>> {
+    let ids = load_jobs(root);
+    let queue = queued(&ids.values().copied().collect::<Vec<_>>())?;
+    let mut rows = Vec::new();
+    for job in jobs {
+        let k = job.dir.strip_prefix(root).unwrap_or(&job.dir).display().to_string();
+        let id = ids.get(&k).copied();
+        let from_files = learner::run_dir::ended(&job.dir, None).map(|s| format!("{s:?}").to_lowercase());
+        let state = match (id.and_then(|id| queue.get(&id)), from_files) {
+            (Some(s), _) if active(s) => s.to_lowercase(),
+            (_, Some(f)) => f,
+            (_, None) if learner::run_dir::lock_holder(&job.dir).is_some() => "running (here)".into(),
+            (_, None) => match id.and_then(ended_state) {
+                Some(s) => format!("ended without a result ({})", s.to_lowercase()),
+                None => "not started".into(),
+            },
+        };
+        rows.push((k, format!("{state}{}", id.map_or(String::new(), |id| format!(" [job {id}]")))));
     }
     Ok(rows)
 }

@@ -1,5 +1,6 @@
 //! `launcher bench-learning`: seeds run as real `launcher run` processes, a peer's CSVs taken in,
-//! the table and curves written; finished seeds reused, an unfinished one refused.
+//! the table and curves written; finished seeds reused, an unfinished one (no MCAP log to resume
+//! from) run again; SIGINT and SIGKILL stop every run.
 
 use integration_tests::launcher;
 
@@ -103,7 +104,7 @@ fn sigint_and_sigkill_stop_every_run() {
     use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
     let (root, config) = scratch_with_tiny_config("signals");
-    for (signal, expect_code) in [("INT", Some(1)), ("KILL", None)] {
+    for (signal, expect_code) in [("INT", Some(130)), ("KILL", None)] {
         let out = root.join(format!("out{signal}"));
         let mut child = Command::new(integration_tests::binary("launcher"))
             .args(["bench-learning", config.to_str().unwrap(), "--out", out.to_str().unwrap()])
@@ -125,7 +126,12 @@ fn sigint_and_sigkill_stop_every_run() {
         if signal == "INT" {
             let mut err = String::new();
             std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
-            assert!(err.contains("error: tiny: interrupted; seeds [1, 2] stopped unfinished"), "{err}");
+            assert!(
+                err.contains(
+                    "error: bench-learning tiny was interrupted by SIGINT; each run stopped with its checkpoint"
+                ),
+                "{err}"
+            );
         }
         let start = Instant::now();
         while !integration_tests::processes_with(out.to_str().unwrap()).is_empty() {
@@ -136,7 +142,11 @@ fn sigint_and_sigkill_stop_every_run() {
             );
             std::thread::sleep(Duration::from_millis(50));
         }
-        assert!(!out.join("runs/tiny/seed1/summary.json").exists(), "a stopped run is not finished");
+        // Each run stopped cleanly (the launcher's SIGKILL reaches them as SIGTERM): not finished.
+        for seed in 1..=2 {
+            let summary = integration_tests::json_file(&out.join(format!("runs/tiny/seed{seed}/summary.json")));
+            assert_eq!(summary["status"], "interrupted", "{signal}");
+        }
     }
     std::fs::remove_dir_all(&root).unwrap();
 }

@@ -95,3 +95,64 @@ fn a_pipeline_on_slurm_matches_a_local_run() {
     }
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// `launcher sweep --executor slurm`: a 2 × 2 grid × 2 seeds as 8 sbatch jobs and a report job;
+/// `--status` follows them; each run's metrics equal a local sweep's (inline runs are
+/// deterministic); rerunning submits nothing.
+#[test]
+fn a_sweep_on_slurm_matches_a_local_sweep() {
+    slurm_local("start");
+    let root = integration_tests::scratch_dir("slurm-sweep");
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, integration_tests::TINY_DIAYN).unwrap();
+    let (cluster, local) = (root.join("cluster"), root.join("local"));
+    let args = |dir: &Path, extra: &[&str]| -> (bool, String, String) {
+        let mut a =
+            vec!["sweep", config.to_str().unwrap(), "--grid", "sac.alpha=0.05,0.2", "--grid", "sac.tau=0.005,0.01"];
+        a.extend(["--seeds", "0,1", "--run-dir", dir.to_str().unwrap()]);
+        a.extend(extra);
+        let out = launcher(&a);
+        let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+        (out.status.success(), text(&out.stdout), text(&out.stderr))
+    };
+    let (ok, _, err) = args(&cluster, &["--executor", "slurm"]);
+    assert!(ok && err.contains("sweep: submitted 8 job(s); 0 run(s) already finished, 0 still queued"), "{err}");
+    let start = Instant::now();
+    loop {
+        let (ok, rows, err) = args(&cluster, &["--status"]);
+        assert!(ok, "{err}");
+        let rows: Vec<&str> = rows.lines().collect();
+        assert_eq!(rows.len(), 8, "{rows:?}");
+        if rows.iter().all(|r| r.contains(": finished [job ")) && cluster.join("report.md").exists() {
+            break;
+        }
+        assert!(!rows.iter().any(|r| r.contains("failed") || r.contains("ended")), "{rows:?}");
+        assert!(start.elapsed() < Duration::from_secs(300), "not done in 5 min: {rows:?}");
+        std::thread::sleep(Duration::from_secs(1));
+    }
+    let (ok, _, err) = args(&cluster, &["--executor", "slurm"]);
+    assert!(ok && err.contains("sweep: submitted 0 job(s); 8 run(s) already finished, 0 still queued"), "{err}");
+
+    let (ok, _, err) = args(&local, &["--jobs", "2"]);
+    assert!(ok, "{err}");
+    for arm in ["sac.alpha=0.05,sac.tau=0.005", "sac.alpha=0.2,sac.tau=0.01"] {
+        for seed in ["seed0", "seed1"] {
+            let (a, b) = (cluster.join(arm).join(seed), local.join(arm).join(seed));
+            assert_eq!(
+                integration_tests::metrics_without_time(&a),
+                integration_tests::metrics_without_time(&b),
+                "{arm}"
+            );
+        }
+    }
+    // The report job wrote the same table as the local sweep (wall-clock aside).
+    let table = |d: &Path| -> Vec<String> {
+        let text = std::fs::read_to_string(d.join("report.md")).unwrap();
+        text.lines()
+            .filter(|l| l.starts_with("| sac."))
+            .map(|l| l.rsplitn(3, '|').nth(2).unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(table(&cluster), table(&local));
+    std::fs::remove_dir_all(&root).unwrap();
+}

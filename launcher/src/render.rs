@@ -74,6 +74,7 @@ impl Painter {
         let mut model: mujoco_rs::prelude::MjModel = env.mujoco_data_mut().model().clone();
         // SAFETY: a plain integer of the visual options, read only when the renderer's context is made.
         unsafe { model.ffi_mut().vis.quality.shadowsize = SHADOW_MAP_SIZE };
+        wide_floor(&mut model);
         let renderer = MjRenderer::builder().width(width).height(height).camera(camera).build(&model).map_err(|e| {
             anyhow::anyhow!(
                 "cannot render offscreen: {e} ({}); it needs an EGL driver — Debian's libegl1, \
@@ -89,6 +90,34 @@ impl Painter {
         self.renderer.sync_data(env.mujoco_data_mut()).map_err(|e| anyhow::anyhow!("rendering: {e}"))?;
         self.renderer.render().map_err(|e| anyhow::anyhow!("rendering: {e}"))?;
         Ok(self.renderer.rgb_flat().context("rendering: no RGB buffer")?.to_vec())
+    }
+}
+
+/// Half-size of the floor as drawn: a runner crosses the models' 40 m plane within an episode
+/// (its later frames floated in grey); 2 km holds any run of 1000 steps.
+const DRAWN_FLOOR: f64 = 2000.0;
+
+/// The floor plane of this render-only copy of the model made `DRAWN_FLOOR` wide, its texture
+/// repeated as often per metre as before (the same checker squares). The physics keeps its own
+/// model. (A plane of size 0, which MuJoCo draws "infinite", still ends a few hundred metres out.)
+fn wide_floor(model: &mut mujoco_rs::prelude::MjModel) {
+    // SAFETY: `ngeom` entries of the type, size and material tables (three sizes each), `nmat`
+    // of the texture repeats (two each); this copy is only drawn, never stepped.
+    unsafe {
+        let m = model.ffi_mut();
+        for g in 0..m.ngeom as usize {
+            if *m.geom_type.add(g) != mujoco_rs::mujoco_c::mjtGeom::mjGEOM_PLANE as i32 {
+                continue;
+            }
+            for axis in 0..2 {
+                let size = m.geom_size.add(3 * g + axis);
+                let mat = *m.geom_matid.add(g);
+                if mat >= 0 && *size > 0.0 {
+                    *m.mat_texrepeat.add(2 * mat as usize + axis) *= (DRAWN_FLOOR / *size) as f32;
+                }
+                *size = DRAWN_FLOOR;
+            }
+        }
     }
 }
 
@@ -442,6 +471,41 @@ impl RenderArgs {
 
 #[cfg(test)]
 mod tests {
+    /// Mean RGB of the frame's bottom quarter (the floor under the agent).
+    fn floor_colour(frame: &[u8], width: usize, height: usize) -> [f64; 3] {
+        let rows = &frame[3 * width * (height * 3 / 4)..];
+        let n = (rows.len() / 3) as f64;
+        let mut sum = [0.0; 3];
+        for px in rows.chunks_exact(3) {
+            (0..3).for_each(|c| sum[c] += px[c] as f64);
+        }
+        sum.map(|s| s / n)
+    }
+
+    #[test]
+    fn the_floor_is_under_the_agent_far_beyond_the_models_plane() {
+        use common::env::{Env, EnvKind, EnvSpec};
+        let (w, h) = (64usize, 48usize);
+        let mut colours = Vec::new();
+        for x in [0.0, 100.0, 1000.0] {
+            let mut env = Env::new(&EnvSpec::new(EnvKind::HalfCheetah)).unwrap();
+            let mut obs = vec![0.0; 64];
+            env.reset(&mut obs);
+            let (nq, nv) = common::env::state_dims(EnvKind::HalfCheetah);
+            let mut qpos = vec![0.0; nq];
+            qpos[0] = x;
+            env.set_state(&qpos, &vec![0.0; nv]).unwrap();
+            let mut painter = super::Painter::new(&mut env, EnvKind::HalfCheetah, w as u32, h as u32).unwrap();
+            colours.push(floor_colour(&painter.draw(&mut env).unwrap(), w, h));
+        }
+        // The checkered floor's mean colour wherever the runner is: the model's plane ends at 40 m,
+        // beyond it the frame's lower part was the grey background (mean 68, 68, 68 here).
+        for c in &colours[1..] {
+            let diff: f64 = c.iter().zip(&colours[0]).map(|(a, b)| (a - b).abs()).sum();
+            assert!(diff < 15.0, "{c:?} vs {:?}", colours[0]);
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -18,7 +18,7 @@ assert mujoco.__version__ == "3.17.0", mujoco.__version__
 assert gym.__version__.startswith("1."), gym.__version__
 
 OUT = pathlib.Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "golden"
-GYM_IDS = {"half_cheetah": "HalfCheetah-v5", "ant": "Ant-v5"}
+GYM_IDS = {"half_cheetah": "HalfCheetah-v5", "ant": "Ant-v5", "hopper": "Hopper-v5"}
 
 
 def random_actions(amplitude):
@@ -88,6 +88,19 @@ def main():
     # Dropped from 1.5 m: starts unhealthy, so the first step terminates.
     drop = np.array([0, 0, 1.5, 1, 0, 0, 0, 0, 1, 0, -1, 0, -1, 0, 1], dtype=float)
     cases["ant_dropped_s4"] = ("ant", 4, random_actions(1.0), 50, (drop, np.zeros(14)))
+    # Hopper falls (terminates when unhealthy): full-range random actions within tens of steps, gentler
+    # ones later; one start tilted past the ±0.2 rad torso angle terminates on its first step.
+    cases["hopper_random_s0"] = ("hopper", 0, random_actions(1.0), 300, None)
+    cases["hopper_random_s1"] = ("hopper", 1, random_actions(0.3), 300, None)
+    cases["hopper_smooth_s2"] = ("hopper", 2, smooth_actions(0.5), 300, None)
+    cases["hopper_smooth_s3"] = ("hopper", 3, smooth_actions(0.2), 300, None)
+    # Small actions keep it up for hundreds of steps (seed 0: it falls at step 340; 400 allowed).
+    cases["hopper_gentle_s0"] = ("hopper", 0, random_actions(0.1), 400, None)
+    # A fast start: |qvel| > 10 is clipped in the observation (not in the state).
+    fast = (np.array([0, 1.25, 0, 0, 0, 0], dtype=float), np.array([12.0, -11.0, 0.1, 15.0, -14.0, 20.0]))
+    cases["hopper_fast_s4"] = ("hopper", 4, random_actions(1.0), 100, fast)
+    tilted = (np.array([0, 1.25, 0.25, 0, 0, 0], dtype=float), np.zeros(6))
+    cases["hopper_tilted_s5"] = ("hopper", 5, random_actions(1.0), 50, tilted)
     for name, (env_name, seed, fn, steps, state) in cases.items():
         fx = record(env_name, seed, fn, steps, state)
         fx["expected_obs0"] = compact(fx["expected_obs0"])

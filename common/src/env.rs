@@ -1,6 +1,6 @@
-//! MuJoCo environments with the semantics of Gymnasium 1.x `HalfCheetah-v5` and `Ant-v5`
-//! (default arguments): same models, frame skip, observations, rewards, termination, reset noise
-//! and time limit. Also the thesis's Ant-v1 observation layout and a reward scale.
+//! MuJoCo environments with the semantics of Gymnasium 1.x `HalfCheetah-v5`, `Ant-v5` and
+//! `Hopper-v5` (default arguments): same models, frame skip, observations, rewards, termination,
+//! reset noise and time limit. Also the thesis's Ant-v1 observation layout and a reward scale.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -11,13 +11,19 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-/// Physics steps per environment step (Gymnasium's `frame_skip`).
-pub const FRAME_SKIP: usize = 5;
-/// Gymnasium's `TimeLimit` for both environments.
+/// Physics steps per environment step (Gymnasium's `frame_skip`): 5, hopper's 4.
+pub fn frame_skip(kind: EnvKind) -> usize {
+    match kind {
+        EnvKind::HalfCheetah | EnvKind::Ant => 5,
+        EnvKind::Hopper => 4,
+    }
+}
+/// Gymnasium's `TimeLimit` for every environment.
 pub const MAX_EPISODE_STEPS: u32 = 1000;
 
 const HALF_CHEETAH_XML: &str = include_str!("../../assets/half_cheetah.xml");
 const ANT_XML: &str = include_str!("../../assets/ant.xml");
+const HOPPER_XML: &str = include_str!("../../assets/hopper.xml");
 
 /// Which robot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -25,15 +31,18 @@ const ANT_XML: &str = include_str!("../../assets/ant.xml");
 pub enum EnvKind {
     HalfCheetah,
     Ant,
+    /// Gymnasium's `Hopper-v5`: it falls (terminates) when unhealthy.
+    Hopper,
 }
 
 impl EnvKind {
-    pub const ALL: [EnvKind; 2] = [EnvKind::HalfCheetah, EnvKind::Ant];
+    pub const ALL: [EnvKind; 3] = [EnvKind::HalfCheetah, EnvKind::Ant, EnvKind::Hopper];
 
     pub fn name(self) -> &'static str {
         match self {
             EnvKind::HalfCheetah => "half_cheetah",
             EnvKind::Ant => "ant",
+            EnvKind::Hopper => "hopper",
         }
     }
 
@@ -46,7 +55,8 @@ impl EnvKind {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ObsLayout {
-    /// Gymnasium v5: half_cheetah qpos[1:] ++ qvel (17); ant qpos[2:] ++ qvel ++ clip(cfrc_ext[1:]) (105).
+    /// Gymnasium v5: half_cheetah qpos[1:] ++ qvel (17); ant qpos[2:] ++ qvel ++ clip(cfrc_ext[1:]) (105);
+    /// hopper qpos[1:] ++ clip(qvel, ±10) (11).
     #[default]
     V5,
     /// The thesis's Ant-v1: like v5 but with the world body's cfrc_ext row kept (111). Ant only.
@@ -96,7 +106,7 @@ impl EnvSpec {
 
 #[derive(Debug, thiserror::Error)]
 pub enum EnvError {
-    #[error("unknown env \"{0}\" (expected half_cheetah or ant)")]
+    #[error("unknown env \"{0}\" (expected half_cheetah, ant or hopper)")]
     UnknownEnv(String),
     #[error("model {path} did not load: {reason}")]
     ModelLoad { path: String, reason: String },
@@ -140,7 +150,7 @@ const MUJOCO_MAX_VALUE: f64 = 1e10;
 pub struct Step {
     /// The environment's own reward, times `reward_scale`.
     pub reward: f64,
-    /// The episode ended in a terminal state (ant: unhealthy).
+    /// The episode ended in a terminal state (ant, hopper: unhealthy).
     pub terminated: bool,
     /// The episode hit the time limit.
     pub truncated: bool,
@@ -156,7 +166,18 @@ const ANT_CONTACT_FORCE_RANGE: (f64, f64) = (-1.0, 1.0);
 /// Ant's forward velocity is measured on this body (the torso): its position in v5, its subtree's
 /// centre of mass in ant_v1. Both reward forms share the cost weights above (gym 0.7.4: 0.5, 0.5e-3).
 const ANT_MAIN_BODY: usize = 1;
+/// Gymnasium's `reset_noise_scale`: half_cheetah and ant U(±0.1) on qpos and 0.1·N(0, 1) on qvel;
+/// hopper U(±0.005) on both.
 const RESET_NOISE_SCALE: f64 = 0.1;
+const HOPPER_RESET_NOISE_SCALE: f64 = 5e-3;
+const HOPPER_CTRL_COST: f64 = 1e-3;
+const HOPPER_HEALTHY_REWARD: f64 = 1.0;
+/// Hopper-v5's `healthy_state_range` (on qpos[2:] ++ qvel), `healthy_z_range`, `healthy_angle_range`:
+/// each open interval.
+const HOPPER_HEALTHY_STATE: (f64, f64) = (-100.0, 100.0);
+const HOPPER_HEALTHY_Z: (f64, f64) = (0.7, f64::INFINITY);
+const HOPPER_HEALTHY_ANGLE: (f64, f64) = (-0.2, 0.2);
+const HOPPER_MAX_OBS_VELOCITY: f64 = 10.0;
 
 pub struct Env {
     spec: EnvSpec,
@@ -190,6 +211,7 @@ impl Env {
                 let xml = match spec.kind {
                     EnvKind::HalfCheetah => HALF_CHEETAH_XML,
                     EnvKind::Ant => ANT_XML,
+                    EnvKind::Hopper => HOPPER_XML,
                 };
                 (MjModel::from_xml_string(xml), format!("<built-in {env_name}.xml>"))
             }
@@ -200,7 +222,7 @@ impl Env {
         let data = MjData::new(model.clone());
         let init_qpos = data.qpos().to_vec();
         let init_qvel = data.qvel().to_vec();
-        let dt = model.ffi().opt.timestep * FRAME_SKIP as f64;
+        let dt = model.ffi().opt.timestep * frame_skip(spec.kind) as f64;
         Ok(Env {
             spec: spec.clone(),
             qpos_before: init_qpos.clone(),
@@ -250,19 +272,24 @@ impl Env {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
     }
 
-    /// Starts an episode from the initial state plus Gymnasium's reset noise:
-    /// qpos += U(-0.1, 0.1), qvel += 0.1·N(0, 1). Writes the first observation to `obs`.
+    /// Starts an episode from the initial state plus Gymnasium's reset noise (half_cheetah, ant:
+    /// qpos += U(-0.1, 0.1), qvel += 0.1·N(0, 1); hopper: both += U(-0.005, 0.005)). Writes the
+    /// first observation to `obs`.
     pub fn reset(&mut self, obs: &mut [f64]) {
-        let nq = self.init_qpos.len();
-        let nv = self.init_qvel.len();
         let mut qpos = self.init_qpos.clone();
         let mut qvel = self.init_qvel.clone();
-        for q in qpos.iter_mut().take(nq) {
-            *q += self.rng.random_range(-RESET_NOISE_SCALE..RESET_NOISE_SCALE);
+        let scale = match self.spec.kind {
+            EnvKind::HalfCheetah | EnvKind::Ant => RESET_NOISE_SCALE,
+            EnvKind::Hopper => HOPPER_RESET_NOISE_SCALE,
+        };
+        for q in qpos.iter_mut() {
+            *q += self.rng.random_range(-scale..scale);
         }
-        for v in qvel.iter_mut().take(nv) {
-            let n: f64 = self.rng.sample(StandardNormal);
-            *v += RESET_NOISE_SCALE * n;
+        for v in qvel.iter_mut() {
+            *v += match self.spec.kind {
+                EnvKind::HalfCheetah | EnvKind::Ant => scale * self.rng.sample::<f64, _>(StandardNormal),
+                EnvKind::Hopper => self.rng.random_range(-scale..scale),
+            };
         }
         self.set_state_unchecked(&qpos, &qvel);
         self.observe(obs);
@@ -350,7 +377,7 @@ impl Env {
 
         self.data.ctrl_mut().copy_from_slice(action);
         let unstable_before = self.unstable_warnings();
-        for _ in 0..FRAME_SKIP {
+        for _ in 0..frame_skip(self.spec.kind) {
             self.data.step();
         }
         // MuJoCo resets a simulation that blew up and only warns: a silent jump to the initial
@@ -388,6 +415,12 @@ impl Env {
                 let reward = x_velocity + healthy_reward - (ANT_CTRL_COST * ctrl_sq + ANT_CONTACT_COST * contact_sq);
                 (reward, !healthy)
             }
+            EnvKind::Hopper => {
+                let x_velocity = (self.data.qpos()[0] - self.qpos_before[0]) / self.dt;
+                let healthy = self.hopper_is_healthy();
+                let healthy_reward = if healthy { HOPPER_HEALTHY_REWARD } else { 0.0 };
+                (x_velocity + healthy_reward - HOPPER_CTRL_COST * ctrl_sq, !healthy)
+            }
         };
         self.observe(obs);
         Ok(Step {
@@ -409,13 +442,16 @@ impl Env {
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
         let skip = match self.spec.kind {
-            EnvKind::HalfCheetah => 1,
+            EnvKind::HalfCheetah | EnvKind::Hopper => 1,
             EnvKind::Ant => 2,
         };
         let (pos, rest) = obs.split_at_mut(qpos.len() - skip);
         pos.copy_from_slice(&qpos[skip..]);
         let (vel, forces) = rest.split_at_mut(qvel.len());
         vel.copy_from_slice(qvel);
+        if self.spec.kind == EnvKind::Hopper {
+            vel.iter_mut().for_each(|v| *v = v.clamp(-HOPPER_MAX_OBS_VELOCITY, HOPPER_MAX_OBS_VELOCITY));
+        }
         if self.spec.kind == EnvKind::Ant {
             let first_body = match self.spec.obs_layout {
                 ObsLayout::V5 => 1,
@@ -435,9 +471,19 @@ impl Env {
         finite && (ANT_HEALTHY_Z.0..=ANT_HEALTHY_Z.1).contains(&z)
     }
 
+    /// Hopper-v5's `is_healthy`: qpos[2:] and qvel inside ±100, height z = qpos[1] above 0.7,
+    /// torso angle qpos[2] inside ±0.2 (open intervals, as Gymnasium compares).
+    fn hopper_is_healthy(&self) -> bool {
+        let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
+        let inside = |v: f64, (lo, hi): (f64, f64)| lo < v && v < hi;
+        qpos[2..].iter().chain(qvel).all(|&v| inside(v, HOPPER_HEALTHY_STATE))
+            && inside(qpos[1], HOPPER_HEALTHY_Z)
+            && inside(qpos[2], HOPPER_HEALTHY_ANGLE)
+    }
+
     fn main_body_xy(&self) -> [f64; 2] {
         match self.spec.kind {
-            EnvKind::HalfCheetah => [0.0; 2],
+            EnvKind::HalfCheetah | EnvKind::Hopper => [0.0; 2],
             EnvKind::Ant => {
                 let p = match self.spec.reward_form {
                     RewardForm::V5 => self.data.xpos()[ANT_MAIN_BODY],
@@ -464,6 +510,7 @@ pub fn obs_dim(spec: &EnvSpec) -> usize {
         (EnvKind::HalfCheetah, _) => 17,
         (EnvKind::Ant, ObsLayout::V5) => 105,
         (EnvKind::Ant, ObsLayout::AntV1) => 111,
+        (EnvKind::Hopper, _) => 11,
     }
 }
 
@@ -472,6 +519,7 @@ pub fn act_dim(kind: EnvKind) -> usize {
     match kind {
         EnvKind::HalfCheetah => 6,
         EnvKind::Ant => 8,
+        EnvKind::Hopper => 3,
     }
 }
 
@@ -481,6 +529,7 @@ pub fn state_dims(kind: EnvKind) -> (usize, usize) {
     match kind {
         EnvKind::HalfCheetah => (9, 9),
         EnvKind::Ant => (15, 14),
+        EnvKind::Hopper => (6, 6),
     }
 }
 
@@ -491,6 +540,7 @@ fn check_model_shape(kind: EnvKind, model: &MjModel, path: &str) -> Result<(), E
     let nbody = match kind {
         EnvKind::HalfCheetah => 8,
         EnvKind::Ant => 14,
+        EnvKind::Hopper => 5,
     };
     let got = (m.nq as usize, m.nv as usize, m.nu as usize, m.nbody as usize);
     if got != (nq, nv, nu, nbody) {
@@ -544,7 +594,8 @@ mod tests {
             let want = trajectory(&mut a, 1100);
             let mut b = env(kind);
             b.restore(&snap).unwrap();
-            assert_eq!(b.elapsed_steps(), 37);
+            // 37 steps in (hopper: since its last fall and reset).
+            assert_eq!(b.elapsed_steps(), if kind == EnvKind::Hopper { snap.elapsed_steps } else { 37 });
             // Past the time limit too: the reset noise generator was restored as well.
             assert_eq!(trajectory(&mut b, 1100), want, "{kind:?}");
         }
@@ -555,12 +606,31 @@ mod tests {
     }
 
     #[test]
+    fn hoppers_reset_noise_is_uniform_on_both_qpos_and_qvel() {
+        let mut e = env(EnvKind::Hopper);
+        let (init_q, init_v) = (e.qpos().to_vec(), e.qvel().to_vec());
+        assert_eq!(init_q, [0.0, 1.25, 0.0, 0.0, 0.0, 0.0]);
+        let mut obs = vec![0.0; 11];
+        let (mut widest_q, mut widest_v) = (0.0f64, 0.0f64);
+        for seed in 0..200 {
+            e.seed(seed);
+            e.reset(&mut obs);
+            widest_q = e.qpos().iter().zip(&init_q).map(|(q, i)| (q - i).abs()).fold(widest_q, f64::max);
+            widest_v = e.qvel().iter().zip(&init_v).map(|(v, i)| (v - i).abs()).fold(widest_v, f64::max);
+        }
+        assert!(widest_q < 5e-3 && widest_q > 4.5e-3, "{widest_q}");
+        assert!(widest_v < 5e-3 && widest_v > 4.5e-3, "{widest_v}");
+    }
+
+    #[test]
     fn sizes_match_gymnasium() {
-        for (kind, obs, act) in [(EnvKind::HalfCheetah, 17, 6), (EnvKind::Ant, 105, 8)] {
+        for (kind, obs, act, dt) in
+            [(EnvKind::HalfCheetah, 17, 6, 0.05), (EnvKind::Ant, 105, 8, 0.05), (EnvKind::Hopper, 11, 3, 0.008)]
+        {
             let e = env(kind);
             assert_eq!((e.obs_dim(), e.act_dim()), (obs, act));
             assert_eq!(e.act_dim(), act_dim(kind));
-            assert!((e.dt() - 0.05).abs() < 1e-15);
+            assert!((e.dt() - dt).abs() < 1e-15);
         }
         let mut spec = EnvSpec::new(EnvKind::Ant);
         spec.obs_layout = ObsLayout::AntV1;

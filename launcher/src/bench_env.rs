@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use common::env::{Env, EnvKind, EnvSpec, FRAME_SKIP};
+use common::env::{Env, EnvKind, EnvSpec, frame_skip};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -58,7 +58,7 @@ pub fn bench(kind: EnvKind, steps: usize, rounds: usize) -> Result<BenchRow> {
                 data.forward();
             }
             data.ctrl_mut().copy_from_slice(action);
-            for _ in 0..FRAME_SKIP {
+            for _ in 0..frame_skip(kind) {
                 data.step();
             }
         }
@@ -67,8 +67,8 @@ pub fn bench(kind: EnvKind, steps: usize, rounds: usize) -> Result<BenchRow> {
     Ok(BenchRow { env: kind.name(), wrapper_steps_per_s: wrapper, raw_steps_per_s: raw })
 }
 
-/// `launcher bench-env`: env steps/s with random actions next to raw mj_step throughput (×5) of
-/// the same model.
+/// `launcher bench-env`: env steps/s with random actions next to raw mj_step throughput (× the
+/// frame skip) of the same model.
 #[derive(clap::Args)]
 pub struct BenchEnvArgs {
     /// Env steps per measurement.
@@ -84,8 +84,9 @@ impl BenchEnvArgs {
         for kind in EnvKind::ALL {
             let row = bench(kind, self.steps, self.rounds)?;
             println!(
-                "{}: env steps/s={:.0}  raw mj_step x5 steps/s={:.0}  wrapper overhead={:.1}%",
+                "{}: env steps/s={:.0}  raw mj_step x{} steps/s={:.0}  wrapper overhead={:.1}%",
                 row.env,
+                frame_skip(kind),
                 row.wrapper_steps_per_s,
                 row.raw_steps_per_s,
                 row.overhead_pct()

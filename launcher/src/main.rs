@@ -78,7 +78,7 @@ enum Command {
     Replay(replay::ReplayArgs),
     /// Replay actions from an exact state and print one JSON line per step (see env_replay.rs).
     EnvReplay(env_replay::EnvReplayArgs),
-    /// Env steps/s with random actions next to raw mj_step throughput (×5) of the same model.
+    /// Env steps/s with random actions next to raw mj_step throughput (× the frame skip) of the same model.
     BenchEnv(bench_env::BenchEnvArgs),
     /// iceoryx2 transitions/s and latency, and the time to broadcast the policy weights.
     BenchTransport(bench_transport::BenchTransportArgs),

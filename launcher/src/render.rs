@@ -64,10 +64,12 @@ pub struct Painter {
 impl Painter {
     pub fn new(env: &mut Env, kind: EnvKind, width: u32, height: u32) -> Result<Painter> {
         let mut camera = MjvCamera::new_tracking(1);
-        // Gymnasium's v5 envs look from 4 m away; the cheetah from its side, the ant from above-behind.
+        // As Gymnasium's v5 envs look: the cheetah from its side 4 m away, the ant from above-behind.
         (camera.distance, camera.azimuth, camera.elevation) = match kind {
             EnvKind::HalfCheetah => (4.0, 90.0, -15.0),
             EnvKind::Ant => (6.0, 135.0, -35.0),
+            // Hopper-v5's DEFAULT_CAMERA_CONFIG: 3 m, 20° down, from the side.
+            EnvKind::Hopper => (3.0, 90.0, -20.0),
         };
         // A copy of the model with a smaller shadow map: MuJoCo's default 4096² map, drawn in
         // software (Mesa's llvmpipe), took ~70 ms of the ~75 ms per 240×180 frame.

@@ -6,7 +6,7 @@ use common::env::{Env, EnvKind, EnvSpec};
 
 #[derive(clap::Args)]
 pub struct RolloutArgs {
-    /// half_cheetah or ant.
+    /// half_cheetah, ant or hopper.
     #[arg(long, default_value = "half_cheetah", value_parser = crate::args::parse_env)]
     env: EnvKind,
     #[arg(long, default_value_t = 3)]

@@ -50,7 +50,7 @@ fn unknown_env() {
     let f = s.file("x.json", r#"{"env":"walker","qpos":[],"qvel":[],"actions":[]}"#);
     assert_eq!(
         fails(&["env-replay", &f]),
-        format!(r#"error: {f}: unknown env "walker" (expected half_cheetah or ant)"#)
+        format!(r#"error: {f}: unknown env "walker" (expected half_cheetah, ant or hopper)"#)
     );
 }
 

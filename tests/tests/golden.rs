@@ -22,7 +22,7 @@ fn env_replay_matches_gymnasium() {
     let dir = repo_root().join("tests/fixtures/golden");
     let mut paths: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
     paths.sort();
-    assert_eq!(paths.len(), 8, "fixtures in {}", dir.display());
+    assert_eq!(paths.len(), 15, "fixtures in {}", dir.display());
     let mut steps_checked = 0;
     for path in paths {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
@@ -46,5 +46,6 @@ fn env_replay_matches_gymnasium() {
         }
         steps_checked += expected.len();
     }
-    assert_eq!(steps_checked, 3 * 300 + 37 + 300 + 300 + 153 + 1);
+    // half_cheetah, ant, then hopper's seven (each ends in a fall).
+    assert_eq!(steps_checked, 3 * 300 + 37 + 300 + 300 + 153 + 1 + 26 + 23 + 17 + 18 + 340 + 10 + 1);
 }

@@ -668,3 +668,31 @@ fn a_rebuilt_launcher_binary_does_not_stop_a_running_pipeline() {
         assert_eq!(summary["status"], "finished", "{stage}");
     }
 }
+
+/// Hopper falls: every stage of the chain (HERF aside: its tasks are half_cheetah's) runs on
+/// episodes that end early, in training and in validation.
+#[test]
+fn every_mode_runs_on_hopper_whose_episodes_end_in_falls() {
+    let root = integration_tests::scratch_dir("pipeline-hopper");
+    let config = root.join("hopper.toml");
+    let text = TINY_PIPELINE.replace("kind = \"half_cheetah\"", "kind = \"hopper\"");
+    std::fs::write(&config, text.replace("herf_agents = [\"distilled\", \"random\"]", "herf_agents = []")).unwrap();
+    let dir = root.join("p");
+    let (ok, stderr) = pipeline(&config, &dir);
+    assert!(ok, "{stderr}");
+    let seed = dir.join("seed5");
+    let stages = ["diayn", "distill", "retrain", "curriculum", "distilled", "finetune_retrain", "finetune_curriculum"];
+    for stage in stages {
+        let summary = integration_tests::json_file(&seed.join(stage).join("summary.json"));
+        assert_eq!(summary["status"], "finished", "{stage}");
+        let metrics = integration_tests::metrics_without_time(&seed.join(stage));
+        assert!(metrics.last().unwrap()["eval/return"].as_f64().is_some(), "{stage}: validated");
+    }
+    // A random hopper falls within tens of steps: DIAYN's first epoch (200 steps) holds several
+    // whole episodes, each shorter than the 1000-step limit.
+    let first = &integration_tests::metrics_without_time(&seed.join("diayn"))[0];
+    assert!(first["charts/episodes"].as_u64().unwrap() >= 3, "{first}");
+    assert!(!seed.join("herf_random").exists());
+    assert!(std::fs::read_to_string(dir.join("report.md")).unwrap().contains("env hopper"));
+    std::fs::remove_dir_all(&root).unwrap();
+}

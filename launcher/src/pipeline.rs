@@ -687,7 +687,7 @@ mod tests {
                 Config::load(path, &[]).unwrap_or_else(|e| panic!("{e}"));
             }
         }
-        assert_eq!(pipelines, 4, "quickstart, evidence and the two thesis configs");
+        assert_eq!(pipelines, 6, "quickstart, evidence, hopper_quickstart and the three thesis configs");
     }
 
     #[test]

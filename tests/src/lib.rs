@@ -101,6 +101,16 @@ pub fn tiny_run(root: &Path, mode: &[&str], sets: &[&str]) -> PathBuf {
     dir
 }
 
+/// The env and networks of the small DIAYN runs of tests/tests/distributed.rs and inline_run.rs
+/// (half_cheetah, 32-wide SAC, 5 skills): each test puts its seed before and its `[train]` after,
+/// with `concat!`.
+#[macro_export]
+macro_rules! small_diayn_nets {
+    () => {
+        "[env]\nkind = \"half_cheetah\"\n[sac]\nhidden = [32, 32]\nbatch_size = 32\nmin_replay = 64\n[diayn]\nnum_skills = 5\ndisc_hidden = [32]\n"
+    };
+}
+
 /// A pipeline at a tiny budget: every stage kind and mode (diayn, distill, profile, retrain, a
 /// 2-stage curriculum, distilled-only, finetune, herf) in seconds.
 pub const TINY_PIPELINE: &str = r#"

@@ -9,26 +9,18 @@ use integration_tests::{binary, epochs_written, launcher, processes_with, send_s
 use serde_json::Value;
 
 /// DIAYN at a tiny budget: 3 epochs of 300 transitions, small nets.
-const TINY: &str = r#"
-mode = "diayn"
-seed = 5
-[env]
-kind = "half_cheetah"
-[sac]
-hidden = [32, 32]
-batch_size = 32
-min_replay = 64
-[diayn]
-num_skills = 5
-disc_hidden = [32]
-[train]
+const TINY: &str = concat!(
+    "mode = \"diayn\"\nseed = 5\n",
+    integration_tests::small_diayn_nets!(),
+    r#"[train]
 epochs = 3
 steps_per_epoch = 300
 eval_every = 3
 eval_max_steps = 50
 checkpoint_every = 0
 weights_every = 5
-"#;
+"#
+);
 
 fn write_config(root: &Path, text: &str) -> String {
     let path = root.join("config.toml");

@@ -7,25 +7,17 @@ use std::path::{Path, PathBuf};
 use integration_tests::launcher;
 use serde_json::Value;
 
-const TINY_DIAYN: &str = r#"
-mode = "diayn"
-seed = 3
-[env]
-kind = "half_cheetah"
-[sac]
-hidden = [32, 32]
-batch_size = 32
-min_replay = 64
-[diayn]
-num_skills = 5
-disc_hidden = [32]
-[train]
+const TINY_DIAYN: &str = concat!(
+    "mode = \"diayn\"\nseed = 3\n",
+    integration_tests::small_diayn_nets!(),
+    r#"[train]
 epochs = 3
 steps_per_epoch = 200
 eval_every = 1
 eval_max_steps = 100
 checkpoint_every = 1
-"#;
+"#
+);
 
 fn run(config: &Path, dir: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec!["run", config.to_str().unwrap(), "--inline", "--run-dir", dir.to_str().unwrap()];

@@ -645,12 +645,25 @@ fn a_rebuilt_launcher_binary_does_not_stop_a_running_pipeline() {
     let exe = bin.join("launcher");
     std::fs::copy(integration_tests::binary("launcher"), &exe).unwrap();
     let dir = root.join("p");
-    let child = std::process::Command::new(&exe)
-        .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()])
-        .args(["--only", "diayn,distill", "--jobs", "2"])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    // A child another test's thread forked while the copy was open holds its write descriptor until
+    // it execs: exec of the copy fails with ETXTBSY ("Text file busy") for that moment; try again.
+    let spawn = || {
+        std::process::Command::new(&exe)
+            .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()])
+            .args(["--only", "diayn,distill", "--jobs", "2"])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+    };
+    let mut tries = 0;
+    let child = loop {
+        match spawn() {
+            Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy && tries < 100 => {
+                tries += 1;
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            other => break other.unwrap(),
+        }
+    };
     let started = std::time::Instant::now();
     while !dir.join("seed5/diayn/config.toml").exists() {
         assert!(started.elapsed().as_secs() < 60, "diayn never started");

@@ -120,7 +120,8 @@ pub fn first_difference(a: &Config, b: &Config) -> Option<(String, String, Strin
 }
 
 /// Takes `dir` for a run of `config`: a new (or empty) directory is claimed and prepared; one that
-/// holds a run of the same config is either finished (left alone) or continued; another config's
+/// holds a run of the same config is either finished (left alone) or continued (with this
+/// command's thread count); another config's
 /// run is refused with one line naming the first differing key. The lock makes this atomic: of
 /// two commands on one directory, one gets it and the other is refused. A fine-tuning run's
 /// skills are scored afterwards (`objective::finetune::assigned_in`).
@@ -170,6 +171,21 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             eprintln!("{}: summary.json says finished, but {why}; resuming from its checkpoint", dir.display());
         }
         _ => {}
+    }
+    // A continued run takes the thread count of the command that continues it (results do not
+    // depend on it): a cut run moved to a machine with more cores uses them. The directory's
+    // config says what runs now.
+    let mut stored = stored;
+    if stored.train.threads != config.train.threads {
+        eprintln!(
+            "{}: continuing with {} learner thread(s) (it ran with {})",
+            dir.display(),
+            config.train.threads,
+            stored.train.threads
+        );
+        stored.train.threads = config.train.threads;
+        write_atomic(&dir.join(CONFIG_FILE), stored.to_toml().as_bytes())
+            .with_context(|| format!("{}: cannot write config", dir.display()))?;
     }
     Ok(Claim::Run(Box::new(stored), lock))
 }

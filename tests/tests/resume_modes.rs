@@ -117,3 +117,28 @@ fn every_mode_resumes_bit_identically() {
 fn toml_string(p: &Path) -> String {
     format!("{:?}", p.display().to_string())
 }
+
+/// A cut run continued by a command with another learner thread count runs with that count (its
+/// directory's config then says so) and ends as the run never stopped at one thread does; a
+/// finished run is left as it is.
+#[test]
+fn a_cut_run_continues_with_the_thread_count_of_the_command_that_continues_it() {
+    let root = integration_tests::scratch_dir("resume-threads");
+    let (whole, cut) = (root.join("whole"), root.join("cut"));
+    let (one, two) = (config(&[]), config(&["train.threads=2".into()]));
+    let threads_in = |d: &Path| {
+        let text = std::fs::read_to_string(d.join("config.toml")).unwrap();
+        Config::parse(&text, "config.toml", &[]).unwrap().train.threads
+    };
+    assert_eq!(run(&one, &whole, None), Status::Finished);
+    assert_eq!(run(&one, &cut, Some(3)), Status::Interrupted);
+    assert_eq!(threads_in(&cut), 1);
+    assert_eq!(run(&two, &cut, None), Status::Finished);
+    assert_eq!(threads_in(&cut), 2);
+    assert_eq!(integration_tests::metrics_without_time(&cut), integration_tests::metrics_without_time(&whole));
+
+    let before = std::fs::read(whole.join("config.toml")).unwrap();
+    assert!(matches!(claim(&whole, &two).unwrap(), Claim::Finished(_)));
+    assert_eq!(std::fs::read(whole.join("config.toml")).unwrap(), before, "a finished run's config is kept");
+    std::fs::remove_dir_all(&root).unwrap();
+}

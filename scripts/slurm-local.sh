@@ -38,7 +38,7 @@ start_munge() {
     chmod 0700 /etc/munge /var/lib/munge /var/log/munge
     chmod 0755 /run/munge
     chmod 0400 /etc/munge/munge.key
-    runuser -u munge -- /usr/sbin/munged || die "munged did not start"
+    runuser -u munge -- /usr/sbin/munged 9>&- || die "munged did not start"
     munge -n | unmunge >/dev/null || die "munge does not work"
 }
 
@@ -80,13 +80,17 @@ EOF
 
 start() {
     [ "$(id -u)" = 0 ] || die "needs root (it installs packages and starts daemons)"
+    # One start at a time: two at once (e.g. two tests) would run apt-get side by side, and the
+    # second fails on apt's lock, or start the daemons twice. The daemons do not inherit the lock.
+    exec 9>"$state.lock"
+    flock -w 900 9 || die "another slurm-local.sh start held $state.lock for 15 min"
     install
     start_munge
     if ! pgrep -x slurmctld >/dev/null; then
         write_config
-        slurmctld || die "slurmctld did not start (see $state/slurmctld.log)"
+        slurmctld 9>&- || die "slurmctld did not start (see $state/slurmctld.log)"
     fi
-    pgrep -x slurmd >/dev/null || slurmd || die "slurmd did not start (see $state/slurmd.log)"
+    pgrep -x slurmd >/dev/null || slurmd 9>&- || die "slurmd did not start (see $state/slurmd.log)"
     local host
     host=$(hostname -s)
     for _ in $(seq 1 60); do

@@ -195,10 +195,24 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
         "## Distillation",
         "## Fine-tuning",
         "## HERF",
+        "## Beside the thesis's five seeds (Fig. 12.4, Fig. 12.5)",
+        "## Value functions over training",
     ] {
         assert!(report.contains(heading), "{heading}\n{report}");
     }
-    for svg in ["validation.svg", "distill.svg", "skills.svg", "profile.svg", "finetune.svg", "herf.svg"] {
+    // The thesis's five DIAYN seeds beside ours, taken at the epoch of its last validation; the
+    // DIAYN agent's last Q and V epoch means.
+    let diayn = last_metrics(&seed.join("diayn"));
+    let (epoch, diayn_return) =
+        (diayn["epoch"].as_u64().unwrap(), diayn[common::metrics::EVAL_RETURN].as_f64().unwrap());
+    let thesis_row = format!(
+        "| DIAYN (Fig. 12.4) | 3838, 3755, 3747, 3847, 3844 | 3806.2 | 3747..3847 | 5: {diayn_return:.1} @ {epoch} |"
+    );
+    assert!(report.contains(&thesis_row), "{thesis_row}\n{report}");
+    let q = diayn[common::metrics::Q_MEAN].as_f64().unwrap();
+    assert!(report.contains(&format!("| 5 | diayn | {epoch} | {q:.1} | ")), "{q}\n{report}");
+    for svg in ["validation.svg", "distill.svg", "skills.svg", "profile.svg", "finetune.svg", "herf.svg", "values.svg"]
+    {
         assert!(report.contains(&format!("]({svg})")), "{svg}");
         assert!(std::fs::read_to_string(dir.join(svg)).unwrap().starts_with("<svg"), "{svg}");
     }

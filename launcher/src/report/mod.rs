@@ -1,5 +1,7 @@
 //! `DIR/report.md` of a pipeline: the thesis's tables from each stage's final validation
-//! (`tables`), SVG plots next to it (`plots`) and the skills as pictures (`pictures`). Stages not
+//! (`tables`), the statistics over seeds (`statistics`), the thesis's own per-seed values beside
+//! ours (`thesis`), the agents' value functions (`values`), SVG plots next to it (`plots`) and the
+//! skills as pictures (`pictures`). Stages not
 //! (yet) run show as "—", so a report can be written at any time.
 //!
 //! Every headline is a validation return on the ORIGINAL discriminator (the sum over an episode
@@ -11,6 +13,8 @@ mod pictures;
 mod plots;
 mod statistics;
 mod tables;
+mod thesis;
+mod values;
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -232,6 +236,8 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     let notes = [finetune_start(root, pipeline, StageKind::Finetune), finetune_start(root, pipeline, StageKind::Herf)];
     md.push_str(&tables::tables(&per_seed, max_return, 1.0 / c.diayn.num_skills as f64, &notes));
     md.push_str(&statistics::section(&per_seed));
+    md.push_str(&thesis::section(c.env.kind, seeds, &runs));
+    md.push_str(&values::table(seeds, &runs, pipeline));
     md.push_str("## Plots\n\n");
     let mut figures = plots::plots(root, seeds, &runs, pipeline)?;
     figures.extend(herf_profile_plot(root, &per_seed)?);

@@ -59,10 +59,19 @@ const SHADOW_MAP_SIZE: i32 = 1024;
 /// An offscreen renderer with a camera that follows the agent's torso from the side.
 pub struct Painter {
     renderer: MjRenderer,
+    /// The env's state, copied each frame into data on the render-only model: MuJoCo draws from
+    /// the scene the renderer fills from the data's own model, so that model must be the one with
+    /// the wide floor (the env's would put its 40 m plane into the scene).
+    view: mujoco_rs::prelude::MjData<Box<mujoco_rs::prelude::MjModel>>,
 }
 
 impl Painter {
     pub fn new(env: &mut Env, kind: EnvKind, width: u32, height: u32) -> Result<Painter> {
+        Self::with_floor(env, kind, width, height, true)
+    }
+
+    /// `wide`: the floor drawn `DRAWN_FLOOR` wide (false: as the model has it).
+    fn with_floor(env: &mut Env, kind: EnvKind, width: u32, height: u32, wide: bool) -> Result<Painter> {
         let mut camera = MjvCamera::new_tracking(1);
         // As Gymnasium's v5 envs look: the cheetah from its side 4 m away, the ant from above-behind.
         (camera.distance, camera.azimuth, camera.elevation) = match kind {
@@ -76,7 +85,9 @@ impl Painter {
         let mut model: mujoco_rs::prelude::MjModel = env.mujoco_data_mut().model().clone();
         // SAFETY: a plain integer of the visual options, read only when the renderer's context is made.
         unsafe { model.ffi_mut().vis.quality.shadowsize = SHADOW_MAP_SIZE };
-        wide_floor(&mut model);
+        if wide {
+            wide_floor(&mut model);
+        }
         let renderer = MjRenderer::builder().width(width).height(height).camera(camera).build(&model).map_err(|e| {
             anyhow::anyhow!(
                 "cannot render offscreen: {e} ({}); it needs an EGL driver — Debian's libegl1, \
@@ -84,12 +95,16 @@ impl Painter {
                 std::error::Error::source(&e).map(|c| c.to_string()).unwrap_or_default()
             )
         })?;
-        Ok(Painter { renderer })
+        Ok(Painter { renderer, view: mujoco_rs::prelude::MjData::new(Box::new(model)) })
     }
 
     /// The env's current state as RGB bytes, row-major from the top.
     pub fn draw(&mut self, env: &mut Env) -> Result<Vec<u8>> {
-        self.renderer.sync_data(env.mujoco_data_mut()).map_err(|e| anyhow::anyhow!("rendering: {e}"))?;
+        let state = env.mujoco_data_mut();
+        self.view.qpos_mut().copy_from_slice(state.qpos());
+        self.view.qvel_mut().copy_from_slice(state.qvel());
+        self.view.forward();
+        self.renderer.sync_data(&mut self.view).map_err(|e| anyhow::anyhow!("rendering: {e}"))?;
         self.renderer.render().map_err(|e| anyhow::anyhow!("rendering: {e}"))?;
         Ok(self.renderer.rgb_flat().context("rendering: no RGB buffer")?.to_vec())
     }
@@ -108,16 +123,15 @@ fn wide_floor(model: &mut mujoco_rs::prelude::MjModel) {
     unsafe {
         let m = model.ffi_mut();
         for g in 0..m.ngeom as usize {
-            if *m.geom_type.add(g) != mujoco_rs::mujoco_c::mjtGeom::mjGEOM_PLANE as i32 {
-                continue;
-            }
-            for axis in 0..2 {
-                let size = m.geom_size.add(3 * g + axis);
-                let mat = *m.geom_matid.add(g);
-                if mat >= 0 && *size > 0.0 {
-                    *m.mat_texrepeat.add(2 * mat as usize + axis) *= (DRAWN_FLOOR / *size) as f32;
+            if *m.geom_type.add(g) == mujoco_rs::mujoco_c::mjtGeom::mjGEOM_PLANE as i32 {
+                for axis in 0..2 {
+                    let mat = *m.geom_matid.add(g);
+                    if mat >= 0 {
+                        *m.mat_texrepeat.add(2 * mat as usize + axis) *=
+                            (DRAWN_FLOOR / *m.geom_size.add(3 * g + axis)) as f32;
+                    }
+                    *m.geom_size.add(3 * g + axis) = DRAWN_FLOOR;
                 }
-                *size = DRAWN_FLOOR;
             }
         }
     }
@@ -506,6 +520,39 @@ mod tests {
             let diff: f64 = c.iter().zip(&colours[0]).map(|(a, b)| (a - b).abs()).sum();
             assert!(diff < 15.0, "{c:?} vs {:?}", colours[0]);
         }
+    }
+
+    #[test]
+    fn the_wide_floor_has_the_models_checker_squares() {
+        use common::env::{Env, EnvKind, EnvSpec};
+        let (w, h) = (64usize, 48usize);
+        let frame = |x: f64, wide: bool| {
+            let mut env = Env::new(&EnvSpec::new(EnvKind::HalfCheetah)).unwrap();
+            let mut obs = vec![0.0; 64];
+            env.reset(&mut obs);
+            let (nq, nv) = common::env::state_dims(EnvKind::HalfCheetah);
+            let mut qpos = vec![0.0; nq];
+            qpos[0] = x;
+            env.set_state(&qpos, &vec![0.0; nv]).unwrap();
+            let mut painter =
+                super::Painter::with_floor(&mut env, EnvKind::HalfCheetah, w as u32, h as u32, wide).unwrap();
+            painter.draw(&mut env).unwrap()
+        };
+        // Mean absolute difference per byte of the frames' lower halves (the floor).
+        let apart = |a: &[u8], b: &[u8]| {
+            let half = a.len() / 2;
+            a[half..].iter().zip(&b[half..]).map(|(x, y)| (*x as f64 - *y as f64).abs()).sum::<f64>() / half as f64
+        };
+        let own = frame(0.0, false);
+        let (wide_0, wide_100) = (frame(0.0, true), frame(100.0, true));
+        // 100 m is 75 whole checker periods (60 repeats over the model's 80 m): the same squares,
+        // only the far floor beyond the model's 40 m differs. (Session 15's floor, its repeat
+        // scaled in the model the scene is not drawn from, was 94 apart here: squares 50× too big.)
+        let (at_0, at_100) = (apart(&own, &wide_0), apart(&own, &wide_100));
+        assert!(at_0 < 1.0 && at_100 < 3.0, "{at_0} {at_100}");
+        // Half a period on (one square, 0.667 m) the squares swap colours.
+        let swapped = apart(&own, &frame(100.0 + 2.0 / 3.0, true));
+        assert!(swapped > 30.0, "{swapped}");
     }
 
     use super::*;

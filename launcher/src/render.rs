@@ -498,22 +498,24 @@ mod tests {
         sum.map(|s| s / n)
     }
 
+    /// A 64×48 frame of the cheetah standing at `x` m, the floor wide (`Painter::new`) or as the
+    /// model has it.
+    fn cheetah_at(x: f64, wide: bool) -> Vec<u8> {
+        use common::env::{Env, EnvKind, EnvSpec};
+        let mut env = Env::new(&EnvSpec::new(EnvKind::HalfCheetah)).unwrap();
+        let mut obs = vec![0.0; 64];
+        env.reset(&mut obs);
+        let (nq, nv) = common::env::state_dims(EnvKind::HalfCheetah);
+        let mut qpos = vec![0.0; nq];
+        qpos[0] = x;
+        env.set_state(&qpos, &vec![0.0; nv]).unwrap();
+        let mut painter = super::Painter::with_floor(&mut env, EnvKind::HalfCheetah, 64, 48, wide).unwrap();
+        painter.draw(&mut env).unwrap()
+    }
+
     #[test]
     fn the_floor_is_under_the_agent_far_beyond_the_models_plane() {
-        use common::env::{Env, EnvKind, EnvSpec};
-        let (w, h) = (64usize, 48usize);
-        let mut colours = Vec::new();
-        for x in [0.0, 100.0, 1000.0] {
-            let mut env = Env::new(&EnvSpec::new(EnvKind::HalfCheetah)).unwrap();
-            let mut obs = vec![0.0; 64];
-            env.reset(&mut obs);
-            let (nq, nv) = common::env::state_dims(EnvKind::HalfCheetah);
-            let mut qpos = vec![0.0; nq];
-            qpos[0] = x;
-            env.set_state(&qpos, &vec![0.0; nv]).unwrap();
-            let mut painter = super::Painter::new(&mut env, EnvKind::HalfCheetah, w as u32, h as u32).unwrap();
-            colours.push(floor_colour(&painter.draw(&mut env).unwrap(), w, h));
-        }
+        let colours: Vec<[f64; 3]> = [0.0, 100.0, 1000.0].map(|x| floor_colour(&cheetah_at(x, true), 64, 48)).to_vec();
         // The checkered floor's mean colour wherever the runner is: the model's plane ends at 40 m,
         // beyond it the frame's lower part was the grey background (mean 68, 68, 68 here).
         for c in &colours[1..] {
@@ -524,20 +526,7 @@ mod tests {
 
     #[test]
     fn the_wide_floor_has_the_models_checker_squares() {
-        use common::env::{Env, EnvKind, EnvSpec};
-        let (w, h) = (64usize, 48usize);
-        let frame = |x: f64, wide: bool| {
-            let mut env = Env::new(&EnvSpec::new(EnvKind::HalfCheetah)).unwrap();
-            let mut obs = vec![0.0; 64];
-            env.reset(&mut obs);
-            let (nq, nv) = common::env::state_dims(EnvKind::HalfCheetah);
-            let mut qpos = vec![0.0; nq];
-            qpos[0] = x;
-            env.set_state(&qpos, &vec![0.0; nv]).unwrap();
-            let mut painter =
-                super::Painter::with_floor(&mut env, EnvKind::HalfCheetah, w as u32, h as u32, wide).unwrap();
-            painter.draw(&mut env).unwrap()
-        };
+        let frame = cheetah_at;
         // Mean absolute difference per byte of the frames' lower halves (the floor).
         let apart = |a: &[u8], b: &[u8]| {
             let half = a.len() / 2;

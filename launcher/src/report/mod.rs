@@ -240,6 +240,7 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     md.push_str(&values::table(seeds, &runs, pipeline));
     md.push_str("## Plots\n\n");
     let mut figures = plots::plots(root, seeds, &runs, pipeline)?;
+    figures.extend(values::plot(root, seeds, &runs, pipeline)?);
     figures.extend(herf_profile_plot(root, &per_seed)?);
     for (file, caption) in figures {
         let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");

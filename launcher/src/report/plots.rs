@@ -274,16 +274,6 @@ pub(super) fn plots(
             vec![("clamp(log q(z_goal|x), -8) - log p(z)".into(), series)],
         )?;
     }
-    let values = super::values::panels(seeds, runs, pipeline);
-    emit(
-        "values.svg",
-        format!(
-            "Value functions: epoch means of Q(s, a) and V(s) on the training batches, one line per seed {seeds:?}"
-        ),
-        "value functions over epochs",
-        "epoch",
-        values,
-    )?;
     let s = &pipeline.settings;
     emit(
         "finetune.svg",

@@ -5,6 +5,9 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::Result;
 
 use common::metrics::{Q_MEAN, V_MEAN};
 
@@ -18,8 +21,26 @@ fn agent_stages(pipeline: &Pipeline) -> Vec<String> {
     pipeline.stages().into_iter().filter(|s| trains_agent(s.kind) && s.task.is_none()).map(|s| s.name).collect()
 }
 
+/// `ROOT/values.svg` if any agent stage has logged its critics: (file, caption).
+pub fn plot(
+    root: &Path,
+    seeds: &[u64],
+    runs: &[BTreeMap<String, Vec<Row>>],
+    pipeline: &Pipeline,
+) -> Result<Option<(String, String)>> {
+    let file = "values.svg";
+    if !super::plots::svg(&root.join(file), "value functions over epochs", "epoch", &panels(seeds, runs, pipeline))? {
+        let _ = std::fs::remove_file(root.join(file));
+        return Ok(None);
+    }
+    let caption = format!(
+        "Value functions: epoch means of Q(s, a) and V(s) on the training batches, one line per seed {seeds:?}"
+    );
+    Ok(Some((file.to_string(), caption)))
+}
+
 /// One panel per agent stage that has logged its critics: Q and V, a line per seed.
-pub fn panels(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pipeline) -> Vec<(String, Vec<Series>)> {
+fn panels(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pipeline) -> Vec<(String, Vec<Series>)> {
     agent_stages(pipeline)
         .into_iter()
         .filter_map(|stage| {

@@ -10,6 +10,7 @@ mod bench_learning;
 mod bench_resume;
 mod bench_transport;
 mod env_replay;
+mod evaluate;
 mod experiment;
 mod herf_mean;
 mod inspect;
@@ -63,6 +64,9 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// The deterministic action of a checkpoint's policy on one observation, as JSON.
     Act(act::ActArgs),
+    /// Validate a checkpoint's agent as its run does (every skill's deterministic rollout, scored
+    /// on a discriminator and the env's reward), without training it; one JSON object.
+    Evaluate(evaluate::EvaluateArgs),
     /// Plot per-epoch metrics of one or more runs against env steps (SVG).
     Plot(plot::PlotArgs),
     /// SAC learning over seeds beside a peer's: runs CONFIG for each seed (inline, --jobs at once)
@@ -109,6 +113,7 @@ fn main() -> ExitCode {
         Command::Report(a) => a.run(),
         Command::Inspect(a) => a.run(),
         Command::Act(a) => a.run(),
+        Command::Evaluate(a) => a.run(),
         Command::Plot(a) => a.run(),
         Command::BenchLearning(a) => a.run(),
         Command::Rollout(a) => a.run(),

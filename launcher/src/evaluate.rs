@@ -1,0 +1,133 @@
+//! `launcher evaluate TARGET`: a checkpoint's agent validated as its run validates it — every
+//! skill's deterministic rollout, scored on a discriminator (the DIAYN run's own, the run's frozen
+//! one, or `--discriminator`) and on the env's reward — with the deterministic action chosen by
+//! `--eval-action`, printed as one JSON object. What a validation would say of a checkpoint
+//! without training it further, and how much the choice of the deterministic action matters.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use common::config::{EvalAction, Mode};
+use learner::eval::{EvalResult, EvalSpec, evaluate};
+use serde_json::{Value, json};
+
+/// What to evaluate and how.
+pub struct Evaluation<'a> {
+    pub target: &'a Path,
+    pub discriminator: Option<&'a Path>,
+    pub eval_action: Option<EvalAction>,
+    pub episodes: usize,
+    pub steps: Option<u32>,
+    /// Default: the seed of the run's validation at the checkpoint's epoch, so that with the run's
+    /// settings the numbers are that validation's.
+    pub seed: Option<u64>,
+}
+
+/// The discriminator that scores a run's agent: the given file, the DIAYN run's own, or the
+/// frozen one the run was rewarded by (retrain, distilled; the curriculum's last).
+fn discriminator_of(target_ckpt: &Path, config: &common::config::Config, given: Option<&Path>) -> Result<PathBuf> {
+    if let Some(path) = given {
+        return Ok(path.to_path_buf());
+    }
+    if config.mode == Mode::Diayn {
+        return Ok(target_ckpt.to_path_buf());
+    }
+    if let Some(path) = &config.retrain.discriminator {
+        return Ok(path.clone());
+    }
+    bail!(
+        "{}: a {} run has no discriminator of its own; give one with --discriminator PATH (a DIAYN run's checkpoint)",
+        target_ckpt.display(),
+        config.mode.name()
+    )
+}
+
+/// The validation's scores as JSON: the headline `return` (mean over skills of the
+/// discriminator's clamped pseudo-reward sum), its accuracy, the env's return, and per skill.
+pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
+    let (ckpt, mut config) = crate::render::run_config(e.target)?;
+    let epoch = learner::stored::read_header(&ckpt)?.counters.epochs;
+    let seed = e.seed.unwrap_or_else(|| common::seeds::validation(config.seed, epoch));
+    let agent = learner::stored::load_agent(&ckpt, &config)?;
+    if let Some(a) = e.eval_action {
+        config.train.eval_action = a;
+    }
+    if let Some(steps) = e.steps {
+        config.train.eval_max_steps = steps;
+    }
+    let disc_path = discriminator_of(&ckpt, &config, e.discriminator)?;
+    let disc = learner::stored::load_discriminator(&disc_path, &config)?;
+    let skills: Vec<u32> = (0..config.num_skills().max(1) as u32).collect();
+    let critic = Some(common::policy::Critic { net: &agent.q, params: &agent.q_params });
+    let spec = EvalSpec { skills: &skills, tasks: &[], discs: &[&disc], episodes: e.episodes, record: false, critic };
+    let r = evaluate(&config, &agent.policy, &agent.policy_params, &spec, seed)?;
+    let action = match config.train.eval_action {
+        EvalAction::ArgmaxQ => "argmax_q",
+        EvalAction::Heaviest => "heaviest",
+    };
+    Ok(json!({
+        "target": ckpt.display().to_string(),
+        "epoch": epoch,
+        "seed": seed,
+        "discriminator": disc_path.display().to_string(),
+        "eval_action": action,
+        "episodes_per_skill": e.episodes,
+        "steps": config.train.eval_max_steps,
+        "return": EvalResult::mean(&r.disc_return[0]),
+        "return_unclamped": EvalResult::mean(&r.disc_return_unclamped[0]),
+        "disc_accuracy": r.disc_accuracy[0],
+        "env_return": EvalResult::mean(&r.env_return),
+        "per_skill": {
+            "return": r.disc_return[0],
+            "env_return": r.env_return,
+        },
+    }))
+}
+
+/// `launcher evaluate`: validate a checkpoint's agent as its run does, without training it.
+#[derive(clap::Args)]
+pub struct EvaluateArgs {
+    /// A run directory (its newest checkpoint) or a learner checkpoint file.
+    target: PathBuf,
+    /// Score on this discriminator (a DIAYN run's checkpoint or a distilled student's file);
+    /// default: the DIAYN run's own, or the frozen one the run was rewarded by.
+    #[arg(long)]
+    discriminator: Option<PathBuf>,
+    /// The deterministic action: argmax_q (the component mean the agent's Q values most, the
+    /// thesis code's) or heaviest (the heaviest component's mean); default: the run's.
+    #[arg(long, value_parser = parse_eval_action)]
+    eval_action: Option<EvalAction>,
+    /// Episodes per skill, 1-100.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=100))]
+    episodes: u16,
+    /// Episode length (default: the run's validation length).
+    #[arg(long)]
+    steps: Option<u32>,
+    /// Seed of the rollouts (default: the run's validation seed at the checkpoint's epoch: with
+    /// the run's settings, its validation's numbers).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+fn parse_eval_action(s: &str) -> Result<EvalAction, String> {
+    match s {
+        "argmax_q" => Ok(EvalAction::ArgmaxQ),
+        "heaviest" => Ok(EvalAction::Heaviest),
+        _ => Err(format!("{s:?} is not argmax_q or heaviest")),
+    }
+}
+
+impl EvaluateArgs {
+    pub fn run(self) -> Result<()> {
+        let e = Evaluation {
+            target: &self.target,
+            discriminator: self.discriminator.as_deref(),
+            eval_action: self.eval_action,
+            episodes: self.episodes as usize,
+            steps: self.steps,
+            seed: self.seed,
+        };
+        println!("{}", run_evaluation(&e)?);
+        Ok(())
+    }
+}

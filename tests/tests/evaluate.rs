@@ -1,0 +1,67 @@
+//! `launcher evaluate`: a checkpoint's agent validated without training — with the run's own
+//! settings it gives exactly the run's last validation; other deterministic actions and episode
+//! counts on request; one-line errors for what it cannot score.
+
+use integration_tests::{launcher, scratch_dir, tiny_run};
+use serde_json::Value;
+
+fn evaluate(args: &[&str]) -> Result<Value, String> {
+    let mut cmd = vec!["evaluate"];
+    cmd.extend(args);
+    let out = launcher(&cmd);
+    if out.status.success() {
+        Ok(serde_json::from_slice(&out.stdout).unwrap())
+    } else {
+        Err(String::from_utf8_lossy(&out.stderr).into_owned())
+    }
+}
+
+#[test]
+fn a_checkpoint_evaluated_with_the_runs_settings_gives_its_last_validation() {
+    let root = scratch_dir("evaluate");
+    let run = tiny_run(&root, &["--inline"], &[]);
+    let metrics = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
+    let last: Value = serde_json::from_str(metrics.lines().last().unwrap()).unwrap();
+    let dir = run.to_str().unwrap();
+
+    let e = evaluate(&[dir]).unwrap();
+    assert_eq!(e["epoch"], last["epoch"]);
+    assert_eq!(e["eval_action"], "argmax_q");
+    assert_eq!(e["return"], last[common::metrics::EVAL_RETURN]);
+    assert_eq!(e["disc_accuracy"], last[common::metrics::EVAL_DISC_ACCURACY]);
+    assert_eq!(e["per_skill"]["return"], last[common::metrics::EVAL_DISC_RETURN_PER_SKILL]);
+    assert_eq!(e["per_skill"]["env_return"], last[common::metrics::EVAL_ENV_RETURN_PER_SKILL]);
+    assert_eq!(e["discriminator"], run.join("checkpoint.ckpt").to_str().unwrap(), "a DIAYN run's own");
+
+    // Another deterministic action, more episodes, shorter episodes, another seed.
+    let other =
+        evaluate(&[dir, "--eval-action", "heaviest", "--episodes", "2", "--steps", "10", "--seed", "7"]).unwrap();
+    assert_eq!((other["eval_action"].as_str(), other["episodes_per_skill"].as_u64()), (Some("heaviest"), Some(2)));
+    assert_eq!((other["steps"].as_u64(), other["seed"].as_u64()), (Some(10), Some(7)));
+    assert_eq!(other["per_skill"]["return"].as_array().unwrap().len(), 4, "the tiny run's 4 skills");
+    let twice =
+        evaluate(&[dir, "--eval-action", "heaviest", "--episodes", "2", "--steps", "10", "--seed", "7"]).unwrap();
+    assert_eq!(other, twice, "seeded");
+
+    // Scored on a given discriminator: the same file named explicitly gives the same numbers.
+    let ckpt = run.join("checkpoint.ckpt");
+    let named = evaluate(&[dir, "--discriminator", ckpt.to_str().unwrap()]).unwrap();
+    assert_eq!(named["return"], e["return"]);
+
+    let err = evaluate(&[dir, "--eval-action", "best"]).unwrap_err();
+    assert!(err.contains("\"best\" is not argmax_q or heaviest"), "{err}");
+    let missing = root.join("nothing");
+    let err = evaluate(&[missing.to_str().unwrap()]).unwrap_err();
+    assert!(err.contains("no checkpoint") && err.lines().count() == 1, "{err}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn an_agent_without_a_discriminator_needs_one_named() {
+    let root = scratch_dir("evaluate-sac");
+    let run = tiny_run(&root, &["--inline"], &["mode=sac"]);
+    let err = evaluate(&[run.to_str().unwrap()]).unwrap_err();
+    assert!(err.contains("a sac run has no discriminator of its own; give one with --discriminator PATH"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -44,8 +44,15 @@ fn logged_episodes_are_reproduced_exactly_and_changed_ones_are_caught() {
         assert!(text.contains(&format!("episode 0 of actor {actor} env {env}: {steps} steps re-simulated")), "{text}");
         assert!(text.contains("reproduced exactly"), "{text}");
     }
-    let err = one_line_failure(&["replay", d, "--actor", "1", "--env-index", "1", "--episode", "9"]);
-    assert!(err.contains("no episode 9 of actor 1 env 1: it holds episodes 0-"), "{err}");
+    // The episode after its last (how many an env holds depends on how the two actors shared the
+    // run's steps: under load one may log ten or more).
+    let last = log.transitions.iter().filter(|l| (l.t.actor_id, l.t.env_index) == (1, 1)).map(|l| l.t.episode_id).max();
+    let next = (last.unwrap() + 1).to_string();
+    let err = one_line_failure(&["replay", d, "--actor", "1", "--env-index", "1", "--episode", &next]);
+    assert!(
+        err.contains(&format!("no episode {next} of actor 1 env 1: it holds episodes 0-{}", last.unwrap())),
+        "{err}"
+    );
 
     // Ant episodes end when the torso leaves its healthy heights: the end flags are checked too.
     assert!(log.transitions.iter().any(|l| l.t.terminated != 0), "no episode terminated");

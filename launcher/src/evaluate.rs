@@ -43,7 +43,8 @@ fn discriminator_of(target_ckpt: &Path, config: &common::config::Config, given: 
 }
 
 /// The validation's scores as JSON: the headline `return` (mean over skills of the
-/// discriminator's clamped pseudo-reward sum), its accuracy, the env's return, and per skill.
+/// discriminator's clamped pseudo-reward sum), its accuracy, the env's return, the steps an
+/// episode lived before it ended (or `steps`), and per skill.
 pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
     let (ckpt, mut config) = crate::render::run_config(e.target)?;
     let epoch = learner::stored::read_header(&ckpt)?.counters.epochs;
@@ -77,9 +78,11 @@ pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
         "return_unclamped": EvalResult::mean(&r.disc_return_unclamped[0]),
         "disc_accuracy": r.disc_accuracy[0],
         "env_return": EvalResult::mean(&r.env_return),
+        "steps_lived": EvalResult::mean(&r.steps),
         "per_skill": {
             "return": r.disc_return[0],
             "env_return": r.env_return,
+            "steps_lived": r.steps,
         },
     }))
 }

@@ -41,6 +41,8 @@ pub struct EvalResult {
     pub disc_accuracy: Vec<f64>,
     /// Per disc: fraction of steps where its most likely skill is the first disc's.
     pub disc_agreement: Vec<f64>,
+    /// Steps an episode lived (up to `eval_max_steps`; fewer where it terminated), per skill.
+    pub steps: Vec<f64>,
     /// With `EvalSpec::record`: per rollout (skill-major, `episodes` per skill), the observations
     /// it acted on, concatenated.
     pub visited: Vec<Vec<f32>>,
@@ -90,6 +92,7 @@ pub fn evaluate_watched(
     let (mut task_ret, mut env_ret) = (vec![vec![0.0; n]; spec.tasks.len()], vec![0.0; n]);
     let (mut disc_ret, mut disc_raw) = (vec![vec![0.0; n]; nd], vec![vec![0.0; n]; nd]);
     let mut stepped = vec![false; n];
+    let mut lived = vec![0.0f64; n];
     let log_q_min = config.retrain.log_q_min();
     let (mut obs32, mut actions, mut act64) = (Vec::new(), vec![0.0f32; n * a], vec![0.0f64; a]);
     let (mut cache, mut disc_cache, mut log_q) = (Cache::default(), Cache::default(), vec![Vec::new(); nd]);
@@ -119,6 +122,7 @@ pub fn evaluate_watched(
                 *d = *s as f64;
             }
             let step = envs[i].step(&act64, &mut obs[i * o..][..o])?;
+            lived[i] += 1.0;
             watch(i, &mut envs[i]);
             for (ret, task) in task_ret.iter_mut().zip(spec.tasks) {
                 ret[i] += task.step_reward(&envs[i], step.reward, &act64);
@@ -161,6 +165,7 @@ pub fn evaluate_watched(
         disc_return_unclamped: disc_raw.iter().map(|v| per_skill(v)).collect(),
         disc_accuracy: frac(&correct),
         disc_agreement: frac(&agree),
+        steps: per_skill(&lived),
         visited,
     })
 }

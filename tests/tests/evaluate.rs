@@ -32,6 +32,9 @@ fn a_checkpoint_evaluated_with_the_runs_settings_gives_its_last_validation() {
     assert_eq!(e["per_skill"]["return"], last[common::metrics::EVAL_DISC_RETURN_PER_SKILL]);
     assert_eq!(e["per_skill"]["env_return"], last[common::metrics::EVAL_ENV_RETURN_PER_SKILL]);
     assert_eq!(e["discriminator"], run.join("checkpoint.ckpt").to_str().unwrap(), "a DIAYN run's own");
+    // half_cheetah never terminates: every episode lives the run's 20 validation steps.
+    assert_eq!(e["steps_lived"], 20.0);
+    assert_eq!(e["per_skill"]["steps_lived"], serde_json::json!([20.0, 20.0, 20.0, 20.0]));
 
     // Another deterministic action, more episodes, shorter episodes, another seed.
     let other =

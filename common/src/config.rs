@@ -375,6 +375,10 @@ pub enum EvalAction {
     ArgmaxQ,
     /// The heaviest component's mean (this project before 2026-12-14), for A/B runs.
     Heaviest,
+    /// A sample of the policy, as in training (not deterministic: seeded by the validation's
+    /// seed) — not how the thesis validates; for asking how far the deterministic action's
+    /// rollouts are from the states training visits.
+    Sample,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -65,6 +65,7 @@ pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
     let action = match config.train.eval_action {
         EvalAction::ArgmaxQ => "argmax_q",
         EvalAction::Heaviest => "heaviest",
+        EvalAction::Sample => "sample",
     };
     Ok(json!({
         "target": ckpt.display().to_string(),
@@ -96,8 +97,9 @@ pub struct EvaluateArgs {
     /// default: the DIAYN run's own, or the frozen one the run was rewarded by.
     #[arg(long)]
     discriminator: Option<PathBuf>,
-    /// The deterministic action: argmax_q (the component mean the agent's Q values most, the
-    /// thesis code's) or heaviest (the heaviest component's mean); default: the run's.
+    /// The action: argmax_q (the component mean the agent's Q values most, the thesis code's),
+    /// heaviest (the heaviest component's mean) or sample (the policy sampled, as in training,
+    /// seeded); default: the run's.
     #[arg(long, value_parser = parse_eval_action)]
     eval_action: Option<EvalAction>,
     /// Episodes per skill, 1-100.
@@ -116,7 +118,8 @@ fn parse_eval_action(s: &str) -> Result<EvalAction, String> {
     match s {
         "argmax_q" => Ok(EvalAction::ArgmaxQ),
         "heaviest" => Ok(EvalAction::Heaviest),
-        _ => Err(format!("{s:?} is not argmax_q or heaviest")),
+        "sample" => Ok(EvalAction::Sample),
+        _ => Err(format!("{s:?} is not argmax_q, heaviest or sample")),
     }
 }
 

@@ -98,6 +98,7 @@ pub fn evaluate_watched(
     let (mut cache, mut disc_cache, mut log_q) = (Cache::default(), Cache::default(), vec![Vec::new(); nd]);
     let (mut scored, mut correct, mut agree) = (0u64, vec![0u64; nd], vec![0u64; nd]);
     let mut scratch = GreedyScratch::default();
+    let mut sampler = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
     let critic = spec.critic.filter(|_| config.train.eval_action == common::config::EvalAction::ArgmaxQ);
     let mut visited = vec![Vec::new(); if spec.record { n } else { 0 }];
     for _ in 0..config.train.eval_max_steps {
@@ -106,7 +107,11 @@ pub fn evaluate_watched(
         }
         obs32.clear();
         obs32.extend(obs.iter().map(|&v| v as f32));
-        policy.act_greedy(params, &obs32, &skill_of, critic, &mut cache, &mut scratch, &mut actions);
+        if config.train.eval_action == common::config::EvalAction::Sample {
+            policy.act(params, &obs32, &skill_of, false, &mut sampler, &mut cache, &mut actions);
+        } else {
+            policy.act_greedy(params, &obs32, &skill_of, critic, &mut cache, &mut scratch, &mut actions);
+        }
         for (d, p) in spec.discs.iter().zip(&mut log_q) {
             d.log_probabilities(&obs32, &mut disc_cache, p);
         }

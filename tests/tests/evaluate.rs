@@ -46,13 +46,19 @@ fn a_checkpoint_evaluated_with_the_runs_settings_gives_its_last_validation() {
         evaluate(&[dir, "--eval-action", "heaviest", "--episodes", "2", "--steps", "10", "--seed", "7"]).unwrap();
     assert_eq!(other, twice, "seeded");
 
+    // The policy sampled as in training: seeded, and not the deterministic rollouts.
+    let sampled = evaluate(&[dir, "--eval-action", "sample"]).unwrap();
+    assert_eq!(sampled, evaluate(&[dir, "--eval-action", "sample"]).unwrap(), "seeded");
+    assert_eq!(sampled["eval_action"], "sample");
+    assert_ne!(sampled["return"], e["return"]);
+
     // Scored on a given discriminator: the same file named explicitly gives the same numbers.
     let ckpt = run.join("checkpoint.ckpt");
     let named = evaluate(&[dir, "--discriminator", ckpt.to_str().unwrap()]).unwrap();
     assert_eq!(named["return"], e["return"]);
 
     let err = evaluate(&[dir, "--eval-action", "best"]).unwrap_err();
-    assert!(err.contains("\"best\" is not argmax_q or heaviest"), "{err}");
+    assert!(err.contains("\"best\" is not argmax_q, heaviest or sample"), "{err}");
     let missing = root.join("nothing");
     let err = evaluate(&[missing.to_str().unwrap()]).unwrap_err();
     assert!(err.contains("no checkpoint") && err.lines().count() == 1, "{err}");

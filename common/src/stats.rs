@@ -18,6 +18,26 @@ pub const REPS: usize = 50_000;
 /// the middle two (scipy's `trim_mean(…, 0.25)` drops ⌊n/4⌋ from each end).
 pub const MIN_RUNS_FOR_IQM: usize = 4;
 
+/// The plain mean of the values; None for none.
+pub fn average(values: impl IntoIterator<Item = f64>) -> Option<f64> {
+    let (sum, n) = values.into_iter().fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| sum / n as f64)
+}
+
+/// The smallest and the largest of the values (the band drawn for fewer seeds than an interval
+/// needs); None for none.
+pub fn min_max(values: impl IntoIterator<Item = f64>) -> Option<(f64, f64)> {
+    values.into_iter().fold(None, |range, v| match range {
+        None => Some((v, v)),
+        Some((lo, hi)) => Some((f64::min(lo, v), f64::max(hi, v))),
+    })
+}
+
+/// The % increase of x over y as the thesis's tables compute it (they divide by |y|).
+pub fn percent_increase(x: f64, y: f64) -> f64 {
+    100.0 * (x - y) / y.abs()
+}
+
 /// Mean over tasks of each task's mean over runs (`rliable.metrics.aggregate_mean`).
 pub fn mean(scores: &Scores) -> f64 {
     let tasks = tasks(scores);
@@ -169,6 +189,18 @@ mod tests {
         assert_eq!(probability_of_improvement(&s, &y), 0.75);
         assert_eq!(probability_of_improvement(&s, &s), 0.5);
         assert_eq!(performance_profile(&s, &[0.0, 3.0, 7.0]), vec![1.0, 0.5, 0.0]);
+    }
+
+    #[test]
+    fn descriptors_by_hand() {
+        assert_eq!(average([1.0, 2.0, 6.0]), Some(3.0));
+        assert_eq!(average([]), None);
+        assert_eq!(min_max([3.0, -1.0, 2.0]), Some((-1.0, 3.0)));
+        assert_eq!(min_max([5.0]), Some((5.0, 5.0)));
+        assert_eq!(min_max([]), None);
+        // A rise from a negative value is an increase: the thesis divides by |y|.
+        assert_eq!(percent_increase(150.0, 100.0), 50.0);
+        assert_eq!(percent_increase(-50.0, -100.0), 50.0);
     }
 
     #[test]

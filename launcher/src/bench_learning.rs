@@ -11,7 +11,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use common::stats::{self, Bootstrap, REPS};
+use common::stats::{self, Bootstrap, REPS, average as mean};
 use serde_json::Value;
 
 use crate::plot::parse_metrics;
@@ -57,11 +57,6 @@ impl SeedCurve {
     fn binned(&self, bin: u64) -> Vec<(f64, f64)> {
         (1..=self.steps / bin).filter_map(|b| Some(((b * bin) as f64, self.at(b * bin, bin)?))).collect()
     }
-}
-
-fn mean(vals: impl Iterator<Item = f64>) -> Option<f64> {
-    let (sum, n) = vals.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
-    (n > 0).then(|| sum / n as f64)
 }
 
 /// An arm of the comparison: ours (a config) or a peer, over seeds.
@@ -169,7 +164,7 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
     let marks: Vec<u64> = [4, 2, 1].iter().map(|d| (steps / d / bin * bin).max(bin)).collect();
     // Each seed's mean of its last episodes: the headline and the statistics' one run each.
     let lasts = |a: &Arm| -> Vec<f64> { a.seeds.iter().filter_map(|s| s.last(LAST_EPISODES)).collect() };
-    let last = |a: &Arm| mean(lasts(a).into_iter());
+    let last = |a: &Arm| mean(lasts(a));
     let runs = |a: &Arm| -> Vec<Vec<f64>> { lasts(a).into_iter().map(|v| vec![v]).collect() };
     let reference_arm = reference.and_then(|r| arms.iter().find(|a| a.label == r));
     let reference = reference_arm.and_then(last);
@@ -182,8 +177,7 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
     for a in arms {
         let at: Vec<String> = marks.iter().map(|&m| cell(mean(a.seeds.iter().filter_map(|s| s.at(m, bin))))).collect();
         let scores = runs(a);
-        let lo = scores.iter().flatten().copied().fold(f64::INFINITY, f64::min);
-        let hi = scores.iter().flatten().copied().fold(f64::NEG_INFINITY, f64::max);
+        let range = stats::min_max(scores.iter().flatten().copied());
         let ratio = match (last(a), reference) {
             (Some(x), Some(r)) if r != 0.0 => format!("{:.2}×", x / r),
             _ => "—".into(),
@@ -216,8 +210,8 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
             seeds.join(","),
             at.join(" / "),
             cell(last(a)),
-            cell(Some(lo).filter(|v| v.is_finite())),
-            cell(Some(hi).filter(|v| v.is_finite())),
+            cell(range.map(|r| r.0)),
+            cell(range.map(|r| r.1)),
             wall.map(|w| format!("{:.1}", w / 60.0)).unwrap_or_else(|| "—".into()),
             cell(sps),
         );

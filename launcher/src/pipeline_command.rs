@@ -40,11 +40,8 @@ pub struct PipelineArgs {
     /// local: run the stages here; slurm: submit each stage as an sbatch job and return.
     #[arg(long, value_enum, default_value = "local")]
     executor: Executor,
-    /// With --executor slurm: the partition and account of the jobs.
-    #[arg(long)]
-    partition: Option<String>,
-    #[arg(long)]
-    account: Option<String>,
+    #[command(flatten)]
+    slurm: crate::slurm::SlurmOptions,
     /// Print every stage's state (done, running, queued, interrupted, failed) and exit.
     #[arg(long)]
     status: bool,
@@ -69,8 +66,7 @@ impl PipelineArgs {
             Executor::Slurm => {
                 let _lock = lock(&root)?;
                 p.prepare(&root, &self.only)?;
-                let opts = crate::slurm::SlurmOptions { partition: self.partition, account: self.account };
-                crate::slurm::submit(&p, &self.config, &root, &self.only, &opts)
+                crate::slurm::submit(&p, &self.config, &root, &self.only, &self.slurm)
             }
             Executor::Local => run(&p, &root, &self.only, self.jobs.unwrap_or_else(|| p.default_jobs())),
         }

@@ -17,10 +17,14 @@ use anyhow::{Context, Result, bail};
 
 use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
 
-/// Where and as whom jobs run.
-#[derive(Default)]
+/// Where and as whom jobs run (the `--partition` and `--account` of `pipeline` and `sweep`).
+#[derive(Default, clap::Args)]
 pub struct SlurmOptions {
+    /// With --executor slurm: the partition of the jobs.
+    #[arg(long)]
     pub partition: Option<String>,
+    /// With --executor slurm: the account the jobs are charged to.
+    #[arg(long)]
     pub account: Option<String>,
 }
 

@@ -112,11 +112,8 @@ pub struct SweepArgs {
     /// (and one that writes the report after them) and return.
     #[arg(long, value_enum, default_value = "local", conflicts_with = "jobs")]
     executor: Executor,
-    /// With --executor slurm: the partition and account of the jobs.
-    #[arg(long)]
-    partition: Option<String>,
-    #[arg(long)]
-    account: Option<String>,
+    #[command(flatten)]
+    slurm: crate::slurm::SlurmOptions,
     /// Print every run's state (finished, running, queued, interrupted, failed, not started) and exit.
     #[arg(long)]
     status: bool,
@@ -178,8 +175,7 @@ impl SweepArgs {
             report.extend(["--set".into(), q(set)]);
         }
         report.extend(["--metric".into(), q(&self.metric), "--report-only".into()]);
-        let opts = crate::slurm::SlurmOptions { partition: self.partition.clone(), account: self.account.clone() };
-        crate::slurm::submit_runs(&config, &jobs, &root, &opts, &report.join(" "))?;
+        crate::slurm::submit_runs(&config, &jobs, &root, &self.slurm, &report.join(" "))?;
         eprintln!("`launcher sweep {} … --status --run-dir {}` shows progress", self.config.display(), root.display());
         Ok(())
     }

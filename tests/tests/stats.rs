@@ -33,7 +33,10 @@ for name in ["herf_x", "single_x"]:
                                             reps=d["reps"], random_state=rs())
         pci = [float(v) for v in np.ravel(pci["xy"])]
     taus = np.array(d["taus"])
-    prof, prof_ci = rly.create_performance_profile({"x": x}, taus, reps=d["reps"])
+    # What rly.create_performance_profile does (its run-score profile), seeded: it has no
+    # random_state, so its interval would change from run to run.
+    prof, prof_ci = rly.get_interval_estimates({"x": x}, lambda s: rly.score_distributions(s, taus),
+                                               reps=d["reps"], random_state=rs())
     out[name] = {
         "mean": [point["x"][0], ci["x"][0][0], ci["x"][1][0]],
         "iqm": [point["x"][1], ci["x"][0][1], ci["x"][1][1]],

@@ -24,8 +24,8 @@ use anyhow::Result;
 use serde_json::{Map, Value};
 
 use crate::pipeline::{Pipeline, StageKind, seed_dir};
+use common::stats::average;
 pub use plots::{Series, band_note, svg};
-use tables::mean;
 
 type Row = Map<String, Value>;
 
@@ -105,12 +105,12 @@ fn selection_mean(doc: &Value) -> Option<f64> {
         .zip(assignment)
         .map(|(row, a)| row.get(a.get("source")?.as_u64()? as usize)?.as_f64())
         .collect::<Option<_>>()?;
-    mean(picked.into_iter().map(Some))
+    average(picked)
 }
 
 fn fresh_mean(doc: &Value) -> Option<f64> {
     let fresh: Vec<f64> = doc.get("fresh")?.as_array()?.iter().map(Value::as_f64).collect::<Option<_>>()?;
-    mean(fresh.into_iter().map(Some))
+    average(fresh)
 }
 
 /// Each HERF task's return in a run's validation row.

@@ -47,8 +47,7 @@ fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
                 return (x as f64, e.point, e.low, e.high);
             }
             let m = ys.iter().sum::<f64>() / ys.len() as f64;
-            let lo = ys.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let (lo, hi) = common::stats::min_max(ys).expect("a point has a value per seed");
             (x as f64, m, lo, hi)
         })
         .collect()
@@ -187,38 +186,19 @@ pub(super) fn plots(
         ],
     )?;
     let widths = &pipeline.base_config.distill.widths;
+    // A curve per student width of one validation metric.
+    let students = |metric: &str| -> Vec<Series> {
+        let stage = StageKind::Distill.name();
+        widths.iter().map(|w| series(&format!("w{w}"), stage, &common::metrics::eval_student(w, metric))).collect()
+    };
     emit(
         "distill.svg",
         format!("Distillation: student accuracy and agreement with the teacher, {seeds_note}"),
         "distillation",
         "epoch",
         vec![
-            (
-                "validation accuracy".into(),
-                widths
-                    .iter()
-                    .map(|w| {
-                        series(
-                            &format!("w{w}"),
-                            StageKind::Distill.name(),
-                            &common::metrics::eval_student(w, "accuracy"),
-                        )
-                    })
-                    .collect(),
-            ),
-            (
-                "validation agreement with the teacher".into(),
-                widths
-                    .iter()
-                    .map(|w| {
-                        series(
-                            &format!("w{w}"),
-                            StageKind::Distill.name(),
-                            &common::metrics::eval_student(w, "agreement"),
-                        )
-                    })
-                    .collect(),
-            ),
+            ("validation accuracy".into(), students("accuracy")),
+            ("validation agreement with the teacher".into(), students("agreement")),
         ],
     )?;
     // Per-skill reward over epochs (Fig. 12.1), first seed: one curve per skill.

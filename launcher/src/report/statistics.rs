@@ -106,7 +106,7 @@ fn claims(q: &[Measured]) -> Vec<(String, usize, usize)> {
 
 /// The thesis's % increase of X over Y from two values.
 fn percent(x: f64, y: f64) -> String {
-    if y == 0.0 { "—".into() } else { format!("{:+.1} %", 100.0 * (x - y) / y.abs()) }
+    if y == 0.0 { "—".into() } else { format!("{:+.1} %", stats::percent_increase(x, y)) }
 }
 
 /// The statistics section of the report (markdown); empty without any finished stage.
@@ -245,10 +245,7 @@ fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
 pub fn herf_profiles(seeds: &[SeedResults], points: usize) -> Vec<(String, Envelope)> {
     let Some((_, by_agent)) = herf_scores(seeds) else { return Vec::new() };
     let all = by_agent.values().flatten().flatten().copied();
-    let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-    if !lo.is_finite() || points < 2 {
-        return Vec::new();
-    }
+    let (Some((lo, hi)), true) = (stats::min_max(all), points >= 2) else { return Vec::new() };
     let taus: Vec<f64> = (0..points).map(|k| lo + (hi - lo) * k as f64 / (points - 1) as f64).collect();
     let mut boot = Bootstrap::new(BOOTSTRAP_SEED, REPS / 10);
     by_agent

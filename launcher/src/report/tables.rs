@@ -2,6 +2,8 @@
 
 use std::fmt::Write as _;
 
+use common::stats::average;
+
 use super::SeedResults;
 
 /// The thesis's % increase, 100·(to − from)/|from|; "n/m" (not meaningful) when |from| is below
@@ -39,11 +41,6 @@ pub(super) fn row(out: &mut String, cells: &[String]) {
     let _ = writeln!(out, "| {} |", cells.join(" | "));
 }
 
-pub(super) fn mean(vals: impl Iterator<Item = Option<f64>>) -> Option<f64> {
-    let v: Vec<f64> = vals.flatten().collect();
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-}
-
 /// What the selection and before-training columns of the fine-tuning and HERF tables are.
 const SELECTED_SKILLS: &str = "At selection: the best skill's score on the task, a maximum over skills \
      (high where returns are noisy); before training: that skill validated again on fresh episodes, before any update.\n\n";
@@ -53,7 +50,7 @@ const SELECTED_SKILLS: &str = "At selection: the best skill's score on the task,
 /// `starts` says how the fine-tuning and the HERF agents started ("fresh Q/V, α = 1").
 pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[String; 2]) -> String {
     let mut out = String::new();
-    let avg = |f: &dyn Fn(&SeedResults) -> Option<f64>| mean(seeds.iter().map(f));
+    let avg = |f: &dyn Fn(&SeedResults) -> Option<f64>| average(seeds.iter().filter_map(f));
     out.push_str("## DIAYN's discriminator on its validation rollouts\n\n");
     let _ = writeln!(out, "How often q(z|s') ranks the executed skill first (chance: {:.3}).\n", chance);
     header(&mut out, &["seed", "accuracy"]);

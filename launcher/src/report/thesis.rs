@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use common::env::EnvKind;
-use common::stats::{self, Bootstrap, REPS};
+use common::stats::{self, Bootstrap, REPS, percent_increase as percent};
 
 use super::Row;
 use crate::pipeline::StageKind;
@@ -95,13 +95,8 @@ fn last_with_epoch(rows: &[Row], metric: &str) -> Option<(f64, f64)> {
     rows.iter().rev().find_map(|r| Some((r.get("epoch")?.as_f64()?, r.get(metric)?.as_f64()?)))
 }
 
-/// The thesis's % increase of x over y (its tables divide by |y|).
-fn percent(x: f64, y: f64) -> f64 {
-    100.0 * (x - y) / y.abs()
-}
-
 fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len() as f64
+    stats::average(v.iter().copied()).unwrap_or(f64::NAN)
 }
 
 fn list(values: impl IntoIterator<Item = String>) -> String {
@@ -156,7 +151,7 @@ pub fn section(env: EnvKind, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>])
     );
     let mut boot = Bootstrap::new(0, REPS);
     for (c, ours) in cols.iter().zip(&ours) {
-        let (lo, hi) = c.thesis.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+        let (lo, hi) = stats::min_max(c.thesis).expect("the thesis has five seeds");
         let thesis_cells = [
             format!("{} (Fig. {})", c.name, c.figure),
             list(c.thesis.iter().map(|v| format!("{v:.0}"))),

@@ -75,7 +75,7 @@ pub fn table(seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>], pipeline: &Pipe
             let (q, v) = (curve(rows, Q_MEAN), curve(rows, V_MEAN));
             let (Some(last_q), Some(last_v)) = (q.last(), v.last()) else { continue };
             let range = |c: &[(f64, f64)]| {
-                let (lo, hi) = c.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+                let (lo, hi) = common::stats::min_max(c.iter().map(|p| p.1)).unwrap_or((f64::NAN, f64::NAN));
                 format!("{lo:.1}..{hi:.1}")
             };
             let cells = [

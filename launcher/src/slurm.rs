@@ -214,7 +214,8 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
     Ok(())
 }
 
-/// One line per stage: done, running, queued, interrupted, failed or not started.
+/// One line per stage: done, running, queued, interrupted, failed or not started, with the epoch
+/// a stage that is not done has reached.
 pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
     let jobs = load_jobs(root);
     let queue = queued(&jobs.values().copied().collect::<Vec<_>>())?;
@@ -245,8 +246,15 @@ pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
                     None => "not started".into(),
                 },
             };
+            // How far a stage that is not done has come (none before its first epoch).
+            let progress = match learner::run_dir::last_metrics(&dir).and_then(|m| m["epoch"].as_u64()) {
+                Some(epoch) if state != "done" => {
+                    format!(", epoch {epoch} of {}", p.stage_config(root, seed, &stage)?.train.epochs)
+                }
+                _ => String::new(),
+            };
             let job = job.map_or(String::new(), |id| format!(" [job {id}]"));
-            rows.push((k, format!("{state}{job}")));
+            rows.push((k, format!("{state}{progress}{job}")));
         }
     }
     Ok(rows)

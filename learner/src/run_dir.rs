@@ -251,6 +251,12 @@ fn ending(dir: &Path, target: Option<u64>) -> Option<(Status, Option<String>)> {
     })
 }
 
+/// The last complete line of a run's metrics.jsonl (None before its first epoch).
+pub fn last_metrics(dir: &Path) -> Option<Value> {
+    let text = std::fs::read_to_string(dir.join(METRICS_FILE)).ok()?;
+    text.lines().rev().find_map(|l| serde_json::from_str::<Value>(l).ok())
+}
+
 /// Why a run whose summary says finished is not: its metrics stop short of the env steps its
 /// own config.toml asks for (a summary edited, or copied from another run), or a file it
 /// finished with changed since (its CRC-32 in the summary's `files`; summaries from before
@@ -258,9 +264,7 @@ fn ending(dir: &Path, target: Option<u64>) -> Option<(Status, Option<String>)> {
 fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
     if let Ok(own) = Config::load(&dir.join(CONFIG_FILE), &[]) {
         let target = own.total_transitions();
-        let text = std::fs::read_to_string(dir.join(METRICS_FILE)).unwrap_or_default();
-        let last = text.lines().rev().find_map(|l| serde_json::from_str::<Value>(l).ok());
-        let steps = last.as_ref().and_then(|m| m["env_steps"].as_u64()).unwrap_or(0);
+        let steps = last_metrics(dir).and_then(|m| m["env_steps"].as_u64()).unwrap_or(0);
         if steps != target {
             return Some(format!("{METRICS_FILE} ends at {steps} of {target} env steps"));
         }

@@ -523,7 +523,12 @@ fn a_second_pipeline_on_the_same_directory_is_refused() {
     let lines: Vec<&str> = status.lines().collect();
     // The stage's process: a child of the first pipeline with --jobs 2 (the default on 2 cores).
     let holder = std::fs::read_to_string(dir.join("seed5/diayn/run.lock")).unwrap();
-    assert_eq!(lines[0], format!("seed5/diayn: running (pid {holder})"), "{status}");
+    // With the epoch it has reached (one or more were written before --status ran, 30 at most).
+    let epoch = lines[0].strip_prefix(&format!("seed5/diayn: running (pid {holder}), epoch ")).and_then(|r| {
+        let (epoch, of) = r.split_once(' ')?;
+        (of == "of 30").then(|| epoch.parse::<u64>().ok()).flatten()
+    });
+    assert!(epoch.is_some_and(|e| (1..=30).contains(&e)), "{status}");
     assert_eq!(lines[1], "seed5/distill: not started", "{status}");
     let out = first.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

@@ -103,7 +103,11 @@ fn a_killed_and_resumed_run_reads_back_equal_to_its_metrics() {
     child.kill().unwrap();
     child.wait().unwrap();
     let killed_at = epochs_written(&dir);
-    assert_eq!(tensorboard(&dir)["scalars"]["epoch"].as_array().unwrap().len(), killed_at);
+    // An epoch's metrics line is written before its event (learner/src/run.rs), so a kill between
+    // the two leaves TensorBoard one epoch behind metrics.jsonl; never ahead, never different.
+    let shown = tensorboard(&dir)["scalars"]["epoch"].as_array().unwrap().clone();
+    assert!(shown.len() == killed_at || shown.len() + 1 == killed_at, "{} shown, {killed_at} written", shown.len());
+    assert_eq!(shown[..], expected(&dir)["epoch"].as_array().unwrap()[..shown.len()]);
     let out = launcher(&args);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");

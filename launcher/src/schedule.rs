@@ -30,6 +30,8 @@ struct Node {
     priority: f64,
     epochs: usize,
     state: State,
+    /// How its process ended, when it failed: its exit code or the signal that killed it.
+    failure: Option<String>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -67,7 +69,16 @@ fn graph(p: &Pipeline, root: &Path, only: &[String]) -> Result<Vec<Node>> {
                 .iter()
                 .filter_map(|n| stages.iter().position(|s| &s.name == n).map(|i| first + i))
                 .collect();
-            nodes.push(Node { seed, stage: stage.clone(), needs, cost, priority: 0.0, epochs, state: State::Waiting });
+            nodes.push(Node {
+                seed,
+                stage: stage.clone(),
+                needs,
+                cost,
+                priority: 0.0,
+                epochs,
+                state: State::Waiting,
+                failure: None,
+            });
         }
     }
     let needs: Vec<&[usize]> = nodes.iter().map(|n| n.needs.as_slice()).collect();
@@ -195,6 +206,9 @@ pub fn run(p: &Pipeline, config: &Path, root: &Path, only: &[String], jobs: usiz
                     true => State::Done,
                     false => State::Failed,
                 };
+                if !status.success() {
+                    nodes[*i].failure = Some(how_it_ended(status));
+                }
                 if let Some(code) = status.code().filter(|c| *c == 130 || *c == 143) {
                     interrupted.get_or_insert(code - 128);
                 }
@@ -247,13 +261,17 @@ pub fn run(p: &Pipeline, config: &Path, root: &Path, only: &[String], jobs: usiz
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    let failed: Vec<String> = nodes.iter().filter(|n| n.state == State::Failed).map(Node::label).collect();
+    let failed: Vec<String> = nodes
+        .iter()
+        .filter(|n| n.state == State::Failed)
+        .map(|n| format!("{} ({})", n.label(), n.failure.as_deref().unwrap_or("failed")))
+        .collect();
     let skipped: Vec<String> = nodes.iter().filter(|n| n.state == State::Skipped).map(Node::label).collect();
     let report = crate::report::write(root, p)?;
     eprintln!("pipeline: report at {}", report.display());
     if !failed.is_empty() {
         bail!(
-            "{} stage(s) failed: {} (logs in {}); not run, as they need a failed stage: {}",
+            "{} stage(s) failed: {}; logs in {}; not run, as they need a failed stage: {}",
             failed.len(),
             failed.join(", "),
             root.join("logs").display(),
@@ -261,6 +279,17 @@ pub fn run(p: &Pipeline, config: &Path, root: &Path, only: &[String], jobs: usiz
         );
     }
     Ok(())
+}
+
+/// A stage process's end in words: `exit code 1`, `killed by SIGKILL`.
+fn how_it_ended(status: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exit code {code}"),
+        (None, Some(libc::SIGKILL)) => "killed by SIGKILL".into(),
+        (None, Some(signal)) => format!("killed by signal {signal}"),
+        (None, None) => status.to_string(),
+    }
 }
 
 fn skip_dependents(nodes: &mut [Node], failed: usize) {

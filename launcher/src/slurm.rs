@@ -214,6 +214,15 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
     Ok(())
 }
 
+/// A run that wrote epochs but no summary and has no process: killed, or its machine stopped.
+fn cut(dir: &Path) -> Option<String> {
+    learner::run_dir::last_metrics(dir)?;
+    Some(match learner::run_dir::checkpoint_files(dir, 1)[0].exists() {
+        true => "cut without a summary, resumes from its checkpoint".into(),
+        false => "cut without a summary before its first checkpoint, starts again".into(),
+    })
+}
+
 /// One line per stage: done, running, queued, interrupted, failed or not started, with the epoch
 /// a stage that is not done has reached.
 pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
@@ -243,7 +252,7 @@ pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
                     Some(s) if s == "COMPLETED" => "ended without a result (see its log)".into(),
                     Some(s) => format!("failed ({})", s.to_lowercase()),
                     None if job.is_some() => "ended (see its log)".into(),
-                    None => "not started".into(),
+                    None => cut(&dir).unwrap_or_else(|| "not started".into()),
                 },
             };
             // How far a stage that is not done has come (none before its first epoch).
@@ -340,7 +349,7 @@ pub fn runs_status(jobs: &[crate::jobs::Job], root: &Path) -> Result<Vec<(String
             (_, None) if learner::run_dir::lock_holder(&job.dir).is_some() => "running (here)".into(),
             (_, None) => match id.and_then(ended_state) {
                 Some(s) => format!("ended without a result ({})", s.to_lowercase()),
-                None => "not started".into(),
+                None => cut(&job.dir).unwrap_or_else(|| "not started".into()),
             },
         };
         rows.push((k, format!("{state}{}", id.map_or(String::new(), |id| format!(" [job {id}]")))));

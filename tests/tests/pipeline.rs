@@ -111,7 +111,7 @@ fn two_jobs_give_the_same_stages_and_a_failure_stops_only_its_dependents() {
     assert_eq!(
         stderr.lines().last().unwrap(),
         format!(
-            "error: 1 stage(s) failed: seed 5 retrain (logs in {}); not run, as they need a failed stage: seed 5 finetune_retrain",
+            "error: 1 stage(s) failed: seed 5 retrain (exit code 1); logs in {}; not run, as they need a failed stage: seed 5 finetune_retrain",
             dir.join("logs").display()
         )
     );
@@ -536,6 +536,55 @@ fn a_second_pipeline_on_the_same_directory_is_refused() {
     // Released with the process: the next command reuses every stage.
     let (ok, stderr) = pipeline(&config, &dir);
     assert!(ok && stderr.contains("seed 5 diayn: done, reused"), "{stderr}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// SIGKILL of a stage's own process (--jobs 2): the pipeline says which stage was killed and how,
+/// runs nothing that needs it and exits 1; `--status` tells the cut stage (epochs, no summary) from
+/// one not started; the same command resumes it from its checkpoint.
+#[test]
+fn a_killed_stage_is_reported_and_the_same_command_resumes_it() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let root = integration_tests::scratch_dir("pipeline-test-stage-kill");
+    let config = root.join("p.toml");
+    std::fs::write(&config, TINY_PIPELINE.replace("[pipeline.epochs]", "[pipeline.epochs]\ndiayn = 30")).unwrap();
+    let dir = root.join("p");
+    let diayn = dir.join("seed5/diayn");
+    let first = Command::new(integration_tests::binary("launcher"))
+        .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--jobs", "2"])
+        .args(["--only", "diayn,distill"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Past its first checkpoint (every 2 epochs).
+    let start = Instant::now();
+    while integration_tests::epochs_written(&diayn) < 3 {
+        assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch 3");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let stage_pid = std::fs::read_to_string(diayn.join("run.lock")).unwrap();
+    integration_tests::send_signal(stage_pid.trim(), "KILL");
+    let out = first.wait_with_output().unwrap();
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let want = format!(
+        "error: 1 stage(s) failed: seed 5 diayn (killed by SIGKILL); logs in {}; not run, as they need a failed stage: seed 5 distill",
+        dir.join("logs").display()
+    );
+    assert_eq!(stderr.lines().last(), Some(want.as_str()), "{stderr}");
+    assert!(!diayn.join("summary.json").exists() && !dir.join("seed5/distill").exists());
+    let killed_at = integration_tests::epochs_written(&diayn);
+    let status = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--status"]);
+    let status = String::from_utf8(status.stdout).unwrap();
+    let lines: Vec<&str> = status.lines().collect();
+    let row = format!("seed5/diayn: cut without a summary, resumes from its checkpoint, epoch {killed_at} of 30");
+    assert_eq!((lines[0], lines[1]), (row.as_str(), "seed5/distill: not started"), "{status}");
+    let (code, stderr) = pipeline_only(&config, &dir, "diayn", "1");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stderr.contains(&format!("resuming {} at epoch ", diayn.display())), "{stderr}");
+    assert_eq!(integration_tests::json_file(&diayn.join("summary.json"))["status"], "finished");
     std::fs::remove_dir_all(&root).unwrap();
 }
 

@@ -46,9 +46,9 @@ fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
                 let e = boot.estimate(&runs, common::stats::mean);
                 return (x as f64, e.point, e.low, e.high);
             }
-            let m = ys.iter().sum::<f64>() / ys.len() as f64;
-            let (lo, hi) = common::stats::min_max(ys).expect("a point has a value per seed");
-            (x as f64, m, lo, hi)
+            let values = || ys.iter().copied();
+            let (lo, hi) = common::stats::min_max(values()).expect("a point has a value per seed");
+            (x as f64, common::stats::average(values()).expect("the same"), lo, hi)
         })
         .collect()
 }

@@ -245,7 +245,7 @@ fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
 pub fn herf_profiles(seeds: &[SeedResults], points: usize) -> Vec<(String, Envelope)> {
     let Some((_, by_agent)) = herf_scores(seeds) else { return Vec::new() };
     let all = by_agent.values().flatten().flatten().copied();
-    let (Some((lo, hi)), true) = (stats::min_max(all), points >= 2) else { return Vec::new() };
+    let Some((lo, hi)) = stats::min_max(all).filter(|_| points >= 2) else { return Vec::new() };
     let taus: Vec<f64> = (0..points).map(|k| lo + (hi - lo) * k as f64 / (points - 1) as f64).collect();
     let mut boot = Bootstrap::new(BOOTSTRAP_SEED, REPS / 10);
     by_agent

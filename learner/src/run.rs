@@ -324,6 +324,9 @@ impl RunLoop {
             .with_context(|| format!("{}: run state: a pending transition does not decode", path.display()))?;
         let actor = state.actor.clone();
         eprintln!("resuming {} at epoch {epochs} ({steps} transitions) from {}", dir.display(), path.display());
+        // How it stopped before no longer says how it ends (a SIGKILL now would leave a stale
+        // "interrupted" of an earlier epoch); the run writes its summary again when it ends.
+        let _ = std::fs::remove_file(dir.join(SUMMARY_FILE));
         let run = Self::with(config, dir, learner, metrics, state, wall_before, &kept)?;
         Ok((run, Resumed { actor, pending }))
     }

@@ -1,7 +1,7 @@
 //! Helpers for tests that run the workspace's binaries as real processes.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 use std::sync::OnceLock;
 
 /// The repository root.
@@ -30,6 +30,26 @@ pub fn binary(name: &str) -> PathBuf {
 /// Runs `launcher ARGS...` to completion.
 pub fn launcher(args: &[&str]) -> Output {
     Command::new(binary("launcher")).args(args).output().expect("cannot start launcher")
+}
+
+/// `launcher ARGS...` started: its stdout dropped, its stderr piped for `wait_with_output`.
+pub fn spawn_launcher(args: &[&str]) -> Child {
+    Command::new(binary("launcher"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("cannot start launcher")
+}
+
+/// Waits until the run in `dir` has written `n` epochs (fails the test after 120 s, which a
+/// tiny run under CI's load never needs).
+pub fn wait_for_epochs(dir: &Path, n: usize) {
+    let start = std::time::Instant::now();
+    while epochs_written(dir) < n {
+        assert!(start.elapsed() < std::time::Duration::from_secs(120), "{}: no epoch {n}", dir.display());
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
 }
 
 /// (pid, command line) of the processes whose command line mentions `needle`, this test excluded.

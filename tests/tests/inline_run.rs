@@ -174,7 +174,6 @@ fn retrain_trains_a_fresh_agent_on_the_frozen_discriminator() {
 #[test]
 fn a_signal_ends_an_inline_run_interrupted_with_its_exit_code() {
     use std::process::{Command, Stdio};
-    use std::time::{Duration, Instant};
     let root = integration_tests::scratch_dir("inline-run-signal");
     let config = root.join("long.toml");
     std::fs::write(&config, TINY_DIAYN.replace("epochs = 3", "epochs = 500")).unwrap();
@@ -186,11 +185,7 @@ fn a_signal_ends_an_inline_run_interrupted_with_its_exit_code() {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        let start = Instant::now();
-        while integration_tests::epochs_written(&dir) < 1 {
-            assert!(start.elapsed() < Duration::from_secs(60), "no epoch finished");
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        integration_tests::wait_for_epochs(&dir, 1);
         integration_tests::send_signal(child.id(), signal);
         let out = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);

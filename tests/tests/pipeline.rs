@@ -427,7 +427,6 @@ fn bad_pipeline_configs_fail_with_one_line() {
 /// stage from its checkpoint (summary.json says "interrupted") instead of reusing it.
 #[test]
 fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
-    use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
     let root = integration_tests::scratch_dir("pipeline-test-signal");
     // Inline and with actor processes, one stage at a time; and stages as child processes (--jobs 2).
@@ -439,17 +438,15 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
         let diayn = dir.join("seed5/diayn");
         // Starts the pipeline, waits for the DIAYN stage's epoch `after` + 1, stops it with `signal`.
         let stop_during_diayn = |signal: &str, after: usize| {
-            let child = Command::new(integration_tests::binary("launcher"))
-                .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--jobs", jobs])
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap();
-            let start = Instant::now();
-            while integration_tests::epochs_written(&diayn) <= after {
-                assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch {}", after + 1);
-                std::thread::sleep(Duration::from_millis(20));
-            }
+            let child = integration_tests::spawn_launcher(&[
+                "pipeline",
+                config.to_str().unwrap(),
+                "--run-dir",
+                dir.to_str().unwrap(),
+                "--jobs",
+                jobs,
+            ]);
+            integration_tests::wait_for_epochs(&diayn, after + 1);
             integration_tests::send_signal(child.id(), signal);
             let out = child.wait_with_output().unwrap();
             (out.status.code(), String::from_utf8(out.stderr).unwrap())
@@ -493,23 +490,13 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
 /// before it touches a stage or the report; the first finishes as if alone.
 #[test]
 fn a_second_pipeline_on_the_same_directory_is_refused() {
-    use std::process::{Command, Stdio};
-    use std::time::{Duration, Instant};
     let root = integration_tests::scratch_dir("pipeline-test-two");
     let config = root.join("p.toml");
     std::fs::write(&config, TINY_PIPELINE.replace("[pipeline.epochs]", "[pipeline.epochs]\ndiayn = 30")).unwrap();
     let dir = root.join("p");
-    let first = Command::new(integration_tests::binary("launcher"))
-        .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while integration_tests::epochs_written(&dir.join("seed5/diayn")) < 1 {
-        assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let first =
+        integration_tests::spawn_launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
+    integration_tests::wait_for_epochs(&dir.join("seed5/diayn"), 1);
     for jobs in ["1", "2"] {
         let (code, stderr) = pipeline_only(&config, &dir, "diayn,distill", jobs);
         assert_eq!(code, Some(1));
@@ -539,36 +526,36 @@ fn a_second_pipeline_on_the_same_directory_is_refused() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
-/// SIGKILL of a stage's own process (--jobs 2): the pipeline says which stage was killed and how,
-/// runs nothing that needs it and exits 1; `--status` tells the cut stage (epochs, no summary) from
-/// one not started; the same command resumes it from its checkpoint.
+/// SIGKILL of a stage's own process (--jobs 2), after a Ctrl-C and a resume: the pipeline says
+/// which stage was killed and how, runs nothing that needs it and exits 1; the Ctrl-C's summary is
+/// gone with the resume (it no longer says how the stage ended), so `--status` tells the cut stage
+/// (epochs, no summary) from one not started; the same command resumes it from its checkpoint.
 #[test]
 fn a_killed_stage_is_reported_and_the_same_command_resumes_it() {
-    use std::process::{Command, Stdio};
-    use std::time::{Duration, Instant};
     let root = integration_tests::scratch_dir("pipeline-test-stage-kill");
     let config = root.join("p.toml");
     std::fs::write(&config, TINY_PIPELINE.replace("[pipeline.epochs]", "[pipeline.epochs]\ndiayn = 30")).unwrap();
     let dir = root.join("p");
     let diayn = dir.join("seed5/diayn");
-    let first = Command::new(integration_tests::binary("launcher"))
-        .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--jobs", "2"])
-        .args(["--only", "diayn,distill"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Past its first checkpoint (every 2 epochs).
-    let start = Instant::now();
-    while integration_tests::epochs_written(&diayn) < 3 {
-        assert!(start.elapsed() < Duration::from_secs(60), "no DIAYN epoch 3");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let args = ["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--jobs", "2"];
+    let start_pipeline = || integration_tests::spawn_launcher(&[&args[..], &["--only", "diayn,distill"]].concat());
+    let wait_for_epochs = |n: usize| integration_tests::wait_for_epochs(&diayn, n);
+    let first = start_pipeline();
+    wait_for_epochs(1);
+    integration_tests::send_signal(first.id(), "INT");
+    assert_eq!(first.wait_with_output().unwrap().status.code(), Some(130));
+    assert_eq!(integration_tests::json_file(&diayn.join("summary.json"))["status"], "interrupted");
+    let stopped_at = integration_tests::epochs_written(&diayn);
+
+    // Resumed, past a checkpoint of its own (every 2 epochs), then killed outright.
+    let second = start_pipeline();
+    wait_for_epochs(stopped_at + 3);
     let stage_pid = std::fs::read_to_string(diayn.join("run.lock")).unwrap();
     integration_tests::send_signal(stage_pid.trim(), "KILL");
-    let out = first.wait_with_output().unwrap();
+    let out = second.wait_with_output().unwrap();
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains(&format!("resuming {} at epoch {stopped_at} (", diayn.display())), "{stderr}");
     let want = format!(
         "error: 1 stage(s) failed: seed 5 diayn (killed by SIGKILL); logs in {}; not run, as they need a failed stage: seed 5 distill",
         dir.join("logs").display()

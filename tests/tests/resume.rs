@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use integration_tests::{binary, epochs_written, launcher, send_signal};
+use integration_tests::{binary, epochs_written, launcher, send_signal, wait_for_epochs};
 use serde_json::Value;
 
 /// DIAYN with 3 envs per actor and 100-transition epochs, so an epoch (and its checkpoint) ends
@@ -48,14 +48,6 @@ fn start(config: &Path, dir: &Path, extra: &[&str]) -> Child {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap()
-}
-
-fn wait_for_epochs(dir: &Path, n: usize) {
-    let start = Instant::now();
-    while epochs_written(dir) < n {
-        assert!(start.elapsed() < Duration::from_secs(120), "{}: no epoch {n}", dir.display());
-        std::thread::sleep(Duration::from_millis(5));
-    }
 }
 
 fn rerun(config: &Path, dir: &Path, extra: &[&str]) -> String {

@@ -4,9 +4,8 @@
 
 use std::path::Path;
 use std::process::Command;
-use std::time::{Duration, Instant};
 
-use integration_tests::{TINY_DIAYN, binary, epochs_written, launcher, scratch_dir};
+use integration_tests::{TINY_DIAYN, epochs_written, launcher, scratch_dir};
 use serde_json::{Map, Value};
 
 const READER: &str = r#"
@@ -94,12 +93,8 @@ fn a_killed_and_resumed_run_reads_back_equal_to_its_metrics() {
     std::fs::write(&config, text).unwrap();
     let dir = root.join("run");
     let args = ["run", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--inline"];
-    let mut child = Command::new(binary("launcher")).args(args).stderr(std::process::Stdio::null()).spawn().unwrap();
-    let start = Instant::now();
-    while epochs_written(&dir) < 8 {
-        assert!(start.elapsed() < Duration::from_secs(120), "no epoch 8");
-        std::thread::sleep(Duration::from_millis(2));
-    }
+    let mut child = integration_tests::spawn_launcher(&args);
+    integration_tests::wait_for_epochs(&dir, 8);
     child.kill().unwrap();
     child.wait().unwrap();
     let killed_at = epochs_written(&dir);

@@ -115,7 +115,7 @@ fn relocate(dir: &Path, want: &Config, root: &Path) -> Result<()> {
         serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&summary_path).unwrap_or_default())
         && summary["files"].get(CONFIG_FILE).is_some()
     {
-        summary["files"][CONFIG_FILE] = crc32fast::hash(text.as_bytes()).into();
+        summary["files"][CONFIG_FILE] = learner::run_dir::file_checksum(&summary, text.as_bytes()).into();
         write_atomic(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
     }
     eprintln!(

@@ -477,6 +477,7 @@ impl RunLoop {
             final_eval_return: self.state.final_eval,
             per_actor: self.state.episodes.per_actor.clone(),
             files: Default::default(),
+            files_checksum: None,
         }
     }
 
@@ -493,6 +494,7 @@ impl RunLoop {
         let mut summary = self.summary(status, None, actor_restarts);
         if status == Status::Finished {
             summary.files = output_crcs(&self.dir)?;
+            summary.files_checksum = Some(crate::run_dir::FILES_CHECKSUM.into());
         }
         write_atomic(&self.dir.join(SUMMARY_FILE), serde_json::to_string_pretty(&summary)?.as_bytes())?;
         Ok(summary)

@@ -219,10 +219,13 @@ pub struct Summary {
     pub final_eval_return: Option<f64>,
     /// Transitions inserted per actor id.
     pub per_actor: std::collections::BTreeMap<u32, u64>,
-    /// A finished run: the CRC-32 of each file it leaves for others (`output_crcs`), so a
+    /// A finished run: the checksum of each file it leaves for others (`output_crcs`), so a
     /// summary that says finished is believed only with the files it finished with.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub files: std::collections::BTreeMap<String, u32>,
+    /// How `files` are checksummed (`FILES_CHECKSUM`; absent: CRC-32, an older summary).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub files_checksum: Option<String>,
 }
 
 /// How the run in `dir` ended, from its `summary.json`: none if it has none (still running,
@@ -257,9 +260,24 @@ pub fn last_metrics(dir: &Path) -> Option<Value> {
     text.lines().rev().find_map(|l| serde_json::from_str::<Value>(l).ok())
 }
 
+/// How a summary's `files` are checksummed: CRC-32C. Not CRC-32, which every checkpoint ends with
+/// (common/src/checkpoint.rs): a file that ends with its own CRC-32 has the whole-file CRC-32 of
+/// every other such file (the CRC's residue, 0x2144DF1C), so a checkpoint swapped for another
+/// run's would have passed.
+pub const FILES_CHECKSUM: &str = "crc32c";
+
+/// The checksum of a file's bytes as `summary` records its `files`: by its `files_checksum`, or
+/// CRC-32 for the summaries written before that existed.
+pub fn file_checksum(summary: &Value, bytes: &[u8]) -> u32 {
+    match summary.get("files_checksum").and_then(Value::as_str) {
+        Some(FILES_CHECKSUM) => crc32c::crc32c(bytes),
+        _ => crc32fast::hash(bytes),
+    }
+}
+
 /// Why a run whose summary says finished is not: its metrics stop short of the env steps its
 /// own config.toml asks for (a summary edited, or copied from another run), or a file it
-/// finished with changed since (its CRC-32 in the summary's `files`; summaries from before
+/// finished with changed since (its checksum in the summary's `files`; summaries from before
 /// `files` existed are checked by their metrics only).
 fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
     if let Ok(own) = Config::load(&dir.join(CONFIG_FILE), &[]) {
@@ -275,8 +293,8 @@ fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
         // stages read); a later stage that needs it says so when it opens it.
         match std::fs::read(dir.join(name)) {
             Err(_) => {}
-            Ok(bytes) if crc.as_u64() != Some(crc32fast::hash(&bytes).into()) => {
-                return Some(format!("{name} is not the file it finished with (CRC-32 differs)"));
+            Ok(bytes) if crc.as_u64() != Some(file_checksum(summary, &bytes).into()) => {
+                return Some(format!("{name} is not the file it finished with (its checksum differs)"));
             }
             Ok(_) => {}
         }
@@ -284,7 +302,8 @@ fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
     None
 }
 
-/// The files a finished run leaves for later stages and reports, each with its CRC-32: all but
+/// The files a finished run leaves for later stages and reports, each with its checksum
+/// (`FILES_CHECKSUM`): all but
 /// the MCAP logs (large; their chunks carry CRCs), `*.log`, older checkpoints, the lock, the
 /// summary, TensorBoard's event file (a view of metrics.jsonl) and hidden files.
 pub(crate) fn output_crcs(dir: &Path) -> Result<std::collections::BTreeMap<String, u32>> {
@@ -304,7 +323,7 @@ pub(crate) fn output_crcs(dir: &Path) -> Result<std::collections::BTreeMap<Strin
             || name.contains(common::tensorboard::FILE_MARK);
         if !skip && entry.file_type()?.is_file() {
             let bytes = std::fs::read(entry.path()).with_context(|| format!("{}", entry.path().display()))?;
-            files.insert(name, crc32fast::hash(&bytes));
+            files.insert(name, crc32c::crc32c(&bytes));
         }
     }
     Ok(files)

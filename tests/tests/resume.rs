@@ -132,7 +132,7 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
         serde_json::from_slice(&launcher(&["inspect", whole.to_str().unwrap(), "--json"]).stdout).unwrap();
     assert_eq!(report["per_skill"], whole_report["per_skill"], "the same episodes as the run never stopped");
 
-    // A finished run's summary holds the CRC-32 of the files it finished with; one changed
+    // A finished run's summary holds the checksum of the files it finished with; one changed
     // since (its structure intact) makes the run resume from its checkpoint to its end.
     let files = integration_tests::json_file(&whole.join("summary.json"))["files"].clone();
     let names: Vec<&str> = files.as_object().unwrap().keys().map(String::as_str).collect();
@@ -143,13 +143,26 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
     std::fs::write(whole.join("metrics.jsonl"), &edited).unwrap();
     let stderr = rerun(&config, &whole, &["--inline"]);
     let doubt = format!(
-        "{}: summary.json says finished, but metrics.jsonl is not the file it finished with (CRC-32 differs); resuming from its checkpoint",
+        "{}: summary.json says finished, but metrics.jsonl is not the file it finished with (its checksum differs); resuming from its checkpoint",
         whole.display()
     );
     assert!(stderr.contains(&doubt), "{stderr}");
     assert_eq!(integration_tests::json_file(&whole.join("summary.json"))["status"], "finished");
     assert_eq!(integration_tests::metrics_without_time(&whole), want);
     assert_eq!(rerun(&config, &whole, &["--inline"]), format!("{}: finished; nothing to do\n", whole.display()));
+    // The checkpoint swapped for another valid one, the run's own checkpoint before it: every
+    // checkpoint ends with its own CRC-32, so their whole-file CRC-32s are one number (the CRC's
+    // residue) and only another checksum tells them apart. Resumed from it: the same end.
+    assert_eq!(files["checkpoint.ckpt"], u64::from(crc32c::crc32c(&want_ckpt)));
+    std::fs::copy(whole.join("checkpoint.1.ckpt"), whole.join("checkpoint.ckpt")).unwrap();
+    let stderr = rerun(&config, &whole, &["--inline"]);
+    let doubt = format!(
+        "{}: summary.json says finished, but checkpoint.ckpt is not the file it finished with (its checksum differs); resuming from its checkpoint",
+        whole.display()
+    );
+    assert!(stderr.contains(&doubt), "{stderr}");
+    assert_eq!(integration_tests::metrics_without_time(&whole), want);
+    assert_eq!(std::fs::read(whole.join("checkpoint.ckpt")).unwrap(), want_ckpt);
 
     // Finished: reported and left alone. Another config: refused, naming the key.
     let before = std::fs::read(kill.join("metrics.jsonl")).unwrap();

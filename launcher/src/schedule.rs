@@ -202,13 +202,10 @@ pub fn run(p: &Pipeline, config: &Path, root: &Path, only: &[String], jobs: usiz
     loop {
         for (i, (child, _)) in running.iter_mut() {
             if let Some(status) = child.try_wait()? {
-                nodes[*i].state = match status.success() {
-                    true => State::Done,
-                    false => State::Failed,
+                (nodes[*i].state, nodes[*i].failure) = match status.success() {
+                    true => (State::Done, None),
+                    false => (State::Failed, Some(how_it_ended(status))),
                 };
-                if !status.success() {
-                    nodes[*i].failure = Some(how_it_ended(status));
-                }
                 if let Some(code) = status.code().filter(|c| *c == 130 || *c == 143) {
                     interrupted.get_or_insert(code - 128);
                 }

@@ -215,9 +215,14 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
 }
 
 /// A run that wrote epochs but no summary and has no process: killed, or its machine stopped.
-fn cut(dir: &Path) -> Option<String> {
-    learner::run_dir::last_metrics(dir)?;
-    Some(match learner::run_dir::checkpoint_files(dir, 1)[0].exists() {
+/// Whether it resumes: a checkpoint among those its own config keeps.
+fn cut(dir: &Path, wrote_epochs: bool) -> Option<String> {
+    if !wrote_epochs {
+        return None;
+    }
+    let keep = common::config::Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[])
+        .map_or(1, |c| c.train.keep_checkpoints);
+    Some(match learner::run_dir::has_checkpoint(dir, keep) {
         true => "cut without a summary, resumes from its checkpoint".into(),
         false => "cut without a summary before its first checkpoint, starts again".into(),
     })
@@ -239,6 +244,7 @@ pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
                 false => learner::run_dir::ended(&dir, None).map(|s| format!("{s:?}").to_lowercase()),
             };
             let local = learner::run_dir::lock_holder(&dir);
+            let last = learner::run_dir::last_metrics(&dir);
             let state = match (job.and_then(|id| queue.get(&id)), from_files) {
                 (Some(s), _) if s == "RUNNING" => "running".to_string(),
                 // Run here (`launcher pipeline`, not Slurm): its process holds the stage's lock.
@@ -252,11 +258,11 @@ pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
                     Some(s) if s == "COMPLETED" => "ended without a result (see its log)".into(),
                     Some(s) => format!("failed ({})", s.to_lowercase()),
                     None if job.is_some() => "ended (see its log)".into(),
-                    None => cut(&dir).unwrap_or_else(|| "not started".into()),
+                    None => cut(&dir, last.is_some()).unwrap_or_else(|| "not started".into()),
                 },
             };
             // How far a stage that is not done has come (none before its first epoch).
-            let progress = match learner::run_dir::last_metrics(&dir).and_then(|m| m["epoch"].as_u64()) {
+            let progress = match last.and_then(|m| m["epoch"].as_u64()) {
                 Some(epoch) if state != "done" => {
                     format!(", epoch {epoch} of {}", p.stage_config(root, seed, &stage)?.train.epochs)
                 }
@@ -349,7 +355,10 @@ pub fn runs_status(jobs: &[crate::jobs::Job], root: &Path) -> Result<Vec<(String
             (_, None) if learner::run_dir::lock_holder(&job.dir).is_some() => "running (here)".into(),
             (_, None) => match id.and_then(ended_state) {
                 Some(s) => format!("ended without a result ({})", s.to_lowercase()),
-                None => cut(&job.dir).unwrap_or_else(|| "not started".into()),
+                None => {
+                    let wrote_epochs = learner::run_dir::last_metrics(&job.dir).is_some();
+                    cut(&job.dir, wrote_epochs).unwrap_or_else(|| "not started".into())
+                }
             },
         };
         rows.push((k, format!("{state}{}", id.map_or(String::new(), |id| format!(" [job {id}]")))));

@@ -170,7 +170,7 @@ impl RunLoop {
     /// A new run in `dir`, or the continuation of the one there if it has a checkpoint (one that
     /// died before its first checkpoint starts over).
     pub fn open(config: &Config, dir: &Path) -> Result<(Self, Resumed)> {
-        let has_checkpoint = checkpoint_files(dir, config.train.keep_checkpoints).iter().any(|p| p.exists());
+        let has_checkpoint = crate::run_dir::has_checkpoint(dir, config.train.keep_checkpoints);
         match has_checkpoint {
             true => Self::resume(config, dir),
             false => Ok((Self::new(config, dir)?, Resumed { actor: None, pending: Vec::new() })),

@@ -30,6 +30,12 @@ pub fn checkpoint_files(dir: &Path, keep: usize) -> Vec<PathBuf> {
         .collect()
 }
 
+/// Whether `dir` holds a checkpoint to resume from: the newest, or one of those kept before it
+/// (a kill between the rotation's renames and the new write leaves only `checkpoint.1.ckpt`).
+pub fn has_checkpoint(dir: &Path, keep: usize) -> bool {
+    checkpoint_files(dir, keep).iter().any(|p| p.exists())
+}
+
 /// Held while a run uses its directory (an exclusive `flock` on `run.lock`, released when the
 /// process dies, however it dies); a second command on the directory is refused.
 pub struct RunLock(std::fs::File);

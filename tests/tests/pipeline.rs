@@ -59,6 +59,12 @@ fn pipeline_jobs(config: &Path, dir: &Path, jobs: &str) -> (bool, String) {
 }
 
 /// `launcher pipeline CONFIG --run-dir DIR --only ONLY --jobs JOBS`: (exit code, stderr).
+/// What `launcher pipeline CONFIG --run-dir DIR --status` prints.
+fn pipeline_status(config: &Path, dir: &Path) -> String {
+    let out = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--status"]);
+    String::from_utf8(out.stdout).unwrap()
+}
+
 fn pipeline_only(config: &Path, dir: &Path, only: &str, jobs: &str) -> (Option<i32>, String) {
     let (config, dir) = (config.to_str().unwrap(), dir.to_str().unwrap());
     let out = launcher(&["pipeline", config, "--run-dir", dir, "--only", only, "--jobs", jobs]);
@@ -505,8 +511,7 @@ fn a_second_pipeline_on_the_same_directory_is_refused() {
     }
     assert!(!dir.join("report.md").exists() && !dir.join("seed5/distill").exists());
     // `--status` sees the stage running here (its lock's holder), without taking the lock.
-    let status = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--status"]);
-    let status = String::from_utf8(status.stdout).unwrap();
+    let status = pipeline_status(&config, &dir);
     let lines: Vec<&str> = status.lines().collect();
     // The stage's process: a child of the first pipeline with --jobs 2 (the default on 2 cores).
     let holder = std::fs::read_to_string(dir.join("seed5/diayn/run.lock")).unwrap();
@@ -563,8 +568,7 @@ fn a_killed_stage_is_reported_and_the_same_command_resumes_it() {
     assert_eq!(stderr.lines().last(), Some(want.as_str()), "{stderr}");
     assert!(!diayn.join("summary.json").exists() && !dir.join("seed5/distill").exists());
     let killed_at = integration_tests::epochs_written(&diayn);
-    let status = launcher(&["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--status"]);
-    let status = String::from_utf8(status.stdout).unwrap();
+    let status = pipeline_status(&config, &dir);
     let lines: Vec<&str> = status.lines().collect();
     let row = format!("seed5/diayn: cut without a summary, resumes from its checkpoint, epoch {killed_at} of 30");
     assert_eq!((lines[0], lines[1]), (row.as_str(), "seed5/distill: not started"), "{status}");

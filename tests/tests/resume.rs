@@ -141,27 +141,25 @@ fn stopped_or_killed_inline_runs_resume_bit_identically() {
     let edited = metrics.replacen("\"epoch\":1,", "\"epoch\":1 ,", 1);
     assert_ne!(edited, metrics);
     std::fs::write(whole.join("metrics.jsonl"), &edited).unwrap();
-    let stderr = rerun(&config, &whole, &["--inline"]);
-    let doubt = format!(
-        "{}: summary.json says finished, but metrics.jsonl is not the file it finished with (its checksum differs); resuming from its checkpoint",
-        whole.display()
-    );
-    assert!(stderr.contains(&doubt), "{stderr}");
+    // The rerun says which file changed, resumes and ends with the same metrics.
+    let resumes_for_changed = |name: &str| {
+        let stderr = rerun(&config, &whole, &["--inline"]);
+        let doubt = format!(
+            "{}: summary.json says finished, but {name} is not the file it finished with (its checksum differs); resuming from its checkpoint",
+            whole.display()
+        );
+        assert!(stderr.contains(&doubt), "{stderr}");
+        assert_eq!(integration_tests::metrics_without_time(&whole), want);
+    };
+    resumes_for_changed("metrics.jsonl");
     assert_eq!(integration_tests::json_file(&whole.join("summary.json"))["status"], "finished");
-    assert_eq!(integration_tests::metrics_without_time(&whole), want);
     assert_eq!(rerun(&config, &whole, &["--inline"]), format!("{}: finished; nothing to do\n", whole.display()));
     // The checkpoint swapped for another valid one, the run's own checkpoint before it: every
     // checkpoint ends with its own CRC-32, so their whole-file CRC-32s are one number (the CRC's
     // residue) and only another checksum tells them apart. Resumed from it: the same end.
     assert_eq!(files["checkpoint.ckpt"], u64::from(crc32c::crc32c(&want_ckpt)));
     std::fs::copy(whole.join("checkpoint.1.ckpt"), whole.join("checkpoint.ckpt")).unwrap();
-    let stderr = rerun(&config, &whole, &["--inline"]);
-    let doubt = format!(
-        "{}: summary.json says finished, but checkpoint.ckpt is not the file it finished with (its checksum differs); resuming from its checkpoint",
-        whole.display()
-    );
-    assert!(stderr.contains(&doubt), "{stderr}");
-    assert_eq!(integration_tests::metrics_without_time(&whole), want);
+    resumes_for_changed("checkpoint.ckpt");
     assert_eq!(std::fs::read(whole.join("checkpoint.ckpt")).unwrap(), want_ckpt);
 
     // Finished: reported and left alone. Another config: refused, naming the key.

@@ -8,6 +8,8 @@ length), the tensors' float32 values, and (format 2) the CRC-32 of everything be
     ckpt = cc.read("runs/quickstart/seed0/diayn/checkpoint.ckpt")
     policy = cc.Policy.of(ckpt)
     action = policy.act(obs, skill=3)        # tanh of the heaviest component's mean
+    disc = cc.Discriminator.of(ckpt)         # or of cc.read(".../distill/student_w20.ckpt")
+    log_q = disc.log_probs(obs)              # log q(z|s) for every skill z
     rows = cc.read_metrics("runs/quickstart/seed0/diayn")
 
 Networks are MLPs with ReLU hidden layers and a linear output; a policy's input is the observation
@@ -24,8 +26,8 @@ import numpy as np
 
 MAGIC = b"CLADCKPT"
 # The envs' sizes (common/src/env.rs): actions per kind, observations per kind and layout.
-ACT_DIM = {"half_cheetah": 6, "ant": 8}
-OBS_DIM = {("half_cheetah", "v5"): 17, ("ant", "v5"): 105, ("ant", "ant_v1"): 111}
+ACT_DIM = {"half_cheetah": 6, "ant": 8, "hopper": 3}
+OBS_DIM = {("half_cheetah", "v5"): 17, ("ant", "v5"): 105, ("ant", "ant_v1"): 111, ("hopper", "v5"): 11}
 PREFIX = 8 + 4 + 8
 
 
@@ -103,6 +105,11 @@ def forward(layers, x):
     return h
 
 
+def obs_dim_of(env):
+    """The observation length of a header's env spec."""
+    return OBS_DIM[(env["kind"], env.get("obs_layout", "v5"))]
+
+
 class Policy:
     """The skill-conditioned GMM policy of a learner checkpoint."""
 
@@ -116,8 +123,7 @@ class Policy:
         sac = config.get("sac", {})
         num_skills = config.get("diayn", {}).get("num_skills", 0) if config.get("mode") != "sac" else 0
         components, hidden = sac.get("components", 4), sac.get("hidden", [300, 300])
-        act_dim = ACT_DIM[ckpt.header["env"]["kind"]]
-        obs_dim = OBS_DIM[(ckpt.header["env"]["kind"], ckpt.header["env"].get("obs_layout", "v5"))]
+        act_dim, obs_dim = ACT_DIM[ckpt.header["env"]["kind"]], obs_dim_of(ckpt.header["env"])
         out = components * (2 * act_dim + 1)
         layers = mlp_layers(ckpt["policy"], [obs_dim + num_skills] + hidden + [out])
         return cls(layers, obs_dim, act_dim, num_skills, components)
@@ -137,6 +143,36 @@ class Policy:
         log_w = [max(out[k * stride], -10.0) for k in range(self.components)]
         k = int(np.argmax(log_w))
         return np.tanh(out[k * stride + 1:k * stride + 1 + self.act_dim])
+
+
+class Discriminator:
+    """q(z|s): an MLP on the observation with a softmax over skills, from a DIAYN run's learner
+    checkpoint (tensor "disc", widths `diayn.disc_hidden`) or a distilled student's file (kind
+    "clad-discriminator", its widths and skill count in the header)."""
+
+    def __init__(self, layers, obs_dim, num_skills):
+        self.layers, self.obs_dim, self.num_skills = layers, obs_dim, num_skills
+
+    @classmethod
+    def of(cls, ckpt):
+        if ckpt.header.get("kind") == "clad-discriminator":
+            num_skills, hidden = ckpt.header["num_skills"], ckpt.header["hidden"]
+        elif ckpt.config.get("mode") == "diayn":
+            num_skills, hidden = ckpt.config["diayn"]["num_skills"], ckpt.config["diayn"]["disc_hidden"]
+        else:
+            raise CheckpointError(f"a {ckpt.config.get('mode')} run's checkpoint has no trained discriminator")
+        obs_dim = obs_dim_of(ckpt.header["env"])
+        return cls(mlp_layers(ckpt["disc"], [obs_dim] + hidden + [num_skills]), obs_dim, num_skills)
+
+    def log_probs(self, obs):
+        """log q(z|s) for every skill z (a log-softmax of the logits)."""
+        logits = forward(self.layers, obs)
+        top = logits.max()
+        return logits - (top + np.log(np.exp(logits - top).sum()))
+
+    def skill(self, obs):
+        """The most probable skill."""
+        return int(np.argmax(self.log_probs(obs)))
 
 
 def read_metrics(run_dir):

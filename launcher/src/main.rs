@@ -9,6 +9,7 @@ mod bench_learner;
 mod bench_learning;
 mod bench_resume;
 mod bench_transport;
+mod discriminate;
 mod env_replay;
 mod evaluate;
 mod experiment;
@@ -64,6 +65,9 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// The deterministic action of a checkpoint's policy on one observation, as JSON.
     Act(act::ActArgs),
+    /// A discriminator's log q(z|s) on one observation (a DIAYN checkpoint or a distilled
+    /// student's file), as JSON.
+    Discriminate(discriminate::DiscriminateArgs),
     /// Validate a checkpoint's agent as its run does (every skill's deterministic rollout, scored
     /// on a discriminator and the env's reward), without training it; one JSON object.
     Evaluate(evaluate::EvaluateArgs),
@@ -113,6 +117,7 @@ fn main() -> ExitCode {
         Command::Report(a) => a.run(),
         Command::Inspect(a) => a.run(),
         Command::Act(a) => a.run(),
+        Command::Discriminate(a) => a.run(),
         Command::Evaluate(a) => a.run(),
         Command::Plot(a) => a.run(),
         Command::BenchLearning(a) => a.run(),

@@ -75,10 +75,9 @@ pub fn save_discriminator(disc: &Discriminator, env: &EnvSpec, path: &Path) -> R
     c.write(path).with_context(|| format!("{}: cannot write discriminator", path.display()))
 }
 
-/// The discriminator of a DIAYN run's checkpoint, or a distilled student's file, for
-/// a run of `config`: same env, observation layout and number of skills; its own hidden widths.
-/// Loaded frozen (no optimiser state).
-pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator> {
+/// The discriminator of a DIAYN run's checkpoint, or a distilled student's file, with the env it
+/// was trained on; its own widths and skill count. Loaded frozen (no optimiser state).
+pub fn read_discriminator(path: &Path) -> Result<(EnvSpec, Discriminator)> {
     let c = Checkpoint::read(path)?;
     let name = path.display();
     let (env, num_skills, hidden): (EnvSpec, usize, Vec<usize>) = if c.meta.get("kind") == Some(&json!(DISC_KIND)) {
@@ -95,14 +94,25 @@ pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator>
         }
         (h.env, h.config.diayn.num_skills, h.config.diayn.disc_hidden)
     };
-    same_env(&env, config, path, "discriminator")?;
-    if num_skills != config.diayn.num_skills {
-        bail!("{name}: discriminator has {num_skills} skills, the config {}", config.diayn.num_skills);
-    }
-    let o = common::env::obs_dim(&config.env);
-    let net = Mlp::new(o, 0, &hidden, num_skills);
+    let net = Mlp::new(common::env::obs_dim(&env), 0, &hidden, num_skills);
     let params = c.tensor_of_len(path, "disc", net.num_params())?;
-    Ok(Discriminator::from_params(net, params, Adam::new(0, 0.0)))
+    Ok((env, Discriminator::from_params(net, params, Adam::new(0, 0.0))))
+}
+
+/// `read_discriminator` for a run of `config`: the same env, observation layout and number of
+/// skills.
+pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator> {
+    let (env, disc) = read_discriminator(path)?;
+    same_env(&env, config, path, "discriminator")?;
+    if disc.num_skills() != config.diayn.num_skills {
+        bail!(
+            "{}: discriminator has {} skills, the config {}",
+            path.display(),
+            disc.num_skills(),
+            config.diayn.num_skills
+        );
+    }
+    Ok(disc)
 }
 
 /// The policy parameters of a learner checkpoint with skills (modes `distill`, `finetune`,

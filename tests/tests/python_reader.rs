@@ -63,3 +63,85 @@ fn the_python_reader_computes_our_actions() {
     }
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+const DISC_SCRIPT: &str = r#"
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+import clad_checkpoint as cc
+obs = json.loads(sys.argv[3])
+if sys.argv[4] == "disc":
+    disc = cc.Discriminator.of(cc.read(sys.argv[2]))
+    print(json.dumps({"log_q": disc.log_probs(np.array(obs, dtype=np.float32)).tolist(), "skill": disc.skill(obs)}))
+else:
+    policy = cc.Policy.of(cc.read(sys.argv[2]))
+    print(json.dumps({"action": policy.act(np.array(obs, dtype=np.float32), skill=1).tolist()}))
+"#;
+
+/// What the Python reader computes from `checkpoint` on `obs` ("disc": log q(z|s) and the most
+/// probable skill; "policy": skill 1's action) beside `launcher discriminate` / `launcher act`.
+fn python_and_ours(checkpoint: &std::path::Path, obs: &[f64], what: &str) -> (Value, Value) {
+    let obs_json = serde_json::to_string(obs).unwrap();
+    let python = repo_root().join("python");
+    let out = Command::new("python3")
+        .args(["-c", DISC_SCRIPT, python.to_str().unwrap(), checkpoint.to_str().unwrap(), &obs_json, what])
+        .output()
+        .expect("python3");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let obs: Vec<String> = obs.iter().map(f64::to_string).collect();
+    let obs = format!("--obs={}", obs.join(","));
+    let ours = match what {
+        "disc" => launcher(&["discriminate", checkpoint.to_str().unwrap(), &obs]),
+        _ => launcher(&["act", checkpoint.to_str().unwrap(), &obs, "--skill", "1"]),
+    };
+    assert!(ours.status.success(), "{}", String::from_utf8_lossy(&ours.stderr));
+    (serde_json::from_slice(&out.stdout).unwrap(), serde_json::from_slice(&ours.stdout).unwrap())
+}
+
+fn assert_close(ours: &Value, theirs: &Value, len: usize, tolerance: f64) {
+    let (a, b) = (ours.as_array().unwrap(), theirs.as_array().unwrap());
+    assert_eq!((a.len(), b.len()), (len, len));
+    for (x, y) in a.iter().zip(b) {
+        let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+        assert!((x - y).abs() < tolerance, "ours {x}, Python {y}");
+    }
+}
+
+#[test]
+fn the_python_reader_computes_our_discriminators_and_a_hopper_policy() {
+    let obs = |n: usize, k: usize| -> Vec<f64> { (0..n).map(|i| ((i * 7 + k * 3) % 11) as f64 / 5.0 - 1.0).collect() };
+    let ant = repo_root().join("docs/evidence/full_budget_ant/seed0");
+    let root = scratch_dir("python-reader-disc");
+    for env in ["half_cheetah", "hopper"] {
+        std::fs::create_dir_all(root.join(env)).unwrap();
+    }
+    let tiny = integration_tests::tiny_run(&root.join("half_cheetah"), &["--inline"], &[]);
+    // A DIAYN run's own discriminator (4 skills, 17 observations), the Ant chain's (50 skills on
+    // Ant-v1's 111 observations, 2×300) and its 20-wide distilled student's file.
+    for (checkpoint, obs_dim, skills) in [
+        (tiny.join("checkpoint.ckpt"), 17, 4),
+        (ant.join("diayn/checkpoint.ckpt"), 111, 50),
+        (ant.join("distill/student_w20.ckpt"), 111, 50),
+    ] {
+        for k in 0..2 {
+            let (py, ours) = python_and_ours(&checkpoint, &obs(obs_dim, k), "disc");
+            assert_close(&ours["log_q"], &py["log_q"], skills, 1e-4);
+            assert_eq!(ours["skill"], py["skill"], "{}", checkpoint.display());
+        }
+    }
+    let hopper = integration_tests::tiny_run(&root.join("hopper"), &["--inline"], &["env.kind=hopper"]);
+    let (py, ours) = python_and_ours(&hopper.join("checkpoint.ckpt"), &obs(11, 0), "policy");
+    assert_close(&ours["action"], &py["action"], 3, 1e-5);
+    // A checkpoint without a trained discriminator is refused by both, in one line.
+    let (ours, py) = (
+        launcher(&["discriminate", "--obs=1", ant.join("distill/summary.json").to_str().unwrap()]),
+        Command::new("python3")
+            .args(["-c", DISC_SCRIPT, repo_root().join("python").to_str().unwrap()])
+            .args([ant.join("distill/summary.json").to_str().unwrap(), "[1]", "disc"])
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(ours.status.code(), Some(1));
+    assert!(!py.status.success());
+    std::fs::remove_dir_all(&root).unwrap();
+}

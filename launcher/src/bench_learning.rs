@@ -113,6 +113,15 @@ pub fn read_peer_csv(path: &Path, seed: u64) -> Result<SeedCurve> {
         let step: u64 = step.trim().parse().with_context(bad)?;
         let ret: f64 = ret.trim().parse().with_context(bad)?;
         wall_s = secs.trim().parse().with_context(bad)?;
+        // Parseable but damaged: a return that is no number, an episode that ends before the last.
+        if !ret.is_finite() {
+            bail!("{}: line {}: episodic return {ret} is not finite", path.display(), i + 1);
+        }
+        if let Some(&(prev, _)) = episodes.last()
+            && step < prev
+        {
+            bail!("{}: line {}: step {step} comes after step {prev}", path.display(), i + 1);
+        }
         episodes.push((step, ret));
     }
     if episodes.is_empty() {
@@ -393,6 +402,15 @@ mod tests {
         std::fs::write(&path, "step,episodic_return,seconds\n1000,x,1.0\n").unwrap();
         let err = read_peer_csv(&path, 0).unwrap_err().to_string();
         assert!(err.ends_with("p.csv: line 2 is not step,episodic_return,seconds"), "{err}");
+        for (rows, why) in [
+            ("1000,nan,1.0", "line 2: episodic return NaN is not finite"),
+            ("1000,1.0,1.0\n2000,inf,2.0", "line 3: episodic return inf is not finite"),
+            ("1000,1.0,1.0\n500,2.0,2.0", "line 3: step 500 comes after step 1000"),
+        ] {
+            std::fs::write(&path, format!("step,episodic_return,seconds\n{rows}\n")).unwrap();
+            let err = read_peer_csv(&path, 0).unwrap_err().to_string();
+            assert_eq!(err, format!("{}: {why}", path.display()));
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -408,8 +408,9 @@ pub struct TrainConfig {
     pub log_mcap: bool,
     /// Distributed mode: broadcast the policy to the actors every this many updates.
     pub weights_every: usize,
-    /// Distributed mode: an actor whose transitions stop arriving for this many seconds (stopped,
-    /// hung) is killed and restarted like one that died.
+    /// Distributed mode: an actor whose transitions stop arriving for this many seconds while it
+    /// uses no CPU (stopped, hung), or for 5 × as long while it does, is killed and restarted like
+    /// one that died.
     pub actor_stall_s: f64,
 }
 

@@ -34,12 +34,54 @@ struct ActorSlot {
     /// Transitions the learner had from this actor at the last epoch line, and since when.
     sent: u64,
     progress_at: Instant,
+    /// The actor process's CPU time (clock ticks) when last looked at, and when it last moved.
+    cpu: u64,
+    cpu_moved_at: Instant,
 }
 
-/// The process state letter of `pid` from /proc (R, S, T for stopped, ...).
-fn process_state(pid: u32) -> Option<char> {
+impl ActorSlot {
+    fn new(child: Child) -> Self {
+        let now = Instant::now();
+        ActorSlot {
+            child: Some(child),
+            restarts: 0,
+            restart_at: None,
+            sent: 0,
+            progress_at: now,
+            cpu: 0,
+            cpu_moved_at: now,
+        }
+    }
+}
+
+/// A running actor whose transitions do not arrive but which uses CPU (starved on a loaded
+/// machine, or its learner slow to write epoch lines) is killed only after this many stall times.
+const BUSY_STALLS: u32 = 5;
+
+/// The process state letter of `pid` (R, S, T for stopped, ...) and its CPU time (user + system,
+/// clock ticks), from /proc/PID/stat: fields 3, 14 and 15, counted after the command's ")".
+fn process_stat(pid: u32) -> Option<(char, u64)> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    stat.rsplit_once(") ")?.1.chars().next()
+    let fields: Vec<&str> = stat.rsplit_once(") ")?.1.split(' ').collect();
+    let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<u64>().ok());
+    Some((fields.first()?.chars().next()?, ticks(11)? + ticks(12)?))
+}
+
+/// Whether an actor silent for `silent` whose CPU time last moved `cpu_still` ago is stalled, and
+/// for how long it is said to have sent nothing: `stall` with no CPU used for as long, or
+/// `BUSY_STALLS` × `stall` whatever its CPU.
+fn stalled(silent: Duration, cpu_still: Duration, stall: Duration) -> Option<String> {
+    if silent > stall && cpu_still > stall {
+        Some(format!("{:.0} s", stall.as_secs_f64()))
+    } else if silent > stall * BUSY_STALLS {
+        Some(format!("{:.0} s while using CPU", (stall * BUSY_STALLS).as_secs_f64()))
+    } else {
+        None
+    }
+}
+
+fn process_state(pid: u32) -> Option<char> {
+    process_stat(pid).map(|(state, _)| state)
 }
 
 /// `cmd`'s process gets SIGTERM when the launcher dies: the learner then finishes cleanly (final
@@ -194,8 +236,7 @@ impl<'a> Supervisor<'a> {
         let learner = spawn_learner(&learner_bin, dir, actors, lock)?;
         let mut slots = Vec::new();
         for id in 0..actors {
-            let child = Some(spawn_actor(&actor_bin, dir, &learner.namespace, id, generation, 0)?);
-            slots.push(ActorSlot { child, restarts: 0, restart_at: None, sent: 0, progress_at: Instant::now() });
+            slots.push(ActorSlot::new(spawn_actor(&actor_bin, dir, &learner.namespace, id, generation, 0)?));
         }
         let config = common::config::Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[])?;
         Ok(Supervisor {
@@ -249,20 +290,22 @@ impl<'a> Supervisor<'a> {
         }
     }
 
-    /// Kills an actor that sent nothing for `stall` (it is then restarted as if it had died).
+    /// Kills an actor that sent nothing for `stall` and used no CPU for as long (stopped, hung),
+    /// or sent nothing for `BUSY_STALLS` × `stall` while using CPU (busy without result); it is
+    /// then restarted as if it had died. One that is merely slow, starved of CPU by other work
+    /// on the machine, keeps running: killing it would only spend its restarts.
     fn kill_stalled_actors(&mut self) {
         if self.stop_sent || self.learner_stopped_said {
             return;
         }
         for (id, slot) in self.slots.iter_mut().enumerate() {
-            if let Some(child) = &mut slot.child
-                && slot.progress_at.elapsed() > self.stall
-            {
-                eprintln!(
-                    "launcher: actor {id} sent nothing for {:.0} s (state {}); killing it",
-                    self.stall.as_secs_f64(),
-                    process_state(child.id()).unwrap_or('?')
-                );
+            let Some(child) = &mut slot.child else { continue };
+            let (state, cpu) = process_stat(child.id()).unwrap_or(('?', slot.cpu));
+            if cpu != slot.cpu {
+                (slot.cpu, slot.cpu_moved_at) = (cpu, Instant::now());
+            }
+            if let Some(why) = stalled(slot.progress_at.elapsed(), slot.cpu_moved_at.elapsed(), self.stall) {
+                eprintln!("launcher: actor {id} sent nothing for {why} (state {state}); killing it");
                 let _ = child.kill();
                 slot.progress_at = Instant::now();
             }
@@ -298,7 +341,8 @@ impl<'a> Supervisor<'a> {
         for (id, slot) in self.slots.iter_mut().enumerate() {
             let ns = &self.learner.namespace;
             slot.child = Some(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, self.generation, 0)?);
-            (slot.restart_at, slot.progress_at) = (None, Instant::now());
+            let now = Instant::now();
+            (slot.restart_at, slot.progress_at, slot.cpu, slot.cpu_moved_at) = (None, now, 0, now);
         }
         Ok(LearnerExit::Restarted)
     }
@@ -344,7 +388,8 @@ impl<'a> Supervisor<'a> {
                 let ns = &self.learner.namespace;
                 let (generation, n) = (self.generation, slot.restarts);
                 slot.child = Some(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, generation, n)?);
-                slot.progress_at = Instant::now();
+                let now = Instant::now();
+                (slot.progress_at, slot.cpu, slot.cpu_moved_at) = (now, 0, now);
             }
         }
         Ok(())
@@ -417,4 +462,45 @@ fn record_ending(dir: &Path, restarts: u64, learner_restarts: u32, failure: Opti
     }
     write_atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_actor_is_stalled_when_silent_and_idle_or_silent_for_five_stalls() {
+        let s = |secs: u64| Duration::from_secs(secs);
+        assert_eq!(stalled(s(3), s(3), s(2)).as_deref(), Some("2 s"));
+        // Starved of CPU or waiting on a slow learner: it still runs, so it is spared...
+        assert_eq!(stalled(s(3), s(0), s(2)), None);
+        assert_eq!(stalled(s(10), s(1), s(2)), None);
+        // ... up to five stall times.
+        assert_eq!(stalled(s(11), s(1), s(2)).as_deref(), Some("10 s while using CPU"));
+        assert_eq!(stalled(s(1), s(100), s(2)), None);
+    }
+
+    #[test]
+    fn process_stat_reads_state_and_cpu_time() {
+        let me = std::process::id();
+        // The whole process's CPU time (its state is the main thread's, here waiting on this one).
+        let (_, before) = process_stat(me).unwrap();
+        // Burn ~0.2 s of CPU: clock ticks are 10 ms.
+        let start = Instant::now();
+        let mut x = 0u64;
+        while start.elapsed() < Duration::from_millis(200) {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let (_, after) = process_stat(me).unwrap();
+        assert!(after > before, "{before} -> {after}");
+        let mut sleeper = Command::new("sleep").arg("30").spawn().unwrap();
+        let pid = sleeper.id();
+        std::thread::sleep(Duration::from_millis(100));
+        assert_eq!(process_stat(pid).map(|(s, _)| s), Some('S'));
+        let _ = Command::new("kill").args(["-STOP", &pid.to_string()]).status();
+        std::thread::sleep(Duration::from_millis(100));
+        assert_eq!(process_stat(pid).map(|(s, _)| s), Some('T'));
+        sleeper.kill().unwrap();
+        sleeper.wait().unwrap();
+    }
 }

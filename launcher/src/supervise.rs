@@ -42,15 +42,23 @@ struct ActorSlot {
 impl ActorSlot {
     fn new(child: Child) -> Self {
         let now = Instant::now();
-        ActorSlot {
-            child: Some(child),
+        let mut slot = ActorSlot {
+            child: None,
             restarts: 0,
             restart_at: None,
             sent: 0,
             progress_at: now,
             cpu: 0,
             cpu_moved_at: now,
-        }
+        };
+        slot.started(child);
+        slot
+    }
+
+    /// A new actor process in this slot: its stall and CPU clocks start now.
+    fn started(&mut self, child: Child) {
+        let now = Instant::now();
+        (self.child, self.progress_at, self.cpu, self.cpu_moved_at) = (Some(child), now, 0, now);
     }
 }
 
@@ -340,9 +348,8 @@ impl<'a> Supervisor<'a> {
         self.learner = spawn_learner(&self.learner_bin, self.dir, self.actors, self.lock)?;
         for (id, slot) in self.slots.iter_mut().enumerate() {
             let ns = &self.learner.namespace;
-            slot.child = Some(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, self.generation, 0)?);
-            let now = Instant::now();
-            (slot.restart_at, slot.progress_at, slot.cpu, slot.cpu_moved_at) = (None, now, 0, now);
+            slot.started(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, self.generation, 0)?);
+            slot.restart_at = None;
         }
         Ok(LearnerExit::Restarted)
     }
@@ -387,9 +394,7 @@ impl<'a> Supervisor<'a> {
                 common::transport::remove_stale_resources();
                 let ns = &self.learner.namespace;
                 let (generation, n) = (self.generation, slot.restarts);
-                slot.child = Some(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, generation, n)?);
-                let now = Instant::now();
-                (slot.progress_at, slot.cpu, slot.cpu_moved_at) = (now, 0, now);
+                slot.started(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, generation, n)?);
             }
         }
         Ok(())

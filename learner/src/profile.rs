@@ -52,9 +52,11 @@ pub struct ProfileInput {
 }
 
 impl ProfileInput {
+    /// The inputs as `profile.json` records them; the config as `run_dir::comparable` has it (the
+    /// learner thread count is no input: a profile does not depend on it).
     fn describe(&self) -> serde_json::Value {
         json!({
-            "config": self.config.to_toml(),
+            "config": crate::run_dir::comparable(&self.config).to_toml(),
             "policy": self.policy,
             "discriminators": self.discriminators,
             "spec": self.spec,
@@ -216,14 +218,18 @@ impl Profile {
 pub fn finished(dir: &Path, input: &ProfileInput) -> Result<bool> {
     let Ok(text) = std::fs::read_to_string(dir.join(JSON_FILE)) else { return Ok(false) };
     let doc: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
-    let Some(stored) = doc.get("input") else { return Ok(false) };
+    let Some(mut stored) = doc.get("input").cloned() else { return Ok(false) };
+    // A profile recorded before `describe` took the comparable config kept its thread count.
+    if let Some(config) = stored["config"].as_str().and_then(|t| Config::parse(t, "profile.json", &[]).ok()) {
+        stored["config"] = json!(crate::run_dir::comparable(&config).to_toml());
+    }
     let moved = ProfileInput {
         policy: serde_json::from_value(stored["policy"].clone()).unwrap_or_default(),
         discriminators: serde_json::from_value(stored["discriminators"].clone()).unwrap_or_default(),
         ..input.clone()
     };
-    let same = *stored == input.describe()
-        || (moved.describe() == *stored && moved.describe_in_place() == input.describe_in_place());
+    let same = stored == input.describe()
+        || (moved.describe() == stored && moved.describe_in_place() == input.describe_in_place());
     Ok(same && dir.join(CSV_FILE).exists())
 }
 
@@ -266,5 +272,40 @@ mod tests {
             std: vec![vec![0.5, 0.0], vec![1.0, 0.125]],
         };
         assert_eq!(Profile::from_csv(&p.to_csv(), Path::new("p.csv")).unwrap(), p);
+    }
+
+    /// A profile is the same with another learner thread count (its inputs do not include it,
+    /// also as profiles recorded before it kept the count), and not with another setting.
+    #[test]
+    fn a_finished_profile_is_reused_at_another_thread_count_only() {
+        let dir = std::env::temp_dir().join(format!("learner-profile-finished-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let input = |overrides: &[&str]| {
+            let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+            let text = "mode = \"diayn\"\n[env]\nkind = \"ant\"\n";
+            ProfileInput {
+                config: Config::parse(text, "t", &overrides).unwrap(),
+                policy: dir.join("seed0/diayn/checkpoint.ckpt"),
+                discriminators: vec![("original".into(), dir.join("seed0/diayn/checkpoint.ckpt"))],
+                spec: ProfileSpec::default(),
+            }
+        };
+        let record = |described: serde_json::Value| {
+            let doc = json!({ "input": described, "wall_s": 1.0 });
+            std::fs::write(dir.join(JSON_FILE), doc.to_string()).unwrap();
+        };
+        let (one, two) = (input(&["train.threads=1"]), input(&["train.threads=2"]));
+        record(one.describe());
+        assert!(!finished(&dir, &two).unwrap(), "no profile.csv yet");
+        std::fs::write(dir.join(CSV_FILE), "").unwrap();
+        assert!(finished(&dir, &two).unwrap());
+        assert!(!finished(&dir, &input(&["train.threads=2", "sac.alpha=0.5"])).unwrap());
+        // As a profile written before: the config's own TOML, thread count and all.
+        let mut old = two.describe();
+        old["config"] = json!(two.config.to_toml());
+        assert!(old["config"].as_str().unwrap().contains("threads = 2"));
+        record(old);
+        assert!(finished(&dir, &one).unwrap());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

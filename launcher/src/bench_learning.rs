@@ -279,7 +279,11 @@ pub fn take_peer(out: &Path, spec: &str, seeds: &[u64]) -> Result<()> {
     std::fs::create_dir_all(&dir)?;
     for (file, seed) in files.iter().zip(seeds) {
         read_peer_csv(Path::new(file), *seed)?;
-        std::fs::copy(file, dir.join(format!("seed{seed}.csv"))).with_context(|| format!("{file}: cannot copy"))?;
+        // Read whole, then written by rename: a CSV given from OUT/peers itself (the table
+        // rewritten with the files it holds) is not truncated by copying it onto itself.
+        let text = std::fs::read(file).with_context(|| format!("{file}: cannot read"))?;
+        common::checkpoint::write_atomic(&dir.join(format!("seed{seed}.csv")), &text)
+            .with_context(|| format!("{file}: cannot copy"))?;
     }
     Ok(())
 }
@@ -412,5 +416,25 @@ mod tests {
             assert_eq!(err, format!("{}: {why}", path.display()));
         }
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// `--peer` with the CSVs OUT/peers already holds (the table rewritten from OUT) keeps them;
+    /// `std::fs::copy` of a file onto itself truncated it to nothing.
+    #[test]
+    fn a_peer_csv_taken_from_out_itself_is_kept() {
+        let out = std::env::temp_dir().join(format!("bench-learning-take-{}", std::process::id()));
+        let held = out.join("peers/cleanrl");
+        std::fs::create_dir_all(&held).unwrap();
+        let text = "step,episodic_return,seconds\n1000,-3.5,1.0\n2000,4.0,2.5\n";
+        std::fs::write(held.join("seed0.csv"), text).unwrap();
+        let new = out.join("seed1.csv");
+        std::fs::write(&new, text.replace("4.0", "5.0")).unwrap();
+        let spec = format!("cleanrl={},{}", held.join("seed0.csv").display(), new.display());
+        take_peer(&out, &spec, &[0, 1]).unwrap();
+        assert_eq!(std::fs::read_to_string(held.join("seed0.csv")).unwrap(), text);
+        assert_eq!(std::fs::read_to_string(held.join("seed1.csv")).unwrap(), text.replace("4.0", "5.0"));
+        let names: Vec<_> = std::fs::read_dir(&held).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names.len(), 2, "no temporary file left: {names:?}");
+        std::fs::remove_dir_all(&out).unwrap();
     }
 }

@@ -104,6 +104,11 @@ pub fn read_run(dir: &Path, seed: u64) -> Result<SeedCurve> {
 /// A peer's CSV: a header, then `step,episodic_return,seconds` per finished episode.
 pub fn read_peer_csv(path: &Path, seed: u64) -> Result<SeedCurve> {
     let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    parse_peer_csv(&text, path, seed)
+}
+
+/// `read_peer_csv` of text already read from `path` (named in errors).
+fn parse_peer_csv(text: &str, path: &Path, seed: u64) -> Result<SeedCurve> {
     let mut episodes = Vec::new();
     let mut wall_s = f64::NAN;
     for (i, line) in text.lines().enumerate().skip(1) {
@@ -278,11 +283,12 @@ pub fn take_peer(out: &Path, spec: &str, seeds: &[u64]) -> Result<()> {
     let dir = out.join("peers").join(label);
     std::fs::create_dir_all(&dir)?;
     for (file, seed) in files.iter().zip(seeds) {
-        read_peer_csv(Path::new(file), *seed)?;
-        // Read whole, then written by rename: a CSV given from OUT/peers itself (the table
-        // rewritten with the files it holds) is not truncated by copying it onto itself.
-        let text = std::fs::read(file).with_context(|| format!("{file}: cannot read"))?;
-        common::checkpoint::write_atomic(&dir.join(format!("seed{seed}.csv")), &text)
+        // Read once, checked, then written by rename: the copy is the text checked, and a CSV
+        // given from OUT/peers itself (the table rewritten with the files it holds) is not
+        // truncated by copying it onto itself.
+        let text = std::fs::read_to_string(file).with_context(|| format!("{file}: cannot read"))?;
+        parse_peer_csv(&text, Path::new(file), *seed)?;
+        common::checkpoint::write_atomic(&dir.join(format!("seed{seed}.csv")), text.as_bytes())
             .with_context(|| format!("{file}: cannot copy"))?;
     }
     Ok(())

@@ -191,6 +191,50 @@ pub fn node() -> Result<Node<ipc::Service>, TransportError> {
     Ok(node)
 }
 
+/// SIGINT and SIGTERM, which stop a run. The launcher starts its learner and actors with them
+/// blocked (`hold_stop_signals`); each lets them through once its ports are open
+/// (`catch_stop_signals`). Before that, a stop would kill the process by the default action
+/// (iceoryx2 installs its handler lazily, on the first `Node::wait`), or, once handled, make a
+/// set-up step that was waiting fail with `Interrupt`; either way a stage stopped in its first
+/// moments was reported as failed. Held back, the stop is seen by the first `wait` instead.
+pub const STOP_SIGNALS: [i32; 2] = [libc::SIGINT, libc::SIGTERM];
+
+fn stop_signal_set() -> libc::sigset_t {
+    // SAFETY: sigemptyset/sigaddset on a local set (async-signal-safe).
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for s in STOP_SIGNALS {
+            libc::sigaddset(&mut set, s);
+        }
+        set
+    }
+}
+
+/// To be called in a child process between fork and exec: blocks `STOP_SIGNALS` (the signal mask
+/// survives exec). Only async-signal-safe calls.
+pub fn hold_stop_signals() -> std::io::Result<()> {
+    let set = stop_signal_set();
+    // SAFETY: sigprocmask(2) on this single-threaded, freshly forked process.
+    if unsafe { libc::sigprocmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+/// Installs iceoryx2's SIGINT/SIGTERM handler, then unblocks what `hold_stop_signals` held: a
+/// stop that already arrived is recorded and seen by the next `Node::wait`.
+fn catch_stop_signals() {
+    // Touches iceoryx2's handler singleton (which registers its handlers) and consumes nothing:
+    // no signal can have been recorded before the handler existed.
+    let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
+    let set = stop_signal_set();
+    // SAFETY: pthread_sigmask(3) on the calling thread; it only lets pending signals through.
+    unsafe {
+        libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut());
+    }
+}
+
 /// iceoryx2 warns that it runs on its built-in defaults (no config file): that is intended.
 fn quiet() {
     set_log_level(LogLevel::Error);
@@ -260,7 +304,9 @@ pub struct LearnerPorts {
 
 impl LearnerPorts {
     pub fn open(ns: &str, num_weights: usize, actors: u32) -> Result<Self, TransportError> {
-        bounded("the learner's set-up", || Self::open_now(ns, num_weights, actors))
+        let ports = bounded("the learner's set-up", || Self::open_now(ns, num_weights, actors))?;
+        catch_stop_signals();
+        Ok(ports)
     }
 
     fn open_now(ns: &str, num_weights: usize, actors: u32) -> Result<Self, TransportError> {
@@ -324,7 +370,9 @@ pub struct ActorPorts {
 
 impl ActorPorts {
     pub fn open(ns: &str, actor_id: u32) -> Result<Self, TransportError> {
-        bounded("the actor's set-up", || Self::open_now(ns, actor_id))
+        let ports = bounded("the actor's set-up", || Self::open_now(ns, actor_id))?;
+        catch_stop_signals();
+        Ok(ports)
     }
 
     fn open_now(ns: &str, actor_id: u32) -> Result<Self, TransportError> {

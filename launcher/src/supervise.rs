@@ -105,11 +105,25 @@ pub fn die_with_launcher(cmd: &mut Command) -> &mut Command {
     }
 }
 
+/// A learner or actor process: dies with the launcher, and starts with SIGINT/SIGTERM held until
+/// its ports are open (`common::transport::STOP_SIGNALS`), so a stop in its first moments ends
+/// it cleanly too instead of killing it or failing its set-up.
+fn run_process(bin: &Path) -> Command {
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new(bin);
+    die_with_launcher(&mut cmd);
+    // SAFETY: sigprocmask(2) in the child before exec (std has reset its mask by then).
+    unsafe {
+        cmd.pre_exec(common::transport::hold_stop_signals);
+    }
+    cmd
+}
+
 /// `generation` counts the run's resumes (its MCAP files before this one), `incarnation` this
 /// actor id's restarts: together they keep episode ids and seeds unique over the whole run.
 fn spawn_actor(bin: &Path, dir: &Path, ns: &str, id: u32, generation: u32, incarnation: u32) -> Result<Child> {
     let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join(format!("actor{id}.log")))?;
-    die_with_launcher(&mut Command::new(bin))
+    run_process(bin)
         .args(["--run-dir", &dir.display().to_string(), "--namespace", ns])
         .args(["--actor-id", &id.to_string(), "--incarnation", &incarnation.to_string()])
         .args(["--generation", &generation.to_string()])
@@ -152,9 +166,9 @@ struct LearnerProcess {
 fn spawn_learner(bin: &Path, dir: &Path, actors: u32, lock: &learner::run_dir::RunLock) -> Result<LearnerProcess> {
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
     let namespace = format!("{}-{nanos}", std::process::id());
-    let mut cmd = Command::new(bin);
+    let mut cmd = run_process(bin);
     keep_lock(&mut cmd, lock.fd());
-    let mut child = die_with_launcher(&mut cmd)
+    let mut child = cmd
         .args(["--run-dir", &dir.display().to_string(), "--namespace", &namespace, "--actors", &actors.to_string()])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())

@@ -258,6 +258,51 @@ fn sigint_and_sigterm_stop_the_run_cleanly_and_say_so() {
     }
 }
 
+/// A stop that lands while the learner and the actors are still starting (before any of them has
+/// set up its ports): SIGTERM to the launcher, which forwards it at once, and Ctrl-C, which the
+/// terminal sends to the whole process group, children included. The children hold these signals
+/// until their handler is in place, so the learner still ends the run as interrupted (checkpoint,
+/// summary, finished MCAP) instead of dying of the signal — which the pipeline would report as a
+/// failed stage.
+#[test]
+fn a_stop_while_the_processes_start_still_ends_the_run_as_interrupted() {
+    use std::os::unix::process::CommandExt;
+    for (round, (signal, code)) in [("TERM", 143), ("INT", 130)].into_iter().cycle().take(6).enumerate() {
+        let root = integration_tests::scratch_dir(&format!("distributed-early-stop{round}"));
+        let dir = root.join("run");
+        let config = write_config(&root, &TINY.replace("epochs = 3", "epochs = 200"));
+        let child = Command::new(binary("launcher"))
+            .args(run_args(&config, dir.to_str().unwrap(), "2"))
+            .process_group(0)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let needle = dir.to_str().unwrap().to_string();
+        let learner_started =
+            || processes_with(&needle).iter().any(|(_, c)| c.contains("--namespace") && c.contains("--actors"));
+        assert!(wait_for(Duration::from_secs(30), learner_started), "no learner process");
+        match signal {
+            "INT" => integration_tests::signal_group(child.id(), signal),
+            _ => send_signal(child.id(), signal),
+        }
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "round {round}: {stderr}");
+        assert!(stderr.contains(&format!("error: the run was interrupted by SIG{signal}; ")), "{stderr}");
+        let summary = integration_tests::json_file(&dir.join("summary.json"));
+        assert_eq!(summary["status"], "interrupted");
+        assert_eq!(inspect(&dir)["complete"], true, "MCAP finished properly");
+        assert!(dir.join("checkpoint.ckpt").exists());
+        assert!(
+            wait_for(Duration::from_secs(10), || processes_with(&needle).is_empty()),
+            "{:?}",
+            processes_with(&needle)
+        );
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+}
+
 /// A stopped run: summary.json says interrupted, and the MCAP log, the checkpoint and the summary
 /// agree.
 fn stopped_early_and_consistent(dir: &Path) {

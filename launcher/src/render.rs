@@ -365,6 +365,7 @@ pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> 
     let (mut tiles, mut gifs) = (Vec::new(), Vec::new());
     let tasks: [Task; 0] = [];
     for &z in &skills {
+        crate::stop::check(|| format!("drawing {}", target.display()), || "nothing of it is kept".into())?;
         let mut clips: Vec<Option<Gif>> = Vec::new();
         for e in 0..spec.episodes {
             if spec.gif_every == 0 {

@@ -45,6 +45,16 @@ pub fn requested() -> Option<i32> {
     }
 }
 
+/// For work that keeps nothing when cut (a pipeline's report, the pictures it draws): once the
+/// handlers are in place (a pipeline installs them; a lone `launcher report` or `render` does not
+/// and ends by the signal's default action), a stop request ends it as `Interrupted`.
+pub fn check(what: impl FnOnce() -> String, hint: impl FnOnce() -> String) -> Result<()> {
+    match requested() {
+        Some(signal) => Err(Interrupted { what: what(), hint: hint(), signal }.into()),
+        None => Ok(()),
+    }
+}
+
 /// A run that ended on a stop request; `main` turns it into exit code 128 + signal.
 #[derive(Debug, thiserror::Error)]
 #[error("{what} was interrupted by {}; {hint}", signal_name(*.signal))]

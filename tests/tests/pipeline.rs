@@ -287,6 +287,37 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     let (ok, stderr) = pipeline(&config, &copy);
     assert!(ok && !stderr.contains("copied pipeline directory"), "{stderr}");
 
+    // A stop while the report draws its skill pictures (all stages finished; ~10 s of drawing
+    // here) ends the pipeline at once as interrupted, one at a time or with --jobs: the stages
+    // are kept, report.md stays the one before, and the same command writes it anew.
+    let report_before = std::fs::read_to_string(copy.join("report.md")).unwrap();
+    for (jobs, signal, code, name) in [("1", "TERM", 143, "SIGTERM"), ("2", "INT", 130, "SIGINT")] {
+        std::fs::remove_dir_all(copy.join("pictures")).unwrap();
+        let (c, d) = (config.to_str().unwrap(), copy.to_str().unwrap());
+        let child = integration_tests::spawn_launcher(&["pipeline", c, "--run-dir", d, "--jobs", jobs]);
+        let start = std::time::Instant::now();
+        while !copy.join("pictures").exists() {
+            assert!(start.elapsed() < std::time::Duration::from_secs(120), "no pictures drawn");
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let asked = std::time::Instant::now();
+        integration_tests::send_signal(child.id(), signal);
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(out.status.code(), Some(code), "{stderr}");
+        assert!(asked.elapsed() < std::time::Duration::from_secs(5), "{:?}", asked.elapsed());
+        let line = format!(
+            "error: the pipeline's report was interrupted by {name}; the stages are kept; `launcher report {c} --run-dir {d}` writes it"
+        );
+        assert_eq!(stderr.lines().last(), Some(line.as_str()), "{stderr}");
+        assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
+        assert_eq!(std::fs::read_to_string(copy.join("report.md")).unwrap(), report_before);
+    }
+    let (ok, stderr) = pipeline(&config, &copy);
+    assert!(ok, "{stderr}");
+    assert_eq!(std::fs::read_to_string(copy.join("report.md")).unwrap(), report_before);
+    assert!(copy.join("pictures/finetune_curriculum_seed5/sheet.png").exists());
+
     // An unfinished stage of the same config continues from its checkpoint (here its last one:
     // nothing is left to take); nothing else reruns, nothing is moved aside.
     let stage = seed.join("finetune_curriculum");

@@ -209,8 +209,23 @@ fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeli
     }
 }
 
-/// Writes `ROOT/report.md` and its plots; returns the report's path.
+/// Writes `ROOT/report.md` and its plots; returns the report's path. A stop request (in a
+/// pipeline, whose handlers are in place) ends it between its parts and between drawn skills,
+/// before report.md is replaced: the previous report stays, and `launcher report` writes it anew.
 pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
+    let stop_point = || {
+        crate::stop::check(
+            || "the pipeline's report".to_string(),
+            || {
+                format!(
+                    "the stages are kept; `launcher report {} --run-dir {}` writes it",
+                    pipeline.path.display(),
+                    root.display()
+                )
+            },
+        )
+    };
+    stop_point()?;
     let seeds = &pipeline.settings.seeds;
     let runs: Vec<BTreeMap<String, Vec<Row>>> =
         seeds.iter().map(|&s| load_seed(root, s, pipeline)).collect::<Result<_>>()?;
@@ -239,13 +254,17 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     md.push_str(&thesis::section(c.env.kind, seeds, &runs));
     md.push_str(&values::table(seeds, &runs, pipeline));
     md.push_str("## Plots\n\n");
+    stop_point()?;
     let mut figures = plots::plots(root, seeds, &runs, pipeline)?;
     figures.extend(values::plot(root, seeds, &runs, pipeline)?);
     figures.extend(herf_profile_plot(root, &per_seed)?);
     for (file, caption) in figures {
         let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
     }
-    md.push_str(&pictures::skill_pictures(root, pipeline));
+    stop_point()?;
+    let pictures = pictures::skill_pictures(root, pipeline);
+    stop_point()?; // a cut drawing ends as the report's stop, not the picture's
+    md.push_str(&pictures?);
     let path = root.join("report.md");
     common::checkpoint::write_atomic(&path, md.as_bytes())?;
     Ok(path)

@@ -16,8 +16,9 @@ const PICTURES_DIR: &str = "pictures";
 /// The skills as pictures (thesis Fig. 12.1): a contact sheet of every skill of the first seed's
 /// DIAYN, retrained and curriculum agents, and the fine-tuned agents' trained skill, each drawn
 /// from its final checkpoint by `render` (kept until the checkpoint changes). A machine that
-/// cannot render gets the reason instead of pictures; the report never fails on them.
-pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> String {
+/// cannot render gets the reason instead of pictures; the report fails on them only when a stop
+/// request cuts the drawing.
+pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> anyhow::Result<String> {
     let seed = pipeline.settings.seeds[0];
     let dir = seed_dir(root, seed);
     let mut md = format!(
@@ -69,8 +70,11 @@ pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> String {
                 ..Default::default()
             };
             if let Err(e) = render::render(&run, &spec, &out) {
+                if e.is::<crate::stop::Interrupted>() {
+                    return Err(e);
+                }
                 let _ = writeln!(md, "Skill pictures not drawn: {e:#}\n");
-                return md;
+                return Ok(md);
             }
         }
         let _ = writeln!(md, "### {caption}\n\n![{caption}]({file})\n");
@@ -79,5 +83,5 @@ pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> String {
     if drawn == 0 {
         md.push_str("No finished agent stage to draw yet.\n");
     }
-    md
+    Ok(md)
 }

@@ -202,6 +202,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
         "## Fine-tuning",
         "## HERF",
         "## Beside the thesis's five seeds (Fig. 12.4, Fig. 12.5)",
+        "## Beside the CLAD paper's curves (its Fig. 1, 3, 9, 10)",
         "## Value functions over training",
     ] {
         assert!(report.contains(heading), "{heading}\n{report}");

@@ -1,6 +1,6 @@
 //! `DIR/report.md` of a pipeline: the thesis's tables from each stage's final validation
 //! (`tables`), the statistics over seeds (`statistics`), the thesis's own per-seed values beside
-//! ours (`thesis`), the agents' value functions (`values`), SVG plots next to it (`plots`) and the
+//! ours (`thesis`), the paper's curves beside ours (`paper`), the agents' value functions (`values`), SVG plots next to it (`plots`) and the
 //! skills as pictures (`pictures`). Stages not
 //! (yet) run show as "—", so a report can be written at any time.
 //!
@@ -9,6 +9,7 @@
 //! thesis's code validates), so DIAYN, retrained, curriculum and distilled-only agents are
 //! compared on one scale, as in the thesis's Figures 12.4 and 12.5.
 
+mod paper;
 mod pictures;
 mod plots;
 mod statistics;
@@ -252,6 +253,7 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     md.push_str(&tables::tables(&per_seed, max_return, 1.0 / c.diayn.num_skills as f64, &notes));
     md.push_str(&statistics::section(&per_seed));
     md.push_str(&thesis::section(c.env.kind, seeds, &runs));
+    md.push_str(&paper::section(c.env.kind, seeds, &runs));
     md.push_str(&values::table(seeds, &runs, pipeline));
     md.push_str("## Plots\n\n");
     stop_point()?;

@@ -133,7 +133,7 @@ pub fn section(env: EnvKind, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>])
                 .iter()
                 .zip(runs)
                 .filter_map(|(&s, r)| {
-                    let rows = r.get(curve.stage)?;
+                    let rows = r.get(curve.stage).filter(|rows| !rows.is_empty())?;
                     Some((s, EPOCHS.iter().map(|&e| near(rows, e)).collect()))
                 })
                 .collect();
@@ -232,7 +232,8 @@ mod tests {
             }
             m
         };
-        let runs = [seed(0.0), seed(100.0)];
+        let mut runs = [seed(0.0), seed(100.0)];
+        runs[1].insert("finetune_random".into(), Vec::new()); // its directory, nothing validated yet
         let md = section(EnvKind::Ant, &[0, 1], &runs);
         assert!(md.starts_with("## Beside the CLAD paper's curves (its Fig. 1, 3, 9, 10)\n\n"), "{md}");
         let row = "| CLAD (Fig. 3) | `finetune_curriculum` | 1321 / 1630 / 1981 / 2086 | ±222 | \
@@ -246,7 +247,6 @@ mod tests {
         );
         assert!(!md.contains("`retrain`") && !md.contains("### the discriminator"), "no retrain stage: {md}");
 
-        let mut runs = runs;
         runs[0].insert("finetune_random".into(), rows(|_| 1200.0));
         let md = section(EnvKind::Ant, &[0, 1], &runs);
         assert!(

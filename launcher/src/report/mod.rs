@@ -1,7 +1,7 @@
 //! `DIR/report.md` of a pipeline: the thesis's tables from each stage's final validation
 //! (`tables`), the statistics over seeds (`statistics`), the thesis's own per-seed values beside
-//! ours (`thesis`), the paper's curves beside ours (`paper`), the agents' value functions (`values`), SVG plots next to it (`plots`) and the
-//! skills as pictures (`pictures`). Stages not
+//! ours (`thesis`), the CLAD paper's curves beside ours (`paper`), the agents' value functions
+//! (`values`), SVG plots next to it (`plots`) and the skills as pictures (`pictures`). Stages not
 //! (yet) run show as "—", so a report can be written at any time.
 //!
 //! Every headline is a validation return on the ORIGINAL discriminator (the sum over an episode

@@ -1,14 +1,17 @@
-//! `launcher evaluate TARGET`: a checkpoint's agent validated as its run validates it — every
-//! skill's deterministic rollout, scored on a discriminator (the DIAYN run's own, the run's frozen
-//! one, or `--discriminator`) and on the env's reward — with the deterministic action chosen by
-//! `--eval-action`, printed as one JSON object. What a validation would say of a checkpoint
-//! without training it further, and how much the choice of the deterministic action matters.
+//! `launcher evaluate TARGET`: a checkpoint's agent validated as its run validates it, printed as
+//! one JSON object. An agent with a discriminator (the DIAYN run's own, the run's frozen one, or
+//! `--discriminator`) has every skill's deterministic rollout scored on it and on the env's
+//! reward; one without (sac, finetune, herf) its validated skills on the run's task (HERF: task k
+//! on its k-th skill). The deterministic action is chosen by `--eval-action`. What a validation
+//! would say of a checkpoint without training it further, and how much the choice of the
+//! deterministic action matters.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
-use common::config::{EvalAction, Mode};
+use anyhow::Result;
+use common::config::{Config, EvalAction, Mode};
 use learner::eval::{EvalResult, EvalSpec, evaluate};
+use learner::objective::finetune::{task_headline, validated_tasks};
 use serde_json::{Value, json};
 
 /// What to evaluate and how.
@@ -24,27 +27,21 @@ pub struct Evaluation<'a> {
 }
 
 /// The discriminator that scores a run's agent: the given file, the DIAYN run's own, or the
-/// frozen one the run was rewarded by (retrain, distilled; the curriculum's last).
-fn discriminator_of(target_ckpt: &Path, config: &common::config::Config, given: Option<&Path>) -> Result<PathBuf> {
+/// frozen one the run was rewarded by (retrain, distilled; the curriculum's last); none for a
+/// run that has none (sac, finetune, herf).
+fn discriminator_of(target_ckpt: &Path, config: &Config, given: Option<&Path>) -> Option<PathBuf> {
     if let Some(path) = given {
-        return Ok(path.to_path_buf());
+        return Some(path.to_path_buf());
     }
     if config.mode == Mode::Diayn {
-        return Ok(target_ckpt.to_path_buf());
+        return Some(target_ckpt.to_path_buf());
     }
-    if let Some(path) = &config.retrain.discriminator {
-        return Ok(path.clone());
-    }
-    bail!(
-        "{}: a {} run has no discriminator of its own; give one with --discriminator PATH (a DIAYN run's checkpoint)",
-        target_ckpt.display(),
-        config.mode.name()
-    )
+    config.retrain.discriminator.clone()
 }
 
-/// The validation's scores as JSON: the headline `return` (mean over skills of the
-/// discriminator's clamped pseudo-reward sum), its accuracy, the env's return, the steps an
-/// episode lived before it ended (or `steps`), and per skill.
+/// The validation's scores as JSON: the headline `return` (on a discriminator: the mean over
+/// skills of its clamped pseudo-reward sum, with its accuracy; else the task return), the env's
+/// return, the steps an episode lived before it ended (or `steps`), and per skill.
 pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
     let (ckpt, mut config) = crate::render::run_config(e.target)?;
     let epoch = learner::stored::read_header(&ckpt)?.counters.epochs;
@@ -56,35 +53,65 @@ pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
     if let Some(steps) = e.steps {
         config.train.eval_max_steps = steps;
     }
-    let disc_path = discriminator_of(&ckpt, &config, e.discriminator)?;
-    let disc = learner::stored::load_discriminator(&disc_path, &config)?;
-    let skills: Vec<u32> = (0..config.num_skills().max(1) as u32).collect();
     let critic = Some(common::policy::Critic { net: &agent.q, params: &agent.q_params });
-    let spec = EvalSpec { skills: &skills, tasks: &[], discs: &[&disc], episodes: e.episodes, record: false, critic };
-    let r = evaluate(&config, &agent.policy, &agent.policy_params, &spec, seed)?;
     let action = match config.train.eval_action {
         EvalAction::ArgmaxQ => "argmax_q",
         EvalAction::Heaviest => "heaviest",
         EvalAction::Sample => "sample",
     };
-    Ok(json!({
+    let mut out = json!({
         "target": ckpt.display().to_string(),
         "epoch": epoch,
         "seed": seed,
-        "discriminator": disc_path.display().to_string(),
         "eval_action": action,
         "episodes_per_skill": e.episodes,
         "steps": config.train.eval_max_steps,
-        "return": EvalResult::mean(&r.disc_return[0]),
-        "return_unclamped": EvalResult::mean(&r.disc_return_unclamped[0]),
-        "disc_accuracy": r.disc_accuracy[0],
+    });
+    let scores = match discriminator_of(&ckpt, &config, e.discriminator) {
+        Some(disc_path) => {
+            let disc = learner::stored::load_discriminator(&disc_path, &config)?;
+            let skills: Vec<u32> = (0..config.num_skills().max(1) as u32).collect();
+            let spec =
+                EvalSpec { skills: &skills, tasks: &[], discs: &[&disc], episodes: e.episodes, record: false, critic };
+            let r = evaluate(&config, &agent.policy, &agent.policy_params, &spec, seed)?;
+            json!({
+                "discriminator": disc_path.display().to_string(),
+                "return": EvalResult::mean(&r.disc_return[0]),
+                "return_unclamped": EvalResult::mean(&r.disc_return_unclamped[0]),
+                "disc_accuracy": r.disc_accuracy[0],
+                "env_return": EvalResult::mean(&r.env_return),
+                "steps_lived": EvalResult::mean(&r.steps),
+                "per_skill": { "return": r.disc_return[0], "env_return": r.env_return, "steps_lived": r.steps },
+            })
+        }
+        None => task_scores(&config, &agent, critic, e.episodes, seed)?,
+    };
+    out.as_object_mut().expect("an object").extend(scores.as_object().expect("an object").clone());
+    Ok(out)
+}
+
+/// A run without a discriminator, as its validation scores it: its validated skills (the
+/// fine-tuned ones) on its task, HERF each task on its own skill.
+fn task_scores(
+    config: &Config,
+    agent: &learner::sac::SacNets,
+    critic: Option<common::policy::Critic>,
+    episodes: usize,
+    seed: u64,
+) -> Result<Value> {
+    let skills = common::plan::Plan::new(config)?.skills;
+    let tasks = validated_tasks(config)?;
+    let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes, record: false, critic };
+    let r = evaluate(config, &agent.policy, &agent.policy_params, &spec, seed)?;
+    let headline = task_headline(&r, config.mode == Mode::Herf);
+    Ok(json!({
+        "discriminator": null,
+        "skills": skills,
+        "tasks": tasks.iter().map(|t| t.name()).collect::<Vec<_>>(),
+        "return": EvalResult::mean(&headline),
         "env_return": EvalResult::mean(&r.env_return),
         "steps_lived": EvalResult::mean(&r.steps),
-        "per_skill": {
-            "return": r.disc_return[0],
-            "env_return": r.env_return,
-            "steps_lived": r.steps,
-        },
+        "per_skill": { "return": headline, "env_return": r.env_return, "steps_lived": r.steps },
     }))
 }
 
@@ -93,8 +120,9 @@ pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
 pub struct EvaluateArgs {
     /// A run directory (its newest checkpoint) or a learner checkpoint file.
     target: PathBuf,
-    /// Score on this discriminator (a DIAYN run's checkpoint or a distilled student's file);
-    /// default: the DIAYN run's own, or the frozen one the run was rewarded by.
+    /// Score every skill on this discriminator (a DIAYN run's checkpoint or a distilled
+    /// student's file); default: the DIAYN run's own, or the frozen one the run was rewarded by;
+    /// none for a sac, finetune or herf run (its validated skills on its task).
     #[arg(long)]
     discriminator: Option<PathBuf>,
     /// The action: argmax_q (the component mean the agent's Q values most, the thesis code's),

@@ -23,11 +23,10 @@ pub fn run(p: &Pipeline, root: &Path, only: &[String], jobs: usize) -> Result<()
     crate::stop::flag()?;
     for &seed in &p.settings.seeds {
         for stage in stages.iter().filter(|s| s.selected_by(only)) {
-            if let Some(signal) = crate::stop::requested() {
-                let what = format!("the pipeline (before seed {seed} stage {})", stage.name);
-                let hint = "the same command runs what is left".to_string();
-                return Err(crate::stop::Interrupted { what, hint, signal }.into());
-            }
+            crate::stop::check(
+                || format!("the pipeline (before seed {seed} stage {})", stage.name),
+                || "the same command runs what is left".into(),
+            )?;
             run_stage(p, root, seed, stage)?;
         }
     }

@@ -1,9 +1,10 @@
 //! `launcher evaluate`: a checkpoint's agent validated without training — with the run's own
-//! settings it gives exactly the run's last validation; other deterministic actions and episode
-//! counts on request; one-line errors for what it cannot score.
+//! settings it gives exactly the run's last validation (on its discriminator, or without one on
+//! its task); other deterministic actions and episode counts on request; one-line errors for what
+//! it cannot score.
 
 use integration_tests::{launcher, scratch_dir, tiny_run};
-use serde_json::Value;
+use serde_json::{Value, json};
 
 fn evaluate(args: &[&str]) -> Result<Value, String> {
     let mut cmd = vec!["evaluate"];
@@ -65,12 +66,50 @@ fn a_checkpoint_evaluated_with_the_runs_settings_gives_its_last_validation() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
+/// The last validation's `eval/*` fields of a run.
+fn last_validation(run: &std::path::Path) -> Value {
+    let metrics = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
+    serde_json::from_str(metrics.lines().last().unwrap()).unwrap()
+}
+
 #[test]
-fn an_agent_without_a_discriminator_needs_one_named() {
+fn an_agent_without_a_discriminator_is_scored_as_its_run_validates_it() {
+    use common::metrics::{EVAL_ENV_RETURN_PER_SKILL, EVAL_RETURN, EVAL_TASK_RETURN_PER_SKILL};
+    // SAC: its one skill on its task, exactly its last validation.
     let root = scratch_dir("evaluate-sac");
     let run = tiny_run(&root, &["--inline"], &["mode=sac"]);
-    let err = evaluate(&[run.to_str().unwrap()]).unwrap_err();
-    assert!(err.contains("a sac run has no discriminator of its own; give one with --discriminator PATH"), "{err}");
-    assert_eq!(err.lines().count(), 1, "{err}");
+    let last = last_validation(&run);
+    let e = evaluate(&[run.to_str().unwrap()]).unwrap();
+    assert_eq!((&e["discriminator"], &e["skills"], &e["tasks"]), (&Value::Null, &json!([0]), &json!(["env"])));
+    assert_eq!(e["return"], last[EVAL_RETURN]);
+    assert_eq!(e["per_skill"]["return"], last[EVAL_TASK_RETURN_PER_SKILL]);
+    assert_eq!(e["per_skill"]["env_return"], last[EVAL_ENV_RETURN_PER_SKILL]);
+    assert!(e.get("disc_accuracy").is_none(), "{e}");
+    assert_eq!(e["steps_lived"], 20.0, "half_cheetah lives the run's 20 validation steps");
+
+    // A DIAYN agent fine-tuned on a HERF task: the skill it was assigned, on that task (its
+    // reward, not the env's), again its last validation.
+    for sub in ["diayn", "finetune"] {
+        std::fs::create_dir_all(root.join(sub)).unwrap();
+    }
+    let diayn = tiny_run(&root.join("diayn"), &["--inline"], &[]);
+    let policy = format!("finetune.policy={}", diayn.join("checkpoint.ckpt").display());
+    let tuned = tiny_run(&root.join("finetune"), &["--inline"], &["mode=finetune", "task=flip+4", &policy]);
+    let last = last_validation(&tuned);
+    let config = common::config::Config::load(&tuned.join("config.toml"), &[]).unwrap();
+    let skill = config.finetune.assignment[0].skill;
+    let e = evaluate(&[tuned.to_str().unwrap()]).unwrap();
+    assert_eq!((&e["discriminator"], &e["skills"], &e["tasks"]), (&Value::Null, &json!([skill]), &json!(["flip+4"])));
+    assert_eq!(e["return"], last[EVAL_RETURN]);
+    assert_eq!(e["per_skill"]["return"], last[EVAL_TASK_RETURN_PER_SKILL]);
+    assert_eq!(e["per_skill"]["env_return"], last[EVAL_ENV_RETURN_PER_SKILL]);
+    assert_ne!(e["return"], e["env_return"], "flip+4 is not the env's reward");
+
+    // Named, a discriminator scores every skill of the fine-tuned agent instead.
+    let disc = diayn.join("checkpoint.ckpt");
+    let on_disc = evaluate(&[tuned.to_str().unwrap(), "--discriminator", disc.to_str().unwrap()]).unwrap();
+    assert_eq!(on_disc["discriminator"], disc.to_str().unwrap());
+    assert_eq!(on_disc["per_skill"]["return"].as_array().unwrap().len(), 4, "the tiny run's 4 skills");
+    assert!(on_disc["disc_accuracy"].is_number() && on_disc.get("skills").is_none(), "{on_disc}");
     std::fs::remove_dir_all(&root).unwrap();
 }

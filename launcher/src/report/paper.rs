@@ -101,11 +101,8 @@ fn figures(env: EnvKind) -> Vec<Figure> {
 
 /// A seed's mean validation return in (epoch − WINDOW, epoch + WINDOW] (at 1000: the last 50).
 fn near(rows: &[Row], epoch: f64) -> Option<f64> {
-    let values = rows.iter().filter_map(|r| {
-        let e = r.get("epoch")?.as_f64()?;
-        (epoch - WINDOW < e && e <= epoch + WINDOW).then(|| r.get(EVAL_RETURN)?.as_f64()).flatten()
-    });
-    stats::average(values)
+    let curve = super::curve(rows, EVAL_RETURN);
+    stats::average(curve.into_iter().filter(|&(e, _)| epoch - WINDOW < e && e <= epoch + WINDOW).map(|(_, v)| v))
 }
 
 fn cells(values: &[Option<f64>]) -> String {
@@ -124,6 +121,8 @@ fn order(values: &[(&str, f64)]) -> String {
 /// `runs[i]` holds seed `seeds[i]`'s metrics by stage name.
 pub fn section(env: EnvKind, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>]) -> String {
     let mut body = String::new();
+    // The figures that have a row, for the heading (ant and hopper: no HERF, so no Fig. 1, 10).
+    let mut shown: Vec<&str> = Vec::new();
     for figure in figures(env) {
         let mut rows = String::new();
         let (mut paper_end, mut ours_end) = (Vec::new(), Vec::new());
@@ -152,6 +151,9 @@ pub fn section(env: EnvKind, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>])
             let gap = end.map_or("—".to_string(), |e| {
                 format!("{:+.0} ({:+.1} bands)", e - paper_at_end, (e - paper_at_end) / curve.band)
             });
+            if !shown.contains(&curve.figure) {
+                shown.push(curve.figure);
+            }
             let _ = writeln!(
                 rows,
                 "| {} (Fig. {}) | `{}` | {} | ±{:.0} | {} | {} | {gap} |",
@@ -190,7 +192,8 @@ pub fn section(env: EnvKind, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>])
     if body.is_empty() {
         return String::new();
     }
-    let mut out = String::from("## Beside the CLAD paper's curves (its Fig. 1, 3, 9, 10)\n\n");
+    shown.sort_by_key(|f| f.parse::<u32>().unwrap_or(u32::MAX));
+    let mut out = format!("## Beside the CLAD paper's curves (its Fig. {})\n\n", shown.join(", "));
     out.push_str(
         "The paper's 5-seed means, read from the vector curves of its PDF (`scripts/peers/paper_figures.py`; \
          every curve in docs/evidence/paper_figures/). Its curves are smoothed (how is not said), so ours at \
@@ -235,7 +238,7 @@ mod tests {
         let mut runs = [seed(0.0), seed(100.0)];
         runs[1].insert("finetune_random".into(), Vec::new()); // its directory, nothing validated yet
         let md = section(EnvKind::Ant, &[0, 1], &runs);
-        assert!(md.starts_with("## Beside the CLAD paper's curves (its Fig. 1, 3, 9, 10)\n\n"), "{md}");
+        assert!(md.starts_with("## Beside the CLAD paper's curves (its Fig. 3)\n\n"), "{md}");
         let row = "| CLAD (Fig. 3) | `finetune_curriculum` | 1321 / 1630 / 1981 / 2086 | ±222 | \
                    2050 / 2050 / 2050 / 2050 | 0: 2000, 1: 2100 | -36 (-0.2 bands) |";
         assert!(md.contains(row), "{md}");

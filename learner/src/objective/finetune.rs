@@ -47,13 +47,31 @@ impl FineTune {
             bail!("mode {}: finetune.assignment is empty (the launcher fills it in)", config.mode.name());
         }
         clone_skills(nets, &config.finetune.assignment);
-        let herf = config.mode == Mode::Herf;
-        let names: Vec<&str> = match herf {
-            true => config.finetune.assignment.iter().map(|a| a.task.as_str()).collect(),
-            false => vec![config.task.as_str()],
-        };
-        let tasks = names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?;
-        Ok(FineTune { tasks, herf, critic_warmup_epochs: config.finetune.critic_warmup_epochs, epochs_done: 0 })
+        Ok(FineTune {
+            tasks: validated_tasks(config)?,
+            herf: config.mode == Mode::Herf,
+            critic_warmup_epochs: config.finetune.critic_warmup_epochs,
+            epochs_done: 0,
+        })
+    }
+}
+
+/// The tasks a run without a discriminator validates (modes `sac`, `finetune`, `herf`): its
+/// `task`; HERF the assignment's, task k on the k-th validated skill.
+pub fn validated_tasks(config: &Config) -> Result<Vec<Task>> {
+    let names: Vec<&str> = match config.mode {
+        Mode::Herf => config.finetune.assignment.iter().map(|a| a.task.as_str()).collect(),
+        _ => vec![config.task.as_str()],
+    };
+    Ok(names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?)
+}
+
+/// Per validated skill, the task return `eval/return` averages for `validated_tasks`: HERF task
+/// k's on skill k, else the one task's.
+pub fn task_headline(r: &EvalResult, herf: bool) -> Vec<f64> {
+    match herf {
+        true => (0..r.task_return.len()).map(|k| r.task_return[k][k]).collect(),
+        false => r.task_return[0].clone(),
     }
 }
 
@@ -83,10 +101,7 @@ impl Objective for FineTune {
 
     /// HERF: task k's return on skill k (the k-th validated skill).
     fn headline(&self, r: &EvalResult) -> Vec<f64> {
-        match self.herf {
-            true => (0..self.tasks.len()).map(|k| r.task_return[k][k]).collect(),
-            false => r.task_return[0].clone(),
-        }
+        task_headline(r, self.herf)
     }
 
     fn validation_metrics(&self, r: &EvalResult, m: &mut Map<String, Value>) {

@@ -189,6 +189,17 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
             .count(),
         25
     );
+    // `launcher evaluate` of the HERF agent is its last validation: each task on its own skill.
+    let last = last_metrics(&seed.join("herf_distilled"));
+    let out = launcher(&["evaluate", seed.join("herf_distilled").to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let e: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(e["return"], last[common::metrics::EVAL_RETURN]);
+    let tasks = e["tasks"].as_array().unwrap();
+    assert_eq!((tasks.len(), e["skills"].as_array().unwrap().len()), (25, 25));
+    for (task, value) in tasks.iter().zip(e["per_skill"]["return"].as_array().unwrap()) {
+        assert_eq!(value, &last[common::metrics::eval_herf(task.as_str().unwrap())], "{task}");
+    }
     // Reward profiles: a row per discriminator (original + 2 students) and point.
     let csv = std::fs::read_to_string(seed.join("profile/profile.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 3 * 5);

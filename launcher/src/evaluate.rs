@@ -86,7 +86,9 @@ pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
         }
         None => task_scores(&config, &agent, critic, e.episodes, seed)?,
     };
-    out.as_object_mut().expect("an object").extend(scores.as_object().expect("an object").clone());
+    if let (Value::Object(out), Value::Object(scores)) = (&mut out, scores) {
+        out.extend(scores);
+    }
     Ok(out)
 }
 

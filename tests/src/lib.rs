@@ -190,6 +190,12 @@ pub fn scratch_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// The last line of a run's `metrics.jsonl`, parsed: its last epoch's metrics.
+pub fn last_metrics(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    serde_json::from_str(text.lines().last().unwrap()).unwrap()
+}
+
 /// A JSON file, parsed.
 pub fn json_file(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()

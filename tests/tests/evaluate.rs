@@ -3,7 +3,7 @@
 //! its task); other deterministic actions and episode counts on request; one-line errors for what
 //! it cannot score.
 
-use integration_tests::{launcher, scratch_dir, tiny_run};
+use integration_tests::{last_metrics, launcher, scratch_dir, tiny_run};
 use serde_json::{Value, json};
 
 fn evaluate(args: &[&str]) -> Result<Value, String> {
@@ -18,11 +18,10 @@ fn evaluate(args: &[&str]) -> Result<Value, String> {
 }
 
 #[test]
-fn a_checkpoint_evaluated_with_the_runs_settings_gives_its_last_validation() {
+fn a_checkpoint_evaluated_with_the_runs_settings_gives_its_last_metrics() {
     let root = scratch_dir("evaluate");
     let run = tiny_run(&root, &["--inline"], &[]);
-    let metrics = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
-    let last: Value = serde_json::from_str(metrics.lines().last().unwrap()).unwrap();
+    let last = last_metrics(&run);
     let dir = run.to_str().unwrap();
 
     let e = evaluate(&[dir]).unwrap();
@@ -66,19 +65,13 @@ fn a_checkpoint_evaluated_with_the_runs_settings_gives_its_last_validation() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
-/// The last validation's `eval/*` fields of a run.
-fn last_validation(run: &std::path::Path) -> Value {
-    let metrics = std::fs::read_to_string(run.join("metrics.jsonl")).unwrap();
-    serde_json::from_str(metrics.lines().last().unwrap()).unwrap()
-}
-
 #[test]
 fn an_agent_without_a_discriminator_is_scored_as_its_run_validates_it() {
     use common::metrics::{EVAL_ENV_RETURN_PER_SKILL, EVAL_RETURN, EVAL_TASK_RETURN_PER_SKILL};
     // SAC: its one skill on its task, exactly its last validation.
     let root = scratch_dir("evaluate-sac");
     let run = tiny_run(&root, &["--inline"], &["mode=sac"]);
-    let last = last_validation(&run);
+    let last = last_metrics(&run);
     let e = evaluate(&[run.to_str().unwrap()]).unwrap();
     assert_eq!((&e["discriminator"], &e["skills"], &e["tasks"]), (&Value::Null, &json!([0]), &json!(["env"])));
     assert_eq!(e["return"], last[EVAL_RETURN]);
@@ -95,7 +88,7 @@ fn an_agent_without_a_discriminator_is_scored_as_its_run_validates_it() {
     let diayn = tiny_run(&root.join("diayn"), &["--inline"], &[]);
     let policy = format!("finetune.policy={}", diayn.join("checkpoint.ckpt").display());
     let tuned = tiny_run(&root.join("finetune"), &["--inline"], &["mode=finetune", "task=flip+4", &policy]);
-    let last = last_validation(&tuned);
+    let last = last_metrics(&tuned);
     let config = common::config::Config::load(&tuned.join("config.toml"), &[]).unwrap();
     let skill = config.finetune.assignment[0].skill;
     let e = evaluate(&[tuned.to_str().unwrap()]).unwrap();

@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use integration_tests::launcher;
+use integration_tests::{last_metrics, launcher};
 use serde_json::Value;
 
 use integration_tests::TINY_PIPELINE;
@@ -31,11 +31,6 @@ fn selection_mean(scores: &Value) -> f64 {
         .enumerate()
         .map(|(i, a)| scores["scores"][i][a["source"].as_u64().unwrap() as usize].as_f64().unwrap());
     picked.sum::<f64>() / 25.0
-}
-
-fn last_metrics(dir: &Path) -> Value {
-    let text = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
-    serde_json::from_str(text.lines().last().unwrap()).unwrap()
 }
 
 /// `launcher run CONFIG --actors 2 --run-dir DIR --set ...`, which must succeed.

@@ -98,9 +98,9 @@ pub trait Objective: Send {
         Vec::new()
     }
 
-    /// The tasks validation scores: the config's `task`.
+    /// The tasks validation scores: the config's `task` (HERF: its assignment's tasks).
     fn validation_tasks(&self, config: &Config) -> Result<Vec<Task>> {
-        Ok(vec![Task::from_name(&config.task, config.env.kind)?])
+        finetune::validated_tasks(config)
     }
 
     /// Per validated skill, the return `eval/return` averages: on the first discriminator if

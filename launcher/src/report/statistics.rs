@@ -138,9 +138,10 @@ pub fn section(seeds: &[SeedResults]) -> String {
     let pairs = claims(&q);
     if !pairs.is_empty() {
         out.push_str(
-            "The thesis's claims. Its % is the ratio of the means over seeds, as its tables compute it; \
-             per seed: the same on each seed both ran. P(X > Y): the chance that a run of X beats a run \
-             of Y (ties a half), with X's and Y's seeds resampled independently.\n\n",
+            "The thesis's claims. Its % is the ratio of the means over the seeds both ran, as its tables \
+             compute it; per seed: the same on each seed both ran. P(X > Y): the chance that a run of X \
+             beats a run of Y (ties a half), over every run of each, with X's and Y's seeds resampled \
+             independently.\n\n",
         );
         super::tables::header(
             &mut out,
@@ -155,17 +156,17 @@ pub fn section(seeds: &[SeedResults]) -> String {
                 .iter()
                 .filter_map(|(s, vx)| Some(format!("{s}: {}", percent(*vx, *by_seed.get(s)?))))
                 .collect();
+            // The thesis's %: the ratio of the means over the seeds both ran (its 5 seeds ran all).
+            let paired: Vec<(f64, f64)> =
+                mx.values.iter().filter_map(|(s, vx)| Some((*vx, *by_seed.get(s)?))).collect();
+            let of_means = match paired.len() as f64 {
+                0.0 => "—".into(),
+                n => percent(paired.iter().map(|p| p.0).sum::<f64>() / n, paired.iter().map(|p| p.1).sum::<f64>() / n),
+            };
             let p = boot.probability_of_improvement(&cx, &cy);
             let ci = if cx.len() >= 2 || cy.len() >= 2 { interval_p(p) } else { "— (1 seed each)".into() };
             let seeds = format!("{} / {}", cx.len(), cy.len());
-            let cells = [
-                label,
-                seeds,
-                percent(stats::mean(&cx), stats::mean(&cy)),
-                per_seed.join(", "),
-                format!("{:.2}", p.point),
-                ci,
-            ];
+            let cells = [label, seeds, of_means, per_seed.join(", "), format!("{:.2}", p.point), ci];
             super::tables::row(&mut out, &cells);
         }
         out.push('\n');
@@ -317,6 +318,23 @@ mod tests {
         // τ = 4 (the lowest score), 27, 50: curriculum has 8, 2 (30, 50) and 0 of 8 task-runs above.
         let fractions: Vec<(f64, f64)> = p[0].1.iter().map(|(t, f, _, _)| (*t, *f)).collect();
         assert_eq!((p[0].0.as_str(), fractions), ("curriculum", vec![(4.0, 1.0), (27.0, 0.25), (50.0, 0.0)]));
+    }
+
+    #[test]
+    fn the_thesis_percent_compares_the_seeds_both_ran() {
+        // Seed 1 has no distilled-only stage yet: the ratio of the means is seed 0's alone
+        // (2500 vs 2000: +25 %), not 2000 over the mean of both curricula (1750 / 2000).
+        let mut seeds = [
+            seed(0, 2000.0, 2500.0, [("curriculum", [1.0, 2.0]), ("random", [0.0, 1.0])]),
+            seed(1, 1000.0, 1000.0, [("curriculum", [1.0, 2.0]), ("random", [0.0, 1.0])]),
+        ];
+        seeds[0].distilled_original = Some(2000.0);
+        let t = section(&seeds);
+        assert!(t.contains("| curriculum > distilled only (Fig. 12.5) | 2 / 1 | +25.0 % | 0: +25.0 % | "), "{t}");
+        assert!(
+            t.contains("| curriculum > retrained (Fig. 12.4 / 12.7) | 2 / 2 | +16.7 % | 0: +25.0 %, 1: +0.0 % | "),
+            "{t}"
+        );
     }
 
     #[test]

@@ -62,12 +62,20 @@ pub fn tables(seeds: &[SeedResults], max_return: f64, chance: f64, starts: &[Str
     let _ = writeln!(out, "Largest possible return: {max_return:.1}.\n");
     let versus = ["increase (curriculum vs retrained)", "gain (% of largest)"];
     header(&mut out, &[&["seed", "DIAYN", "discriminator-retrained", "curriculum"][..], &versus].concat());
-    let (r, c) = (avg(&|s| s.retrained), avg(&|s| s.curriculum));
     let rows = seeds.iter().map(|s| (s.seed.to_string(), s.diayn, s.retrained, s.curriculum));
-    for (label, diayn, retrained, curriculum) in rows.chain([("mean".into(), avg(&|s| s.diayn), r, c)]) {
+    for (label, diayn, retrained, curriculum) in rows {
         let (inc, share) = (increase(retrained, curriculum, max_return), gain(retrained, curriculum, max_return));
         row(&mut out, &[label, cell(diayn), cell(retrained), cell(curriculum), inc, share]);
     }
+    // The mean row's increase compares the means over the seeds that ran both, as the thesis's
+    // table does (its 5 seeds ran every stage); the columns are each over every seed that has it.
+    let both = |f: &dyn Fn(&SeedResults) -> Option<f64>| {
+        average(seeds.iter().filter(|s| s.retrained.is_some() && s.curriculum.is_some()).filter_map(f))
+    };
+    let (r, c) = (both(&|s| s.retrained), both(&|s| s.curriculum));
+    let (inc, share) = (increase(r, c, max_return), gain(r, c, max_return));
+    let means = [avg(&|s| s.diayn), avg(&|s| s.retrained), avg(&|s| s.curriculum)].map(cell);
+    row(&mut out, &[&["mean".to_string()][..], &means, &[inc, share]].concat());
     out.push('\n');
     out.push_str("## Distilled-only vs curriculum (thesis Fig. 12.5)\n\n");
     header(
@@ -203,5 +211,16 @@ mod tests {
         assert!(t.contains("## HERF: mean return over the 25 tasks (Q/V loaded with the policy, α learned)\n"), "{t}");
         assert!(t.contains("| 0 | diayn | 40.0 | 31.0 | 20.5 | 7.3 |\n"), "{t}");
         assert!(t.contains("| seed | agent | hop |\n|---|---|---|\n| 0 | diayn | 7.3 |\n"), "{t}");
+    }
+
+    #[test]
+    fn the_mean_rows_increase_compares_the_seeds_that_ran_both() {
+        let s = |seed, retrained, curriculum| SeedResults { seed, retrained, curriculum, ..Default::default() };
+        // Seed 2's curriculum is still running: its retrained agent is in the column's mean
+        // ((2000 − 500 + 1250) / 3), not in the increase (seeds 0 and 1: 750 → 1500).
+        let seeds = [s(0, Some(2000.0), Some(2500.0)), s(1, Some(-500.0), Some(500.0)), s(2, Some(1250.0), None)];
+        let t = tables(&seeds, 5000.0, 0.02, &["a".into(), "b".into()]);
+        assert!(t.contains("| 2 | — | 1250.0 | — | — | — |\n"), "{t}");
+        assert!(t.contains("| mean | — | 916.7 | 1500.0 | +100.0 % | +15.0 % |\n"), "{t}");
     }
 }

@@ -150,18 +150,16 @@ pub fn section(seeds: &[SeedResults]) -> String {
         for (label, x, y) in pairs {
             let (mx, my) = (&q[x], &q[y]);
             let (cx, cy) = (column(&mx.values), column(&my.values));
+            // The seeds both ran: the per-seed % and the thesis's % (the ratio of their means; its
+            // 5 seeds ran every stage).
             let by_seed: BTreeMap<u64, f64> = my.values.iter().copied().collect();
-            let per_seed: Vec<String> = mx
-                .values
-                .iter()
-                .filter_map(|(s, vx)| Some(format!("{s}: {}", percent(*vx, *by_seed.get(s)?))))
-                .collect();
-            // The thesis's %: the ratio of the means over the seeds both ran (its 5 seeds ran all).
-            let paired: Vec<(f64, f64)> =
-                mx.values.iter().filter_map(|(s, vx)| Some((*vx, *by_seed.get(s)?))).collect();
+            let paired: Vec<(u64, f64, f64)> =
+                mx.values.iter().filter_map(|(s, vx)| Some((*s, *vx, *by_seed.get(s)?))).collect();
+            let per_seed: Vec<String> =
+                paired.iter().map(|(s, vx, vy)| format!("{s}: {}", percent(*vx, *vy))).collect();
             let of_means = match paired.len() as f64 {
                 0.0 => "—".into(),
-                n => percent(paired.iter().map(|p| p.0).sum::<f64>() / n, paired.iter().map(|p| p.1).sum::<f64>() / n),
+                n => percent(paired.iter().map(|p| p.1).sum::<f64>() / n, paired.iter().map(|p| p.2).sum::<f64>() / n),
             };
             let p = boot.probability_of_improvement(&cx, &cy);
             let ci = if cx.len() >= 2 || cy.len() >= 2 { interval_p(p) } else { "— (1 seed each)".into() };

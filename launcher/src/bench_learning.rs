@@ -250,8 +250,7 @@ pub fn write_report(out: &Path, title: &str, reference: Option<&str>, horizon: O
             per_seed: a.seeds.iter().map(|s| s.binned(bin)).collect(),
         })
         .collect();
-    let most = arms.iter().map(|a| a.seeds.len()).max().unwrap_or(0);
-    let caption = format!("training return per {} k steps; {}", bin / 1000, crate::report::band_note(most));
+    let caption = format!("training return per {} k steps; {}", bin / 1000, crate::report::band_note(&series));
     svg(&out.join("curves.svg"), title, "env steps", &[(caption, series)])?;
     let reference_line = match reference {
         Some(r) => format!("Ratio: each arm's mean of the last {LAST_EPISODES} episodes over that of `{r}`. "),

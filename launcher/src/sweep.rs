@@ -243,7 +243,6 @@ fn write_report(root: &Path, config: &Path, arms: &[(Arm, Vec<(u64, PathBuf)>)],
         "| arm | seeds finished | {metric} (final) per seed | mean | 95 % interval | IQM | wall-clock per run |\n|---|---|---|---|---|---|---|\n"
     );
     let mut series = Vec::new();
-    let mut most = 0;
     for (arm, runs) in arms {
         let mut done = Vec::new();
         for (seed, dir) in runs {
@@ -251,7 +250,6 @@ fn write_report(root: &Path, config: &Path, arms: &[(Arm, Vec<(u64, PathBuf)>)],
                 done.push(read_run(dir, *seed, metric)?);
             }
         }
-        most = most.max(done.len());
         let finals: Vec<(u64, f64)> = done.iter().filter_map(|r| Some((r.seed, r.points.last()?.1))).collect();
         let scores: Vec<Vec<f64>> = finals.iter().map(|f| vec![f.1]).collect();
         let per_seed: Vec<String> = finals.iter().map(|(s, v)| format!("{s}: {v:.1}")).collect();
@@ -277,7 +275,7 @@ fn write_report(root: &Path, config: &Path, arms: &[(Arm, Vec<(u64, PathBuf)>)],
             per_seed: done.into_iter().map(|r| r.points).collect(),
         });
     }
-    let caption = format!("{metric}; {}", crate::report::band_note(most));
+    let caption = format!("{metric}; {}", crate::report::band_note(&series));
     crate::report::svg(&root.join("curves.svg"), "sweep", "env steps", &[(caption, series)])?;
     let text = format!(
         "# Sweep of {}\n\nWritten by `launcher sweep`. One row per arm (its settings), the final `{metric}` of each \

@@ -264,6 +264,8 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let two = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(two.contains("seeds [5, 6]") && two.contains("| 6 | — |\n") && two.contains("| 5 | distilled |"), "{two}");
+    // Its plots name the seeds they show: seed 6 has no curve.
+    assert!(two.contains("(Fig. 12.3/12.6), seeds [5]; line = the one seed (no band)"), "{two}");
     let out = launcher(&["report", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
     assert!(out.status.success());
     assert_eq!(std::fs::read_to_string(dir.join("report.md")).unwrap(), report);

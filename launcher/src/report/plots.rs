@@ -53,13 +53,36 @@ fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
         .collect()
 }
 
-/// What a curve's band is for `seeds` seeds.
-pub fn band_note(seeds: usize) -> &'static str {
-    if seeds >= MIN_SEEDS_FOR_INTERVAL {
+/// How many seeds each curve has (curves without any left out).
+fn seed_counts<'a>(series: impl IntoIterator<Item = &'a Series>) -> Vec<usize> {
+    series.into_iter().map(|s| s.per_seed.iter().filter(|c| !c.is_empty()).count()).filter(|n| *n > 0).collect()
+}
+
+/// What the bands of these curves are: each curve's band follows its own number of seeds
+/// (`envelope`), so a plot whose curves have different numbers says so.
+pub fn band_note<'a>(series: impl IntoIterator<Item = &'a Series>) -> &'static str {
+    let counts = seed_counts(series);
+    let enough = |n: &usize| *n >= MIN_SEEDS_FOR_INTERVAL;
+    if counts.iter().all(|n| *n <= 1) {
+        "line = the one seed (no band)"
+    } else if counts.iter().all(enough) {
         "line = mean, band = its 95 % bootstrap interval over seeds"
-    } else {
+    } else if !counts.iter().any(enough) {
         "line = mean, band = min..max over seeds (an interval needs 3 or more)"
+    } else {
+        "line = mean, band = its 95 % bootstrap interval over seeds for a curve of 3 or more seeds, min..max for fewer"
     }
+}
+
+/// A seeded plot's note: the seeds that have a curve in it (of `seeds`, the report's, in the
+/// order of `Series::per_seed`) and what its bands are.
+fn seeds_note(seeds: &[u64], panels: &[(String, Vec<Series>)]) -> String {
+    let series = || panels.iter().flat_map(|(_, s)| s);
+    let shown: Vec<u64> = (seeds.iter().enumerate())
+        .filter(|(i, _)| series().any(|s| s.per_seed.get(*i).is_some_and(|c| !c.is_empty())))
+        .map(|(_, seed)| *seed)
+        .collect();
+    format!("seeds {shown:?}; {}", band_note(series()))
 }
 
 /// A panel of lines with shaded bands; returns false if there was nothing to draw.
@@ -149,7 +172,6 @@ pub(super) fn plots(
         runs.iter().map(|r| r.get(stage).map(|rows| curve(rows, key)).unwrap_or_default()).collect()
     };
     let series = |label: &str, stage: &str, key: &str| Series { label: label.into(), per_seed: curves(stage, key) };
-    let seeds_note = format!("seeds {seeds:?}; {}", band_note(seeds.len()));
     let mut out = Vec::new();
     let mut emit =
         |file: &str, caption: String, title: &str, x: &str, panels: Vec<(String, Vec<Series>)>| -> Result<()> {
@@ -161,46 +183,40 @@ pub(super) fn plots(
             }
             Ok(())
         };
-    emit(
-        "validation.svg",
-        format!("Validation return on the original discriminator (Fig. 12.3/12.6), {seeds_note}"),
-        "validation return on the original discriminator",
-        "epoch",
-        vec![
-            (
-                "sum of max(log q(z|s'), -8) - log p(z), mean over skills".into(),
-                vec![
-                    series("DIAYN", StageKind::Diayn.name(), common::metrics::EVAL_RETURN),
-                    series("retrained", StageKind::Retrain.name(), common::metrics::EVAL_RETURN),
-                    series("curriculum", StageKind::Curriculum.name(), common::metrics::EVAL_ORIGINAL_RETURN),
-                    series("distilled only", StageKind::Distilled.name(), common::metrics::EVAL_ORIGINAL_RETURN),
-                ],
-            ),
-            (
-                "on the discriminator that shapes the reward (curriculum: the current stage)".into(),
-                vec![
-                    series("curriculum", StageKind::Curriculum.name(), common::metrics::EVAL_RETURN),
-                    series("distilled only", StageKind::Distilled.name(), common::metrics::EVAL_RETURN),
-                ],
-            ),
-        ],
-    )?;
+    let panels: Vec<(String, Vec<Series>)> = vec![
+        (
+            "sum of max(log q(z|s'), -8) - log p(z), mean over skills".into(),
+            vec![
+                series("DIAYN", StageKind::Diayn.name(), common::metrics::EVAL_RETURN),
+                series("retrained", StageKind::Retrain.name(), common::metrics::EVAL_RETURN),
+                series("curriculum", StageKind::Curriculum.name(), common::metrics::EVAL_ORIGINAL_RETURN),
+                series("distilled only", StageKind::Distilled.name(), common::metrics::EVAL_ORIGINAL_RETURN),
+            ],
+        ),
+        (
+            "on the discriminator that shapes the reward (curriculum: the current stage)".into(),
+            vec![
+                series("curriculum", StageKind::Curriculum.name(), common::metrics::EVAL_RETURN),
+                series("distilled only", StageKind::Distilled.name(), common::metrics::EVAL_RETURN),
+            ],
+        ),
+    ];
+    let caption =
+        format!("Validation return on the original discriminator (Fig. 12.3/12.6), {}", seeds_note(seeds, &panels));
+    emit("validation.svg", caption, "validation return on the original discriminator", "epoch", panels)?;
     let widths = &pipeline.base_config.distill.widths;
     // A curve per student width of one validation metric.
     let students = |metric: &str| -> Vec<Series> {
         let stage = StageKind::Distill.name();
         widths.iter().map(|w| series(&format!("w{w}"), stage, &common::metrics::eval_student(w, metric))).collect()
     };
-    emit(
-        "distill.svg",
-        format!("Distillation: student accuracy and agreement with the teacher, {seeds_note}"),
-        "distillation",
-        "epoch",
-        vec![
-            ("validation accuracy".into(), students("accuracy")),
-            ("validation agreement with the teacher".into(), students("agreement")),
-        ],
-    )?;
+    let panels: Vec<(String, Vec<Series>)> = vec![
+        ("validation accuracy".into(), students("accuracy")),
+        ("validation agreement with the teacher".into(), students("agreement")),
+    ];
+    let caption =
+        format!("Distillation: student accuracy and agreement with the teacher, {}", seeds_note(seeds, &panels));
+    emit("distill.svg", caption, "distillation", "epoch", panels)?;
     // Per-skill reward over epochs (Fig. 12.1), first seed: one curve per skill.
     let per_skill = |stage: &str, key: &str| -> Vec<Series> {
         let rows = runs.first().and_then(|r| r.get(stage)).map(Vec::as_slice).unwrap_or(&[]);
@@ -255,19 +271,16 @@ pub(super) fn plots(
         )?;
     }
     let s = &pipeline.settings;
-    emit(
-        "finetune.svg",
-        format!("Fine-tuning on task {} by pre-trained agent, {seeds_note}", s.finetune_task),
-        "fine-tuning",
-        "epoch",
-        vec![(
-            format!("validation return on {}", s.finetune_task),
-            s.finetune_agents
-                .iter()
-                .map(|a| series(a, &StageKind::Finetune.of_agent(a), common::metrics::EVAL_RETURN))
-                .collect(),
-        )],
-    )?;
+    let panels: Vec<(String, Vec<Series>)> = vec![(
+        format!("validation return on {}", s.finetune_task),
+        s.finetune_agents
+            .iter()
+            .map(|a| series(a, &StageKind::Finetune.of_agent(a), common::metrics::EVAL_RETURN))
+            .collect(),
+    )];
+    let caption =
+        format!("Fine-tuning on task {} by pre-trained agent, {}", s.finetune_task, seeds_note(seeds, &panels));
+    emit("finetune.svg", caption, "fine-tuning", "epoch", panels)?;
     let classes = common::tasks::HERF_CLASSES;
     let herf_class_curve = |stage: &str, class: &str| -> Vec<Vec<(f64, f64)>> {
         runs.iter()
@@ -283,22 +296,18 @@ pub(super) fn plots(
             })
             .collect()
     };
-    emit(
-        "herf.svg",
-        format!("HERF benchmark per task class (Fig. 12.8-12.14), {seeds_note}"),
-        "HERF: mean validation return of the class's tasks",
-        "epoch",
-        classes
-            .iter()
-            .map(|c| {
-                let series = s
-                    .herf_agents
-                    .iter()
-                    .map(|a| Series { label: a.clone(), per_seed: herf_class_curve(&StageKind::Herf.of_agent(a), c) });
-                (c.to_string(), series.collect())
-            })
-            .collect(),
-    )?;
+    let panels: Vec<(String, Vec<Series>)> = classes
+        .iter()
+        .map(|c| {
+            let series = s
+                .herf_agents
+                .iter()
+                .map(|a| Series { label: a.clone(), per_seed: herf_class_curve(&StageKind::Herf.of_agent(a), c) });
+            (c.to_string(), series.collect())
+        })
+        .collect();
+    let caption = format!("HERF benchmark per task class (Fig. 12.8-12.14), {}", seeds_note(seeds, &panels));
+    emit("herf.svg", caption, "HERF: mean validation return of the class's tasks", "epoch", panels)?;
     Ok(out)
 }
 
@@ -310,6 +319,32 @@ mod tests {
     fn envelopes_keep_the_epochs_every_seed_has() {
         let e = envelope(&[vec![(1.0, 2.0), (2.0, 4.0)], vec![(1.0, 6.0)], vec![]]);
         assert_eq!(e, [(1.0, 4.0, 2.0, 6.0)]);
+    }
+
+    #[test]
+    fn a_plots_note_names_the_seeds_it_shows_and_what_its_bands_are() {
+        let curve = |per_seed: Vec<Vec<(f64, f64)>>| Series { label: String::new(), per_seed };
+        let at = |y: f64| vec![(1.0, y)];
+        let panel = |series: Vec<Series>| vec![("panel".to_string(), series)];
+        // The report's seeds are 0, 1, 2; these curves (HERF's, say) exist for seeds 0 and 1 only.
+        let two = panel(vec![curve(vec![at(1.0), at(2.0), vec![]]), curve(vec![at(3.0), at(4.0), vec![]])]);
+        assert_eq!(
+            seeds_note(&[0, 1, 2], &two),
+            "seeds [0, 1]; line = mean, band = min..max over seeds (an interval needs 3 or more)"
+        );
+        let three = panel(vec![curve(vec![at(1.0), at(2.0), at(3.0)])]);
+        assert_eq!(
+            seeds_note(&[0, 1, 2], &three),
+            "seeds [0, 1, 2]; line = mean, band = its 95 % bootstrap interval over seeds"
+        );
+        let mixed = panel(vec![curve(vec![at(1.0), at(2.0), at(3.0)]), curve(vec![at(1.0), vec![], vec![]])]);
+        assert_eq!(
+            seeds_note(&[4, 5, 6], &mixed),
+            "seeds [4, 5, 6]; line = mean, band = its 95 % bootstrap interval over seeds for a curve of 3 or more \
+             seeds, min..max for fewer"
+        );
+        let one = panel(vec![curve(vec![vec![], vec![], at(3.0)]), curve(vec![vec![], vec![], vec![]])]);
+        assert_eq!(seeds_note(&[0, 1, 2], &one), "seeds [2]; line = the one seed (no band)");
     }
 
     #[test]

@@ -36,7 +36,7 @@ fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
             at.entry(x.round() as i64).or_default().push(y);
         }
     }
-    let n = per_seed.iter().filter(|c| !c.is_empty()).count();
+    let n = seeds_with_data(per_seed);
     let mut boot = common::stats::Bootstrap::new(0, CURVE_REPS);
     at.into_iter()
         .filter(|(_, ys)| ys.len() == n)
@@ -53,9 +53,14 @@ fn envelope(per_seed: &[Vec<(f64, f64)>]) -> Envelope {
         .collect()
 }
 
+/// How many of a curve's seeds have points.
+fn seeds_with_data(per_seed: &[Vec<(f64, f64)>]) -> usize {
+    per_seed.iter().filter(|c| !c.is_empty()).count()
+}
+
 /// How many seeds each curve has (curves without any left out).
 fn seed_counts<'a>(series: impl IntoIterator<Item = &'a Series>) -> Vec<usize> {
-    series.into_iter().map(|s| s.per_seed.iter().filter(|c| !c.is_empty()).count()).filter(|n| *n > 0).collect()
+    series.into_iter().map(|s| seeds_with_data(&s.per_seed)).filter(|n| *n > 0).collect()
 }
 
 /// What the bands of these curves are: each curve's band follows its own number of seeds

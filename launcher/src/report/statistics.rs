@@ -157,10 +157,11 @@ pub fn section(seeds: &[SeedResults]) -> String {
                 mx.values.iter().filter_map(|(s, vx)| Some((*s, *vx, *by_seed.get(s)?))).collect();
             let per_seed: Vec<String> =
                 paired.iter().map(|(s, vx, vy)| format!("{s}: {}", percent(*vx, *vy))).collect();
-            let of_means = match paired.len() as f64 {
-                0.0 => "—".into(),
-                n => percent(paired.iter().map(|p| p.1).sum::<f64>() / n, paired.iter().map(|p| p.2).sum::<f64>() / n),
-            };
+            let of_means =
+                match (stats::average(paired.iter().map(|p| p.1)), stats::average(paired.iter().map(|p| p.2))) {
+                    (Some(mx), Some(my)) => percent(mx, my),
+                    _ => "—".into(),
+                };
             let p = boot.probability_of_improvement(&cx, &cy);
             let ci = if cx.len() >= 2 || cy.len() >= 2 { interval_p(p) } else { "— (1 seed each)".into() };
             let seeds = format!("{} / {}", cx.len(), cy.len());

@@ -16,7 +16,7 @@ fn main() -> ExitCode {
         value("--generation").map_or(Some(0), |v| v.parse::<u32>().ok()),
     );
     let (Some(dir), Some(ns), Some(id), Some(incarnation), Some(generation)) = parsed else {
-        eprintln!(
+        common::say!(
             "usage: actor --run-dir DIR --namespace NS --actor-id A [--incarnation K] [--generation G] (started by `launcher run`)"
         );
         return ExitCode::from(2);
@@ -24,7 +24,7 @@ fn main() -> ExitCode {
     match actor::process::run_actor(&PathBuf::from(dir), &ns, id, generation, incarnation) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: actor {id}: {e}");
+            common::say!("error: actor {id}: {e}");
             ExitCode::FAILURE
         }
     }

@@ -39,7 +39,7 @@ pub fn run_actor(
 ) -> Result<(), ActorError> {
     let config = Config::load(&dir.join("config.toml"), &[])?;
     let ports = ActorPorts::open(namespace, actor_id)?;
-    eprintln!("actor {actor_id} incarnation {incarnation} pid {}", std::process::id());
+    common::say!("actor {actor_id} incarnation {incarnation} pid {}", std::process::id());
     let (generation, incarnation) = (generation as u64, incarnation as u64);
     let seed = common::seeds::actor_process(config.seed, actor_id, incarnation, generation);
     let mut actor = ActorLoop::new(&config, actor_id, seed)?;

@@ -4,6 +4,7 @@
 pub mod actor_state;
 pub mod checkpoint;
 pub mod config;
+pub mod console;
 pub mod env;
 pub mod gmm;
 #[cfg(any(test, feature = "gradcheck"))]

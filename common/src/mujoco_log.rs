@@ -18,7 +18,7 @@ fn handler(message: &MjLogMessage) {
     if subject.contains(KNOWN_ASSET_NOTICE) || subject.contains("The simulation is unstable") {
         return;
     }
-    eprintln!("mujoco: {level}: {}", subject.split_whitespace().collect::<Vec<_>>().join(" "));
+    crate::say!("mujoco: {level}: {}", subject.split_whitespace().collect::<Vec<_>>().join(" "));
 }
 
 /// Installs the handler. Call first thing in `main`, before any thread loads a model or steps.

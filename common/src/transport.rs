@@ -146,7 +146,7 @@ impl Domain {
             // A readable, empty management file is damaged (iceoryx2 sizes it before it makes it
             // readable) and would make every node wait on it: make it anew.
             if name.to_string_lossy().ends_with(GLOBAL_MGMT_SUFFIX) && m.len() == 0 && m.mode() & 0o400 != 0 {
-                eprintln!("iceoryx2: {SHM_DIR}/{} was empty (damaged); removed it", name.to_string_lossy());
+                crate::say!("iceoryx2: {SHM_DIR}/{} was empty (damaged); removed it", name.to_string_lossy());
                 let _ = std::fs::remove_file(entry.path());
                 continue;
             }
@@ -165,7 +165,7 @@ fn bounded<T>(what: &'static str, step: impl FnOnce() -> Result<T, TransportErro
     let dir = domain().map(|d| format!("{} and {SHM_DIR}/{}*", d.dir.display(), d.prefix)).unwrap_or_default();
     std::thread::spawn(move || {
         if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = wait.recv_timeout(SETUP_TIMEOUT) {
-            eprintln!(
+            crate::say!(
                 "error: iceoryx2: {what} did not finish in {} s; its files are {dir} (a damaged or foreign file there blocks it: remove them when no run is going)",
                 SETUP_TIMEOUT.as_secs()
             );

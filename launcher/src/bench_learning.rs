@@ -363,7 +363,8 @@ impl BenchLearningArgs {
             });
             run_seeds(config, &label, &self.seeds, &self.sets, self.jobs, &self.out)?;
         }
-        println!("{}", write_report(&self.out, &self.title, self.reference.as_deref(), self.horizon)?.display());
+        let report = write_report(&self.out, &self.title, self.reference.as_deref(), self.horizon)?;
+        common::say_out!("{}", report.display());
         Ok(())
     }
 }

@@ -16,13 +16,13 @@ pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
     let (config, lock) = match learner::run_dir::claim(dir, config)? {
         learner::run_dir::Claim::Run(config, lock) => (*config, lock),
         learner::run_dir::Claim::Finished(summary) => {
-            eprintln!("{}: finished; nothing to do", dir.display());
-            println!("{}", serde_json::from_str::<serde_json::Value>(&summary)?);
+            common::say!("{}: finished; nothing to do", dir.display());
+            common::say_out!("{}", serde_json::from_str::<serde_json::Value>(&summary)?);
             return Ok(());
         }
     };
     let config = learner::objective::finetune::assigned_in(dir, config)?;
-    eprintln!("run directory: {}", dir.display());
+    common::say!("run directory: {}", dir.display());
     let epochs = config.train.epochs;
     let bar = progress::Progress::new(epochs);
     let mut show = |m: &serde_json::Map<String, serde_json::Value>| bar.epoch(m, epochs);
@@ -30,7 +30,7 @@ pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
         None => {
             let summary = actor::inline::run_inline(&config, dir, &mut show, stop)?;
             bar.finish();
-            println!("{}", serde_json::to_string(&summary)?);
+            common::say_out!("{}", serde_json::to_string(&summary)?);
             summary.status
         }
         Some(n) => {
@@ -38,7 +38,7 @@ pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
             bar.finish();
             anyhow::ensure!(status.success(), "learner failed ({status}); see the messages above");
             let text = std::fs::read_to_string(dir.join(learner::run_dir::SUMMARY_FILE))?;
-            println!("{}", text.trim());
+            common::say_out!("{}", text.trim());
             let summary: serde_json::Value = serde_json::from_str(&text)?;
             serde_json::from_value(summary["status"].clone())?
         }

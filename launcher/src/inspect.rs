@@ -199,7 +199,7 @@ impl InspectArgs {
             report.write_csv(&csv)?;
         }
         if report.json()["complete"] == false {
-            eprintln!("warning: the MCAP file is truncated; the numbers above cover what was recovered");
+            common::say!("warning: the MCAP file is truncated; the numbers above cover what was recovered");
         }
         Ok(())
     }

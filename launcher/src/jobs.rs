@@ -33,11 +33,11 @@ pub fn run(config: &Path, jobs: &[Job], parallel: usize, what: &str) -> Result<(
         let target = c.total_transitions();
         match learner::run_dir::ended(&job.dir, Some(target)) {
             Some(learner::run_dir::Status::Finished) => {
-                eprintln!("{}: finished, reused", job.label);
+                common::say!("{}: finished, reused", job.label);
                 continue;
             }
             _ if job.dir.exists() && !c.train.log_mcap => move_aside(job)?,
-            _ if job.dir.exists() => eprintln!("{}: unfinished, resuming", job.label),
+            _ if job.dir.exists() => common::say!("{}: unfinished, resuming", job.label),
             _ => {}
         }
         pending.push((target, job));
@@ -61,19 +61,19 @@ pub fn run(config: &Path, jobs: &[Job], parallel: usize, what: &str) -> Result<(
         while !stop_sent && running.len() < parallel.max(1) {
             let Some(job) = pending.pop_front() else { break };
             running.push((job, spawn(&exe, config, job)?));
-            eprintln!("{}: started", job.label);
+            common::say!("{}: started", job.label);
         }
         std::thread::sleep(Duration::from_millis(100));
         let mut still = Vec::new();
         for (job, mut child) in running {
             match child.try_wait()? {
                 None => still.push((job, child)),
-                Some(status) if status.success() => eprintln!("{}: done", job.label),
+                Some(status) if status.success() => common::say!("{}: done", job.label),
                 Some(_) if stop_sent || stop.load(Ordering::Relaxed) => {
-                    eprintln!("{}: stopped with its checkpoint", job.label)
+                    common::say!("{}: stopped with its checkpoint", job.label)
                 }
                 Some(status) => {
-                    eprintln!("{}: failed ({status}); see {}", job.label, log_path(job).display());
+                    common::say!("{}: failed ({status}); see {}", job.label, log_path(job).display());
                     failed.push(job.label.clone());
                 }
             }
@@ -124,6 +124,6 @@ fn move_aside(job: &Job) -> Result<()> {
     name.push(format!(".incomplete-{secs}"));
     let aside = job.dir.with_file_name(name);
     std::fs::rename(&job.dir, &aside).with_context(|| format!("{}: cannot move aside", job.dir.display()))?;
-    eprintln!("{}: unfinished run moved to {}", job.label, aside.display());
+    common::say!("{}: unfinished run moved to {}", job.label, aside.display());
     Ok(())
 }

@@ -99,14 +99,27 @@ enum Command {
     BenchLearner(bench_learner::BenchLearnerArgs),
 }
 
-fn main() -> ExitCode {
-    // A closed pipe ends the command quietly, as for any Unix tool (`launcher … | head -1`): Rust
-    // ignores SIGPIPE, and `println!` would then panic on the write.
-    // SAFETY: restoring a signal's default disposition before any thread starts.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+impl Command {
+    /// Whether this command trains (holds a run open until its checkpoint and summary are
+    /// written): it must then outlive a closed stderr or stdout (`common::console`).
+    fn trains(&self) -> bool {
+        match self {
+            Command::Run(_) | Command::PipelineStage(_) | Command::BenchLearning(_) => true,
+            Command::Pipeline(a) => a.trains(),
+            Command::Sweep(a) => a.trains(),
+            _ => false,
+        }
     }
+}
+
+fn main() -> ExitCode {
+    // A closed pipe ends a command that only prints quietly, as for any Unix tool (`launcher …
+    // | head -1`); one that trains ignores it and goes on to save its results.
+    common::console::end_on_closed_pipe();
     let cli = Cli::parse();
+    if cli.command.trains() {
+        common::console::outlive_closed_pipe();
+    }
     common::mujoco_log::install();
     common::nn::flush_denormals();
     let done = match cli.command {
@@ -134,7 +147,7 @@ fn main() -> ExitCode {
     match done {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            common::say!("error: {e:#}");
             match e.downcast_ref::<stop::Interrupted>() {
                 Some(i) => ExitCode::from(i.exit_code()),
                 None => ExitCode::FAILURE,

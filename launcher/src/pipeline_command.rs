@@ -48,6 +48,11 @@ pub struct PipelineArgs {
 }
 
 impl PipelineArgs {
+    /// Whether this use runs stages here (not --status, --plan or a Slurm submission).
+    pub fn trains(&self) -> bool {
+        !self.status && !self.plan && self.executor == Executor::Local
+    }
+
     pub fn run(self) -> Result<()> {
         let p = Pipeline::load(&self.config, self.seeds)?;
         let root = self.run_dir.unwrap_or_else(|| Pipeline::default_dir(&self.config));

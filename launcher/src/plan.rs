@@ -50,7 +50,7 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
     if let Some(c) = std::fs::read_to_string(&file).ok().and_then(|t| serde_json::from_str::<Calibration>(&t).ok())
         && c.pipeline == pipeline_text
     {
-        eprintln!("plan: rates from {}", file.display());
+        common::say!("plan: rates from {}", file.display());
         return Ok(c.rates);
     }
     let _ = std::fs::remove_dir_all(root);
@@ -69,7 +69,7 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
             rates.insert(stage.name.clone(), Rate { train_epoch_s: 0.0, eval_s: 0.0 });
             continue;
         }
-        eprintln!("plan: calibrating {} ({} epochs)", stage.name, cal.stage_epochs(&stage));
+        common::say!("plan: calibrating {} ({} epochs)", stage.name, cal.stage_epochs(&stage));
         let start = Instant::now();
         crate::run_stages::run_stage(&cal, root, seed, &stage)?;
         let rate = match stage.kind {

@@ -30,7 +30,7 @@ impl Progress {
                 let line = epoch_line(m, epochs);
                 bar.set_message(line.splitn(3, ' ').nth(2).unwrap_or("").to_string());
             }
-            Progress::Lines => eprintln!("{}", epoch_line(m, epochs)),
+            Progress::Lines => common::say!("{}", epoch_line(m, epochs)),
         }
     }
 

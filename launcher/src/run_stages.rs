@@ -31,7 +31,7 @@ pub fn run(p: &Pipeline, root: &Path, only: &[String], jobs: usize) -> Result<()
         }
     }
     let report = crate::report::write(root, p)?;
-    eprintln!("pipeline: report at {}", report.display());
+    common::say!("pipeline: report at {}", report.display());
     Ok(())
 }
 
@@ -69,10 +69,10 @@ pub fn run_stage(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Result<
     let config = p.stage_config(root, seed, stage)?;
     relocate(&dir, &config, root)?;
     if finished(&dir, &config)? {
-        eprintln!("pipeline: seed {seed} {}: done, reused", stage.name);
+        common::say!("pipeline: seed {seed} {}: done, reused", stage.name);
         return Ok(());
     }
-    eprintln!("pipeline: seed {seed} {}: running {} epochs", stage.name, config.train.epochs);
+    common::say!("pipeline: seed {seed} {}: running {} epochs", stage.name, config.train.epochs);
     let actors = (p.settings.actors > 0).then_some(p.settings.actors);
     crate::experiment::run(&config, &dir, actors).with_context(|| format!("seed {seed} stage {}", stage.name))
 }
@@ -81,11 +81,11 @@ pub fn run_stage(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Result<
 fn run_profile(p: &Pipeline, root: &Path, seed: u64, dir: &Path) -> Result<()> {
     let input = p.profile_input(root, seed)?;
     if learner::profile::finished(dir, &input)? {
-        eprintln!("pipeline: seed {seed} profile: done, reused");
+        common::say!("pipeline: seed {seed} profile: done, reused");
         return Ok(());
     }
     move_aside(dir)?;
-    eprintln!("pipeline: seed {seed} profile: scoring {} lines", input.spec.pairs);
+    common::say!("pipeline: seed {seed} profile: scoring {} lines", input.spec.pairs);
     learner::profile::run(&input, dir)
 }
 
@@ -93,11 +93,11 @@ fn run_profile(p: &Pipeline, root: &Path, seed: u64, dir: &Path) -> Result<()> {
 fn run_herf_mean(p: &Pipeline, root: &Path, seed: u64, stage: &Stage, dir: &Path) -> Result<()> {
     let tasks = crate::pipeline::herf_tasks(stage);
     if p.stage_done(root, seed, stage)? {
-        eprintln!("pipeline: seed {seed} {}: done, reused", stage.name);
+        common::say!("pipeline: seed {seed} {}: done, reused", stage.name);
         return Ok(());
     }
     crate::herf_mean::write(dir, &tasks).with_context(|| format!("seed {seed} stage {}", stage.name))?;
-    eprintln!("pipeline: seed {seed} {}: the mean of its {} tasks trained apart", stage.name, tasks.len());
+    common::say!("pipeline: seed {seed} {}: the mean of its {} tasks trained apart", stage.name, tasks.len());
     Ok(())
 }
 
@@ -117,7 +117,7 @@ fn relocate(dir: &Path, want: &Config, root: &Path) -> Result<()> {
         summary["files"][CONFIG_FILE] = learner::run_dir::file_checksum(&summary, text.as_bytes()).into();
         write_atomic(&summary_path, serde_json::to_string_pretty(&summary)?.as_bytes())?;
     }
-    eprintln!(
+    common::say!(
         "{}: its inputs were in {} (a copied pipeline directory); config.toml now names them in {}",
         dir.display(),
         old_root.display(),
@@ -167,6 +167,6 @@ fn move_aside(dir: &Path) -> Result<()> {
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let aside = dir.with_file_name(format!("{name}.incomplete-{secs}"));
     std::fs::rename(dir, &aside).with_context(|| format!("{}: cannot move aside", dir.display()))?;
-    eprintln!("pipeline: moved {} aside to {} (no finished run of this config)", dir.display(), aside.display());
+    common::say!("pipeline: moved {} aside to {} (no finished run of this config)", dir.display(), aside.display());
     Ok(())
 }

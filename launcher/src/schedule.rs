@@ -177,7 +177,7 @@ fn relay(child: &mut Child, log: PathBuf, label: String) -> std::thread::JoinHan
                 let _ = writeln!(f, "{line}");
             }
             if !line.starts_with("epoch ") {
-                eprintln!("[{label}] {line}");
+                common::say!("[{label}] {line}");
             }
         }
     })
@@ -193,7 +193,7 @@ pub fn run(p: &Pipeline, config: &Path, root: &Path, only: &[String], jobs: usiz
         let inputs_done = nodes[i].needs.iter().all(|&j| nodes[j].state == State::Done);
         if inputs_done && crate::pipeline::reusable(p, root, nodes[i].seed, &nodes[i].stage) {
             nodes[i].state = State::Done;
-            eprintln!("pipeline: {}: done, reused", nodes[i].label());
+            common::say!("pipeline: {}: done, reused", nodes[i].label());
         }
     }
     let mut running: BTreeMap<usize, (Child, std::thread::JoinHandle<()>)> = BTreeMap::new();
@@ -265,7 +265,7 @@ pub fn run(p: &Pipeline, config: &Path, root: &Path, only: &[String], jobs: usiz
         .collect();
     let skipped: Vec<String> = nodes.iter().filter(|n| n.state == State::Skipped).map(Node::label).collect();
     let report = crate::report::write(root, p)?;
-    eprintln!("pipeline: report at {}", report.display());
+    common::say!("pipeline: report at {}", report.display());
     if !failed.is_empty() {
         bail!(
             "{} stage(s) failed: {}; logs in {}; not run, as they need a failed stage: {}",
@@ -305,11 +305,11 @@ fn print_status(nodes: &[Node], root: &Path, jobs: usize) {
         Some(s) => format!("ETA {}h{:02}m", (s / 3600.0) as u64, ((s % 3600.0) / 60.0) as u64),
         None => "ETA unknown".into(),
     };
-    eprintln!("pipeline: {done}/{} stages done, {eta}", nodes.len());
+    common::say!("pipeline: {done}/{} stages done, {eta}", nodes.len());
     for n in nodes.iter().filter(|n| n.state == State::Running) {
         match measured(&seed_dir(root, n.seed).join(&n.stage.name)) {
-            Some((s, epoch)) => eprintln!("  {}: epoch {epoch}/{}, {s:.2} s/epoch", n.label(), n.epochs),
-            None => eprintln!("  {}: starting", n.label()),
+            Some((s, epoch)) => common::say!("  {}: epoch {epoch}/{}, {s:.2} s/epoch", n.label(), n.epochs),
+            None => common::say!("  {}: starting", n.label()),
         }
     }
 }

@@ -203,7 +203,7 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
         jobs.insert("report".into(), id);
         save_jobs(root, &jobs)?;
     }
-    eprintln!(
+    common::say!(
         "pipeline: submitted {} job(s){}; {done} stage(s) already done, {waiting} still queued; \
          `launcher pipeline {} --status --run-dir {}` shows progress",
         submitted.len(),
@@ -321,7 +321,7 @@ pub fn submit_runs(
             &extra,
             &command.join(" "),
         )?;
-        eprintln!("{}: submitted (job {id})", job.label);
+        common::say!("{}: submitted (job {id})", job.label);
         ids.insert(k, id);
         save_jobs(root, &ids)?;
         waiting.push(id.to_string());
@@ -333,7 +333,7 @@ pub fn submit_runs(
         ids.insert("report".into(), id);
         save_jobs(root, &ids)?;
     }
-    eprintln!(
+    common::say!(
         "sweep: submitted {submitted} job(s); {done} run(s) already finished, {} still queued",
         waiting.len() - submitted
     );

@@ -304,7 +304,7 @@ impl<'a> Supervisor<'a> {
     fn watch_learner_stopped(&mut self) {
         let stopped = process_state(self.learner.child.id()) == Some('T');
         if stopped && !self.learner_stopped_said {
-            eprintln!("launcher: the learner (pid {}) is stopped; actors wait for it", self.learner.child.id());
+            common::say!("launcher: the learner (pid {}) is stopped; actors wait for it", self.learner.child.id());
         }
         self.learner_stopped_said = stopped;
         if stopped {
@@ -327,7 +327,7 @@ impl<'a> Supervisor<'a> {
                 (slot.cpu, slot.cpu_moved_at) = (cpu, Instant::now());
             }
             if let Some(why) = stalled(slot.progress_at.elapsed(), slot.cpu_moved_at.elapsed(), self.stall) {
-                eprintln!("launcher: actor {id} sent nothing for {why} (state {state}); killing it");
+                common::say!("launcher: actor {id} sent nothing for {why} (state {state}); killing it");
                 let _ = child.kill();
                 slot.progress_at = Instant::now();
             }
@@ -343,14 +343,14 @@ impl<'a> Supervisor<'a> {
         if !killed || self.learner_restarts >= MAX_LEARNER_RESTARTS {
             if killed {
                 let why = format!("the learner died ({status}); restart limit {MAX_LEARNER_RESTARTS} reached");
-                eprintln!("launcher: {why}");
+                common::say!("launcher: {why}");
                 self.learner_gave_up = Some(why);
             }
             return Ok(LearnerExit::Ended(status));
         }
         self.learner_restarts += 1;
         let backoff = Duration::from_millis(500 << self.learner_restarts);
-        eprintln!(
+        common::say!(
             "launcher: the learner died ({status}); restart {}/{MAX_LEARNER_RESTARTS} from its last checkpoint in {:.1} s, with new actors",
             self.learner_restarts,
             backoff.as_secs_f64()
@@ -371,7 +371,7 @@ impl<'a> Supervisor<'a> {
     /// Ctrl-C/SIGTERM: the learner is told to stop (final checkpoint, MCAP finished).
     fn forward_stop(&mut self) {
         if self.stop.load(Ordering::Relaxed) && !self.stop_sent {
-            eprintln!("launcher: stopping (final checkpoint, MCAP finished)");
+            common::say!("launcher: stopping (final checkpoint, MCAP finished)");
             terminate(&self.learner.child);
             self.stop_sent = true;
         }
@@ -388,13 +388,13 @@ impl<'a> Supervisor<'a> {
                     continue;
                 }
                 if slot.restarts >= MAX_RESTARTS {
-                    eprintln!(
+                    common::say!(
                         "launcher: actor {id} exited ({s}); restart limit {MAX_RESTARTS} reached, not restarting"
                     );
                     continue;
                 }
                 let backoff = Duration::from_millis(200 << slot.restarts);
-                eprintln!(
+                common::say!(
                     "launcher: actor {id} exited ({s}); restart {}/{MAX_RESTARTS} in {:.1} s",
                     slot.restarts + 1,
                     backoff.as_secs_f64()
@@ -418,7 +418,9 @@ impl<'a> Supervisor<'a> {
     fn stop_without_actors(&mut self) {
         let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none();
         if !self.stop_sent && !self.slots.is_empty() && self.slots.iter().all(gone) {
-            eprintln!("launcher: no actor left (each reached its restart limit {MAX_RESTARTS}); stopping the learner");
+            common::say!(
+                "launcher: no actor left (each reached its restart limit {MAX_RESTARTS}); stopping the learner"
+            );
             terminate(&self.learner.child);
             self.stop_sent = true;
             self.no_actor_left = true;

@@ -123,6 +123,11 @@ pub struct SweepArgs {
 }
 
 impl SweepArgs {
+    /// Whether this use runs the sweep here (not --status, --report-only or a Slurm submission).
+    pub fn trains(&self) -> bool {
+        !self.status && !self.report_only && self.executor == Executor::Local
+    }
+
     pub fn run(self) -> Result<()> {
         let root = self.run_dir.clone().unwrap_or_else(|| {
             let stem = self.config.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
@@ -151,7 +156,7 @@ impl SweepArgs {
         // The report covers whatever finished, also after a stop or a failure.
         let report = write_report(&root, &self.config, &arms, &self.metric);
         ran?;
-        println!("{}", report?.display());
+        common::say_out!("{}", report?.display());
         Ok(())
     }
 
@@ -176,7 +181,11 @@ impl SweepArgs {
         }
         report.extend(["--metric".into(), q(&self.metric), "--report-only".into()]);
         crate::slurm::submit_runs(&config, &jobs, &root, &self.slurm, &report.join(" "))?;
-        eprintln!("`launcher sweep {} … --status --run-dir {}` shows progress", self.config.display(), root.display());
+        common::say!(
+            "`launcher sweep {} … --status --run-dir {}` shows progress",
+            self.config.display(),
+            root.display()
+        );
         Ok(())
     }
 }

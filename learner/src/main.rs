@@ -10,16 +10,16 @@ fn main() -> ExitCode {
     let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
     let actors = value("--actors").and_then(|v| v.parse::<u32>().ok()).filter(|a| (1..=16).contains(a));
     let (Some(dir), Some(ns), Some(actors)) = (value("--run-dir"), value("--namespace"), actors) else {
-        eprintln!("usage: learner --run-dir DIR --namespace NS --actors N (started by `launcher run`)");
+        common::say!("usage: learner --run-dir DIR --namespace NS --actors N (started by `launcher run`)");
         return ExitCode::from(2);
     };
     match learner::process::run_learner(&PathBuf::from(dir), &ns, actors) {
         Ok(summary) => {
-            eprintln!("learner: done, {} transitions, {} updates", summary.transitions_inserted, summary.updates);
+            common::say!("learner: done, {} transitions, {} updates", summary.transitions_inserted, summary.updates);
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("error: learner: {e:#}");
+            common::say!("error: learner: {e:#}");
             ExitCode::FAILURE
         }
     }

@@ -29,7 +29,7 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
             ports.update_connections();
             last_connections = Instant::now();
             if !ports.wait(Duration::ZERO) {
-                eprintln!("learner: stop requested, finishing");
+                common::say!("learner: stop requested, finishing");
                 break;
             }
         }

@@ -242,7 +242,7 @@ impl RunLoop {
                 Ok(_) => errors.push(format!("{}: no run state (written by an older build)", path.display())),
                 Err(e) => errors.push(format!("{e:#}")),
             }
-            eprintln!("warning: {}; trying the checkpoint before it", errors.last().expect("pushed"));
+            common::say!("warning: {}; trying the checkpoint before it", errors.last().expect("pushed"));
         }
         let Some((mut learner, c, path)) = found else {
             bail!("{}: cannot resume: no usable checkpoint ({})", dir.display(), errors.join("; "));
@@ -323,7 +323,7 @@ impl RunLoop {
             .collect::<Option<Vec<_>>>()
             .with_context(|| format!("{}: run state: a pending transition does not decode", path.display()))?;
         let actor = state.actor.clone();
-        eprintln!("resuming {} at epoch {epochs} ({steps} transitions) from {}", dir.display(), path.display());
+        common::say!("resuming {} at epoch {epochs} ({steps} transitions) from {}", dir.display(), path.display());
         // How it stopped before no longer says how it ends (a SIGKILL now would leave a stale
         // "interrupted" of an earlier epoch); the run writes its summary again when it ends.
         let _ = std::fs::remove_file(dir.join(SUMMARY_FILE));

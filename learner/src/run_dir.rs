@@ -174,7 +174,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             return Ok(Claim::Finished(std::fs::read_to_string(dir.join(SUMMARY_FILE))?));
         }
         Some((_, Some(why))) => {
-            eprintln!("{}: summary.json says finished, but {why}; resuming from its checkpoint", dir.display());
+            common::say!("{}: summary.json says finished, but {why}; resuming from its checkpoint", dir.display());
         }
         _ => {}
     }
@@ -183,7 +183,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
     // config says what runs now.
     let mut stored = stored;
     if stored.train.threads != config.train.threads {
-        eprintln!(
+        common::say!(
             "{}: continuing with {} learner thread(s) (it ran with {})",
             dir.display(),
             config.train.threads,
@@ -353,7 +353,7 @@ pub(crate) fn set_aside_without_checkpoint(dir: &Path) -> Result<()> {
         let to = aside.join(f.file_name().expect("a file"));
         std::fs::rename(f, &to).with_context(|| format!("{} -> {}", f.display(), to.display()))?;
     }
-    eprintln!(
+    common::say!(
         "{}: no checkpoint to resume from; starting over (the earlier files are in {})",
         dir.display(),
         aside.display()

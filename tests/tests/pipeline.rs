@@ -532,6 +532,43 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
+/// A reader of the pipeline's output that goes away (`launcher pipeline … 2>&1 | tee log` with the
+/// tee killed) stops no stage, run here (--jobs 1) or as stage processes (--jobs 2): they finish,
+/// the report is written, exit 0. Before, the next progress line killed the pipeline by SIGPIPE
+/// before its stage's checkpoint and summary; a stage whose scheduler was SIGKILLed (its stderr a
+/// pipe to it) died the same way if it printed before its parent-death SIGTERM came.
+#[test]
+fn a_reader_that_goes_away_stops_no_stage() {
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+    let root = integration_tests::scratch_dir("pipeline-test-closed-pipe");
+    let config = root.join("p.toml");
+    std::fs::write(&config, TINY_PIPELINE.replace("[pipeline.epochs]", "[pipeline.epochs]\ndiayn = 12")).unwrap();
+    for jobs in ["1", "2"] {
+        let dir = root.join(format!("p{jobs}"));
+        let mut child = Command::new(integration_tests::binary("launcher"))
+            .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--jobs", jobs])
+            .args(["--only", "diayn,distill"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut first = String::new();
+        BufReader::new(child.stderr.take().unwrap()).read_line(&mut first).unwrap();
+        drop(child.stdout.take());
+        assert!(first.ends_with("seed 5 diayn: running 12 epochs\n"), "{first}");
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(0), "--jobs {jobs}: {status:?}");
+        let diayn = dir.join("seed5/diayn");
+        assert_eq!(integration_tests::json_file(&diayn.join("summary.json"))["status"], "finished", "--jobs {jobs}");
+        assert_eq!(integration_tests::epochs_written(&diayn), 12);
+        let distill = dir.join("seed5/distill");
+        assert_eq!(integration_tests::json_file(&distill.join("summary.json"))["status"], "finished", "--jobs {jobs}");
+        assert!(dir.join("report.md").is_file(), "--jobs {jobs}");
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
 /// Two pipeline commands on one directory: the second is refused at once with the first's pid,
 /// before it touches a stage or the report; the first finishes as if alone.
 #[test]

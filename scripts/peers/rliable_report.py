@@ -24,8 +24,8 @@ AGENT_STAGES = ["diayn", "retrain", "curriculum", "distilled"]
 FINETUNE = ["finetune_diayn", "finetune_retrain", "finetune_curriculum", "finetune_random"]
 HERF = ["herf_diayn", "herf_retrain", "herf_curriculum", "herf_random"]
 CLAIMS = [("curriculum", "retrain"), ("curriculum", "distilled")] + [
-    (f"{kind}_{a}", f"{kind}_random") for kind in ("finetune", "herf") for a in ("diayn", "retrain", "curriculum")
-]
+    (f"{kind}_curriculum", f"{kind}_retrain") for kind in ("finetune", "herf")
+] + [(f"{kind}_{a}", f"{kind}_random") for kind in ("finetune", "herf") for a in ("diayn", "retrain", "curriculum")]
 
 
 # The report's headline per stage: the original discriminator's score where a stage trains on another.

@@ -79,7 +79,9 @@ fn quantities(seeds: &[SeedResults]) -> Vec<Measured> {
 }
 
 /// (claim, X, Y) as the thesis states them: the curriculum over the retrained and the
-/// distilled-only agents, every pre-trained agent over the random one in fine-tuning and HERF.
+/// distilled-only agents, every pre-trained agent over the random one in fine-tuning and HERF;
+/// and as the CLAD paper does: the curriculum (CLAD) over the retrained agent in fine-tuning
+/// (its Fig. 3) and on HERF (its Fig. 1).
 fn claims(q: &[Measured]) -> Vec<(String, usize, usize)> {
     let at = |what: &Quantity| q.iter().position(|m| m.what == *what);
     let mut out = Vec::new();
@@ -91,6 +93,13 @@ fn claims(q: &[Measured]) -> Vec<(String, usize, usize)> {
     let curriculum = at(&Quantity::Curriculum);
     pair("curriculum > retrained (Fig. 12.4 / 12.7)".into(), curriculum, at(&Quantity::Retrained));
     pair("curriculum > distilled only (Fig. 12.5)".into(), curriculum, at(&Quantity::DistilledOnly));
+    for (kind, figure) in [("finetune", "Fig. 3"), ("herf", "Fig. 1")] {
+        let agent = |a: &str| match kind {
+            "finetune" => at(&Quantity::Finetune(a.into())),
+            _ => at(&Quantity::Herf(a.into())),
+        };
+        pair(format!("{kind}_curriculum > {kind}_retrain (paper {figure})"), agent("curriculum"), agent("retrain"));
+    }
     let random = (at(&Quantity::Finetune("random".into())), at(&Quantity::Herf("random".into())));
     for (i, m) in q.iter().enumerate() {
         match &m.what {
@@ -317,6 +326,21 @@ mod tests {
         // τ = 4 (the lowest score), 27, 50: curriculum has 8, 2 (30, 50) and 0 of 8 task-runs above.
         let fractions: Vec<(f64, f64)> = p[0].1.iter().map(|(t, f, _, _)| (*t, *f)).collect();
         assert_eq!((p[0].0.as_str(), fractions), ("curriculum", vec![(4.0, 1.0), (27.0, 0.25), (50.0, 0.0)]));
+    }
+
+    #[test]
+    fn the_papers_claim_pairs_the_curriculum_with_the_retrained_agent() {
+        let seeds = [
+            seed(0, 2000.0, 2500.0, [("curriculum", [10.0, 30.0]), ("retrain", [5.0, 20.0])]),
+            seed(1, 1000.0, 1500.0, [("curriculum", [12.0, 10.0]), ("retrain", [6.0, 40.0])]),
+        ];
+        let t = section(&seeds);
+        // Task means: curriculum 20, 11; retrained 12.5, 23. Of the means 15.5 / 17.75: -12.7 %;
+        // per seed +60.0 %, -52.2 %; of the 4 pairs only 20 > 12.5 favours the curriculum: 0.25.
+        let row =
+            "| herf_curriculum > herf_retrain (paper Fig. 1) | 2 / 2 | -12.7 % | 0: +60.0 %, 1: -52.2 % | 0.25 | [";
+        assert!(t.contains(row), "{t}");
+        assert!(!t.contains("finetune_curriculum > finetune_retrain"), "no retrained agent was fine-tuned: {t}");
     }
 
     #[test]

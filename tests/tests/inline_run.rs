@@ -269,6 +269,29 @@ impl Drop for TinyDisk {
     }
 }
 
+/// A run whose stdout and stderr go to a full disk (`>/dev/full 2>&1`) drops the lines it cannot
+/// write and trains to the end, exit 0 (before, the first line's write panicked, exit 101, before
+/// the run began).
+#[test]
+fn a_run_whose_output_cannot_be_written_still_trains() {
+    let root = integration_tests::scratch_dir("inline-run-dev-full");
+    let config = root.join("c.toml");
+    std::fs::write(&config, TINY_DIAYN).unwrap();
+    let dir = root.join("run");
+    let full = || std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+    let status = std::process::Command::new(integration_tests::binary("launcher"))
+        .args(["run", config.to_str().unwrap(), "--inline", "--run-dir", dir.to_str().unwrap()])
+        .stdout(full())
+        .stderr(full())
+        .status()
+        .unwrap();
+    assert_eq!(status.code(), Some(0), "{status:?}");
+    let summary = integration_tests::json_file(&dir.join("summary.json"));
+    assert_eq!((summary["status"].as_str(), summary["transitions_inserted"].as_u64()), (Some("finished"), Some(600)));
+    assert_eq!(integration_tests::epochs_written(&dir), 3);
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
 /// A disk that fills during a run: the run stops at the next epoch with one error line naming
 /// the cause (no space left) and exit code 1, instead of training on without its log.
 #[test]

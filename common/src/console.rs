@@ -1,4 +1,5 @@
-//! Lines for the person watching: `say!` to stderr, and what a closed pipe does to a process.
+//! Lines for the person watching: `say!` to stderr and `say_out!` to stdout for commands that
+//! train, `out!` for commands that only print, and what a closed pipe does to a process.
 //!
 //! A process that trains must outlive whoever reads its stderr: a pipeline stage whose scheduler
 //! was killed (its stderr is a pipe to the scheduler), `launcher run … 2>&1 | tee log` whose tee
@@ -26,6 +27,18 @@ macro_rules! say_out {
     ($($arg:tt)*) => {{
         use ::std::io::Write as _;
         let _ = ::std::writeln!(::std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `println!` for commands that only print: a line that cannot be written (stdout on a full disk)
+/// is an `io::Error` saying so, for `?`, instead of a panic. (A closed pipe ends such a command by
+/// SIGPIPE before the write returns.)
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use ::std::io::Write as _;
+        ::std::writeln!(::std::io::stdout(), $($arg)*)
+            .map_err(|e| ::std::io::Error::new(e.kind(), ::std::format!("cannot write to stdout: {e}")))
     }};
 }
 

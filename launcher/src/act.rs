@@ -45,7 +45,7 @@ pub struct ActArgs {
 
 impl ActArgs {
     pub fn run(self) -> Result<()> {
-        println!("{}", serde_json::json!({ "action": act(&self.checkpoint, &self.obs, self.skill)? }));
+        common::out!("{}", serde_json::json!({ "action": act(&self.checkpoint, &self.obs, self.skill)? }))?;
         Ok(())
     }
 }

@@ -83,14 +83,14 @@ impl BenchEnvArgs {
     pub fn run(self) -> Result<()> {
         for kind in EnvKind::ALL {
             let row = bench(kind, self.steps, self.rounds)?;
-            println!(
+            common::out!(
                 "{}: env steps/s={:.0}  raw mj_step x{} steps/s={:.0}  wrapper overhead={:.1}%",
                 row.env,
                 frame_skip(kind),
                 row.wrapper_steps_per_s,
                 row.raw_steps_per_s,
                 row.overhead_pct()
-            );
+            )?;
         }
         Ok(())
     }

@@ -27,23 +27,23 @@ impl BenchLearnerArgs {
         let threads = self.threads;
         if let Some(path) = self.checkpoint {
             let (r, data) = learner::bench::bench_checkpoint(&path, threads, !self.random_data, self.seconds)?;
-            println!(
+            common::out!(
                 "rust threads={threads} checkpoint={} data={data} updates={} updates_per_s={:.1}",
                 path.display(),
                 r.updates,
                 r.updates_per_s()
-            );
+            )?;
             return Ok(());
         }
         let q_nets = self.q_nets.unwrap_or(1);
         let config = learner::bench::diayn_config(threads, q_nets as usize);
         let r = learner::bench::bench_updates(&config, self.seconds);
-        println!(
+        common::out!(
             "rust threads={threads} q_nets={q_nets} batch={} updates={} updates_per_s={:.1}",
             config.sac.batch_size,
             r.updates,
             r.updates_per_s()
-        );
+        )?;
         Ok(())
     }
 }

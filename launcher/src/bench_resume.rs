@@ -91,7 +91,7 @@ impl BenchResumeArgs {
         let cfg = Config::load(&self.config, &[])?;
         let c = bench(&cfg, self.transitions, &self.scratch)?;
         let mb = |b: u64| b as f64 / 1e6;
-        println!(
+        common::out!(
             "{} transitions: MCAP {:.1} MB written in {:.2} s ({:.0}/s); replay rebuilt in {:.2} s ({:.0}/s)",
             c.transitions,
             mb(c.mcap_bytes),
@@ -99,13 +99,13 @@ impl BenchResumeArgs {
             c.transitions as f64 / c.log_s,
             c.rebuild_s,
             c.transitions as f64 / c.rebuild_s
-        );
-        println!(
+        )?;
+        common::out!(
             "checkpoint: {:.2} MB, written in {:.3} s (with fsync), read and restored in {:.3} s",
             mb(c.checkpoint_bytes),
             c.checkpoint_write_s,
             c.checkpoint_restore_s
-        );
+        )?;
         Ok(())
     }
 }

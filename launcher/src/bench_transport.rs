@@ -149,14 +149,14 @@ impl BenchTransportArgs {
     pub fn run(self) -> Result<()> {
         let policy = learner::bench::diayn_config(1, 1).policy_shape();
         let r = bench_transport(self.seconds, policy.num_params())?;
-        println!(
+        common::out!(
             "transitions_per_s={:.0} latency_p50_us={:.1} latency_p99_us={:.1} broadcast_{}_floats_ms={:.3}",
             r.transitions_per_s,
             r.latency_p50_us,
             r.latency_p99_us,
             policy.num_params(),
             r.broadcast_ms
-        );
+        )?;
         Ok(())
     }
 }
@@ -182,10 +182,10 @@ impl BenchActorArgs {
                 let (w, r) = bench_actor(&config, envs, self.steps)?;
                 (with, raw) = (with.max(w), raw.max(r));
             }
-            println!(
+            common::out!(
                 "envs_per_actor={envs} actor_steps_per_s={with:.0} raw_env_steps_per_s={raw:.0} ratio={:.2}",
                 with / raw
-            );
+            )?;
         }
         Ok(())
     }

@@ -36,7 +36,7 @@ pub struct DiscriminateArgs {
 impl DiscriminateArgs {
     pub fn run(self) -> Result<()> {
         let (log_q, skill) = discriminate(&self.checkpoint, &self.obs)?;
-        println!("{}", serde_json::json!({ "log_q": log_q, "skill": skill }));
+        common::out!("{}", serde_json::json!({ "log_q": log_q, "skill": skill }))?;
         Ok(())
     }
 }

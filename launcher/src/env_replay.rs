@@ -56,11 +56,14 @@ pub fn run(file: &Path, spec_overrides: impl FnOnce(&mut EnvSpec), out: &mut imp
             break;
         }
     }
-    for line in lines {
-        writeln!(out, "{line}")?;
-    }
-    out.flush()?;
-    Ok(())
+    let write = || -> std::io::Result<()> {
+        for line in lines {
+            writeln!(out, "{line}")?;
+        }
+        out.flush()
+    };
+    // `out` is stdout but in tests.
+    write().context("cannot write to stdout")
 }
 
 /// `launcher env-replay`: replay actions from an exact state, one JSON line per step.

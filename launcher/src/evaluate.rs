@@ -163,7 +163,7 @@ impl EvaluateArgs {
             steps: self.steps,
             seed: self.seed,
         };
-        println!("{}", run_evaluation(&e)?);
+        common::out!("{}", run_evaluation(&e)?)?;
         Ok(())
     }
 }

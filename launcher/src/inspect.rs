@@ -191,9 +191,9 @@ impl InspectArgs {
     pub fn run(self) -> Result<()> {
         let report = inspect(&self.target, &Filters { actor: self.actor, skill: self.skill, episode: self.episode })?;
         if self.json {
-            println!("{}", report.json());
+            common::out!("{}", report.json())?;
         } else {
-            report.print_text(&mut std::io::stdout().lock())?;
+            report.print_text(&mut std::io::stdout().lock()).context("cannot write to stdout")?;
         }
         if let Some(csv) = self.csv {
             report.write_csv(&csv)?;

@@ -58,7 +58,7 @@ impl PipelineArgs {
         let root = self.run_dir.unwrap_or_else(|| Pipeline::default_dir(&self.config));
         if self.status {
             for (stage, state) in crate::slurm::status(&p, &root)? {
-                println!("{stage}: {state}");
+                common::out!("{stage}: {state}")?;
             }
             return Ok(());
         }

@@ -188,38 +188,38 @@ pub fn print(p: &Pipeline, root: &Path, cores: &[usize]) -> Result<()> {
     let needs: Vec<&[usize]> = jobs.iter().map(|j| j.needs.as_slice()).collect();
     let cost: Vec<f64> = jobs.iter().map(|j| j.seconds).collect();
     let (chain, next) = crate::schedule::longest_chains(&needs, &cost);
-    println!("stage | epochs | s per training epoch | s per validation | estimate per seed | cores");
-    println!("---|---|---|---|---|---");
+    common::out!("stage | epochs | s per training epoch | s per validation | estimate per seed | cores")?;
+    common::out!("---|---|---|---|---|---")?;
     let seed = p.settings.seeds[0];
     for j in jobs.iter().filter(|j| j.seed == seed) {
         let rate = rates[&j.stage.name];
         let epochs = p.stage_epochs(&j.stage);
         match j.stage.kind {
             StageKind::Profile | StageKind::HerfMean => {
-                println!("{} | — | — | — | {} | {}", j.stage.name, hms(j.seconds), j.cores)
+                common::out!("{} | — | — | — | {} | {}", j.stage.name, hms(j.seconds), j.cores)?
             }
-            _ => println!(
+            _ => common::out!(
                 "{} | {epochs} | {:.2} | {:.2} | {} | {}",
                 j.stage.name,
                 rate.train_epoch_s,
                 rate.eval_s,
                 hms(j.seconds),
                 j.cores
-            ),
+            )?,
         }
     }
     let total: f64 = jobs.iter().map(|j| j.seconds * j.cores as f64).sum();
-    println!();
-    println!("{} seeds, {} stages, {:.1} core-hours in all", p.settings.seeds.len(), jobs.len(), total / 3600.0);
+    common::out!()?;
+    common::out!("{} seeds, {} stages, {:.1} core-hours in all", p.settings.seeds.len(), jobs.len(), total / 3600.0)?;
     let start = (0..jobs.len()).max_by(|&a, &b| chain[a].total_cmp(&chain[b])).unwrap_or(0);
     let mut path = vec![start];
     while let Some(n) = next[*path.last().expect("non-empty")] {
         path.push(n);
     }
     let names: Vec<String> = path.iter().map(|&i| jobs[i].stage.name.clone()).collect();
-    println!("critical path (seed {}): {} = {}", jobs[start].seed, names.join(" → "), hms(chain[start]));
+    common::out!("critical path (seed {}): {} = {}", jobs[start].seed, names.join(" → "), hms(chain[start]))?;
     for &c in cores {
-        println!("makespan on {c} cores: {}", hms(makespan(&jobs, &chain, c)));
+        common::out!("makespan on {c} cores: {}", hms(makespan(&jobs, &chain, c)))?;
     }
     Ok(())
 }

@@ -481,7 +481,7 @@ impl RenderArgs {
             ..Default::default()
         };
         let drawn = render(&self.target, &spec, &self.out)?;
-        println!("{}: {} GIFs and {}", self.out.display(), drawn.gifs.len(), drawn.sheet.display());
+        common::out!("{}: {} GIFs and {}", self.out.display(), drawn.gifs.len(), drawn.sheet.display())?;
         Ok(())
     }
 }

@@ -184,14 +184,14 @@ impl ReplayArgs {
         if let Some(m) = r.mismatch {
             bail!("{}: {which} is not reproduced: at step {}, {}", target.display(), m.step, m.what);
         }
-        println!(
+        common::out!(
             "{}: {which}: {} steps re-simulated from its reset state; every observation, env reward and the \
              end flag reproduced exactly",
             target.display(),
             r.steps
-        );
+        )?;
         if let Some(path) = out {
-            println!("drawn to {}", path.display());
+            common::out!("drawn to {}", path.display())?;
         }
         Ok(())
     }

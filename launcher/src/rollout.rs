@@ -26,16 +26,16 @@ impl RolloutArgs {
         let stats = run_episodes(&mut env, &mut RandomPolicy::new(self.seed), self.episodes)?;
         for (i, e) in stats.episodes.iter().enumerate() {
             let end = if e.terminated { "terminated" } else { "time limit" };
-            println!("episode {i}: return {:.2} over {} steps ({end})", e.ret, e.steps);
+            common::out!("episode {i}: return {:.2} over {} steps ({end})", e.ret, e.steps)?;
         }
-        println!(
+        common::out!(
             "{}: {} env steps in {:.2} s = {:.0} env steps/s (random policy, seed {})",
             spec.kind.name(),
             stats.env_steps,
             stats.wall_s,
             stats.steps_per_s(),
             self.seed
-        );
+        )?;
         Ok(())
     }
 }

@@ -141,12 +141,12 @@ impl SweepArgs {
             .collect();
         if self.status {
             for (run, state) in crate::slurm::runs_status(&jobs, &root)? {
-                println!("{run}: {state}");
+                common::out!("{run}: {state}")?;
             }
             return Ok(());
         }
         if self.report_only {
-            println!("{}", write_report(&root, &self.config, &arms, &self.metric)?.display());
+            common::out!("{}", write_report(&root, &self.config, &arms, &self.metric)?.display())?;
             return Ok(());
         }
         if self.executor == Executor::Slurm {

@@ -48,3 +48,33 @@ fn a_closed_stdout_pipe_ends_the_command_quietly() {
     assert_eq!(String::from_utf8_lossy(&out.stderr), "");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A command that prints, with its stdout on a full disk (`>/dev/full`): one error line and exit
+/// code 1, not a panic (exit 101) — `rollout` through `println!`'s replacement, `env-replay`
+/// through its own writer.
+#[test]
+fn a_full_stdout_is_one_error_line() {
+    use std::process::{Command, Stdio};
+    let dir = integration_tests::scratch_dir("rollout-full");
+    let input = dir.join("replay.json");
+    let zeros = vec![0.0; 9];
+    let replay =
+        serde_json::json!({"env": "half_cheetah", "qpos": zeros, "qvel": zeros, "actions": vec![vec![0.0; 6]]});
+    std::fs::write(&input, replay.to_string()).unwrap();
+    for args in [
+        &["rollout", "--env", "half_cheetah", "--episodes", "1", "--seed", "5"][..],
+        &["env-replay", input.to_str().unwrap()],
+    ] {
+        let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
+        let out = Command::new(integration_tests::binary("launcher"))
+            .args(args)
+            .stdout(full)
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert_eq!(stderr, "error: cannot write to stdout: No space left on device (os error 28)\n", "{args:?}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

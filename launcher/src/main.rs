@@ -100,13 +100,14 @@ enum Command {
 }
 
 impl Command {
-    /// Whether this command trains (holds a run open until its checkpoint and summary are
-    /// written): it must then outlive a closed stderr or stdout (`common::console`).
-    fn trains(&self) -> bool {
+    /// Whether this command must finish what it starts even if nobody reads its output: it trains
+    /// (holds runs open until their checkpoints and summaries are written) or submits a chain of
+    /// Slurm jobs. It then outlives a closed stderr or stdout (`common::console`).
+    fn must_finish(&self) -> bool {
         match self {
             Command::Run(_) | Command::PipelineStage(_) | Command::BenchLearning(_) => true,
-            Command::Pipeline(a) => a.trains(),
-            Command::Sweep(a) => a.trains(),
+            Command::Pipeline(a) => a.must_finish(),
+            Command::Sweep(a) => a.must_finish(),
             _ => false,
         }
     }
@@ -114,10 +115,10 @@ impl Command {
 
 fn main() -> ExitCode {
     // A closed pipe ends a command that only prints quietly, as for any Unix tool (`launcher …
-    // | head -1`); one that trains ignores it and goes on to save its results.
+    // | head -1`); one that trains or submits ignores it and goes on to save its results.
     common::console::end_on_closed_pipe();
     let cli = Cli::parse();
-    if cli.command.trains() {
+    if cli.command.must_finish() {
         common::console::outlive_closed_pipe();
     }
     common::mujoco_log::install();

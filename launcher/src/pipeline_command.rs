@@ -48,9 +48,9 @@ pub struct PipelineArgs {
 }
 
 impl PipelineArgs {
-    /// Whether this use runs stages here (not --status, --plan or a Slurm submission).
-    pub fn trains(&self) -> bool {
-        !self.status && !self.plan && self.executor == Executor::Local
+    /// Whether this use runs stages here or submits them (not --status or --plan).
+    pub fn must_finish(&self) -> bool {
+        !self.status && !self.plan
     }
 
     pub fn run(self) -> Result<()> {

@@ -123,9 +123,9 @@ pub struct SweepArgs {
 }
 
 impl SweepArgs {
-    /// Whether this use runs the sweep here (not --status, --report-only or a Slurm submission).
-    pub fn trains(&self) -> bool {
-        !self.status && !self.report_only && self.executor == Executor::Local
+    /// Whether this use runs the sweep here or submits it (not --status or --report-only).
+    pub fn must_finish(&self) -> bool {
+        !self.status && !self.report_only
     }
 
     pub fn run(self) -> Result<()> {

@@ -551,7 +551,7 @@ fn the_iceoryx2_domain_is_private_to_its_user() {
             "{stderr}"
         );
     } else {
-        eprintln!("not root: the other-user cases need root to run a process as another uid");
+        common::say!("not root: the other-user cases need root to run a process as another uid");
     }
     for f in shm_files() {
         let _ = std::fs::remove_file(f);

@@ -8,6 +8,8 @@ mod mujoco_rpath;
 
 use prost::Message;
 
+// Cargo reads a build script's instructions from its stdout (clippy.toml forbids println! elsewhere).
+#[allow(clippy::disallowed_macros)]
 fn main() {
     mujoco_rpath::main();
     println!("cargo::rerun-if-changed=proto");

@@ -42,6 +42,22 @@ pub fn spawn_launcher(args: &[&str]) -> Child {
         .expect("cannot start launcher")
 }
 
+/// `launcher ARGS...` whose reader goes away: its stdout and stderr piped, the first line of
+/// stderr read, both pipes closed, then waited for. (That line, and how it ended.)
+pub fn launcher_whose_reader_goes_away(args: &[&str]) -> (String, std::process::ExitStatus) {
+    use std::io::BufRead;
+    let mut child = Command::new(binary("launcher"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("cannot start launcher");
+    let mut first = String::new();
+    std::io::BufReader::new(child.stderr.take().expect("piped")).read_line(&mut first).unwrap();
+    drop(child.stdout.take());
+    (first, child.wait().unwrap())
+}
+
 /// Waits until the run in `dir` has written `n` epochs (fails the test after 120 s, which a
 /// tiny run under CI's load never needs).
 pub fn wait_for_epochs(dir: &Path, n: usize) {

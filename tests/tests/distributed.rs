@@ -114,21 +114,12 @@ fn two_actors_reach_the_learner_and_the_mcap_file() {
 /// next line killed the launcher by SIGPIPE and made the learner panic on the broken pipe.)
 #[test]
 fn a_reader_that_goes_away_stops_no_run() {
-    use std::io::{BufRead, BufReader};
     let root = integration_tests::scratch_dir("distributed-closed-pipe");
     let config = write_config(&root, &TINY.replace("epochs = 3", "epochs = 12"));
     let dir = root.join("run");
-    let mut child = Command::new(binary("launcher"))
-        .args(run_args(&config, dir.to_str().unwrap(), "2"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut first = String::new();
-    BufReader::new(child.stderr.take().unwrap()).read_line(&mut first).unwrap();
-    drop(child.stdout.take());
+    let (first, status) =
+        integration_tests::launcher_whose_reader_goes_away(&run_args(&config, dir.to_str().unwrap(), "2"));
     assert_eq!(first, format!("run directory: {}\n", dir.display()));
-    let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(0), "{status:?}");
     let summary = integration_tests::json_file(&dir.join("summary.json"));
     assert_eq!((summary["status"].as_str(), summary["transitions_inserted"].as_u64()), (Some("finished"), Some(3600)));

@@ -539,25 +539,15 @@ fn a_signal_stops_the_pipeline_and_the_cut_stage_resumes() {
 /// pipe to it) died the same way if it printed before its parent-death SIGTERM came.
 #[test]
 fn a_reader_that_goes_away_stops_no_stage() {
-    use std::io::{BufRead, BufReader};
-    use std::process::{Command, Stdio};
     let root = integration_tests::scratch_dir("pipeline-test-closed-pipe");
     let config = root.join("p.toml");
     std::fs::write(&config, TINY_PIPELINE.replace("[pipeline.epochs]", "[pipeline.epochs]\ndiayn = 12")).unwrap();
     for jobs in ["1", "2"] {
         let dir = root.join(format!("p{jobs}"));
-        let mut child = Command::new(integration_tests::binary("launcher"))
-            .args(["pipeline", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap(), "--jobs", jobs])
-            .args(["--only", "diayn,distill"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut first = String::new();
-        BufReader::new(child.stderr.take().unwrap()).read_line(&mut first).unwrap();
-        drop(child.stdout.take());
+        let (config, dir_arg) = (config.to_str().unwrap(), dir.to_str().unwrap());
+        let args = ["pipeline", config, "--run-dir", dir_arg, "--jobs", jobs, "--only", "diayn,distill"];
+        let (first, status) = integration_tests::launcher_whose_reader_goes_away(&args);
         assert!(first.ends_with("seed 5 diayn: running 12 epochs\n"), "{first}");
-        let status = child.wait().unwrap();
         assert_eq!(status.code(), Some(0), "--jobs {jobs}: {status:?}");
         let diayn = dir.join("seed5/diayn");
         assert_eq!(integration_tests::json_file(&diayn.join("summary.json"))["status"], "finished", "--jobs {jobs}");

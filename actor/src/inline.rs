@@ -22,9 +22,9 @@ pub fn run_inline(
     progress: &mut dyn FnMut(&Map<String, Value>),
     stop: &std::sync::atomic::AtomicBool,
 ) -> Result<Summary> {
-    let (mut run, resumed) = RunLoop::open(config, dir)?;
-    let mut actor = ActorLoop::new(config, 0, common::seeds::inline_actor(config.seed))?;
-    if let Some(state) = &resumed.actor
+    let (mut run, resumed) = RunLoop::open(config, dir, None)?;
+    let mut actor = ActorLoop::new(config, 0, common::seeds::actor_loop(config.seed, 0))?;
+    if let Some(state) = resumed.actors.first()
         && let Err(e) = actor.restore(state, config.env.kind)
     {
         return Err(run.fail(anyhow::anyhow!("{}: cannot resume the actor loop: {e}", dir.display())));
@@ -42,7 +42,7 @@ pub fn run_inline(
                 Err(e) => return Err(run.fail(e)),
             }
             if run.checkpoint_due()
-                && let Err(e) = run.save(Some(actor.snapshot()), &fresh[taken..])
+                && let Err(e) = run.save(vec![actor.snapshot()], &fresh[taken..])
             {
                 return Err(run.fail(e));
             }
@@ -53,10 +53,10 @@ pub fn run_inline(
         fresh.clear();
         taken = 0;
         let version = run.version();
-        if let Err(e) = actor.step(&run.learner.sac.nets.policy_params, version, |t| fresh.push(*t)) {
+        if let Err(e) = actor.step(run.policy_params(), version, |t| fresh.push(*t)) {
             return Err(run.fail(e.into()));
         }
     }
     let state = actor.snapshot();
-    run.finish(Some(state), 0)
+    run.finish(Some((vec![state], Vec::new())), 0)
 }

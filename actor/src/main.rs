@@ -1,4 +1,4 @@
-//! `actor --run-dir DIR --namespace NS --actor-id A [--incarnation K] [--generation G]`: one actor process of a
+//! `actor --run-dir DIR --namespace NS --actor-id A --actors N [--incarnation K] [--generation G]`: one actor process of a
 //! distributed run (the launcher starts it; see `actor::process`).
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -14,14 +14,19 @@ fn main() -> ExitCode {
         value("--actor-id").and_then(|v| v.parse::<u32>().ok()),
         value("--incarnation").map_or(Some(0), |v| v.parse::<u32>().ok()),
         value("--generation").map_or(Some(0), |v| v.parse::<u32>().ok()),
+        value("--actors").and_then(|v| v.parse::<u32>().ok()).filter(|n| (1..=16).contains(n)),
     );
-    let (Some(dir), Some(ns), Some(id), Some(incarnation), Some(generation)) = parsed else {
+    let (Some(dir), Some(ns), Some(id), Some(incarnation), Some(generation), Some(actors)) = parsed else {
         common::say!(
-            "usage: actor --run-dir DIR --namespace NS --actor-id A [--incarnation K] [--generation G] (started by `launcher run`)"
+            "usage: actor --run-dir DIR --namespace NS --actor-id A --actors N [--incarnation K] [--generation G] (started by `launcher run`)"
         );
         return ExitCode::from(2);
     };
-    match actor::process::run_actor(&PathBuf::from(dir), &ns, id, generation, incarnation) {
+    if id >= actors {
+        common::say!("error: --actor-id {id} is not below --actors {actors}");
+        return ExitCode::from(2);
+    }
+    match actor::process::run_actor(&PathBuf::from(dir), &ns, id, actors, generation, incarnation) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             common::say!("error: actor {id}: {e}");

@@ -406,7 +406,15 @@ pub struct TrainConfig {
     pub envs_per_actor: usize,
     /// Write every accepted transition to `transitions.mcap` in the run directory.
     pub log_mcap: bool,
-    /// Distributed mode: broadcast the policy to the actors every this many updates.
+    /// Distributed mode: the fixed policy lag, in transitions. An actor's batch whose first
+    /// transition is the run's t-th is acted with the learner's weights after t − policy_lag
+    /// transitions (rounded down to a multiple of `weights_every`; the initial weights while that
+    /// is negative), waiting for them if need be: a run is determined by its config and seed.
+    /// 0 (with `weights_every = 1`) is lockstep: the single-process run's weights, bit for bit.
+    pub policy_lag: usize,
+    /// Distributed mode: the versions actors act with are the learner's weights after a multiple
+    /// of this many transitions (1: every version; larger: fewer broadcasts, a lag up to
+    /// `policy_lag + weights_every − 1`).
     pub weights_every: usize,
     /// Distributed mode: an actor whose transitions stop arriving for this many seconds while it
     /// uses no CPU (stopped, hung), or for 5 × as long while it does, is killed and restarted like
@@ -428,11 +436,19 @@ impl Default for TrainConfig {
             threads: 1,
             envs_per_actor: 1,
             log_mcap: true,
-            weights_every: 10,
+            policy_lag: DEFAULT_POLICY_LAG,
+            weights_every: 1,
             actor_stall_s: 60.0,
         }
     }
 }
+
+/// `train.policy_lag`'s default: the smallest lag that keeps one actor of one env off the
+/// learner's critical path on a 2-core machine (BENCHMARKS.md, "policy lag").
+pub const DEFAULT_POLICY_LAG: usize = 2;
+/// The largest `train.policy_lag` (and `train.weights_every`): the versions in flight are kept in
+/// shared memory.
+pub const MAX_POLICY_LAG: usize = 10_000;
 
 /// The widest layer a config may ask for.
 pub const MAX_WIDTH: usize = 4096;
@@ -528,6 +544,8 @@ impl Config {
             ("train.envs_per_actor", self.train.envs_per_actor, 4096),
             ("train.threads", self.train.threads, 1024),
             ("train.keep_checkpoints", self.train.keep_checkpoints, 1000),
+            ("train.policy_lag", self.train.policy_lag, MAX_POLICY_LAG),
+            ("train.weights_every", self.train.weights_every, MAX_POLICY_LAG),
             ("sac.replay_capacity", s.replay_capacity, MAX_REPLAY),
             ("distill.depth", self.distill.depth, 64),
             ("distill.samples_per_skill", self.distill.samples_per_skill, 1_000_000),

@@ -15,6 +15,7 @@ pub mod mujoco_log;
 pub mod nn;
 pub mod plan;
 pub mod policy;
+pub mod policy_lag;
 pub mod seeds;
 pub mod stats;
 pub mod tasks;

@@ -29,14 +29,11 @@ pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
     rng
 }
 
-/// The actor loop of the single-process mode.
-pub fn inline_actor(seed: u64) -> u64 {
-    seed ^ (streams::ACTOR << 40)
-}
-
-/// An actor process: its id, its restarts (`incarnation`) and the run's resumes (`generation`).
-pub fn actor_process(seed: u64, actor_id: u32, incarnation: u64, generation: u64) -> u64 {
-    seed ^ ((actor_id as u64) << 20) ^ (incarnation << 40) ^ (generation << 52) ^ 0xac70
+/// Actor loop `actor_id` of a run: the single-process mode's one loop is actor 0, so a
+/// distributed run's actor 0 steps the same envs with the same noise. A restarted actor process
+/// continues its loop from the state the learner kept (`common::policy_lag`), not from a seed.
+pub fn actor_loop(seed: u64, actor_id: u32) -> u64 {
+    seed ^ (streams::ACTOR << 40) ^ ((actor_id as u64) << 20)
 }
 
 /// Reset noise of env `i` of an actor loop seeded with `actor_seed`.

@@ -5,9 +5,10 @@
 //!   makes the actor wait (this is the rate limit: the learner takes a transition only when its
 //!   updates have caught up) and nothing is ever overwritten. Each publisher pre-allocates
 //!   subscribers × `TRANSITION_QUEUE` chunks.
-//! - weights: one `[f32]` slice with a `WeightsHeader`, history 1 (a new subscriber gets the newest
-//!   weights once the learner's publisher updates its connections), safe overflow (only the newest
-//!   matters).
+//! - states (one per actor, to the learner) and resume points (one per actor, from it): an actor
+//!   loop's state as JSON bytes; resume has history 1, so a (re)started actor gets the newest.
+//! - weights: one `[f32]` slice with a `WeightsHeader`; every version an actor may still act with
+//!   stays in its buffer and in the history a late subscriber gets (`Schedule::versions_kept`).
 //!
 //! Every process of a user runs in that user's own iceoryx2 domain (`domain`): its files in
 //! /dev/shm carry the prefix `clad<uid>_`, its node and service directories live in
@@ -27,13 +28,14 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 
-use crate::wire::{MAX_ACTORS, Transition, WeightsHeader, service_name};
+use crate::policy_lag::{MAX_VERSIONS_KEPT, Schedule};
+use crate::wire::{ActorStateHeader, SentTransition, WeightsHeader, service_name};
 
 /// Transitions an actor may have in flight before it waits for the learner.
 pub const TRANSITION_QUEUE: usize = 64;
 
-pub type TransitionPublisher = Publisher<ipc::Service, Transition, ()>;
-pub type TransitionSubscriber = Subscriber<ipc::Service, Transition, ()>;
+pub type TransitionPublisher = Publisher<ipc::Service, SentTransition, ()>;
+pub type TransitionSubscriber = Subscriber<ipc::Service, SentTransition, ()>;
 pub type WeightsPublisher = Publisher<ipc::Service, [f32], WeightsHeader>;
 pub type WeightsSubscriber = Subscriber<ipc::Service, [f32], WeightsHeader>;
 
@@ -252,17 +254,40 @@ pub fn remove_stale_resources() {
     });
 }
 
+type PortFactory<T, H> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, H>;
+
+/// The versions of the policy actors can still find (`Schedule::versions_kept`), checked against
+/// `policy_lag::MAX_VERSIONS_KEPT` before anything is mapped.
+fn versions_kept(schedule: &Schedule) -> Result<usize, TransportError> {
+    let kept = schedule.versions_kept();
+    if kept > MAX_VERSIONS_KEPT {
+        return Err(TransportError {
+            what: "weights service",
+            reason: format!(
+                "train.policy_lag {} with train.weights_every {} and {} actors of {} envs keeps {kept} policy versions in shared memory, more than {MAX_VERSIONS_KEPT}: raise train.weights_every",
+                schedule.lag, schedule.every, schedule.actors, schedule.envs
+            ),
+        });
+    }
+    Ok(kept)
+}
+
+/// States an actor may have sent ahead: one before each batch, and its batches wait on the
+/// transitions queue.
+fn states_queue(schedule: &Schedule) -> usize {
+    TRANSITION_QUEUE / schedule.envs as usize + 4
+}
+
 /// One transitions service per actor id, so the learner can take from each in turn (a single
 /// subscriber drains its first publisher's queue first and starves the others).
 fn transitions_service(
     node: &Node<ipc::Service>,
     ns: &str,
     actor_id: u32,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Transition, ()>, TransportError>
-{
+) -> Result<PortFactory<SentTransition, ()>, TransportError> {
     let name = service_name(ns, &format!("transitions/{actor_id}"));
     node.service_builder(&name.as_str().try_into().map_err(|e| err("service name", e))?)
-        .publish_subscribe::<Transition>()
+        .publish_subscribe::<SentTransition>()
         .enable_safe_overflow(false)
         .history_size(0)
         .subscriber_max_buffer_size(TRANSITION_QUEUE)
@@ -274,86 +299,154 @@ fn transitions_service(
         .map_err(|e| err("transitions service", e))
 }
 
+/// An actor's states (`states/<id>`, to the learner) or its resume point (`resume/<id>`, from it).
+fn state_service(
+    node: &Node<ipc::Service>,
+    ns: &str,
+    what: &str,
+    actor_id: u32,
+    schedule: &Schedule,
+) -> Result<PortFactory<[u8], ActorStateHeader>, TransportError> {
+    let name = service_name(ns, &format!("{what}/{actor_id}"));
+    let resume = what == "resume";
+    let builder = node
+        .service_builder(&name.as_str().try_into().map_err(|e| err("service name", e))?)
+        .publish_subscribe::<[u8]>()
+        .user_header::<ActorStateHeader>()
+        .enable_safe_overflow(resume)
+        .history_size(if resume { 1 } else { 0 })
+        .subscriber_max_buffer_size(if resume { 1 } else { states_queue(schedule) })
+        .max_publishers(4)
+        .max_subscribers(4)
+        .max_nodes(6);
+    builder.open_or_create().map_err(|e| err("actor state service", e))
+}
+
 fn weights_service(
     node: &Node<ipc::Service>,
     ns: &str,
-) -> Result<
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [f32], WeightsHeader>,
-    TransportError,
-> {
+    schedule: &Schedule,
+) -> Result<PortFactory<[f32], WeightsHeader>, TransportError> {
     let name = service_name(ns, "weights");
+    let kept = versions_kept(schedule)?;
+    let subscribers = 2 * schedule.actors as usize + 2;
     node.service_builder(&name.as_str().try_into().map_err(|e| err("service name", e))?)
         .publish_subscribe::<[f32]>()
         .user_header::<WeightsHeader>()
         .enable_safe_overflow(true)
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
+        .history_size(kept)
+        .subscriber_max_buffer_size(kept)
         .max_publishers(1)
-        .max_subscribers(2 * MAX_ACTORS)
-        .max_nodes(2 * MAX_ACTORS + 2)
+        .max_subscribers(subscribers)
+        .max_nodes(subscribers + 2)
         .open_or_create()
         .map_err(|e| err("weights service", e))
+}
+
+type StatePublisher = Publisher<ipc::Service, [u8], ActorStateHeader>;
+type StateSubscriber = Subscriber<ipc::Service, [u8], ActorStateHeader>;
+
+fn state_publisher(factory: &PortFactory<[u8], ActorStateHeader>) -> Result<StatePublisher, TransportError> {
+    factory
+        .publisher_builder()
+        .initial_max_slice_len(STATE_BYTES)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .max_loaned_samples(1)
+        .create()
+        .map_err(|e| err("actor state publisher", e))
+}
+
+/// Room first mapped for one actor state (it grows when a state is larger).
+const STATE_BYTES: usize = 16 << 10;
+
+fn send_state(publisher: &StatePublisher, header: ActorStateHeader, bytes: &[u8]) -> Result<(), TransportError> {
+    let mut sample = publisher.loan_slice_uninit(bytes.len()).map_err(|e| err("loan actor state", e))?;
+    *sample.user_header_mut() = header;
+    sample.write_from_slice(bytes).send().map_err(|e| err("send actor state", e))?;
+    Ok(())
+}
+
+fn receive_state(subscriber: &StateSubscriber) -> Result<Option<(ActorStateHeader, Vec<u8>)>, TransportError> {
+    let Some(sample) = subscriber.receive().map_err(|e| err("receive actor state", e))? else { return Ok(None) };
+    Ok(Some((*sample.user_header(), sample.payload().to_vec())))
 }
 
 pub struct LearnerPorts {
     pub node: Node<ipc::Service>,
     transitions: Vec<TransitionSubscriber>,
-    next: usize,
+    states: Vec<StateSubscriber>,
+    resume: Vec<StatePublisher>,
     pub weights: WeightsPublisher,
 }
 
 impl LearnerPorts {
-    pub fn open(ns: &str, num_weights: usize, actors: u32) -> Result<Self, TransportError> {
-        let ports = bounded("the learner's set-up", || Self::open_now(ns, num_weights, actors))?;
+    pub fn open(ns: &str, num_weights: usize, schedule: &Schedule) -> Result<Self, TransportError> {
+        let ports = bounded("the learner's set-up", || Self::open_now(ns, num_weights, schedule))?;
         catch_stop_signals();
         Ok(ports)
     }
 
-    fn open_now(ns: &str, num_weights: usize, actors: u32) -> Result<Self, TransportError> {
+    fn open_now(ns: &str, num_weights: usize, schedule: &Schedule) -> Result<Self, TransportError> {
         let node = node()?;
-        let transitions = (0..actors)
-            .map(|a| {
-                transitions_service(&node, ns, a)?
-                    .subscriber_builder()
-                    .buffer_size(TRANSITION_QUEUE)
-                    .create()
-                    .map_err(|e| err("transitions subscriber", e))
-            })
-            .collect::<Result<Vec<_>, TransportError>>()?;
-        let weights = weights_service(&node, ns)?
+        let weights = weights_service(&node, ns, schedule)?
             .publisher_builder()
             .initial_max_slice_len(num_weights)
             .max_loaned_samples(1)
             .create()
             .map_err(|e| err("weights publisher", e))?;
-        Ok(LearnerPorts { node, transitions, next: 0, weights })
-    }
-
-    /// The next waiting transition, taking from the actors in turn.
-    pub fn receive(&mut self) -> Result<Option<Transition>, TransportError> {
-        let n = self.transitions.len();
-        for k in 0..n {
-            let i = (self.next + k) % n;
-            if let Some(sample) = self.transitions[i].receive().map_err(|e| err("receive transition", e))? {
-                self.next = (i + 1) % n;
-                return Ok(Some(*sample.payload()));
-            }
+        let (mut transitions, mut states, mut resume) = (Vec::new(), Vec::new(), Vec::new());
+        for a in 0..schedule.actors as u32 {
+            transitions.push(
+                transitions_service(&node, ns, a)?
+                    .subscriber_builder()
+                    .buffer_size(TRANSITION_QUEUE)
+                    .create()
+                    .map_err(|e| err("transitions subscriber", e))?,
+            );
+            states.push(
+                state_service(&node, ns, "states", a, schedule)?
+                    .subscriber_builder()
+                    .buffer_size(states_queue(schedule))
+                    .create()
+                    .map_err(|e| err("actor state subscriber", e))?,
+            );
+            resume.push(state_publisher(&state_service(&node, ns, "resume", a, schedule)?)?);
         }
-        Ok(None)
+        Ok(LearnerPorts { node, transitions, states, resume, weights })
     }
 
-    /// Publishes the policy parameters as version `version`.
-    pub fn publish_weights(&self, params: &[f32], version: u64) -> Result<(), TransportError> {
+    /// The next transition waiting from `actor`, if any.
+    pub fn receive(&self, actor: u32) -> Result<Option<SentTransition>, TransportError> {
+        let sample = self.transitions[actor as usize].receive().map_err(|e| err("receive transition", e))?;
+        Ok(sample.map(|s| *s.payload()))
+    }
+
+    /// The next state waiting from `actor`, if any.
+    pub fn receive_state(&self, actor: u32) -> Result<Option<(ActorStateHeader, Vec<u8>)>, TransportError> {
+        receive_state(&self.states[actor as usize])
+    }
+
+    /// Tells `actor` (and any later incarnation of it) where to continue.
+    pub fn publish_resume(&self, actor: u32, header: ActorStateHeader, state: &[u8]) -> Result<(), TransportError> {
+        send_state(&self.resume[actor as usize], header, state)
+    }
+
+    /// Publishes the policy parameters after `taken` transitions and `version` updates.
+    pub fn publish_weights(&self, params: &[f32], version: u64, taken: u64) -> Result<(), TransportError> {
         let mut sample = self.weights.loan_slice_uninit(params.len()).map_err(|e| err("loan weights", e))?;
-        sample.user_header_mut().version = version;
+        *sample.user_header_mut() = WeightsHeader { version, taken };
         let sample = sample.write_from_slice(params);
         sample.send().map_err(|e| err("send weights", e))?;
         Ok(())
     }
 
-    /// Delivers the weights history to subscribers that joined since the last call.
+    /// Delivers the weights history and the resume points to subscribers that joined since the
+    /// last call.
     pub fn update_connections(&self) {
         let _ = self.weights.update_connections();
+        for r in &self.resume {
+            let _ = r.update_connections();
+        }
     }
 
     /// False once SIGINT/SIGTERM arrived.
@@ -364,18 +457,20 @@ impl LearnerPorts {
 
 pub struct ActorPorts {
     pub node: Node<ipc::Service>,
-    pub transitions: TransitionPublisher,
-    pub weights: WeightsSubscriber,
+    transitions: TransitionPublisher,
+    states: StatePublisher,
+    resume: StateSubscriber,
+    weights: WeightsSubscriber,
 }
 
 impl ActorPorts {
-    pub fn open(ns: &str, actor_id: u32) -> Result<Self, TransportError> {
-        let ports = bounded("the actor's set-up", || Self::open_now(ns, actor_id))?;
+    pub fn open(ns: &str, actor_id: u32, schedule: &Schedule) -> Result<Self, TransportError> {
+        let ports = bounded("the actor's set-up", || Self::open_now(ns, actor_id, schedule))?;
         catch_stop_signals();
         Ok(ports)
     }
 
-    fn open_now(ns: &str, actor_id: u32) -> Result<Self, TransportError> {
+    fn open_now(ns: &str, actor_id: u32, schedule: &Schedule) -> Result<Self, TransportError> {
         let node = node()?;
         let transitions = transitions_service(&node, ns, actor_id)?
             .publisher_builder()
@@ -383,29 +478,46 @@ impl ActorPorts {
             .max_loaned_samples(2)
             .create()
             .map_err(|e| err("transitions publisher", e))?;
-        let weights = weights_service(&node, ns)?
+        let states = state_publisher(&state_service(&node, ns, "states", actor_id, schedule)?)?;
+        let resume = state_service(&node, ns, "resume", actor_id, schedule)?
             .subscriber_builder()
             .buffer_size(1)
             .create()
+            .map_err(|e| err("resume subscriber", e))?;
+        let weights = weights_service(&node, ns, schedule)?
+            .subscriber_builder()
+            .buffer_size(versions_kept(schedule)?)
+            .create()
             .map_err(|e| err("weights subscriber", e))?;
-        Ok(ActorPorts { node, transitions, weights })
+        Ok(ActorPorts { node, transitions, states, resume, weights })
     }
 
     /// Sends one transition, waiting while the learner's queue for this actor is full.
-    pub fn send(&self, t: &Transition) -> Result<(), TransportError> {
+    pub fn send(&self, t: &SentTransition) -> Result<(), TransportError> {
         let sample = self.transitions.loan_uninit().map_err(|e| err("loan transition", e))?;
         sample.write_payload(*t).send().map_err(|e| err("send transition", e))?;
         Ok(())
     }
 
-    /// Copies the newest weights, if any arrived, into `params`; returns their version.
-    pub fn newest_weights(&self, params: &mut Vec<f32>) -> Result<Option<u64>, TransportError> {
-        let mut version = None;
-        while let Some(sample) = self.weights.receive().map_err(|e| err("receive weights", e))? {
-            params.clear();
-            params.extend_from_slice(sample.payload());
-            version = Some(sample.user_header().version);
+    /// Sends the actor loop's state before batch `local_batch`.
+    pub fn send_state(&self, local_batch: u64, state: &[u8]) -> Result<(), TransportError> {
+        send_state(&self.states, ActorStateHeader { local_batch, fresh: 0 }, state)
+    }
+
+    /// The newest resume point the learner published since the last call, if any.
+    pub fn resume(&self) -> Result<Option<(ActorStateHeader, Vec<u8>)>, TransportError> {
+        let mut newest = None;
+        while let Some(r) = receive_state(&self.resume)? {
+            newest = Some(r);
         }
-        Ok(version)
+        Ok(newest)
+    }
+
+    /// Calls `take` with each policy version that arrived since the last call, oldest first.
+    pub fn weights(&self, mut take: impl FnMut(WeightsHeader, &[f32])) -> Result<(), TransportError> {
+        while let Some(sample) = self.weights.receive().map_err(|e| err("receive weights", e))? {
+            take(*sample.user_header(), sample.payload());
+        }
+        Ok(())
     }
 }

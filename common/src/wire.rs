@@ -3,11 +3,16 @@
 //! live in shared memory as they are, with no serialisation.
 //!
 //! Services of a run, all under its namespace `clad/<ns>/`:
-//! - `transitions/<actor id>`: an actor → the learner, one `Transition` per env step; no safe overflow (a full
-//!   learner buffer makes the actor wait, never overwrites).
+//! - `transitions/<actor id>`: an actor → the learner, one `SentTransition` per env step (the
+//!   transition and its place in the run's fixed order, `common::policy_lag`); no safe overflow (a
+//!   full learner buffer makes the actor wait, never overwrites).
+//! - `states/<actor id>`: an actor → the learner, the actor loop's state before each of its
+//!   batches (JSON of `ActorState`, an `ActorStateHeader`): what a checkpoint keeps of the actor
+//!   and what a restarted actor continues from.
+//! - `resume/<actor id>`: learner → actor, the state to continue from (history 1): the newest
+//!   the learner holds before the first batch it still needs from that actor.
 //! - `weights`: learner → actors, the policy parameters as one `[f32]` slice with a
-//!   `WeightsHeader`; history 1, so a starting actor gets the newest at once.
-//! - `credit`: learner → actors, how many transitions each actor may have sent so far; history 1.
+//!   `WeightsHeader`; every version actors may still need stays in the history.
 
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -75,10 +80,35 @@ pub const MAX_ACTORS: usize = 16;
 /// User header of a weights sample.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
-#[type_name("clad::WeightsHeader")]
+#[type_name("clad::WeightsHeaderV2")]
 pub struct WeightsHeader {
-    /// Learner updates done when these weights were taken: the policy version.
+    /// Learner updates done when these weights were taken: the policy version the transitions
+    /// acted with record.
     pub version: u64,
+    /// Transitions the learner had taken: what the schedule names versions by.
+    pub taken: u64,
+}
+
+/// A transition as an actor sends it: its actor's batch number and its place in the batch.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, ZeroCopySend)]
+#[type_name("clad::SentTransitionV1")]
+pub struct SentTransition {
+    pub local_batch: u64,
+    pub index: u32,
+    pub _pad: u32,
+    pub t: Transition,
+}
+
+/// User header of an actor state (actor → learner) or a resume point (learner → actor).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[type_name("clad::ActorStateHeaderV1")]
+pub struct ActorStateHeader {
+    /// The actor's batch this state comes before.
+    pub local_batch: u64,
+    /// Resume only: 1 = no state, start the actor loop from its seed.
+    pub fresh: u64,
 }
 
 /// Service names of one run.

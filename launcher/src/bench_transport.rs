@@ -13,7 +13,8 @@ use anyhow::{Result, anyhow};
 use common::config::Config;
 use common::env::Env;
 use common::transport::{ActorPorts, LearnerPorts};
-use common::wire::Transition;
+use common::policy_lag::Schedule;
+use common::wire::{SentTransition, Transition};
 use rand::SeedableRng;
 
 pub struct TransportResult {
@@ -26,17 +27,18 @@ pub struct TransportResult {
 pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResult> {
     common::transport::remove_stale_resources();
     let ns = format!("bench-{}", std::process::id());
-    let mut learner = LearnerPorts::open(&ns, num_weights, 1)?;
+    let schedule = Schedule { actors: 1, envs: 1, lag: 0, every: 1 };
+    let learner = LearnerPorts::open(&ns, num_weights, &schedule)?;
     let base = Instant::now();
     let done = Arc::new(AtomicBool::new(false));
     let (ns2, done2) = (ns.clone(), done.clone());
     let sender = std::thread::spawn(move || -> Result<u64, common::transport::TransportError> {
-        let ports = ActorPorts::open(&ns2, 0)?;
-        let mut t = Transition::default();
+        let ports = ActorPorts::open(&ns2, 0, &schedule)?;
+        let mut t = SentTransition { local_batch: 0, index: 0, _pad: 0, t: Transition::default() };
         let mut sent = 0u64;
         while !done2.load(Ordering::Relaxed) {
-            t.episode_id = base.elapsed().as_nanos() as u64; // send time, for the latency
-            t.step = sent as u32;
+            t.t.episode_id = base.elapsed().as_nanos() as u64; // send time, for the latency
+            (t.t.step, t.local_batch) = (sent as u32, sent);
             ports.send(&t)?;
             sent += 1;
         }
@@ -49,8 +51,8 @@ pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResu
     let mut start = None;
     let end_at = warm + Duration::from_secs_f64(seconds);
     while Instant::now() < end_at {
-        match learner.receive()? {
-            Some(t) => {
+        match learner.receive(0)? {
+            Some(SentTransition { t, .. }) => {
                 if Instant::now() >= warm {
                     start.get_or_insert_with(Instant::now);
                     received += 1;
@@ -67,21 +69,28 @@ pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResu
     // Drain so the sender's last send can complete.
     let drain_until = Instant::now() + Duration::from_millis(200);
     while Instant::now() < drain_until {
-        let _ = learner.receive();
+        let _ = learner.receive(0);
     }
     sender.join().map_err(|_| anyhow!("sender thread panicked"))??;
 
-    // Weight broadcast: publish, and a subscriber copies the newest into its buffer.
-    let actor = ActorPorts::open(&ns, 0)?;
+    // Weight broadcast: publish, and a subscriber copies the version into its buffer.
+    let actor = ActorPorts::open(&ns, 0, &schedule)?;
     let params: Vec<f32> = (0..num_weights).map(|i| i as f32).collect();
     let mut copy = Vec::new();
     let rounds = 200;
-    learner.publish_weights(&params, 0)?;
+    learner.publish_weights(&params, 0, 0)?;
     learner.update_connections();
     let t0 = Instant::now();
     for v in 1..=rounds {
-        learner.publish_weights(&params, v)?;
-        while actor.newest_weights(&mut copy)? != Some(v) {}
+        learner.publish_weights(&params, v, v)?;
+        let mut got = None;
+        while got != Some(v) {
+            actor.weights(|h, p| {
+                copy.clear();
+                copy.extend_from_slice(p);
+                got = Some(h.taken);
+            })?;
+        }
     }
     let broadcast_ms = t0.elapsed().as_secs_f64() * 1e3 / rounds as f64;
     assert_eq!(copy, params);

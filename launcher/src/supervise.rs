@@ -121,12 +121,12 @@ fn run_process(bin: &Path) -> Command {
 
 /// `generation` counts the run's resumes (its MCAP files before this one), `incarnation` this
 /// actor id's restarts: together they keep episode ids and seeds unique over the whole run.
-fn spawn_actor(bin: &Path, dir: &Path, ns: &str, id: u32, generation: u32, incarnation: u32) -> Result<Child> {
+fn spawn_actor(bin: &Path, dir: &Path, ns: &str, (id, actors): (u32, u32), generation: u32, incarnation: u32) -> Result<Child> {
     let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join(format!("actor{id}.log")))?;
     run_process(bin)
         .args(["--run-dir", &dir.display().to_string(), "--namespace", ns])
         .args(["--actor-id", &id.to_string(), "--incarnation", &incarnation.to_string()])
-        .args(["--generation", &generation.to_string()])
+        .args(["--generation", &generation.to_string(), "--actors", &actors.to_string()])
         .stdin(Stdio::null())
         .stdout(log.try_clone()?)
         .stderr(log)
@@ -258,7 +258,7 @@ impl<'a> Supervisor<'a> {
         let learner = spawn_learner(&learner_bin, dir, actors, lock)?;
         let mut slots = Vec::new();
         for id in 0..actors {
-            slots.push(ActorSlot::new(spawn_actor(&actor_bin, dir, &learner.namespace, id, generation, 0)?));
+            slots.push(ActorSlot::new(spawn_actor(&actor_bin, dir, &learner.namespace, (id, actors), generation, 0)?));
         }
         let config = common::config::Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[])?;
         Ok(Supervisor {
@@ -362,7 +362,7 @@ impl<'a> Supervisor<'a> {
         self.learner = spawn_learner(&self.learner_bin, self.dir, self.actors, self.lock)?;
         for (id, slot) in self.slots.iter_mut().enumerate() {
             let ns = &self.learner.namespace;
-            slot.started(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, self.generation, 0)?);
+            slot.started(spawn_actor(&self.actor_bin, self.dir, ns, (id as u32, self.actors), self.generation, 0)?);
             slot.restart_at = None;
         }
         Ok(LearnerExit::Restarted)
@@ -408,7 +408,7 @@ impl<'a> Supervisor<'a> {
                 common::transport::remove_stale_resources();
                 let ns = &self.learner.namespace;
                 let (generation, n) = (self.generation, slot.restarts);
-                slot.started(spawn_actor(&self.actor_bin, self.dir, ns, id as u32, generation, n)?);
+                slot.started(spawn_actor(&self.actor_bin, self.dir, ns, (id as u32, self.actors), generation, n)?);
             }
         }
         Ok(())

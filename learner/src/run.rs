@@ -28,6 +28,7 @@ use crate::episodes::EpisodeTracker;
 use crate::epoch::EpochStats;
 use crate::eval::{EvalResult, EvalSpec, evaluate};
 use crate::run_dir::*;
+use common::policy_lag::Schedule;
 
 /// Deterministic validation of the current policy, with the mode's scores as `eval/*` fields;
 /// `eval/return` is the headline: the pseudo-reward on the discriminator that shapes the reward
@@ -70,9 +71,20 @@ struct RunState {
     updates_before: u64,
     final_eval: Option<f64>,
     episodes: EpisodeTracker,
+    /// Each actor loop's state before the first of its transitions the run has not taken nor
+    /// holds in `pending` (single-process: the one loop after its last step).
+    #[serde(default)]
+    actors: Vec<ActorState>,
+    /// The one actor loop, as checkpoints before `actors` kept it.
+    #[serde(default, skip_serializing)]
     actor: Option<ActorState>,
-    /// Each a `Transition`'s bytes in hex.
+    /// Transitions stepped but not taken yet, in the order the run takes them; each a
+    /// `Transition`'s bytes in hex.
     pending: Vec<String>,
+    /// Which transitions the run takes in which order and with which weights they were acted
+    /// (none: single-process, lockstep).
+    #[serde(default)]
+    schedule: Option<Schedule>,
     /// `LogFingerprint` of every transition inserted so far, in order: binds the checkpoint to
     /// the MCAP log its replay is rebuilt from (none: a checkpoint from before it existed).
     #[serde(default)]
@@ -109,6 +121,17 @@ impl LogFingerprint {
     }
 }
 
+/// How a run takes its transitions, in words.
+fn describe(s: &Schedule, single_process: bool) -> String {
+    match single_process {
+        true => "the single-process mode (lockstep)".into(),
+        false => format!(
+            "{} actor process(es) at train.policy_lag {} with train.weights_every {}",
+            s.actors, s.lag, s.every
+        ),
+    }
+}
+
 fn to_hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -117,9 +140,9 @@ fn from_hex(text: &str) -> Option<Vec<u8>> {
     (0..text.len()).step_by(2).map(|i| text.get(i..i + 2).and_then(|h| u8::from_str_radix(h, 16).ok())).collect()
 }
 
-/// Where a resumed run picks up: the actor loop (single-process) and the transitions to take first.
+/// Where a resumed run picks up: each actor loop (none: a new run) and the transitions to take first.
 pub struct Resumed {
-    pub actor: Option<ActorState>,
+    pub actors: Vec<ActorState>,
     pub pending: Vec<Transition>,
 }
 
@@ -164,17 +187,24 @@ pub struct RunLoop {
     checkpoint_due: bool,
     fingerprint: LogFingerprint,
     events: common::tensorboard::EventWriter,
+    schedule: Schedule,
+    /// Fed by actor processes (else by the actor loop in this thread).
+    distributed: bool,
 }
 
 impl RunLoop {
-    /// A new run in `dir`, or the continuation of the one there if it has a checkpoint (one that
-    /// died before its first checkpoint starts over).
-    pub fn open(config: &Config, dir: &Path) -> Result<(Self, Resumed)> {
+    /// A new run in `dir` taking its transitions from actor processes by `schedule` (none: the
+    /// single-process mode, lockstep), or the continuation of the one there if it has a
+    /// checkpoint (one that died before its first checkpoint starts over).
+    pub fn open(config: &Config, dir: &Path, distributed: Option<Schedule>) -> Result<(Self, Resumed)> {
+        let schedule = distributed.unwrap_or_else(|| Schedule::lockstep(config));
         let has_checkpoint = crate::run_dir::has_checkpoint(dir, config.train.keep_checkpoints);
-        match has_checkpoint {
-            true => Self::resume(config, dir),
-            false => Ok((Self::new(config, dir)?, Resumed { actor: None, pending: Vec::new() })),
-        }
+        let (mut run, resumed) = match has_checkpoint {
+            true => Self::resume(config, dir, schedule)?,
+            false => (Self::new(config, dir)?, Resumed { actors: Vec::new(), pending: Vec::new() }),
+        };
+        (run.schedule, run.distributed) = (schedule, distributed.is_some());
+        Ok((run, resumed))
     }
 
     fn new(config: &Config, dir: &Path) -> Result<Self> {
@@ -222,12 +252,14 @@ impl RunLoop {
             checkpoint_due: false,
             fingerprint: LogFingerprint::new(config),
             events,
+            schedule: Schedule::lockstep(config),
+            distributed: false,
         })
     }
 
     /// The newest checkpoint that reads (an older one, with a warning, if it is damaged), the
     /// metrics cut back to its epochs, the replay rebuilt from the MCAP log up to its count.
-    fn resume(config: &Config, dir: &Path) -> Result<(Self, Resumed)> {
+    fn resume(config: &Config, dir: &Path, schedule: Schedule) -> Result<(Self, Resumed)> {
         let mut errors = Vec::new();
         let mut found = None;
         for path in checkpoint_files(dir, config.train.keep_checkpoints).into_iter().filter(|p| p.exists()) {
@@ -250,6 +282,23 @@ impl RunLoop {
         let mut state: RunState =
             serde_json::from_value(c.meta["run"].clone()).with_context(|| format!("{}: run state", path.display()))?;
         state.epoch.name_students(&config.distill.widths);
+        if let Some(actor) = state.actor.take()
+            && state.actors.is_empty()
+        {
+            state.actors.push(actor);
+        }
+        // The transitions still to come are fixed by the schedule the run began with: a resume
+        // takes them by the same one (any two that give the single-process run's are one).
+        let written_with = state.schedule.unwrap_or_else(|| Schedule::lockstep(config));
+        let same = written_with == schedule || (written_with.is_lockstep() && schedule.is_lockstep());
+        if !same || (!state.actors.is_empty() && state.actors.len() as u64 != schedule.actors) {
+            bail!(
+                "{}: written by a run of {}; resume it the same way, not with {}",
+                path.display(),
+                describe(&written_with, state.schedule.is_none()),
+                describe(&schedule, false)
+            );
+        }
         // Input paths aside: a pipeline directory copied elsewhere names its inputs anew
         // (launcher/src/run_stages.rs `relocate`); the MCAP fingerprint below binds the data.
         let without_inputs = |c: &Config| {
@@ -322,13 +371,13 @@ impl RunLoop {
             .map(|h| from_hex(h).and_then(|b| Transition::from_bytes(&b)))
             .collect::<Option<Vec<_>>>()
             .with_context(|| format!("{}: run state: a pending transition does not decode", path.display()))?;
-        let actor = state.actor.clone();
+        let actors = state.actors.clone();
         common::say!("resuming {} at epoch {epochs} ({steps} transitions) from {}", dir.display(), path.display());
         // How it stopped before no longer says how it ends (a SIGKILL now would leave a stale
         // "interrupted" of an earlier epoch); the run writes its summary again when it ends.
         let _ = std::fs::remove_file(dir.join(SUMMARY_FILE));
         let run = Self::with(config, dir, learner, metrics, state, wall_before, &kept)?;
-        Ok((run, Resumed { actor, pending }))
+        Ok((run, Resumed { actors, pending }))
     }
 
     /// Transitions the whole run takes.
@@ -345,9 +394,14 @@ impl RunLoop {
         self.learner.counters.updates
     }
 
-    /// Actor processes start new episodes after a resume: forget the ones in progress.
-    pub fn abandon_open_episodes(&mut self) {
-        self.state.episodes.open.clear();
+    /// Transitions taken so far.
+    pub fn taken(&self) -> u64 {
+        self.learner.counters.env_steps
+    }
+
+    /// The policy's parameters, as actors act with them.
+    pub fn policy_params(&self) -> &[f32] {
+        &self.learner.sac.nets.policy_params
     }
 
     /// Takes one transition; returns the epoch's metrics when it completes an epoch.
@@ -426,16 +480,18 @@ impl RunLoop {
         self.checkpoint_due
     }
 
-    /// Writes the checkpoint with the loop's state (and, single-process, the actor loop's and the
-    /// transitions of its last batch not taken yet), after the MCAP log has everything before it;
-    /// the older checkpoints move down one place, the oldest of `train.keep_checkpoints` goes.
-    pub fn save(&mut self, actor: Option<ActorState>, pending: &[Transition]) -> Result<()> {
+    /// Writes the checkpoint with the loop's state, each actor loop's state and the transitions
+    /// stepped but not taken yet (`actors` continue after them), after the MCAP log has
+    /// everything before it; the older checkpoints move down one place, the oldest of
+    /// `train.keep_checkpoints` goes.
+    pub fn save(&mut self, actors: Vec<ActorState>, pending: &[Transition]) -> Result<()> {
         self.checkpoint_due = false;
         if let Some(log) = &mut self.mcap {
             log.sync().map_err(|e| anyhow::anyhow!("{}: MCAP log: {e}", self.dir.display()))?;
         }
         let mut state = self.state.clone();
-        state.actor = actor;
+        state.actors = actors;
+        state.schedule = self.distributed.then_some(self.schedule);
         state.pending = pending.iter().map(|t| to_hex(t.as_bytes())).collect();
         let mut c = crate::checkpoint::to_checkpoint(&self.learner);
         c.meta.insert("run".into(), serde_json::to_value(&state)?);
@@ -478,15 +534,20 @@ impl RunLoop {
             per_actor: self.state.episodes.per_actor.clone(),
             files: Default::default(),
             files_checksum: None,
+            mode: Some(if self.distributed { "distributed" } else { "inline" }.into()),
+            schedule: Some(self.schedule),
         }
     }
 
-    /// Final checkpoint if the run stopped early (with the actor loop's state, single-process),
+    /// Final checkpoint if the run stopped early (with the actor loops' states and the
+    /// transitions not taken; none: keep the checkpoint before, as when they could not be had),
     /// MCAP closed, `summary.json` written.
-    pub fn finish(mut self, actor: Option<ActorState>, actor_restarts: u64) -> Result<Summary> {
+    pub fn finish(mut self, actors: Option<(Vec<ActorState>, Vec<Transition>)>, actor_restarts: u64) -> Result<Summary> {
         let status = if self.done() { Status::Finished } else { Status::Interrupted };
-        if status == Status::Interrupted || self.checkpoint_due {
-            self.save(actor, &[])?;
+        if let Some((actors, pending)) = actors
+            && (status == Status::Interrupted || self.checkpoint_due)
+        {
+            self.save(actors, &pending)?;
         }
         if let Some(log) = self.mcap.take() {
             log.finish().map_err(|e| anyhow::anyhow!("{}: MCAP: {e}", self.dir.display()))?;

@@ -101,6 +101,10 @@ pub enum Claim {
 pub fn comparable(config: &Config) -> Config {
     let mut c = config.clone();
     c.train.threads = 1;
+    // How a distributed run schedules its transitions is recorded by the run itself (its
+    // checkpoint and summary: `Schedule`) and checked on resume; a single-process run has none.
+    c.train.policy_lag = common::config::DEFAULT_POLICY_LAG;
+    c.train.weights_every = 1;
     c.finetune.assignment.clear();
     c
 }
@@ -232,6 +236,13 @@ pub struct Summary {
     /// How `files` are checksummed (`FILES_CHECKSUM`; absent: CRC-32, an older summary).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub files_checksum: Option<String>,
+    /// How the transitions were taken: actor processes, policy lag, weights_every (one actor at
+    /// lag 0 and weights_every 1: lockstep, the single-process run's transitions).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub schedule: Option<common::policy_lag::Schedule>,
+    /// "inline" (one process) or "distributed" (actor processes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mode: Option<String>,
 }
 
 /// How the run in `dir` ended, from its `summary.json`: none if it has none (still running,

@@ -123,16 +123,10 @@ mod tests {
     #[test]
     fn batches_alternate_between_actors_and_lag_behind_by_a_fixed_count() {
         let s = schedule(2, 1, 4, 1);
-        assert_eq!((0..8).map(|g| s.actor_of(g)).collect::<Vec<_>>(), [
-            (0, 0),
-            (1, 0),
-            (0, 1),
-            (1, 1),
-            (0, 2),
-            (1, 2),
-            (0, 3),
-            (1, 3)
-        ]);
+        assert_eq!(
+            (0..8).map(|g| s.actor_of(g)).collect::<Vec<_>>(),
+            [(0, 0), (1, 0), (0, 1), (1, 1), (0, 2), (1, 2), (0, 3), (1, 3)]
+        );
         assert_eq!((0..8).map(|g| s.version(g)).collect::<Vec<_>>(), [0, 0, 0, 0, 0, 1, 2, 3]);
         assert_eq!(s.global(1, 3), 7);
         assert_eq!((s.first_local_from(0, 5), s.first_local_from(1, 5), s.first_local_from(1, 0)), (3, 2, 0));

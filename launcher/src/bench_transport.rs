@@ -12,8 +12,8 @@ use actor::worker::ActorLoop;
 use anyhow::{Result, anyhow};
 use common::config::Config;
 use common::env::Env;
-use common::transport::{ActorPorts, LearnerPorts};
 use common::policy_lag::Schedule;
+use common::transport::{ActorPorts, LearnerPorts};
 use common::wire::{SentTransition, Transition};
 use rand::SeedableRng;
 

@@ -12,6 +12,19 @@ use crate::{progress, stop, supervise};
 
 /// `actors = None` runs everything in this process (`--inline`).
 pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
+    if let Some(n) = actors {
+        // The versions actors may still act with live in shared memory: bounded before anything is made.
+        let schedule = common::policy_lag::Schedule::new(config, n);
+        let kept = schedule.versions_kept();
+        anyhow::ensure!(
+            kept <= common::policy_lag::MAX_VERSIONS_KEPT,
+            "train.policy_lag {} with train.weights_every {} and {n} actors of {} envs keeps {kept} policy versions in shared memory, more than {}: raise train.weights_every",
+            schedule.lag,
+            schedule.every,
+            schedule.envs,
+            common::policy_lag::MAX_VERSIONS_KEPT
+        );
+    }
     let stop = stop::flag()?;
     let (config, lock) = match learner::run_dir::claim(dir, config)? {
         learner::run_dir::Claim::Run(config, lock) => (*config, lock),

@@ -121,7 +121,14 @@ fn run_process(bin: &Path) -> Command {
 
 /// `generation` counts the run's resumes (its MCAP files before this one), `incarnation` this
 /// actor id's restarts: together they keep episode ids and seeds unique over the whole run.
-fn spawn_actor(bin: &Path, dir: &Path, ns: &str, (id, actors): (u32, u32), generation: u32, incarnation: u32) -> Result<Child> {
+fn spawn_actor(
+    bin: &Path,
+    dir: &Path,
+    ns: &str,
+    (id, actors): (u32, u32),
+    generation: u32,
+    incarnation: u32,
+) -> Result<Child> {
     let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join(format!("actor{id}.log")))?;
     run_process(bin)
         .args(["--run-dir", &dir.display().to_string(), "--namespace", ns])

@@ -54,7 +54,7 @@ struct Feed {
 impl Feed {
     fn new(schedule: Schedule, config: &Config, taken: u64, resumed: Resumed) -> Result<Self> {
         let filled = taken + resumed.pending.len() as u64;
-        if taken > 0 && resumed.actors.is_empty() {
+        if filled > 0 && resumed.actors.is_empty() {
             bail!("the checkpoint holds no actor state to continue from");
         }
         if !filled.is_multiple_of(schedule.envs) {
@@ -69,13 +69,7 @@ impl Feed {
             }
             actors.push(ActorFeed { needed, index: 0, states, published: None });
         }
-        Ok(Feed {
-            schedule,
-            ready: resumed.pending.into(),
-            filled,
-            total: config.total_transitions(),
-            actors,
-        })
+        Ok(Feed { schedule, ready: resumed.pending.into(), filled, total: config.total_transitions(), actors })
     }
 
     /// Publishes `actor`'s resume point if it moved: the state before its first batch still
@@ -170,6 +164,10 @@ impl Feed {
         let target = target.div_ceil(self.schedule.envs) * self.schedule.envs;
         let mut housekeeping = Instant::now();
         loop {
+            if self.filled == 0 && target == 0 {
+                // Nothing received yet: every actor starts from its seed, as in a new run.
+                return Ok(Some((Vec::new(), Vec::new())));
+            }
             while self.filled < target && self.fill_one(ports)? {}
             self.take_all_states(ports)?;
             if self.filled >= target && self.actors.iter().all(|f| f.states.contains_key(&f.needed)) {

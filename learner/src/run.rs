@@ -5,11 +5,11 @@
 //! and checkpoints. The directory it runs in: `run_dir`.
 //!
 //! Resume: the same command on an unfinished run continues from its newest readable checkpoint —
-//! learner, random streams, the epoch in progress and (single-process) the actor loop's episodes
-//! are in it; the replay buffer is rebuilt from the MCAP log; epochs logged after the checkpoint
-//! are dropped and taken again. Single-process, the continuation is bit-identical to an
-//! uninterrupted run. With actor processes the actors start new episodes (the ones in progress
-//! are abandoned, their transitions stay in the replay). A run with no checkpoint yet starts over.
+//! learner, random streams, the epoch in progress, each actor loop's state and the transitions
+//! stepped but not taken are in it; the replay buffer is rebuilt from the MCAP log; epochs logged
+//! after the checkpoint are dropped and taken again. The continuation is bit-identical to an
+//! uninterrupted run, in either mode (the distributed one by its schedule, `common::policy_lag`).
+//! A run with no checkpoint yet starts over.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -125,10 +125,9 @@ impl LogFingerprint {
 fn describe(s: &Schedule, single_process: bool) -> String {
     match single_process {
         true => "the single-process mode (lockstep)".into(),
-        false => format!(
-            "{} actor process(es) at train.policy_lag {} with train.weights_every {}",
-            s.actors, s.lag, s.every
-        ),
+        false => {
+            format!("{} actor process(es) at train.policy_lag {} with train.weights_every {}", s.actors, s.lag, s.every)
+        }
     }
 }
 
@@ -542,7 +541,11 @@ impl RunLoop {
     /// Final checkpoint if the run stopped early (with the actor loops' states and the
     /// transitions not taken; none: keep the checkpoint before, as when they could not be had),
     /// MCAP closed, `summary.json` written.
-    pub fn finish(mut self, actors: Option<(Vec<ActorState>, Vec<Transition>)>, actor_restarts: u64) -> Result<Summary> {
+    pub fn finish(
+        mut self,
+        actors: Option<(Vec<ActorState>, Vec<Transition>)>,
+        actor_restarts: u64,
+    ) -> Result<Summary> {
         let status = if self.done() { Status::Finished } else { Status::Interrupted };
         if let Some((actors, pending)) = actors
             && (status == Status::Interrupted || self.checkpoint_due)

@@ -158,14 +158,23 @@ fn start_long_run(root: &Path, dir: &Path, epochs: usize) -> std::process::Child
     child
 }
 
+/// An actor killed with SIGKILL is restarted where the learner needs it (`resume`): every
+/// transition of the run reaches the learner and the MCAP file once, including those the killed
+/// actor had handed to iceoryx2 (its send log); what the restarted one sends again is dropped.
+/// (That the run is also the one an undisturbed run gives: tests/tests/policy_lag.rs.)
 #[test]
-fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
+fn killed_actor_is_restarted_and_nothing_is_lost() {
     let root = integration_tests::scratch_dir("distributed-kill");
     let dir = root.join("run");
     let child = start_long_run(&root, &dir, 20);
     let log = std::fs::read_to_string(dir.join("actor0.log")).unwrap();
-    let pid: i32 =
-        log.lines().find_map(|l| l.strip_prefix("actor 0 incarnation 0 pid ")).unwrap().trim().parse().unwrap();
+    let pid: i32 = log
+        .lines()
+        .find_map(|l| l.strip_prefix("actor 0 incarnation 0 generation 0 pid "))
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
     send_signal(pid, "9");
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -176,41 +185,31 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
     assert_eq!(summary["transitions_inserted"], 6000);
     assert_eq!(summary["actor_restarts"], 1);
     assert_eq!(summary["dropped"], 0, "no gaps in any episode's steps");
+    assert_eq!(summary["per_actor"], serde_json::json!({"0": 3000, "1": 3000}), "the fixed order: batch by batch");
     let report = inspect(&dir);
     assert_eq!(report["transitions"], 6000);
     assert_eq!(&report["per_actor"], &summary["per_actor"]);
     assert_eq!(python_reader(&dir.join("transitions.mcap"))["errors"], 0);
 
-    // The restarted actor (incarnation 1 numbers its episodes from 1 << 32) acted with current
-    // weights at once: its first transition's policy version is not the initial 0.
     let csv = root.join("t.csv");
     let out = launcher(&["inspect", dir.to_str().unwrap(), "--actor", "0", "--csv", csv.to_str().unwrap()]);
     assert!(out.status.success());
     let rows = integration_tests::read_csv(&csv);
     let num = |r: &std::collections::BTreeMap<String, String>, k: &str| r[k].parse::<u64>().unwrap();
-    let first_restarted =
-        rows.iter().find(|r| num(r, "episode_id") >> 32 == 1).expect("transitions from the restarted actor");
-    assert_eq!(first_restarted["step"], "0", "its first transition starts an episode");
-    assert!(num(first_restarted, "policy_version") > 0, "late-joining actor got the current weights");
-
-    // Every transition the killed incarnation had handed to iceoryx2 (its send log) reached the
-    // learner and the MCAP file, including those still queued when it died. The log line is
-    // written after the send, so the MCAP file may hold one more than the log.
+    // Every transition either incarnation handed to iceoryx2 is in the MCAP file, once.
     let key = |episode: &str, step: &str| (episode.parse::<u64>().unwrap(), step.parse::<u64>().unwrap());
     let sent: std::collections::BTreeSet<(u64, u64)> = std::fs::read_to_string(root.join("sent.log"))
         .unwrap()
         .lines()
         .map(|l| l.split(' ').collect::<Vec<_>>())
-        .filter(|f| f[0] == "0" && f[1].parse::<u64>().unwrap() >> 32 == 0)
+        .filter(|f| f[0] == "0")
         .map(|f| key(f[1], f[2]))
         .collect();
-    let logged: std::collections::BTreeSet<(u64, u64)> = rows
-        .iter()
-        .filter(|r| num(r, "episode_id") >> 32 == 0)
-        .map(|r| (num(r, "episode_id"), num(r, "step")))
-        .collect();
-    assert!(sent.len() > 100, "the killed actor had sent {} transitions", sent.len());
-    let lost: Vec<_> = sent.difference(&logged).collect();
+    let logged: Vec<(u64, u64)> = rows.iter().map(|r| (num(r, "episode_id"), num(r, "step"))).collect();
+    let logged_set: std::collections::BTreeSet<(u64, u64)> = logged.iter().copied().collect();
+    assert_eq!(logged.len(), logged_set.len(), "a transition taken twice");
+    assert!(sent.len() > 100, "the actor had sent {} transitions", sent.len());
+    let lost: Vec<_> = sent.difference(&logged_set).collect();
     assert!(
         lost.is_empty(),
         "{} of {} sent transitions never arrived: {:?}",
@@ -218,7 +217,6 @@ fn killed_actor_is_restarted_gets_current_weights_and_nothing_is_lost() {
         sent.len(),
         &lost[..lost.len().min(5)]
     );
-    assert!(logged.len() - sent.len() <= 1, "{} arrived, {} logged as sent", logged.len(), sent.len());
     std::fs::remove_dir_all(&root).unwrap();
 }
 

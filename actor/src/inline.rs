@@ -52,10 +52,11 @@ pub fn run_inline(
         }
         fresh.clear();
         taken = 0;
-        let version = run.version();
+        let (version, started) = (run.version(), std::time::Instant::now());
         if let Err(e) = actor.step(run.policy_params(), version, |t| fresh.push(*t)) {
             return Err(run.fail(e.into()));
         }
+        run.waited(started.elapsed());
     }
     let state = actor.snapshot();
     run.finish(Some((vec![state], Vec::new())), 0)

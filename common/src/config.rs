@@ -445,7 +445,7 @@ impl Default for TrainConfig {
 
 /// `train.policy_lag`'s default: the smallest lag that keeps one actor of one env off the
 /// learner's critical path on a 2-core machine (BENCHMARKS.md, "policy lag").
-pub const DEFAULT_POLICY_LAG: usize = 2;
+pub const DEFAULT_POLICY_LAG: usize = 1;
 /// The largest `train.policy_lag` (and `train.weights_every`): the versions in flight are kept in
 /// shared memory.
 pub const MAX_POLICY_LAG: usize = 10_000;

@@ -39,6 +39,9 @@ pub const SPS: &str = "time/sps";
 pub const UPS: &str = "time/ups";
 /// Wall seconds of the epoch's validation (validated epochs only): the plan's calibration reads it.
 pub const EVAL_S: &str = "time/eval_s";
+/// Wall seconds of the epoch the learner spent waiting for its next transition: on the actor loop
+/// in the same thread (inline), or for an actor process's transition to arrive (distributed).
+pub const WAIT_S: &str = "time/wait_s";
 
 /// A HERF task's validation score.
 pub fn eval_herf(task: &str) -> String {

@@ -238,6 +238,7 @@ fn serve(run: &mut RunLoop, feed: &mut Feed, ports: &LearnerPorts) -> Result<End
     ports.update_connections();
     let mut housekeeping = Instant::now();
     let mut idle = 0u32;
+    let mut waiting_since = None;
     while !run.done() {
         if housekeeping.elapsed() > HOUSEKEEPING {
             ports.update_connections();
@@ -249,6 +250,7 @@ fn serve(run: &mut RunLoop, feed: &mut Feed, ports: &LearnerPorts) -> Result<End
         }
         let Some(t) = feed.next(ports)? else {
             // Spin briefly (lockstep waits one env step per transition), then sleep in short steps.
+            waiting_since.get_or_insert_with(Instant::now);
             idle += 1;
             if idle > 50 {
                 std::thread::sleep(Duration::from_micros(50));
@@ -256,12 +258,18 @@ fn serve(run: &mut RunLoop, feed: &mut Feed, ports: &LearnerPorts) -> Result<End
             continue;
         };
         idle = 0;
+        if let Some(since) = waiting_since.take() {
+            run.waited(since.elapsed());
+        }
         let epoch = run.accept(&t)?;
         if feed.schedule.publishes_after(run.taken()) {
             ports.publish_weights(run.policy_params(), run.version(), run.taken())?;
         }
         if run.checkpoint_due() {
-            let Some((actors, pending)) = feed.collect(ports, run.taken(), None)? else {
+            let started = Instant::now();
+            let collected = feed.collect(ports, run.taken(), None)?;
+            run.waited(started.elapsed());
+            let Some((actors, pending)) = collected else {
                 common::say!(
                     "learner: stop requested while the actors' states were missing; the run resumes from its last checkpoint"
                 );

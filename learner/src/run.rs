@@ -184,6 +184,8 @@ pub struct RunLoop {
     wall_before: f64,
     epoch_start: Instant,
     checkpoint_due: bool,
+    /// Time this epoch spent waiting for transitions (`time/wait_s`).
+    waited: std::time::Duration,
     fingerprint: LogFingerprint,
     events: common::tensorboard::EventWriter,
     schedule: Schedule,
@@ -249,6 +251,7 @@ impl RunLoop {
             wall_before,
             epoch_start: Instant::now(),
             checkpoint_due: false,
+            waited: std::time::Duration::ZERO,
             fingerprint: LogFingerprint::new(config),
             events,
             schedule: Schedule::lockstep(config),
@@ -393,6 +396,11 @@ impl RunLoop {
         self.learner.counters.updates
     }
 
+    /// Counts `d` as time the learner waited for transitions (the epoch's `time/wait_s`).
+    pub fn waited(&mut self, d: std::time::Duration) {
+        self.waited += d;
+    }
+
     /// Transitions taken so far.
     pub fn taken(&self) -> u64 {
         self.learner.counters.env_steps
@@ -457,6 +465,7 @@ impl RunLoop {
         m.insert(common::metrics::SPS.into(), json!(self.state.epoch_transitions as f64 / train_s));
         let updates = learner.counters.updates - self.state.updates_before;
         m.insert(common::metrics::UPS.into(), json!(updates as f64 / train_s));
+        m.insert(common::metrics::WAIT_S.into(), json!(std::mem::take(&mut self.waited).as_secs_f64()));
         // The epoch's line is written before its checkpoint: a run killed between the two takes
         // the epoch again from the checkpoint before (and drops the line).
         let line = Value::Object(m.clone()).to_string();

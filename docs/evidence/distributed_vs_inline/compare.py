@@ -1,25 +1,52 @@
-"""Distributed (2 actor processes) vs inline DIAYN, 3 seeds each: per-seed values, the difference of the means
-and its 95 % percentile-bootstrap interval (seeds resampled independently per mode, 50 000 times, numpy seed 0).
-Usage: python3 compare.py [DIR]   (DIR holds inline/seed*/ and distributed/seed*/; default: beside this file)"""
-import json, numpy as np
-import sys, os
+"""Every arm against the inline run of the same seed: per-seed values, the mean paired difference and
+its 95 % percentile-bootstrap interval (the seeds' differences resampled, 50 000 times, numpy seed 0),
+and whether the arm's metrics are the inline run's bit for bit (every key but time/*).
+Usage: python3 compare.py [DIR]   (DIR holds ARM/seedS/; default: beside this file)"""
+import json, os, sys
+import numpy as np
+
 root = sys.argv[1] if len(sys.argv) > 1 else os.path.dirname(os.path.abspath(__file__))
-rows={}
-for mode in ['inline','distributed']:
-    rows[mode]=[]
-    for s in range(3):
-        d=f'{root}/{mode}/seed{s}'
-        m=[json.loads(l) for l in open(d+'/metrics.jsonl')]
-        summ=json.load(open(d+'/summary.json'))
-        ev=[r['eval/return'] for r in m if r.get('eval/return') is not None]
-        ups=[r['time/ups'] for r in m[5:]]
-        acc=[r.get('eval/disc_accuracy') for r in m if r.get('eval/disc_accuracy') is not None]
-        rows[mode].append(dict(seed=s, final=ev[-1], last5=float(np.mean(ev[-5:])), acc=acc[-1], ups=float(np.mean(ups)), wall=summ['wall_s'], status=summ['status'], dropped=summ['dropped'], per_actor=summ.get('per_actor')))
-rng=np.random.default_rng(0)
-def boot_diff(a,b,reps=50000):
-    a,b=np.array(a),np.array(b)
-    da=a[rng.integers(0,len(a),(reps,len(a)))].mean(1); db=b[rng.integers(0,len(b),(reps,len(b)))].mean(1)
-    d=da-db; return a.mean()-b.mean(), np.percentile(d,2.5), np.percentile(d,97.5)
-for k in ['final','last5','acc','ups','wall']:
-    a=[r[k] for r in rows['distributed']]; b=[r[k] for r in rows['inline']]
-    print(k, 'distributed', [round(x,3) for x in a], 'inline', [round(x,3) for x in b], 'diff (dist-inline) %.3f [%.3f, %.3f]'%boot_diff(a,b))
+ARMS = ["lockstep", "lag1_actors1", "lag1_actors2", "lag100_actors1", "lag100_actors2"]
+
+
+def load(arm, seed):
+    d = f"{root}/{arm}/seed{seed}"
+    if not os.path.exists(f"{d}/summary.json"):
+        return None
+    lines = [json.loads(l) for l in open(f"{d}/metrics.jsonl")]
+    summary = json.load(open(f"{d}/summary.json"))
+    if summary["status"] != "finished":
+        return None
+    evals = [m for m in lines if m.get("eval/return") is not None]
+    return dict(
+        final=evals[-1]["eval/return"],
+        last5=float(np.mean([m["eval/return"] for m in evals[-5:]])),
+        acc=evals[-1]["eval/disc_accuracy"],
+        wall=summary["wall_s"],
+        metrics=[{k: v for k, v in m.items() if not k.startswith("time/")} for m in lines],
+    )
+
+
+rng = np.random.default_rng(0)
+
+
+def interval(d, reps=50000):
+    d = np.array(d)
+    means = d[rng.integers(0, len(d), (reps, len(d)))].mean(1)
+    return d.mean(), np.percentile(means, 2.5), np.percentile(means, 97.5)
+
+
+seeds = [s for s in range(10) if load("inline", s)]
+inline = {s: load("inline", s) for s in seeds}
+print(f"inline, seeds {seeds}: " + ", ".join(f"{k} {[round(inline[s][k], 3) for s in seeds]}" for k in ["final", "last5", "acc", "wall"]))
+for arm in ARMS:
+    runs = {s: load(arm, s) for s in seeds}
+    paired = [s for s in seeds if runs[s]]
+    if not paired:
+        continue
+    same = [s for s in paired if runs[s]["metrics"] == inline[s]["metrics"]]
+    print(f"\n{arm}: seeds {paired}; metrics identical to inline on seeds {same}")
+    for k in ["final", "last5", "acc", "wall"]:
+        d = [runs[s][k] - inline[s][k] for s in paired]
+        m, lo, hi = interval(d)
+        print(f"  {k:6s} {[round(runs[s][k], 3) for s in paired]}  − inline: {m:+.3f} [{lo:+.3f}, {hi:+.3f}]  per seed {[round(x, 3) for x in d]}")

@@ -29,6 +29,11 @@ pub fn run_inline(
     {
         return Err(run.fail(anyhow::anyhow!("{}: cannot resume the actor loop: {e}", dir.display())));
     }
+    // Lines a distributed run held back for its evaluator: validated here, from their snapshots.
+    match run.release() {
+        Ok(lines) => lines.iter().for_each(|m| progress(m)),
+        Err(e) => return Err(run.fail(e)),
+    }
     let mut fresh = resumed.pending;
     let mut taken = 0;
     loop {
@@ -37,8 +42,7 @@ pub fn run_inline(
         while taken < fresh.len() && !run.done() {
             taken += 1;
             match run.accept(&fresh[taken - 1]) {
-                Ok(Some(m)) => progress(&m),
-                Ok(None) => {}
+                Ok(lines) => lines.iter().for_each(|m| progress(m)),
                 Err(e) => return Err(run.fail(e)),
             }
             if run.checkpoint_due()

@@ -141,6 +141,29 @@ fn spawn_actor(
         .with_context(|| format!("cannot start {}", bin.display()))
 }
 
+/// The evaluator process (`learner --evaluate`): validates the learner's epoch-end snapshots.
+fn spawn_evaluator(bin: &Path, dir: &Path) -> Result<Child> {
+    let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join("evaluator.log"))?;
+    run_process(bin)
+        .args(["--evaluate", "--run-dir", &dir.display().to_string()])
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()
+        .with_context(|| format!("cannot start {} --evaluate", bin.display()))
+}
+
+/// The evaluator and what the launcher decided about it: restarted like an actor when it dies,
+/// killed (and so restarted) when a validation waits on it but its CPU time stands still for the
+/// stall time (stopped, hung). Its work is in files, so a restart redoes what was cut.
+struct EvaluatorSlot {
+    child: Option<Child>,
+    restarts: u32,
+    restart_at: Option<Instant>,
+    cpu: u64,
+    cpu_moved_at: Instant,
+}
+
 /// The learner inherits the run directory's lock, so the directory stays locked until the
 /// learner is gone too, even if the launcher is killed first.
 fn keep_lock(cmd: &mut Command, fd: i32) {
@@ -218,6 +241,7 @@ pub fn run(
         }
         s.forward_stop();
         s.tend_actors()?;
+        s.tend_evaluator()?;
         s.stop_without_actors();
         std::thread::sleep(Duration::from_millis(20));
     };
@@ -254,6 +278,7 @@ struct Supervisor<'a> {
     no_actor_left: bool,
     learner_stopped_said: bool,
     learner_gave_up: Option<String>,
+    evaluator: EvaluatorSlot,
 }
 
 impl<'a> Supervisor<'a> {
@@ -263,6 +288,13 @@ impl<'a> Supervisor<'a> {
         let stop = crate::stop::flag()?;
         let generation = common::mcap_log::log_files(dir).len() as u32;
         let learner = spawn_learner(&learner_bin, dir, actors, lock)?;
+        let evaluator = EvaluatorSlot {
+            child: Some(spawn_evaluator(&learner_bin, dir)?),
+            restarts: 0,
+            restart_at: None,
+            cpu: 0,
+            cpu_moved_at: Instant::now(),
+        };
         let mut slots = Vec::new();
         for id in 0..actors {
             slots.push(ActorSlot::new(spawn_actor(&actor_bin, dir, &learner.namespace, (id, actors), generation, 0)?));
@@ -285,6 +317,7 @@ impl<'a> Supervisor<'a> {
             no_actor_left: false,
             learner_stopped_said: false,
             learner_gave_up: None,
+            evaluator,
         })
     }
 
@@ -421,6 +454,56 @@ impl<'a> Supervisor<'a> {
         Ok(())
     }
 
+    /// Restarts a dead evaluator after its backoff (up to `MAX_RESTARTS`, then the learner is
+    /// stopped: its validations could never come), and kills one whose CPU time stands still while
+    /// a validation waits on it.
+    fn tend_evaluator(&mut self) -> Result<()> {
+        let e = &mut self.evaluator;
+        if let Some(child) = &mut e.child {
+            if let Some(status) = child.try_wait()? {
+                e.child = None;
+                if !self.stop_sent {
+                    if e.restarts >= MAX_RESTARTS {
+                        let why = format!(
+                            "the evaluator failed {MAX_RESTARTS} restarts (see {}/evaluator.log); the learner stopped with its checkpoint",
+                            self.dir.display()
+                        );
+                        common::say!("launcher: {why}");
+                        terminate(&self.learner.child);
+                        self.stop_sent = true;
+                        self.learner_gave_up = Some(why);
+                        return Ok(());
+                    }
+                    let backoff = Duration::from_millis(200 << e.restarts);
+                    common::say!(
+                        "launcher: the evaluator exited ({status}); restart {}/{MAX_RESTARTS} in {:.1} s",
+                        e.restarts + 1,
+                        backoff.as_secs_f64()
+                    );
+                    e.restart_at = Some(Instant::now() + backoff);
+                }
+            } else if !self.learner_stopped_said {
+                let (state, cpu) = process_stat(child.id()).unwrap_or(('?', e.cpu));
+                if cpu != e.cpu || learner::evaluator::pending(self.dir).is_empty() {
+                    (e.cpu, e.cpu_moved_at) = (cpu, Instant::now());
+                }
+                if e.cpu_moved_at.elapsed() > self.stall {
+                    common::say!(
+                        "launcher: the evaluator used no CPU for {:.0} s with a validation waiting (state {state}); killing it",
+                        self.stall.as_secs_f64()
+                    );
+                    let _ = child.kill();
+                    e.cpu_moved_at = Instant::now();
+                }
+            }
+        }
+        if e.restart_at.is_some_and(|t| Instant::now() >= t) {
+            (e.restart_at, e.restarts, e.cpu, e.cpu_moved_at) = (None, e.restarts + 1, 0, Instant::now());
+            e.child = Some(spawn_evaluator(&self.learner_bin, self.dir)?);
+        }
+        Ok(())
+    }
+
     /// Every actor used up its restarts: the learner stops with its checkpoint.
     fn stop_without_actors(&mut self) {
         let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none();
@@ -456,6 +539,10 @@ impl<'a> Supervisor<'a> {
             }
         }
         self.kill_actors();
+        if let Some(child) = &mut self.evaluator.child {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
         common::transport::remove_stale_resources();
         let no_actor = self.no_actor_left.then(|| {
             format!(

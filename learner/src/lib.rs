@@ -10,6 +10,7 @@ pub mod discriminator;
 pub mod episodes;
 pub mod epoch;
 pub mod eval;
+pub mod evaluator;
 pub mod objective;
 pub mod process;
 pub mod profile;

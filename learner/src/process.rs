@@ -247,6 +247,13 @@ fn serve(run: &mut RunLoop, feed: &mut Feed, ports: &LearnerPorts) -> Result<End
                 common::say!("learner: stop requested, finishing");
                 return Ok(Ending::Stopped);
             }
+            // The evaluator's results: the lines they held back.
+            print_lines(&run.release()?);
+        }
+        if run.transitions_done() {
+            // Every transition is in; the last validations are still with the evaluator.
+            std::thread::sleep(Duration::from_millis(5));
+            continue;
         }
         let Some(t) = feed.next(ports)? else {
             // Spin briefly (lockstep waits one env step per transition), then sleep in short steps.
@@ -261,7 +268,7 @@ fn serve(run: &mut RunLoop, feed: &mut Feed, ports: &LearnerPorts) -> Result<End
         if let Some(since) = waiting_since.take() {
             run.waited(since.elapsed());
         }
-        let epoch = run.accept(&t)?;
+        let lines = run.accept(&t)?;
         if feed.schedule.publishes_after(run.taken()) {
             ports.publish_weights(run.policy_params(), run.version(), run.taken())?;
         }
@@ -277,11 +284,15 @@ fn serve(run: &mut RunLoop, feed: &mut Feed, ports: &LearnerPorts) -> Result<End
             };
             run.save(actors, &pending)?;
         }
-        if let Some(m) = epoch {
-            // The launcher reads these lines; if it is gone (a broken pipe) the run goes on until
-            // its parent-death SIGTERM stops it cleanly.
-            let _ = writeln!(std::io::stdout(), "{}", serde_json::Value::Object(m));
-        }
+        print_lines(&lines);
     }
     Ok(Ending::Done)
+}
+
+/// Each epoch's metrics, one JSON line on stdout for the launcher. If it is gone (a broken pipe)
+/// the run goes on until its parent-death SIGTERM stops it cleanly.
+fn print_lines(lines: &[serde_json::Map<String, serde_json::Value>]) {
+    for m in lines {
+        let _ = writeln!(std::io::stdout(), "{}", serde_json::Value::Object(m.clone()));
+    }
 }

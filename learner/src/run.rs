@@ -85,6 +85,9 @@ struct RunState {
     /// (none: single-process, lockstep).
     #[serde(default)]
     schedule: Option<Schedule>,
+    /// Closed epochs whose lines wait on their validation (the evaluator's), oldest first.
+    #[serde(default)]
+    held: Vec<Map<String, Value>>,
     /// `LogFingerprint` of every transition inserted so far, in order: binds the checkpoint to
     /// the MCAP log its replay is rebuilt from (none: a checkpoint from before it existed).
     #[serde(default)]
@@ -186,6 +189,8 @@ pub struct RunLoop {
     checkpoint_due: bool,
     /// Time this epoch spent waiting for transitions (`time/wait_s`).
     waited: std::time::Duration,
+    /// The newest checkpoint holds lines back for their validation.
+    saved_with_held: bool,
     fingerprint: LogFingerprint,
     events: common::tensorboard::EventWriter,
     schedule: Schedule,
@@ -239,6 +244,7 @@ impl RunLoop {
             }
             false => None,
         };
+        let saved_with_held = !state.held.is_empty();
         Ok(RunLoop {
             config: config.clone(),
             learner,
@@ -252,6 +258,7 @@ impl RunLoop {
             epoch_start: Instant::now(),
             checkpoint_due: false,
             waited: std::time::Duration::ZERO,
+            saved_with_held,
             fingerprint: LogFingerprint::new(config),
             events,
             schedule: Schedule::lockstep(config),
@@ -318,15 +325,30 @@ impl RunLoop {
         }
         let (epochs, steps) = (learner.counters.epochs, learner.counters.env_steps);
 
-        // Epochs logged after the checkpoint are taken again.
+        // Epochs logged after the checkpoint are taken again; those it holds back for their
+        // validation are written once it is redone from their snapshots.
+        let held_from = state.held.first().and_then(|m| m.get("epoch")?.as_u64()).unwrap_or(epochs + 1);
+        for m in &state.held {
+            let epoch = m.get("epoch").and_then(Value::as_u64).unwrap_or(0);
+            let snapshot = crate::evaluator::snapshot_file(dir, epoch);
+            let validated = epoch.is_multiple_of(config.train.eval_every as u64) || epoch == config.train.epochs as u64;
+            if validated && !m.contains_key(common::metrics::EVAL_RETURN) {
+                anyhow::ensure!(
+                    snapshot.is_file(),
+                    "{}: cannot resume: epoch {epoch}'s validation is pending and its snapshot {} is gone",
+                    dir.display(),
+                    snapshot.display()
+                );
+            }
+        }
         let metrics_path = dir.join(METRICS_FILE);
         let text = std::fs::read_to_string(&metrics_path).unwrap_or_default();
         let kept: Vec<Map<String, Value>> = text
             .lines()
             .filter_map(|l| serde_json::from_str::<Map<String, Value>>(l).ok())
-            .filter(|m| m.get("epoch").and_then(Value::as_u64).is_some_and(|e| e <= epochs))
+            .filter(|m| m.get("epoch").and_then(Value::as_u64).is_some_and(|e| e <= epochs && e < held_from))
             .collect();
-        if kept.len() as u64 != epochs {
+        if (kept.len() + state.held.len()) as u64 != epochs {
             bail!(
                 "{}: has {} of the {epochs} epochs {} needs; cannot resume",
                 metrics_path.display(),
@@ -387,7 +409,13 @@ impl RunLoop {
         self.config.total_transitions()
     }
 
+    /// Every transition taken and every epoch's line written.
     pub fn done(&self) -> bool {
+        self.transitions_done() && self.state.held.is_empty()
+    }
+
+    /// Every transition taken (validations may still be out).
+    pub fn transitions_done(&self) -> bool {
         self.learner.counters.env_steps >= self.target()
     }
 
@@ -411,8 +439,9 @@ impl RunLoop {
         &self.learner.sac.nets.policy_params
     }
 
-    /// Takes one transition; returns the epoch's metrics when it completes an epoch.
-    pub fn accept(&mut self, t: &Transition) -> Result<Option<Map<String, Value>>> {
+    /// Takes one transition; returns the metrics of the epochs whose lines it wrote (the one it
+    /// closed, unless its validation is still with the evaluator).
+    pub fn accept(&mut self, t: &Transition) -> Result<Vec<Map<String, Value>>> {
         self.learner.insert(t);
         if let Some(crc) = self.state.log_crc {
             self.state.log_crc = Some(self.fingerprint.add(crc, t));
@@ -429,12 +458,16 @@ impl RunLoop {
         }
         self.state.epoch_transitions += 1;
         if self.state.epoch_transitions < self.config.train.steps_per_epoch {
-            return Ok(None);
+            return Ok(Vec::new());
         }
-        self.end_epoch().map(Some)
+        self.end_epoch()
     }
 
-    fn end_epoch(&mut self) -> Result<Map<String, Value>> {
+    fn validated(&self, epoch: u64) -> bool {
+        epoch == self.config.train.epochs as u64 || epoch.is_multiple_of(self.config.train.eval_every as u64)
+    }
+
+    fn end_epoch(&mut self) -> Result<Vec<Map<String, Value>>> {
         let config = &self.config;
         let learner = &mut self.learner;
         let epoch = learner.counters.epochs as usize + 1;
@@ -447,11 +480,18 @@ impl RunLoop {
         std::mem::take(&mut self.state.epoch).write(&mut m);
         let last = epoch == config.train.epochs;
         if last || epoch.is_multiple_of(config.train.eval_every) {
-            let seed = common::seeds::validation(config.seed, epoch as u64);
-            let started = Instant::now();
-            m.extend(validate(learner, &self.skills, seed)?);
-            m.insert(common::metrics::EVAL_S.into(), json!(started.elapsed().as_secs_f64()));
-            self.state.final_eval = m.get(common::metrics::EVAL_RETURN).and_then(Value::as_f64);
+            if self.distributed {
+                // The evaluator process validates this snapshot while the learner trains on.
+                let path = crate::evaluator::snapshot_file(&self.dir, epoch as u64);
+                std::fs::create_dir_all(crate::evaluator::eval_dir(&self.dir))
+                    .and_then(|_| crate::checkpoint::to_checkpoint(learner).write(&path))
+                    .with_context(|| format!("{}: cannot write the validation snapshot", path.display()))?;
+            } else {
+                let seed = common::seeds::validation(config.seed, epoch as u64);
+                let started = Instant::now();
+                m.extend(validate(learner, &self.skills, seed)?);
+                m.insert(common::metrics::EVAL_S.into(), json!(started.elapsed().as_secs_f64()));
+            }
         }
         let every = config.train.checkpoint_every;
         self.checkpoint_due = last || (every > 0 && epoch.is_multiple_of(every));
@@ -466,21 +506,61 @@ impl RunLoop {
         let updates = learner.counters.updates - self.state.updates_before;
         m.insert(common::metrics::UPS.into(), json!(updates as f64 / train_s));
         m.insert(common::metrics::WAIT_S.into(), json!(std::mem::take(&mut self.waited).as_secs_f64()));
-        // The epoch's line is written before its checkpoint: a run killed between the two takes
-        // the epoch again from the checkpoint before (and drops the line).
+        self.state.epoch_transitions = 0;
+        self.state.updates_before = learner.counters.updates;
+        self.epoch_start = Instant::now();
+        self.state.held.push(m);
+        self.release()
+    }
+
+    /// Writes the lines of the closed epochs whose validation is in, in epoch order, and returns
+    /// their metrics. A validation still out (with the evaluator, or held in a checkpoint that a
+    /// single-process run resumed) keeps its line and every later one back.
+    pub fn release(&mut self) -> Result<Vec<Map<String, Value>>> {
+        let mut out = Vec::new();
+        while let Some(m) = self.state.held.first() {
+            let epoch = m.get("epoch").and_then(Value::as_u64).unwrap_or(0);
+            if self.validated(epoch) && !m.contains_key(common::metrics::EVAL_RETURN) {
+                let result = match self.distributed {
+                    true => match std::fs::read_to_string(crate::evaluator::result_file(&self.dir, epoch)) {
+                        Ok(text) => serde_json::from_str::<Map<String, Value>>(&text)
+                            .with_context(|| format!("{}: epoch {epoch}'s validation", self.dir.display()))?,
+                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => break,
+                        Err(e) => return Err(anyhow::Error::from(e).context("the evaluator's result")),
+                    },
+                    false => crate::evaluator::validate_snapshot(&self.config, &self.dir, epoch)?,
+                };
+                self.state.held[0].extend(result);
+            }
+            let m = self.state.held.remove(0);
+            self.write_line(&m)?;
+            out.push(m);
+        }
+        Ok(out)
+    }
+
+    /// Whether every closed epoch's line is written.
+    pub fn all_released(&self) -> bool {
+        self.state.held.is_empty()
+    }
+
+    /// An epoch's line: metrics.jsonl, TensorBoard, MCAP. Written before the checkpoint that
+    /// follows it: a run killed between the two takes the epoch again from the checkpoint before
+    /// (and drops the line).
+    fn write_line(&mut self, m: &Map<String, Value>) -> Result<()> {
+        if let Some(r) = m.get(common::metrics::EVAL_RETURN).and_then(Value::as_f64) {
+            self.state.final_eval = Some(r);
+        }
         let line = Value::Object(m.clone()).to_string();
         let metrics_path = || self.dir.join(METRICS_FILE).display().to_string();
         writeln!(self.metrics, "{line}").and_then(|_| self.metrics.flush()).with_context(metrics_path)?;
         let events_path = self.events.path().display().to_string();
-        self.events.epoch(&m).with_context(|| events_path)?;
+        self.events.epoch(m).with_context(|| events_path)?;
         if let Some(log) = &mut self.mcap {
             log.check().map_err(|e| anyhow::anyhow!("{}: MCAP log: {e}", self.dir.display()))?;
             log.metrics(line);
         }
-        self.state.epoch_transitions = 0;
-        self.state.updates_before = learner.counters.updates;
-        self.epoch_start = Instant::now();
-        Ok(m)
+        Ok(())
     }
 
     /// Whether the epoch just closed wants a checkpoint (`save`).
@@ -499,6 +579,8 @@ impl RunLoop {
         }
         let mut state = self.state.clone();
         state.actors = actors;
+        // Snapshots of the epochs released: no checkpoint from now on needs them.
+        let held: Vec<u64> = state.held.iter().filter_map(|m| m.get("epoch")?.as_u64()).collect();
         state.schedule = self.distributed.then_some(self.schedule);
         state.pending = pending.iter().map(|t| to_hex(t.as_bytes())).collect();
         let mut c = crate::checkpoint::to_checkpoint(&self.learner);
@@ -511,7 +593,24 @@ impl RunLoop {
             }
         }
         c.write(&files[0]).with_context(|| format!("{}: cannot write checkpoint", files[0].display()))?;
+        self.saved_with_held = !held.is_empty();
+        self.forget_snapshots(&held);
         self.learner.objective.save_files(&self.dir, &self.learner.config.env)
+    }
+
+    /// Removes the validation snapshots and results of every epoch not in `keep` (the run's
+    /// checkpoints before the newest may still name one: a resume from them validates inline's way,
+    /// from the snapshot if it is there, else refuses in one line).
+    fn forget_snapshots(&self, keep: &[u64]) {
+        for epoch in crate::evaluator::snapshots(&self.dir) {
+            if !keep.contains(&epoch) {
+                let _ = std::fs::remove_file(crate::evaluator::snapshot_file(&self.dir, epoch));
+                let _ = std::fs::remove_file(crate::evaluator::result_file(&self.dir, epoch));
+            }
+        }
+        if keep.is_empty() {
+            let _ = std::fs::remove_dir(crate::evaluator::eval_dir(&self.dir));
+        }
     }
 
     /// After `error` stopped the run: closes the MCAP log and writes summary.json with status
@@ -556,10 +655,16 @@ impl RunLoop {
         actor_restarts: u64,
     ) -> Result<Summary> {
         let status = if self.done() { Status::Finished } else { Status::Interrupted };
-        if let Some((actors, pending)) = actors
-            && (status == Status::Interrupted || self.checkpoint_due)
-        {
-            self.save(actors, &pending)?;
+        match actors {
+            Some((actors, pending)) if status == Status::Interrupted || self.checkpoint_due => {
+                self.save(actors, &pending)?
+            }
+            // The last checkpoint held lines back for validations now written: the final one
+            // holds none (and no snapshot is left).
+            actors if status == Status::Finished && self.saved_with_held => {
+                self.save(actors.map(|(a, _)| a).unwrap_or_default(), &[])?
+            }
+            _ => {}
         }
         if let Some(log) = self.mcap.take() {
             log.finish().map_err(|e| anyhow::anyhow!("{}: MCAP: {e}", self.dir.display()))?;

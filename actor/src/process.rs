@@ -110,9 +110,18 @@ pub fn run_actor(
         let state = serde_json::to_vec(&actor.snapshot()).expect("an actor state serialises");
         ports.send_state(local, &state)?;
         if g >= batches {
-            // The run needs nothing more of this actor: wait for the stop.
-            while ports.node.wait(Duration::from_millis(100)).is_ok() {}
-            return Ok(());
+            // The run needs nothing more of this actor: it ends once the learner has taken its
+            // last transition (its queue is then empty), so the launcher sees it finished.
+            let end = match local {
+                0 => 0,
+                _ => ((schedule.global(actor_id, local - 1) + 1) * schedule.envs).min(config.total_transitions()),
+            };
+            loop {
+                ports.weights(|h, _| versions.newest = Some(versions.newest.map_or(h.taken, |n| n.max(h.taken))))?;
+                if versions.newest.is_some_and(|n| n >= end) || ports.node.wait(Duration::from_millis(5)).is_err() {
+                    return Ok(());
+                }
+            }
         }
         let need = schedule.version(g);
         let mut idle = 0u32;

@@ -29,6 +29,8 @@ fn sibling_binary(name: &str) -> Result<PathBuf> {
 
 struct ActorSlot {
     child: Option<Child>,
+    /// It exited with success: the run needs nothing more of it.
+    finished: bool,
     restarts: u32,
     restart_at: Option<Instant>,
     /// Transitions the learner had from this actor at the last epoch line, and since when.
@@ -44,6 +46,7 @@ impl ActorSlot {
         let now = Instant::now();
         let mut slot = ActorSlot {
             child: None,
+            finished: false,
             restarts: 0,
             restart_at: None,
             sent: 0,
@@ -59,6 +62,7 @@ impl ActorSlot {
     fn started(&mut self, child: Child) {
         let now = Instant::now();
         (self.child, self.progress_at, self.cpu, self.cpu_moved_at) = (Some(child), now, 0, now);
+        self.finished = false;
     }
 }
 
@@ -427,6 +431,11 @@ impl<'a> Supervisor<'a> {
                 if self.stop_sent {
                     continue;
                 }
+                if s.success() {
+                    // Its last transition is taken (an actor ends only then).
+                    slot.finished = true;
+                    continue;
+                }
                 if slot.restarts >= MAX_RESTARTS {
                     common::say!(
                         "launcher: actor {id} exited ({s}); restart limit {MAX_RESTARTS} reached, not restarting"
@@ -504,13 +513,12 @@ impl<'a> Supervisor<'a> {
         Ok(())
     }
 
-    /// Every actor used up its restarts: the learner stops with its checkpoint.
+    /// An actor used up its restarts: the run takes every actor's batches in turn, so it cannot
+    /// go on; the learner stops with its checkpoint.
     fn stop_without_actors(&mut self) {
-        let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none();
-        if !self.stop_sent && !self.slots.is_empty() && self.slots.iter().all(gone) {
-            common::say!(
-                "launcher: no actor left (each reached its restart limit {MAX_RESTARTS}); stopping the learner"
-            );
+        let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none() && !s.finished;
+        if !self.stop_sent && self.slots.iter().any(gone) {
+            common::say!("launcher: an actor reached its restart limit {MAX_RESTARTS}; stopping the learner");
             terminate(&self.learner.child);
             self.stop_sent = true;
             self.no_actor_left = true;
@@ -546,7 +554,7 @@ impl<'a> Supervisor<'a> {
         common::transport::remove_stale_resources();
         let no_actor = self.no_actor_left.then(|| {
             format!(
-                "every actor failed {MAX_RESTARTS} restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
+                "an actor failed {MAX_RESTARTS} restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
                 self.dir.display()
             )
         });

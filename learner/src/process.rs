@@ -269,7 +269,8 @@ fn serve(run: &mut RunLoop, feed: &mut Feed, ports: &LearnerPorts) -> Result<End
             run.waited(since.elapsed());
         }
         let lines = run.accept(&t)?;
-        if feed.schedule.publishes_after(run.taken()) {
+        // The last version too: an actor ends once the learner has taken all it sent.
+        if feed.schedule.publishes_after(run.taken()) || run.transitions_done() {
             ports.publish_weights(run.policy_params(), run.version(), run.taken())?;
         }
         if run.checkpoint_due() {

@@ -383,7 +383,7 @@ fn a_run_whose_actors_all_fail_ends_with_an_error() {
     assert_eq!(
         last,
         format!(
-            "error: every actor failed 5 restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
+            "error: an actor failed 5 restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
             dir.display()
         )
     );

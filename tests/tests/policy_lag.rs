@@ -1,7 +1,8 @@
 //! The distributed mode gives one answer per config and seed (`common::policy_lag`), with real
 //! processes: lockstep (`train.policy_lag = 0`, one actor) is the single-process run bit for bit,
 //! on a DIAYN and a fine-tuning config; two actors at lag 4 give the same metrics every time —
-//! beside a process that burns a core, and through a SIGKILL of an actor and of the learner.
+//! beside a process that burns a core, and through a SIGKILL of an actor, of the learner and of the
+//! evaluator, and an evaluator stopped until the launcher kills it.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -20,6 +21,7 @@ steps_per_epoch = 300
 eval_every = 2
 eval_max_steps = 50
 checkpoint_every = 2
+actor_stall_s = 2.0
 "#
 );
 
@@ -46,7 +48,8 @@ enum Trouble {
     None,
     /// A process burning a core throughout.
     BusyMachine,
-    /// Actor 0 SIGKILLed after the first epoch, the learner after the third.
+    /// Actor 0 and the evaluator SIGKILLed after the first epoch, the learner after the third,
+    /// then the evaluator stopped (SIGSTOP) until the launcher kills it for the stall.
     Kills,
 }
 
@@ -67,14 +70,14 @@ fn run(config: &str, dir: &Path, actors: Option<&str>, sets: &[&str], trouble: T
     if trouble == Trouble::Kills {
         let needle = dir.to_str().unwrap().to_string();
         assert!(wait_for(Duration::from_secs(60), || epochs_written(dir) >= 1), "no epoch finished");
-        let actor0 = processes_with(&needle).into_iter().find(|(_, c)| c.contains("--actor-id 0 ")).expect("actor 0");
-        send_signal(&actor0.0, "9");
+        let find = |what: &str| processes_with(&needle).into_iter().find(|(_, c)| c.contains(what)).map(|(p, _)| p);
+        send_signal(find("--actor-id 0 ").expect("actor 0"), "9");
+        send_signal(find("--evaluate").expect("the evaluator"), "9");
         assert!(wait_for(Duration::from_secs(60), || epochs_written(dir) >= 3), "no third epoch");
-        let learner = processes_with(&needle)
-            .into_iter()
-            .find(|(_, c)| c.contains("--namespace") && !c.contains("--actor-id"))
-            .expect("the learner");
-        send_signal(&learner.0, "9");
+        send_signal(find("--namespace").expect("the learner"), "9");
+        assert!(wait_for(Duration::from_secs(60), || epochs_written(dir) >= 4), "no fourth epoch");
+        assert!(wait_for(Duration::from_secs(10), || find("--evaluate").is_some()), "no evaluator");
+        send_signal(find("--evaluate").expect("the evaluator"), "STOP");
     }
     let out = child.wait_with_output().unwrap();
     if let Some(mut b) = burner {
@@ -86,6 +89,16 @@ fn run(config: &str, dir: &Path, actors: Option<&str>, sets: &[&str], trouble: T
     if trouble == Trouble::Kills {
         assert!(stderr.contains("launcher: actor 0 exited (signal: 9 (SIGKILL))"), "{stderr}");
         assert!(stderr.contains("launcher: the learner died (signal: 9 (SIGKILL)); restart 1/3"), "{stderr}");
+        assert!(stderr.contains("launcher: the evaluator exited (signal: 9 (SIGKILL)); restart 1/5"), "{stderr}");
+        assert!(
+            stderr.contains(
+                "launcher: the evaluator used no CPU for 2 s with a validation waiting (state T); killing it"
+            ),
+            "{stderr}"
+        );
+    }
+    if actors.is_some() {
+        assert!(!dir.join("eval").exists(), "no validation snapshot is left");
     }
     let summary = integration_tests::json_file(&dir.join("summary.json"));
     assert_eq!(summary["status"], "finished", "{summary}");

@@ -482,9 +482,15 @@ impl RunLoop {
         if last || epoch.is_multiple_of(config.train.eval_every) {
             if self.distributed {
                 // The evaluator process validates this snapshot while the learner trains on.
+                // As during the epoch: a learner restored from a checkpoint takes its curriculum
+                // stage from the epochs done, and this epoch was shaped by the stage before the
+                // switch that may follow it (which the single-process run validates).
+                learner.counters.epochs -= 1;
+                let snapshot = crate::checkpoint::to_checkpoint(learner);
+                learner.counters.epochs += 1;
                 let path = crate::evaluator::snapshot_file(&self.dir, epoch as u64);
                 std::fs::create_dir_all(crate::evaluator::eval_dir(&self.dir))
-                    .and_then(|_| crate::checkpoint::to_checkpoint(learner).write(&path))
+                    .and_then(|_| snapshot.write(&path))
                     .with_context(|| format!("{}: cannot write the validation snapshot", path.display()))?;
             } else {
                 let seed = common::seeds::validation(config.seed, epoch as u64);

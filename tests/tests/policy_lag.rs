@@ -221,3 +221,49 @@ fn a_bad_policy_lag_is_one_line_and_nothing_made() {
     assert!(!dir.exists());
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// The pipeline on actor processes in lockstep (`pipeline.actors = 1`, `train.policy_lag = 0`):
+/// every stage's metrics and the report's numbers are the inline pipeline's.
+#[test]
+fn a_lockstep_pipeline_gives_the_inline_pipelines_numbers() {
+    let root = integration_tests::scratch_dir("lag-pipeline");
+    let mut reports = Vec::new();
+    for (name, actors) in [("inline", 0), ("lockstep", 1)] {
+        let folder = root.join(name);
+        std::fs::create_dir_all(&folder).unwrap();
+        let text = integration_tests::TINY_PIPELINE
+            .replace("seeds = [5]", &format!("seeds = [5]\nactors = {actors}"))
+            .replace("checkpoint_every = 2", "checkpoint_every = 2\npolicy_lag = 0");
+        let config = write_config(&folder, "pipeline.toml", &text);
+        let dir = folder.join("runs");
+        let out = launcher(&["pipeline", &config, "--run-dir", dir.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        reports.push(dir);
+    }
+    let stages: Vec<_> = std::fs::read_dir(reports[0].join("seed5"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| reports[0].join("seed5").join(n).join("metrics.jsonl").exists())
+        .collect();
+    assert_eq!(stages.len(), 9, "every trained stage of the tiny pipeline: {stages:?}");
+    for stage in &stages {
+        let (a, b) = (reports[0].join("seed5").join(stage), reports[1].join("seed5").join(stage));
+        same_metrics(&a, &b);
+        assert_eq!(integration_tests::json_file(&b.join("summary.json"))["mode"], "distributed", "{stage:?}");
+    }
+    // The report, but for its wall-clock column and the config's folder.
+    let report = |dir: &Path| -> Vec<String> {
+        let folder = dir.parent().unwrap().to_str().unwrap().to_string();
+        std::fs::read_to_string(dir.join("report.md"))
+            .unwrap()
+            .replace(&folder, "FOLDER")
+            .lines()
+            .map(|l| match l.starts_with("| 5 | ") {
+                true => l.rsplitn(3, '|').nth(2).unwrap_or(l).to_string(),
+                false => l.to_string(),
+            })
+            .collect()
+    };
+    assert_eq!(report(&reports[0]), report(&reports[1]));
+    std::fs::remove_dir_all(&root).unwrap();
+}

@@ -31,7 +31,7 @@ pub fn run_inline(
     }
     // Lines a distributed run held back for its evaluator: validated here, from their snapshots.
     match run.release() {
-        Ok(lines) => lines.iter().for_each(|m| progress(m)),
+        Ok(lines) => lines.iter().for_each(&mut *progress),
         Err(e) => return Err(run.fail(e)),
     }
     let mut fresh = resumed.pending;
@@ -42,7 +42,7 @@ pub fn run_inline(
         while taken < fresh.len() && !run.done() {
             taken += 1;
             match run.accept(&fresh[taken - 1]) {
-                Ok(lines) => lines.iter().for_each(|m| progress(m)),
+                Ok(lines) => lines.iter().for_each(&mut *progress),
                 Err(e) => return Err(run.fail(e)),
             }
             if run.checkpoint_due()

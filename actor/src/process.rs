@@ -76,6 +76,9 @@ impl Versions {
     }
 }
 
+/// How long a stopped actor still waits for the weights of its next batch.
+const STOP_GRACE: Duration = Duration::from_secs(1);
+
 /// `incarnation` counts restarts of this actor id, `generation` the run's resumes (both only for
 /// the log: where the actor continues comes from the learner).
 pub fn run_actor(
@@ -105,6 +108,7 @@ pub fn run_actor(
     };
     let mut versions = Versions::default();
     let mut fresh = Vec::with_capacity(actor.num_envs());
+    let mut stopping = None;
     'batches: loop {
         let g = schedule.global(actor_id, local);
         let state = serde_json::to_vec(&actor.snapshot()).expect("an actor state serialises");
@@ -125,10 +129,19 @@ pub fn run_actor(
         }
         let need = schedule.version(g);
         let mut idle = 0u32;
+        // After a stop request the actor still steps every batch whose weights arrive within
+        // `STOP_GRACE` (the learner, stopped too, publishes no more; its final checkpoint needs
+        // the batches acted with weights older than its own), then ends with its state sent.
+        if stopping.is_none() && ports.node.wait(Duration::ZERO).is_err() {
+            stopping = Some(std::time::Instant::now());
+        }
         let (updates, params) = loop {
             ports.weights(|h, p| versions.offer(&schedule, g, h.taken, h.version, p))?;
             if let Some((_, updates, params)) = versions.find(need) {
                 break (*updates, params);
+            }
+            if stopping.is_some_and(|t| t.elapsed() > STOP_GRACE) {
+                return Ok(());
             }
             if versions.lost(need) {
                 // Restarted from a point the learner has moved past: take the newer one.
@@ -139,8 +152,8 @@ pub fn run_actor(
             // Spin briefly (lockstep waits one update per batch), then sleep in short steps.
             idle += 1;
             let nap = if idle < 50 { Duration::ZERO } else { Duration::from_micros(50) };
-            if ports.node.wait(nap).is_err() {
-                return Ok(());
+            if ports.node.wait(nap).is_err() && stopping.is_none() {
+                stopping = Some(std::time::Instant::now());
             }
         };
         fresh.clear();
@@ -154,9 +167,6 @@ pub fn run_actor(
         }
         local += 1;
         versions.drop_before(schedule.version(schedule.global(actor_id, local)));
-        if ports.node.wait(Duration::ZERO).is_err() {
-            return Ok(());
-        }
     }
 }
 

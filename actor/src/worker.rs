@@ -75,11 +75,6 @@ impl ActorLoop {
         Ok(actor)
     }
 
-    /// A restarted actor process acts with the policy from its first step.
-    pub fn skip_random_steps(&mut self) {
-        self.random_left = 0;
-    }
-
     pub fn policy(&self) -> &PolicyShape {
         &self.plan.policy
     }
@@ -206,13 +201,6 @@ impl ActorLoop {
         self.episodes_started = state.episodes_started;
         self.random_left = state.random_left;
         Ok(())
-    }
-
-    /// Numbers episodes from `base` on (a restarted actor process continues with a new base).
-    pub fn set_episode_base(&mut self, base: u64) {
-        for slot in &mut self.slots {
-            slot.episode_id = base;
-        }
     }
 }
 

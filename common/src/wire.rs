@@ -74,7 +74,7 @@ impl Default for Transition {
     }
 }
 
-/// Most actor processes one run can have (sizes the services).
+/// Most actor processes one run can have.
 pub const MAX_ACTORS: usize = 16;
 
 /// User header of a weights sample.

@@ -148,7 +148,10 @@ fn spawn_actor(
 /// The evaluator process (`learner --evaluate`): validates the learner's epoch-end snapshots.
 fn spawn_evaluator(bin: &Path, dir: &Path) -> Result<Child> {
     let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join("evaluator.log"))?;
-    run_process(bin)
+    // Not `run_process`: it holds nothing a signal could cut (its results are written atomically),
+    // so SIGTERM's default action, also as the launcher's death signal, ends it.
+    let mut cmd = Command::new(bin);
+    die_with_launcher(&mut cmd)
         .args(["--evaluate", "--run-dir", &dir.display().to_string()])
         .stdin(Stdio::null())
         .stdout(log.try_clone()?)

@@ -179,6 +179,16 @@ impl Feed {
                 return Ok(Some((actors, self.ready.iter().copied().collect())));
             }
             if deadline.is_some_and(|d| Instant::now() > d) {
+                let missing: Vec<String> = (self.actors.iter().enumerate())
+                    .filter(|(_, f)| !f.states.contains_key(&f.needed))
+                    .map(|(a, f)| format!("actor {a}'s state before its batch {}", f.needed))
+                    .collect();
+                common::say!(
+                    "learner: had {} of the {target} transitions a checkpoint after {taken} needs{}{}",
+                    self.filled,
+                    if missing.is_empty() { "" } else { ", not " },
+                    missing.join(", ")
+                );
                 return Ok(None);
             }
             if housekeeping.elapsed() > HOUSEKEEPING {
@@ -255,6 +265,10 @@ fn serve(run: &mut RunLoop, feed: &mut Feed, ports: &LearnerPorts) -> Result<End
             std::thread::sleep(Duration::from_millis(5));
             continue;
         }
+        // What the actors sent is taken off their queues at once (states, and transitions in the
+        // run's order), so a stop finds it here even if the actors are gone by then.
+        feed.take_all_states(ports)?;
+        while feed.fill_one(ports)? {}
         let Some(t) = feed.next(ports)? else {
             // Spin briefly (lockstep waits one env step per transition), then sleep in short steps.
             waiting_since.get_or_insert_with(Instant::now);

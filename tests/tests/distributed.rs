@@ -299,7 +299,7 @@ fn a_stop_while_the_processes_start_still_ends_the_run_as_interrupted() {
             .unwrap();
         let needle = dir.to_str().unwrap().to_string();
         let learner_started =
-            || processes_with(&needle).iter().any(|(_, c)| c.contains("--namespace") && c.contains("--actors"));
+            || processes_with(&needle).iter().any(|(_, c)| c.contains("--namespace") && !c.contains("--actor-id"));
         assert!(wait_for(Duration::from_secs(30), learner_started), "no learner process");
         match signal {
             "INT" => integration_tests::signal_group(child.id(), signal),
@@ -344,10 +344,12 @@ fn sigkill_of_the_launcher_takes_every_child_down_cleanly() {
     let dir = root.join("run");
     let mut child = start_long_run(&root, &dir, 200);
     let needle = dir.to_str().unwrap().to_string();
-    let (_, learner) =
-        processes_with(&needle).into_iter().find(|(_, c)| c.contains("--namespace") && c.contains("--actors")).unwrap();
+    let (_, learner) = processes_with(&needle)
+        .into_iter()
+        .find(|(_, c)| c.contains("--namespace") && !c.contains("--actor-id"))
+        .unwrap();
     let ns = learner.split_whitespace().skip_while(|a| *a != "--namespace").nth(1).unwrap().to_string();
-    assert_eq!(processes_with(&needle).len(), 4, "launcher, learner, 2 actors");
+    assert_eq!(processes_with(&needle).len(), 5, "launcher, learner, 2 actors, the evaluator");
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(wait_for(Duration::from_secs(10), || processes_with(&needle).is_empty()), "{:?}", processes_with(&needle));
@@ -419,7 +421,7 @@ fn stopped_actors_are_noticed_killed_and_restarted() {
     // A stopped learner: every actor waits, none is blamed.
     let (learner, _) = processes_with(dir.to_str().unwrap())
         .into_iter()
-        .find(|(_, c)| c.contains("--namespace") && c.contains("--actors"))
+        .find(|(_, c)| c.contains("--namespace") && !c.contains("--actor-id"))
         .unwrap();
     send_signal(&learner, "STOP");
     std::thread::sleep(Duration::from_secs(4));

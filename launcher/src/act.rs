@@ -36,7 +36,7 @@ pub fn act(checkpoint: &Path, obs: &[f64], skill: u16) -> Result<Vec<f32>> {
 pub struct ActArgs {
     checkpoint: PathBuf,
     /// The observation, comma-separated.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true, value_parser = crate::args::finite)]
     obs: Vec<f64>,
     /// The skill input (policies with skills).
     #[arg(long, default_value_t = 0)]

@@ -14,6 +14,16 @@ pub fn count<const MIN: usize, const MAX: usize>(text: &str) -> Result<usize, St
     }
 }
 
+/// A number a user types into a network or an env (an observation value): finite and within f32's
+/// range, where the nets compute (a NaN would come out of a ReLU as 0, an action that looks fine).
+pub fn finite(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && (v as f32).is_finite() => Ok(v),
+        Ok(v) => Err(format!("{text:?}: {v} is not a finite number within f32's range")),
+        Err(_) => Err(format!("{text:?}: expected a number")),
+    }
+}
+
 /// `WIDTHxHEIGHT`, each 16-4096 pixels.
 pub fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let bad = || format!("{text:?}: expected WIDTHxHEIGHT, e.g. 240x180, each 16-4096");

@@ -29,7 +29,7 @@ pub fn discriminate(checkpoint: &Path, obs: &[f64]) -> Result<(Vec<f32>, usize)>
 pub struct DiscriminateArgs {
     checkpoint: PathBuf,
     /// The observation, comma-separated.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true, value_parser = crate::args::finite)]
     obs: Vec<f64>,
 }
 

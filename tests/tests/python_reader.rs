@@ -145,3 +145,30 @@ fn the_python_reader_computes_our_discriminators_and_a_hopper_policy() {
     assert!(!py.status.success());
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// A number that is not finite, or beyond f32's range where the nets compute, is refused in one
+/// line by every command that feeds a user's observation to a net (before, `act --obs nan,…`
+/// printed a finite action: the ReLU turned the NaN into 0, where the Python reader gives NaN).
+#[test]
+fn non_finite_observations_are_refused() {
+    let ant = repo_root().join("docs/evidence/full_budget_ant/seed0/diayn/checkpoint.ckpt");
+    let ckpt = ant.to_str().unwrap();
+    for command in ["act", "discriminate"] {
+        for (value, shown) in
+            [("nan", "NaN"), ("inf", "inf"), ("-inf", "-inf"), ("1e39", "1000000000000000000000000000000000000000")]
+        {
+            let obs = format!("--obs=0,{value},0");
+            let out = launcher(&[command, ckpt, &obs]);
+            assert_eq!(out.status.code(), Some(2), "{command} {value}");
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(
+                stderr.lines().next().unwrap(),
+                format!(
+                    "error: invalid value '{value}' for '--obs <OBS>': \"{value}\": {shown} is not a finite number within f32's range"
+                ),
+                "{command}"
+            );
+            assert!(out.stdout.is_empty());
+        }
+    }
+}

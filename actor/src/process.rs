@@ -48,7 +48,7 @@ struct Versions {
 impl Versions {
     /// Keeps `taken` if one of this actor's batches from global batch `from` on acts with it.
     fn offer(&mut self, schedule: &Schedule, from: u64, taken: u64, updates: u64, params: &[f32]) {
-        self.newest = Some(self.newest.map_or(taken, |n| n.max(taken)));
+        self.saw(taken);
         let mut g = from;
         while schedule.version(g) < taken {
             g += schedule.actors;
@@ -56,6 +56,11 @@ impl Versions {
         if schedule.version(g) == taken && !self.kept.iter().any(|(t, _, _)| *t == taken) {
             self.kept.push_back((taken, updates, params.to_vec()));
         }
+    }
+
+    /// Notes that version `taken` was published.
+    fn saw(&mut self, taken: u64) {
+        self.newest = Some(self.newest.map_or(taken, |n| n.max(taken)));
     }
 
     /// Forgets the versions older than `taken`.
@@ -121,7 +126,7 @@ pub fn run_actor(
                 _ => ((schedule.global(actor_id, local - 1) + 1) * schedule.envs).min(config.total_transitions()),
             };
             loop {
-                ports.weights(|h, _| versions.newest = Some(versions.newest.map_or(h.taken, |n| n.max(h.taken))))?;
+                ports.weights(|h, _| versions.saw(h.taken))?;
                 if versions.newest.is_some_and(|n| n >= end) || ports.node.wait(Duration::from_millis(5)).is_err() {
                     return Ok(());
                 }

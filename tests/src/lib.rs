@@ -58,6 +58,18 @@ pub fn launcher_whose_reader_goes_away(args: &[&str]) -> (String, std::process::
     (first, child.wait().unwrap())
 }
 
+/// Waits until `f` holds, up to `limit`; whether it did.
+pub fn wait_for(limit: std::time::Duration, mut f: impl FnMut() -> bool) -> bool {
+    let start = std::time::Instant::now();
+    while start.elapsed() < limit {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    false
+}
+
 /// Waits until the run in `dir` has written `n` epochs (fails the test after 120 s, which a
 /// tiny run under CI's load never needs).
 pub fn wait_for_epochs(dir: &Path, n: usize) {

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use integration_tests::{binary, epochs_written, launcher, processes_with, send_signal};
+use integration_tests::{binary, epochs_written, launcher, processes_with, send_signal, wait_for};
 use serde_json::Value;
 
 /// DIAYN at a tiny budget: 3 epochs of 300 transitions, small nets.
@@ -127,18 +127,6 @@ fn a_reader_that_goes_away_stops_no_run() {
     let report = inspect(&dir);
     assert_eq!((&report["complete"], &report["transitions"]), (&Value::from(true), &Value::from(3600)));
     std::fs::remove_dir_all(&root).unwrap();
-}
-
-/// Waits until `f` holds, up to `limit`.
-fn wait_for(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let start = Instant::now();
-    while start.elapsed() < limit {
-        if f() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    false
 }
 
 /// Starts a 2-actor run with 128-wide nets (slow enough to interrupt) and returns once its first

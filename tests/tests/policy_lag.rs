@@ -6,9 +6,11 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use integration_tests::{binary, epochs_written, launcher, metrics_without_time, processes_with, send_signal};
+use integration_tests::{
+    binary, epochs_written, launcher, metrics_without_time, processes_with, send_signal, wait_for,
+};
 use serde_json::Value;
 
 /// DIAYN at a tiny budget, a checkpoint every 2 epochs (a killed learner resumes from one).
@@ -29,17 +31,6 @@ fn write_config(root: &Path, name: &str, text: &str) -> String {
     let path = root.join(name);
     std::fs::write(&path, text).unwrap();
     path.to_str().unwrap().to_string()
-}
-
-fn wait_for(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
-    let start = Instant::now();
-    while start.elapsed() < limit {
-        if f() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    false
 }
 
 /// What a run is made to go through.

@@ -108,7 +108,7 @@ pub fn run_actor(
         reason,
     };
     let mut send_log = match &send_log_path {
-        Some(path) => Some(std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(send_log_error)?),
+        Some(path) => Some(common::files::append(path).map_err(send_log_error)?),
         None => None,
     };
     let mut versions = Versions::default();

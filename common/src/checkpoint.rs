@@ -9,7 +9,6 @@
 //! is an error too (format 1 files, which have none, still load). Writes go to a temporary file
 //! that is renamed over the target, so a crash never leaves half a checkpoint.
 
-use std::io::Write;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -160,7 +159,7 @@ impl Checkpoint {
 
     /// Writes atomically: a temporary file in the same folder, flushed, then renamed over `path`.
     pub fn write(&self, path: &Path) -> std::io::Result<()> {
-        write_atomic(path, &self.to_bytes())
+        crate::files::write_atomic(path, &self.to_bytes())
     }
 }
 
@@ -168,22 +167,6 @@ impl Default for Checkpoint {
     fn default() -> Self {
         Self::new()
     }
-}
-
-/// Writes `bytes` to `path` via a temporary sibling and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let file_name = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{file_name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod console;
 pub mod env;
+pub mod files;
 pub mod gmm;
 #[cfg(any(test, feature = "gradcheck"))]
 pub mod gradcheck;

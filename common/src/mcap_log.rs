@@ -99,7 +99,7 @@ impl McapLog {
     /// A new file of transitions of `env`, whose first is the run's transition number
     /// `first_transition`.
     pub fn create(path: &Path, first_transition: u64, env: &EnvSpec) -> std::io::Result<Self> {
-        let file = File::create(path)?;
+        let file = crate::files::create(path)?;
         let (tx, rx) = bounded(16 * 1024);
         let env = env.clone();
         let thread = std::thread::Builder::new()

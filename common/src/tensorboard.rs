@@ -124,7 +124,7 @@ impl EventWriter {
         }
         let now = now_secs();
         let path = dir.join(format!("{FILE_MARK}{}.{}.{}", now as u64, hostname(), std::process::id()));
-        let mut w = EventWriter { file: BufWriter::new(File::create(&path)?), path };
+        let mut w = EventWriter { file: BufWriter::new(crate::files::create(&path)?), path };
         w.put(&Event { wall_time: now, step: 0, what: Some(event::What::FileVersion(FILE_VERSION.into())) })?;
         let start = SessionStartInfo {
             hparams: hparams.iter().cloned().collect(),

@@ -268,7 +268,7 @@ pub fn write_report(out: &Path, title: &str, reference: Option<&str>, horizon: O
         table(&arms, reference)
     );
     let path = out.join("README.md");
-    std::fs::write(&path, text).with_context(|| format!("{}: cannot write", path.display()))?;
+    common::files::write_atomic(&path, text.as_bytes())?;
     Ok(path)
 }
 
@@ -287,7 +287,7 @@ pub fn take_peer(out: &Path, spec: &str, seeds: &[u64]) -> Result<()> {
         // truncated by copying it onto itself.
         let text = std::fs::read_to_string(file).with_context(|| format!("{file}: cannot read"))?;
         parse_peer_csv(&text, Path::new(file), *seed)?;
-        common::checkpoint::write_atomic(&dir.join(format!("seed{seed}.csv")), text.as_bytes())
+        common::files::write_atomic(&dir.join(format!("seed{seed}.csv")), text.as_bytes())
             .with_context(|| format!("{file}: cannot copy"))?;
     }
     Ok(())

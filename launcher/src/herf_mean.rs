@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use common::checkpoint::write_atomic;
+use common::files::write_atomic;
 use common::metrics::{EVAL_RETURN, WALL_S, eval_herf};
 use learner::run_dir::{CONFIG_FILE, METRICS_FILE, SUMMARY_FILE};
 use serde_json::{Map, Value, json};
@@ -97,8 +97,7 @@ pub fn write(dir: &Path, tasks: &[String]) -> Result<()> {
         write_atomic(&dir.join(name), bytes)
     };
     put(METRICS_FILE, metrics.as_bytes())?;
-    common::tensorboard::EventWriter::rewrite(dir, &rows, &[])
-        .with_context(|| format!("{}: cannot write the TensorBoard event file", dir.display()))?;
+    common::tensorboard::EventWriter::rewrite(dir, &rows, &[]).context("cannot write the TensorBoard event file")?;
     if let Some(scores) = scores(dir, tasks)? {
         put(SCORES_FILE, serde_json::to_string_pretty(&scores)?.as_bytes())?;
     }

@@ -162,8 +162,7 @@ impl Report {
                 t.policy_version
             );
         }
-        common::checkpoint::write_atomic(path, text.as_bytes())
-            .with_context(|| format!("{}: cannot write", path.display()))
+        Ok(common::files::write_atomic(path, text.as_bytes())?)
     }
 }
 

@@ -102,7 +102,7 @@ fn spawn(exe: &Path, config: &Path, job: &Job) -> Result<Child> {
     if let Some(parent) = job.dir.parent() {
         std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create", parent.display()))?;
     }
-    let log = std::fs::OpenOptions::new().create(true).append(true).open(log_path(job))?;
+    let log = common::files::append(&log_path(job))?;
     let mut cmd = Command::new(exe);
     cmd.arg("run").arg(config).arg("--inline").arg("--run-dir").arg(&job.dir);
     for s in &job.sets {

@@ -20,8 +20,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use common::checkpoint::write_atomic;
 use common::config::{Alpha, Config, Mode};
+use common::files::write_atomic;
 use learner::run_dir::CHECKPOINT_FILE;
 use serde::Deserialize;
 

@@ -89,7 +89,7 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
         rates.insert(stage.name.clone(), rate);
     }
     let text = serde_json::to_string_pretty(&Calibration { pipeline: pipeline_text, rates: rates.clone() })?;
-    common::checkpoint::write_atomic(&file, text.as_bytes())?;
+    common::files::write_atomic(&file, text.as_bytes())?;
     Ok(rates)
 }
 

@@ -67,11 +67,26 @@ pub fn plot(dirs: &[PathBuf], metrics: &[String], out: &Path, title: &str) -> Re
         all_series.push(series);
     }
     let height = 40 + 300 * metrics.len() as u32;
-    let root = SVGBackend::new(out, (900, height)).into_drawing_area();
+    // Drawn into memory, then written as every file is (common::files).
+    let mut text = String::new();
+    draw(&mut text, (900, height), &runs, metrics, &all_series, title)?;
+    common::files::write_atomic(out, text.as_bytes())?;
+    Ok(())
+}
+
+fn draw(
+    text: &mut String,
+    size: (u32, u32),
+    runs: &[Run],
+    metrics: &[String],
+    all_series: &[Vec<Vec<(f64, f64)>>],
+    title: &str,
+) -> Result<()> {
+    let root = SVGBackend::with_string(text, size).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 20))?;
     let panels = root.split_evenly((metrics.len(), 1));
-    for ((panel, metric), series) in panels.iter().zip(metrics).zip(&all_series) {
+    for ((panel, metric), series) in panels.iter().zip(metrics).zip(all_series) {
         let points = series.iter().flatten();
         let (x_max, y_min, y_max) = points.fold((1.0f64, f64::INFINITY, f64::NEG_INFINITY), |(x, lo, hi), (px, py)| {
             (x.max(*px), lo.min(*py), hi.max(*py))
@@ -93,7 +108,7 @@ pub fn plot(dirs: &[PathBuf], metrics: &[String], out: &Path, title: &str) -> Re
         }
         chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     }
-    root.present().with_context(|| format!("{}: cannot write", out.display()))?;
+    root.present()?;
     Ok(())
 }
 

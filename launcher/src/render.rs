@@ -154,7 +154,7 @@ pub struct Gif {
 
 impl Gif {
     pub fn create(path: &Path, width: u32, height: u32, seconds_per_frame: f64) -> Result<Gif> {
-        let file = File::create(path).with_context(|| format!("{}: cannot create", path.display()))?;
+        let file = common::files::create(path)?;
         let (w, h) = (width as u16, height as u16);
         let mut encoder = gif::Encoder::new(BufWriter::new(file), w, h, &[])
             .with_context(|| format!("{}: cannot write", path.display()))?;
@@ -242,7 +242,7 @@ impl Image {
     }
 
     pub fn save_png(&self, path: &Path) -> Result<()> {
-        let file = File::create(path).with_context(|| format!("{}: cannot create", path.display()))?;
+        let file = common::files::create(path)?;
         let mut encoder = png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
@@ -433,7 +433,7 @@ pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> 
         "sheet_columns": spec.sheet_columns,
         "seed": spec.seed,
     });
-    std::fs::write(out.join("render.json"), serde_json::to_string_pretty(&doc)? + "\n")?;
+    common::files::write_atomic(&out.join("render.json"), (serde_json::to_string_pretty(&doc)? + "\n").as_bytes())?;
     Ok(Rendered { sheet, gifs })
 }
 

@@ -5,8 +5,8 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use common::checkpoint::write_atomic;
 use common::config::Config;
+use common::files::write_atomic;
 use learner::run_dir::CONFIG_FILE;
 
 use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};

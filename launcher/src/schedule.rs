@@ -149,7 +149,7 @@ fn spawn(config: &Path, root: &Path, node: &Node) -> Result<Child> {
     use std::os::unix::process::CommandExt;
     let name = std::env::current_exe().context("cannot locate the launcher binary")?;
     let logs = root.join("logs");
-    std::fs::create_dir_all(&logs).with_context(|| format!("{}: cannot create", logs.display()))?;
+    common::files::create_dir(&logs)?;
     // Stages run this process's own binary: after a rebuild replaced the file (current_exe()
     // then names a deleted path) /proc/self/exe still is the scheduler's code.
     let mut cmd = Command::new("/proc/self/exe");
@@ -171,7 +171,7 @@ fn spawn(config: &Path, root: &Path, node: &Node) -> Result<Child> {
 fn relay(child: &mut Child, log: PathBuf, label: String) -> std::thread::JoinHandle<()> {
     let err = child.stderr.take().expect("piped stderr");
     std::thread::spawn(move || {
-        let mut file = std::fs::OpenOptions::new().create(true).append(true).open(log).ok();
+        let mut file = common::files::append(&log).ok();
         for line in std::io::BufReader::new(err).lines().map_while(|l| l.ok()) {
             if let Some(f) = &mut file {
                 let _ = writeln!(f, "{line}");

@@ -39,8 +39,8 @@ pub(crate) fn load_jobs(root: &Path) -> BTreeMap<String, u64> {
 }
 
 pub(crate) fn save_jobs(root: &Path, jobs: &BTreeMap<String, u64>) -> Result<()> {
-    std::fs::create_dir_all(root.join("slurm"))?;
-    common::checkpoint::write_atomic(&root.join(JOBS_FILE), serde_json::to_string_pretty(jobs)?.as_bytes())?;
+    common::files::create_dir(&root.join("slurm"))?;
+    common::files::write_atomic(&root.join(JOBS_FILE), serde_json::to_string_pretty(jobs)?.as_bytes())?;
     Ok(())
 }
 

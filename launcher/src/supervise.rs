@@ -12,7 +12,7 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use common::checkpoint::write_atomic;
+use common::files::write_atomic;
 use serde_json::Value;
 
 /// Restarts of one actor id before the launcher gives up on it.
@@ -133,7 +133,7 @@ fn spawn_actor(
     generation: u32,
     incarnation: u32,
 ) -> Result<Child> {
-    let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join(format!("actor{id}.log")))?;
+    let log = common::files::append(&dir.join(format!("actor{id}.log")))?;
     run_process(bin)
         .args(["--run-dir", &dir.display().to_string(), "--namespace", ns])
         .args(["--actor-id", &id.to_string(), "--incarnation", &incarnation.to_string()])
@@ -147,7 +147,7 @@ fn spawn_actor(
 
 /// The evaluator process (`learner --evaluate`): validates the learner's epoch-end snapshots.
 fn spawn_evaluator(bin: &Path, dir: &Path) -> Result<Child> {
-    let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join("evaluator.log"))?;
+    let log = common::files::append(&dir.join("evaluator.log"))?;
     // Not `run_process`: it holds nothing a signal could cut (its results are written atomically),
     // so SIGTERM's default action, also as the launcher's death signal, ends it.
     let mut cmd = Command::new(bin);

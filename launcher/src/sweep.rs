@@ -294,7 +294,7 @@ fn write_report(root: &Path, config: &Path, arms: &[(Arm, Vec<(u64, PathBuf)>)],
         stats::MIN_RUNS_FOR_IQM
     );
     let path = root.join("report.md");
-    common::checkpoint::write_atomic(&path, text.as_bytes())?;
+    common::files::write_atomic(&path, text.as_bytes())?;
     Ok(path)
 }
 

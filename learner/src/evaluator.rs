@@ -11,8 +11,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use common::checkpoint::{Checkpoint, write_atomic};
+use common::checkpoint::Checkpoint;
 use common::config::Config;
+use common::files::write_atomic;
 use serde_json::{Map, Value, json};
 
 /// The folder of a run's snapshots and results.
@@ -67,8 +68,7 @@ pub fn run_evaluator(dir: &Path) -> Result<()> {
             Some(&epoch) => {
                 let m = validate_snapshot(&config, dir, epoch)?;
                 let path = result_file(dir, epoch);
-                write_atomic(&path, Value::Object(m).to_string().as_bytes())
-                    .with_context(|| format!("{}", path.display()))?;
+                write_atomic(&path, Value::Object(m).to_string().as_bytes())?;
             }
             None => std::thread::sleep(Duration::from_millis(20)),
         }

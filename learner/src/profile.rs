@@ -8,9 +8,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use common::checkpoint::write_atomic;
 use common::config::Config;
 use common::env::Env;
+use common::files::write_atomic;
 use common::nn::Cache;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;

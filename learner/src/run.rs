@@ -17,8 +17,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use common::actor_state::ActorState;
-use common::checkpoint::write_atomic;
 use common::config::Config;
+use common::files::write_atomic;
 use common::mcap_log::McapLog;
 use common::wire::Transition;
 use serde_json::{Map, Value, json};
@@ -215,9 +215,9 @@ impl RunLoop {
 
     fn new(config: &Config, dir: &Path) -> Result<Self> {
         set_aside_without_checkpoint(dir)?;
-        let _ = std::fs::remove_file(dir.join(SUMMARY_FILE));
+        common::files::remove(&dir.join(SUMMARY_FILE))?;
         let metrics_path = dir.join(METRICS_FILE);
-        let metrics = std::fs::File::create(&metrics_path).with_context(|| format!("{}", metrics_path.display()))?;
+        let metrics = common::files::create(&metrics_path)?;
         let state = RunState { log_crc: Some(0), ..RunState::default() };
         Self::with(config, dir, Learner::new(config)?, metrics, state, 0.0, &[])
     }
@@ -234,12 +234,12 @@ impl RunLoop {
         // TensorBoard's view: written anew from the metrics the run keeps, then one event per epoch.
         let hparams = common::tensorboard::hparams_of(&serde_json::to_value(crate::run_dir::comparable(config))?);
         let events = common::tensorboard::EventWriter::rewrite(dir, kept, &hparams)
-            .with_context(|| format!("{}: cannot write the TensorBoard event file", dir.display()))?;
+            .context("cannot write the TensorBoard event file")?;
         let mcap = match config.train.log_mcap {
             true => {
                 let path = common::mcap_log::log_file(dir, common::mcap_log::log_files(dir).len() as u32);
                 let log = McapLog::create(&path, learner.counters.env_steps, &config.env)
-                    .with_context(|| format!("{}: cannot create MCAP log", path.display()))?;
+                    .context("cannot create MCAP log")?;
                 Some(log)
             }
             false => None,
@@ -357,12 +357,9 @@ impl RunLoop {
             );
         }
         let lines: String = kept.iter().map(|m| format!("{}\n", Value::Object(m.clone()))).collect();
-        write_atomic(&metrics_path, lines.as_bytes()).with_context(|| format!("{}", metrics_path.display()))?;
+        write_atomic(&metrics_path, lines.as_bytes())?;
         let wall_before = kept.last().and_then(|m| m.get(common::metrics::WALL_S)?.as_f64()).unwrap_or(0.0);
-        let metrics = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&metrics_path)
-            .with_context(|| format!("{}", metrics_path.display()))?;
+        let metrics = common::files::append(&metrics_path)?;
 
         if steps > 0 {
             if !config.train.log_mcap {
@@ -399,7 +396,7 @@ impl RunLoop {
         common::say!("resuming {} at epoch {epochs} ({steps} transitions) from {}", dir.display(), path.display());
         // How it stopped before no longer says how it ends (a SIGKILL now would leave a stale
         // "interrupted" of an earlier epoch); the run writes its summary again when it ends.
-        let _ = std::fs::remove_file(dir.join(SUMMARY_FILE));
+        common::files::remove(&dir.join(SUMMARY_FILE))?;
         let run = Self::with(config, dir, learner, metrics, state, wall_before, &kept)?;
         Ok((run, Resumed { actors, pending }))
     }
@@ -489,9 +486,9 @@ impl RunLoop {
                 let snapshot = crate::checkpoint::to_checkpoint(learner);
                 learner.counters.epochs += 1;
                 let path = crate::evaluator::snapshot_file(&self.dir, epoch as u64);
-                std::fs::create_dir_all(crate::evaluator::eval_dir(&self.dir))
+                common::files::create_dir(&crate::evaluator::eval_dir(&self.dir))
                     .and_then(|_| snapshot.write(&path))
-                    .with_context(|| format!("{}: cannot write the validation snapshot", path.display()))?;
+                    .context("cannot write the validation snapshot")?;
             } else {
                 let seed = common::seeds::validation(config.seed, epoch as u64);
                 let started = Instant::now();
@@ -594,11 +591,10 @@ impl RunLoop {
         let files = checkpoint_files(&self.dir, self.config.train.keep_checkpoints);
         for k in (1..files.len()).rev() {
             if files[k - 1].exists() {
-                std::fs::rename(&files[k - 1], &files[k])
-                    .with_context(|| format!("{}: cannot keep the checkpoint before", files[k].display()))?;
+                common::files::rename(&files[k - 1], &files[k]).context("cannot keep the checkpoint before")?;
             }
         }
-        c.write(&files[0]).with_context(|| format!("{}: cannot write checkpoint", files[0].display()))?;
+        c.write(&files[0]).context("cannot write checkpoint")?;
         self.saved_with_held = !held.is_empty();
         self.forget_snapshots(&held);
         self.learner.objective.save_files(&self.dir, &self.learner.config.env)

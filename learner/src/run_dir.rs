@@ -8,8 +8,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use common::checkpoint::write_atomic;
 use common::config::Config;
+use common::files::write_atomic;
 use serde_json::Value;
 
 pub const CONFIG_FILE: &str = "config.toml";
@@ -48,13 +48,7 @@ impl RunLock {
     /// The same lock on another file of `dir`; `holder` names who holds it in the refusal.
     pub fn acquire_file(dir: &Path, file: &str, holder: &str) -> Result<RunLock> {
         let path = dir.join(file);
-        let mut file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .read(true)
-            .write(true)
-            .open(&path)
-            .with_context(|| format!("{}: cannot open", path.display()))?;
+        let mut file = common::files::open_lock(&path)?;
         if file.try_lock().is_err() {
             let pid = std::fs::read_to_string(&path).unwrap_or_default();
             bail!("{}: {holder} is using this directory (pid {})", dir.display(), pid.trim());
@@ -162,8 +156,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             if entries().iter().any(|n| !ours(n)) {
                 bail!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());
             }
-            write_atomic(&dir.join(CONFIG_FILE), config.to_toml().as_bytes())
-                .with_context(|| format!("{}: cannot write config", dir.display()))?;
+            write_atomic(&dir.join(CONFIG_FILE), config.to_toml().as_bytes()).context("cannot write config")?;
             return Ok(Claim::Run(Box::new(config.clone()), lock));
         }
     };
@@ -194,8 +187,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             stored.train.threads
         );
         stored.train.threads = config.train.threads;
-        write_atomic(&dir.join(CONFIG_FILE), stored.to_toml().as_bytes())
-            .with_context(|| format!("{}: cannot write config", dir.display()))?;
+        write_atomic(&dir.join(CONFIG_FILE), stored.to_toml().as_bytes()).context("cannot write config")?;
     }
     Ok(Claim::Run(Box::new(stored), lock))
 }

@@ -269,6 +269,22 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     let out = launcher(&["report", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
     assert!(out.status.success());
     assert_eq!(std::fs::read_to_string(dir.join("report.md")).unwrap(), report);
+    // A link planted in place of the lock, the report or a figure is refused in one line; the
+    // file it points to (outside the directory) is left as it was.
+    for (name, command) in [("pipeline.lock", "pipeline"), ("report.md", "report"), ("validation.svg", "report")] {
+        let (path, victim) = (dir.join(name), root.join(format!("victim-{name}")));
+        std::fs::rename(&path, &victim).unwrap();
+        std::os::unix::fs::symlink(&victim, &path).unwrap();
+        let kept = std::fs::read(&victim).unwrap();
+        let out = launcher(&[command, config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {stderr}");
+        let refusal = format!("{}: is a symbolic link; refusing to write there\n", path.display());
+        assert!(stderr.starts_with("error: ") && stderr.ends_with(&refusal) && stderr.lines().count() == 1, "{stderr}");
+        assert_eq!(std::fs::read(&victim).unwrap(), kept, "{name}");
+        std::fs::remove_file(&path).unwrap();
+        std::fs::rename(&victim, &path).unwrap();
+    }
 
     // A second run reuses everything.
     let before = std::fs::read_to_string(seed.join("retrain/metrics.jsonl")).unwrap();

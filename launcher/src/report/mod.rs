@@ -268,7 +268,7 @@ pub fn write(root: &Path, pipeline: &Pipeline) -> Result<PathBuf> {
     stop_point()?; // a cut drawing ends as the report's stop, not the picture's
     md.push_str(&pictures?);
     let path = root.join("report.md");
-    common::checkpoint::write_atomic(&path, md.as_bytes())?;
+    common::files::write_atomic(&path, md.as_bytes())?;
     Ok(path)
 }
 

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use plotters::prelude::*;
 
 use super::{Row, curve, herf_classes};
@@ -155,14 +155,19 @@ pub fn svg(path: &Path, title: &str, x_desc: &str, panels: &[(String, Vec<Series
 
 /// Like `svg`, with each line and band given as it is (e.g. an estimate and its interval).
 pub fn svg_bands(path: &Path, title: &str, x_desc: &str, panels: &[(String, Vec<(String, Envelope)>)]) -> Result<bool> {
-    let root = SVGBackend::new(path, (900, 40 + 320 * panels.len().max(1) as u32)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
-    let root = root.titled(title, ("sans-serif", 20)).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+    // Drawn into memory, then written as every file is (common::files).
+    let mut text = String::new();
     let mut any = false;
-    for (area, (t, series)) in root.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
-        any |= draw_panel(area, t, x_desc, series)?;
+    {
+        let root = SVGBackend::with_string(&mut text, (900, 40 + 320 * panels.len().max(1) as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+        let root = root.titled(title, ("sans-serif", 20)).map_err(|e| anyhow::anyhow!("plot: {e}"))?;
+        for (area, (t, series)) in root.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
+            any |= draw_panel(area, t, x_desc, series)?;
+        }
+        root.present().map_err(|e| anyhow::anyhow!("plot: {e}"))?;
     }
-    root.present().with_context(|| format!("{}: cannot write", path.display()))?;
+    common::files::write_atomic(path, text.as_bytes())?;
     Ok(any)
 }
 

@@ -9,8 +9,9 @@
 use std::path::Path;
 
 use anyhow::{Result, bail};
-use common::checkpoint::{Checkpoint, write_atomic};
+use common::checkpoint::Checkpoint;
 use common::config::{Config, Mode, SkillAssignment};
+use common::files::write_atomic;
 use common::tasks::Task;
 use serde_json::{Map, Value, json};
 
@@ -182,7 +183,7 @@ pub fn assigned_in(dir: &Path, config: Config) -> Result<Config> {
         return Ok(config);
     }
     let resolved = resolve(&config, Some(dir))?;
-    common::checkpoint::write_atomic(&dir.join(crate::run_dir::CONFIG_FILE), resolved.to_toml().as_bytes())?;
+    common::files::write_atomic(&dir.join(crate::run_dir::CONFIG_FILE), resolved.to_toml().as_bytes())?;
     Ok(resolved)
 }
 

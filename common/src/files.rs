@@ -1,0 +1,210 @@
+//! How every program of the system writes a file: never through a symbolic link planted where the
+//! file goes, never over a path that is not a regular file (a FIFO, a device, a directory), and
+//! never blocking on a FIFO. A refusal is one line naming the path.
+//!
+//! The last component is opened with `O_NOFOLLOW`, so a link there cannot be followed between the
+//! check and the open; `write_atomic` and `rename` check the path they replace and then rename over
+//! it, which replaces a path but never writes through it.
+
+use std::fs::{File, OpenOptions};
+use std::io::{Error, ErrorKind, Result, Write};
+use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+use std::path::Path;
+
+// Every error of this module names its path once, first: callers add no path of their own.
+
+/// The refusal for a path that exists and is not a regular file; `Ok` when it is absent or regular.
+pub fn check_target(path: &Path) -> Result<()> {
+    named(path, target(path))
+}
+
+/// Creates `path`, or truncates it if it is a regular file.
+pub fn create(path: &Path) -> Result<File> {
+    named(path, open(path, OpenOptions::new().write(true).create(true).truncate(true)))
+}
+
+/// Opens `path` to append to, creating it if absent.
+pub fn append(path: &Path) -> Result<File> {
+    named(path, open(path, OpenOptions::new().append(true).create(true)))
+}
+
+/// Opens `path` to read and write without truncating it, creating it if absent (a lock file).
+pub fn open_lock(path: &Path) -> Result<File> {
+    named(path, open(path, OpenOptions::new().read(true).write(true).create(true).truncate(false)))
+}
+
+/// Writes `bytes` to `path` via a temporary sibling and a rename: a reader sees the old file or
+/// the new one, never a part.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let file_name = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{file_name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        target(path)?;
+        // A leftover of this pid's (or a link planted under its name) goes; the new one is exclusive.
+        let _ = std::fs::remove_file(&tmp);
+        let mut f = open(&tmp, OpenOptions::new().write(true).create_new(true))?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    named(path, result)
+}
+
+/// Renames the regular file `from` to `to`, refusing if either is a link or anything but a
+/// regular file (moving a planted link would carry it to where the program writes next).
+pub fn rename(from: &Path, to: &Path) -> Result<()> {
+    named(from, target(from))?;
+    named(to, target(to).and_then(|_| std::fs::rename(from, to)))
+}
+
+/// Removes the regular file `path` if it is there; refuses a link or anything but a regular file
+/// (the program would write its own file where it stood).
+pub fn remove(path: &Path) -> Result<()> {
+    let removed = target(path).and_then(|_| match std::fs::remove_file(path) {
+        Err(e) if e.kind() == ErrorKind::NotFound => Ok(()),
+        r => r,
+    });
+    named(path, removed)
+}
+
+/// Creates the directory `path` (and its parents) where the program keeps its own files; refuses
+/// if `path` exists as a link or as anything but a directory.
+pub fn create_dir(path: &Path) -> Result<()> {
+    let made = match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_dir() => Ok(()),
+        Ok(m) => Err(refusal(&m.file_type())),
+        Err(e) if e.kind() == ErrorKind::NotFound => std::fs::create_dir_all(path),
+        Err(e) => Err(e),
+    };
+    named(path, made)
+}
+
+fn named<T>(path: &Path, result: Result<T>) -> Result<T> {
+    result.map_err(|e| Error::new(e.kind(), format!("{}: {e}", path.display())))
+}
+
+fn target(path: &Path) -> Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_file() => Ok(()),
+        Ok(m) => Err(refusal(&m.file_type())),
+        Err(e) if e.kind() == ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(e),
+    }
+}
+
+fn open(path: &Path, options: &mut OpenOptions) -> Result<File> {
+    // O_NONBLOCK: opening a FIFO for writing would otherwise wait for a reader. It changes
+    // nothing for a regular file, and the open file is checked to be one below.
+    let file = options.custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK).open(path).map_err(|e| {
+        match std::fs::symlink_metadata(path) {
+            Ok(m) if !m.file_type().is_file() => refusal(&m.file_type()),
+            _ => e,
+        }
+    })?;
+    let kind = file.metadata()?.file_type();
+    if !kind.is_file() {
+        return Err(refusal(&kind));
+    }
+    Ok(file)
+}
+
+fn refusal(kind: &std::fs::FileType) -> Error {
+    let what = if kind.is_symlink() {
+        "a symbolic link"
+    } else if kind.is_dir() {
+        "a directory"
+    } else if kind.is_fifo() {
+        "a FIFO"
+    } else if kind.is_socket() {
+        "a socket"
+    } else if kind.is_block_device() || kind.is_char_device() {
+        "a device"
+    } else {
+        "not a regular file"
+    };
+    Error::new(ErrorKind::InvalidInput, format!("is {what}; refusing to write there"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("clad-files-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn every_writer_refuses_a_planted_link_and_leaves_its_target() {
+        let dir = scratch("link");
+        let victim = dir.join("victim");
+        std::fs::write(&victim, "keep").unwrap();
+        let link = dir.join("planted");
+        std::os::unix::fs::symlink(&victim, &link).unwrap();
+        type Writer<'a> = Box<dyn Fn() -> Result<()> + 'a>;
+        let writers: [(&str, Writer); 7] = [
+            ("create", Box::new(|| create(&link).map(drop))),
+            ("append", Box::new(|| append(&link).map(drop))),
+            ("open_lock", Box::new(|| open_lock(&link).map(drop))),
+            ("write_atomic", Box::new(|| write_atomic(&link, b"new"))),
+            ("rename", Box::new(|| rename(&victim, &link))),
+            ("rename from", Box::new(|| rename(&link, &dir.join("moved")))),
+            ("remove", Box::new(|| remove(&link))),
+        ];
+        for (name, write) in writers {
+            let e = write().unwrap_err();
+            assert_eq!(
+                e.to_string(),
+                format!("{}: is a symbolic link; refusing to write there", link.display()),
+                "{name}"
+            );
+            assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep", "{name}");
+            assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink(), "{name}");
+        }
+        assert!(create_dir(&link).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_fifo_or_a_directory_is_refused_without_blocking() {
+        let dir = scratch("fifo");
+        let fifo = dir.join("fifo");
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        for path in [&fifo, &dir] {
+            for e in [
+                create(path).map(drop).unwrap_err(),
+                append(path).map(drop).unwrap_err(),
+                write_atomic(path, b"x").unwrap_err(),
+            ] {
+                assert!(e.to_string().ends_with("; refusing to write there"), "{e}");
+            }
+        }
+        assert_eq!(
+            create(&fifo).unwrap_err().to_string(),
+            format!("{}: is a FIFO; refusing to write there", fifo.display())
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn regular_files_are_written_replaced_and_appended() {
+        let dir = scratch("regular");
+        let path = dir.join("f");
+        write_atomic(&path, b"one").unwrap();
+        write_atomic(&path, b"two").unwrap();
+        append(&path).unwrap().write_all(b"+").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "two+");
+        create(&path).unwrap().write_all(b"3").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "3");
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "no temporary file left");
+        create_dir(&dir.join("a/b")).unwrap();
+        create_dir(&dir.join("a/b")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

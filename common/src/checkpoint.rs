@@ -152,8 +152,8 @@ impl Checkpoint {
     }
 
     pub fn read(path: &Path) -> Result<Self, CheckpointError> {
-        let bytes =
-            std::fs::read(path).map_err(|reason| CheckpointError::Io { path: path.display().to_string(), reason })?;
+        let bytes = crate::files::read(path)
+            .map_err(|reason| CheckpointError::Io { path: path.display().to_string(), reason })?;
         Self::from_bytes(&bytes, path)
     }
 

@@ -479,7 +479,7 @@ impl Config {
     /// Reads a TOML file, applies `--set key=value` overrides and validates the result.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|reason| ConfigError::Read { path: name.clone(), reason })?;
+        let text = crate::files::read_text(path).map_err(|reason| ConfigError::Read { path: name.clone(), reason })?;
         Self::parse(&text, &name, overrides)
     }
 

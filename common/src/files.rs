@@ -1,6 +1,7 @@
-//! How every program of the system writes a file: never through a symbolic link planted where the
-//! file goes, never over a path that is not a regular file (a FIFO, a device, a directory), and
-//! never blocking on a FIFO. A refusal is one line naming the path.
+//! How every program of the system writes and reads a file. A write never goes through a symbolic
+//! link planted where the file goes, nor over a path that is not a regular file (a FIFO, a device,
+//! a directory); a read takes only a regular file, up to a bound. Neither waits on a FIFO. A
+//! refusal is one line.
 //!
 //! The last component is opened with `O_NOFOLLOW`, so a link there cannot be followed between the
 //! check and the open; `write_atomic` and `rename` check the path they replace and then rename over
@@ -82,6 +83,58 @@ pub fn create_dir(path: &Path) -> Result<()> {
     named(path, made)
 }
 
+/// The bound on a text file the programs read whole (configs, metrics, summaries, CSV and JSON):
+/// a thesis stage's metrics.jsonl is ~1 MB.
+pub const MAX_TEXT_BYTES: u64 = 1 << 30;
+
+/// The bound on any other file read whole (checkpoints: ~6 MB at the thesis's sizes).
+pub const MAX_FILE_BYTES: u64 = 16 << 30;
+
+// Reads name no path in their errors: every caller says which file it was reading.
+
+/// The bytes of the regular file `path`, refused if it is larger than `max`: a file's size never
+/// sizes more than the bound its reader sets, and a FIFO or device is refused, not waited on.
+pub fn read_at_most(path: &Path, max: u64) -> Result<Vec<u8>> {
+    let bytes = read_regular(path, max.saturating_add(1))?;
+    if bytes.len() as u64 > max {
+        let e = format!("larger than the {max} bytes this file may hold; refusing to read it");
+        return Err(Error::new(ErrorKind::InvalidData, e));
+    }
+    Ok(bytes)
+}
+
+/// The first `limit` bytes (or fewer) of the regular file `path`.
+pub fn read_prefix(path: &Path, limit: u64) -> Result<Vec<u8>> {
+    read_regular(path, limit)
+}
+
+/// A regular file's bytes, at most `MAX_FILE_BYTES`.
+pub fn read(path: impl AsRef<Path>) -> Result<Vec<u8>> {
+    read_at_most(path.as_ref(), MAX_FILE_BYTES)
+}
+
+/// A regular file's text, at most `MAX_TEXT_BYTES`.
+pub fn read_text(path: impl AsRef<Path>) -> Result<String> {
+    String::from_utf8(read_at_most(path.as_ref(), MAX_TEXT_BYTES)?)
+        .map_err(|_| Error::new(ErrorKind::InvalidData, "not UTF-8 text"))
+}
+
+fn read_regular(path: &Path, limit: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    // O_NONBLOCK: a FIFO is refused below instead of waiting for a writer.
+    let file = OpenOptions::new().read(true).custom_flags(libc::O_NONBLOCK).open(path)?;
+    let meta = file.metadata()?;
+    if !meta.file_type().is_file() {
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            format!("is {}; refusing to read it", what(&meta.file_type())),
+        ));
+    }
+    let mut bytes = Vec::with_capacity(meta.len().min(limit).min(1 << 30) as usize);
+    file.take(limit).read_to_end(&mut bytes)?;
+    Ok(bytes)
+}
+
 fn named<T>(path: &Path, result: Result<T>) -> Result<T> {
     result.map_err(|e| Error::new(e.kind(), format!("{}: {e}", path.display())))
 }
@@ -112,7 +165,11 @@ fn open(path: &Path, options: &mut OpenOptions) -> Result<File> {
 }
 
 fn refusal(kind: &std::fs::FileType) -> Error {
-    let what = if kind.is_symlink() {
+    Error::new(ErrorKind::InvalidInput, format!("is {}; refusing to write there", what(kind)))
+}
+
+fn what(kind: &std::fs::FileType) -> &'static str {
+    if kind.is_symlink() {
         "a symbolic link"
     } else if kind.is_dir() {
         "a directory"
@@ -124,8 +181,7 @@ fn refusal(kind: &std::fs::FileType) -> Error {
         "a device"
     } else {
         "not a regular file"
-    };
-    Error::new(ErrorKind::InvalidInput, format!("is {what}; refusing to write there"))
+    }
 }
 
 #[cfg(test)]
@@ -189,6 +245,25 @@ mod tests {
             create(&fifo).unwrap_err().to_string(),
             format!("{}: is a FIFO; refusing to write there", fifo.display())
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn reads_are_bounded_and_refuse_fifos_without_blocking() {
+        let dir = scratch("read");
+        let path = dir.join("f");
+        std::fs::write(&path, "12345").unwrap();
+        assert_eq!(read_at_most(&path, 5).unwrap(), b"12345");
+        assert_eq!(read_prefix(&path, 2).unwrap(), b"12");
+        let e = "larger than the 4 bytes this file may hold; refusing to read it";
+        assert_eq!(read_at_most(&path, 4).unwrap_err().to_string(), e);
+        let fifo = dir.join("fifo");
+        let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        assert_eq!(read_text(&fifo).unwrap_err().to_string(), "is a FIFO; refusing to read it");
+        assert_eq!(read(&dir).unwrap_err().to_string(), "is a directory; refusing to read it");
+        std::fs::write(&path, [0xff, 0xfe]).unwrap();
+        assert_eq!(read_text(&path).unwrap_err().to_string(), "not UTF-8 text");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

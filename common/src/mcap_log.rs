@@ -351,17 +351,68 @@ pub struct LogContents {
     pub summary: LogSummary,
 }
 
-fn open_stream(bytes: &[u8]) -> Result<mcap::MessageStream<'_>, mcap::McapError> {
-    let options = mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs;
-    mcap::MessageStream::new_with_options(bytes, options)
+/// The longest record a reader takes, inside a chunk or not. A writer's records are far shorter
+/// (a chunk holds at most `CHUNK_BYTES`); a length beyond this is damage, and is reported as
+/// such before anything is allocated for it.
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
+
+/// The largest log file read: ~40 M transitions of the largest env (a thesis stage logs 1 M).
+pub const MAX_LOG_BYTES: u64 = 64 << 30;
+
+/// A message's channel, as its Channel record gave it.
+pub type Channel = mcap::records::Channel;
+
+/// Hands on every message of the MCAP file in `bytes`, in file order, with its channel and log
+/// time, until `f` breaks; an error is where the file stops being readable. Every length the file
+/// gives (records, chunks' records, compressed and decompressed sizes) is bounded by
+/// `MAX_RECORD_BYTES` before it sizes anything: `mcap::MessageStream` sets no such bound inside a
+/// chunk, so a damaged length there would abort the process on its allocation.
+pub fn each_message(
+    bytes: &[u8],
+    f: &mut dyn FnMut(&Channel, u64, &[u8]) -> std::ops::ControlFlow<()>,
+) -> Result<(), mcap::McapError> {
+    use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let options = LinearReaderOptions::default()
+        .with_skip_end_magic(true)
+        .with_validate_chunk_crcs(true)
+        .with_record_length_limit(MAX_RECORD_BYTES);
+    let mut reader = LinearReader::new_with_options(options);
+    let mut channels: BTreeMap<u16, Channel> = BTreeMap::new();
+    let mut at = 0;
+    while let Some(event) = reader.next_event() {
+        match event? {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = need.min(bytes.len() - at);
+                reader.insert(n)[..n].copy_from_slice(&bytes[at..at + n]);
+                reader.notify_read(n);
+                at += n;
+            }
+            LinearReadEvent::Record { opcode, data } => match mcap::parse_record(opcode, data)? {
+                mcap::records::Record::Channel(c) => {
+                    channels.insert(c.id, c);
+                }
+                mcap::records::Record::Message { header, data } => {
+                    let channel = channels
+                        .get(&header.channel_id)
+                        .ok_or(mcap::McapError::UnknownChannel(header.sequence, header.channel_id))?;
+                    if f(channel, header.log_time, &data).is_break() {
+                        return Ok(());
+                    }
+                }
+                _ => {}
+            },
+        }
+    }
+    Ok(())
 }
 
 fn read_bytes(path: &Path, limit: Option<u64>) -> Result<Vec<u8>, McapLogError> {
-    use std::io::Read;
     let cannot = |reason| McapLogError::Read { path: path.display().to_string(), reason };
-    let mut bytes = Vec::new();
-    let file = File::open(path).map_err(cannot)?;
-    file.take(limit.unwrap_or(u64::MAX)).read_to_end(&mut bytes).map_err(cannot)?;
+    let bytes = match limit {
+        Some(limit) => crate::files::read_prefix(path, limit),
+        None => crate::files::read_at_most(path, MAX_LOG_BYTES),
+    }
+    .map_err(cannot)?;
     if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
         return Err(McapLogError::NotMcap(path.display().to_string()));
     }
@@ -372,8 +423,12 @@ fn read_bytes(path: &Path, limit: Option<u64>) -> Result<Vec<u8>, McapLogError> 
 fn first_transition(path: &Path) -> Result<Option<u64>, McapLogError> {
     // The first message is in the first chunk, at most `CHUNK_BYTES` of compressed data.
     let bytes = read_bytes(path, Some(4 * CHUNK_BYTES))?;
-    let first = open_stream(&bytes).ok().and_then(|mut s| s.next()).and_then(|m| m.ok());
-    Ok(first.and_then(|m| m.channel.metadata.get("first_transition").and_then(|v| v.parse().ok())))
+    let mut first = None;
+    let _ = each_message(&bytes, &mut |channel, _, _| {
+        first = channel.metadata.get("first_transition").and_then(|v| v.parse().ok());
+        std::ops::ControlFlow::Break(())
+    });
+    Ok(first)
 }
 
 /// A transition message of either encoding; None for another encoding or a malformed message.
@@ -394,7 +449,7 @@ fn decode_message(encoding: &str, data: &[u8], scratch: &mut proto::Transition) 
 }
 
 /// The env spec a transition channel names (logs from before it was recorded: none).
-pub fn channel_env(channel: &mcap::Channel) -> Option<EnvSpec> {
+pub fn channel_env(channel: &Channel) -> Option<EnvSpec> {
     serde_json::from_str(channel.metadata.get("env")?).ok()
 }
 
@@ -406,49 +461,40 @@ fn visit_file(path: &Path, limit: u64, max_steps: u64, f: &mut dyn FnMut(Entry))
     let bytes = read_bytes(path, None)?;
     let mut out = LogSummary::default();
     let mut scratch = proto::Transition::default();
-    let stream = match open_stream(&bytes) {
-        Ok(s) => s,
-        Err(e) => {
-            out.damage.push(format!("{}: {e}", path.display()));
-            return Ok(out);
-        }
-    };
-    for m in stream {
-        let m = match m {
-            Ok(m) => m,
-            Err(e) => {
-                out.damage.push(format!("{}: {e}", path.display()));
-                break;
-            }
-        };
+    let read = each_message(&bytes, &mut |channel, log_time, data| {
+        use std::ops::ControlFlow::{Break, Continue};
         out.messages += 1;
-        let topic = &m.channel.topic;
+        let topic = &channel.topic;
         if topic == "metrics" {
-            let text = String::from_utf8_lossy(&m.data);
+            let text = String::from_utf8_lossy(data);
             let steps = serde_json::from_str::<serde_json::Value>(&text).ok().and_then(|v| v["env_steps"].as_u64());
             if steps.unwrap_or(0) <= max_steps {
                 *out.channels.entry(topic.clone()).or_insert(0) += 1;
                 f(Entry::Metrics(&text));
             }
         } else if topic.starts_with("transitions") {
-            let Some((t, learner_version)) = decode_message(&m.channel.message_encoding, &m.data, &mut scratch) else {
+            let Some((t, learner_version)) = decode_message(&channel.message_encoding, data, &mut scratch) else {
                 out.foreign += 1;
-                continue;
+                return Continue(());
             };
             if out.transitions == limit {
                 // Past what is kept: nothing later is (the epoch that ends at `limit` came before).
-                break;
+                return Break(());
             }
             if out.env.is_none() {
-                out.env = channel_env(&m.channel);
+                out.env = channel_env(channel);
             }
-            let logged = Logged { t, learner_version, log_time: m.log_time };
+            let logged = Logged { t, learner_version, log_time };
             out.transitions += 1;
             *out.channels.entry(topic.clone()).or_insert(0) += 1;
             f(Entry::Transition(&logged));
         } else {
             *out.channels.entry(topic.clone()).or_insert(0) += 1;
         }
+        Continue(())
+    });
+    if let Err(e) = read {
+        out.damage.push(format!("{}: {e}", path.display()));
     }
     Ok(out)
 }

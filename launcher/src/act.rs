@@ -22,7 +22,7 @@ pub fn act(checkpoint: &Path, obs: &[f64], skill: u16) -> Result<Vec<f32>> {
     if config.num_skills() > 0 && skill as usize >= config.num_skills() {
         bail!("{}: skill {skill} is not below its {} skills", checkpoint.display(), config.num_skills());
     }
-    let params = learner::stored::load_policy(checkpoint, &config)?;
+    let params = learner::stored::policy_of(&c, checkpoint, &config)?;
     let obs: Vec<f32> = obs.iter().map(|&v| v as f32).collect();
     let skills = if config.num_skills() > 0 { vec![skill] } else { Vec::new() };
     let mut action = vec![0.0; shape.act_dim()];

@@ -75,7 +75,7 @@ fn seed_of(name: &str, prefix: &str) -> Option<u64> {
 /// runs with one episode per epoch: `charts/episodic_return`).
 pub fn read_run(dir: &Path, seed: u64) -> Result<SeedCurve> {
     let path = dir.join(learner::run_dir::METRICS_FILE);
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let text = common::files::read_text(&path).with_context(|| format!("{}: cannot read", path.display()))?;
     let rows = parse_metrics(&text, &path)?;
     let mut episodes = Vec::new();
     for row in &rows {
@@ -103,7 +103,7 @@ pub fn read_run(dir: &Path, seed: u64) -> Result<SeedCurve> {
 
 /// A peer's CSV: a header, then `step,episodic_return,seconds` per finished episode.
 pub fn read_peer_csv(path: &Path, seed: u64) -> Result<SeedCurve> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let text = common::files::read_text(path).with_context(|| format!("{}: cannot read", path.display()))?;
     parse_peer_csv(&text, path, seed)
 }
 
@@ -285,7 +285,7 @@ pub fn take_peer(out: &Path, spec: &str, seeds: &[u64]) -> Result<()> {
         // Read once, checked, then written by rename: the copy is the text checked, and a CSV
         // given from OUT/peers itself (the table rewritten with the files it holds) is not
         // truncated by copying it onto itself.
-        let text = std::fs::read_to_string(file).with_context(|| format!("{file}: cannot read"))?;
+        let text = common::files::read_text(file).with_context(|| format!("{file}: cannot read"))?;
         parse_peer_csv(&text, Path::new(file), *seed)?;
         common::files::write_atomic(&dir.join(format!("seed{seed}.csv")), text.as_bytes())
             .with_context(|| format!("{file}: cannot copy"))?;

@@ -22,7 +22,7 @@ struct ReplayInput {
 
 pub fn run(file: &Path, spec_overrides: impl FnOnce(&mut EnvSpec), out: &mut impl Write) -> Result<()> {
     let name = file.display();
-    let text = std::fs::read_to_string(file).with_context(|| format!("{name}: cannot read"))?;
+    let text = common::files::read_text(file).with_context(|| format!("{name}: cannot read"))?;
     let input: ReplayInput = serde_json::from_str(&text).map_err(|e| {
         if ["NaN", "Infinity"].iter().any(|t| text.contains(t)) {
             anyhow::anyhow!("{name}: NaN and Infinity are not numbers in JSON; every value must be finite")

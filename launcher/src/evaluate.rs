@@ -43,10 +43,11 @@ fn discriminator_of(target_ckpt: &Path, config: &Config, given: Option<&Path>) -
 /// skills of its clamped pseudo-reward sum, with its accuracy; else the task return), the env's
 /// return, the steps an episode lived before it ended (or `steps`), and per skill.
 pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
-    let (ckpt, mut config) = crate::render::run_config(e.target)?;
-    let epoch = learner::stored::read_header(&ckpt)?.counters.epochs;
+    let run = crate::render::run_checkpoint(e.target)?;
+    let (ckpt, mut config) = (run.path.clone(), run.header.config.clone());
+    let epoch = run.header.counters.epochs;
     let seed = e.seed.unwrap_or_else(|| common::seeds::validation(config.seed, epoch));
-    let agent = learner::stored::load_agent(&ckpt, &config)?;
+    let agent = run.agent()?;
     if let Some(a) = e.eval_action {
         config.train.eval_action = a;
     }
@@ -69,7 +70,11 @@ pub fn run_evaluation(e: &Evaluation) -> Result<Value> {
     });
     let scores = match discriminator_of(&ckpt, &config, e.discriminator) {
         Some(disc_path) => {
-            let disc = learner::stored::load_discriminator(&disc_path, &config)?;
+            // The run's own checkpoint (a DIAYN run's discriminator) is the file already read.
+            let disc = match disc_path == ckpt {
+                true => learner::stored::checked_discriminator(&run.checkpoint, &ckpt, &config)?,
+                false => learner::stored::load_discriminator(&disc_path, &config)?,
+            };
             let skills: Vec<u32> = (0..config.num_skills().max(1) as u32).collect();
             let spec =
                 EvalSpec { skills: &skills, tasks: &[], discs: &[&disc], episodes: e.episodes, record: false, critic };

@@ -50,7 +50,7 @@ pub fn run(config: &Config, dir: &Path, actors: Option<u32>) -> Result<()> {
             let status = supervise::run(dir, n, &lock, &mut show)?;
             bar.finish();
             anyhow::ensure!(status.success(), "learner failed ({status}); see the messages above");
-            let text = std::fs::read_to_string(dir.join(learner::run_dir::SUMMARY_FILE))?;
+            let text = common::files::read_text(dir.join(learner::run_dir::SUMMARY_FILE))?;
             common::say_out!("{}", text.trim());
             let summary: serde_json::Value = serde_json::from_str(&text)?;
             serde_json::from_value(summary["status"].clone())?

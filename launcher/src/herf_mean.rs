@@ -35,7 +35,7 @@ fn sources(dir: &Path, tasks: &[String]) -> Result<Vec<(String, Value)>> {
         .iter()
         .map(|t| {
             let path = dir.join(t).join(SUMMARY_FILE);
-            let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+            let text = common::files::read_text(&path).with_context(|| format!("{}: cannot read", path.display()))?;
             let summary = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
             Ok((t.clone(), summary))
         })
@@ -44,13 +44,13 @@ fn sources(dir: &Path, tasks: &[String]) -> Result<Vec<(String, Value)>> {
 
 /// Whether `dir` holds the mean of exactly these finished task runs, its files as written.
 pub fn done(dir: &Path, tasks: &[String]) -> bool {
-    let (Ok(text), Ok(now)) = (std::fs::read_to_string(dir.join(SUMMARY_FILE)), sources(dir, tasks)) else {
+    let (Ok(text), Ok(now)) = (common::files::read_text(dir.join(SUMMARY_FILE)), sources(dir, tasks)) else {
         return false;
     };
     let Ok(summary) = serde_json::from_str::<Value>(&text) else { return false };
     let Some(written) = summary.get("written").and_then(Value::as_object) else { return false };
     let intact = |(name, crc): (&String, &Value)| {
-        std::fs::read(dir.join(name)).is_ok_and(|bytes| crc.as_u64() == Some(crc32fast::hash(&bytes).into()))
+        common::files::read(dir.join(name)).is_ok_and(|bytes| crc.as_u64() == Some(crc32fast::hash(&bytes).into()))
     };
     summary.get("tasks") == Some(&Value::Object(now.into_iter().collect())) && written.iter().all(intact)
 }
@@ -123,7 +123,7 @@ fn scores(dir: &Path, tasks: &[String]) -> Result<Option<Value>> {
     let (mut rows, mut assignment, mut fresh) = (Vec::new(), Vec::new(), Vec::new());
     for t in tasks {
         let path = dir.join(t).join(SCORES_FILE);
-        let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let text = common::files::read_text(&path).with_context(|| format!("{}: cannot read", path.display()))?;
         let doc: Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
         match (doc["scores"].get(0), doc["assignment"].get(0)) {
             (Some(s), Some(a)) => {

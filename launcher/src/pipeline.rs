@@ -208,7 +208,7 @@ impl Pipeline {
 
     pub fn load(path: &Path, seeds: Option<Vec<u64>>) -> Result<Self> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).with_context(|| format!("{name}: cannot read"))?;
+        let text = common::files::read_text(path).with_context(|| format!("{name}: cannot read"))?;
         let mut table: toml::Table =
             text.parse().map_err(|e: toml::de::Error| anyhow::anyhow!("{name}: not valid TOML: {}", e.message()))?;
         let Some(section) = table.remove("pipeline") else {
@@ -429,7 +429,7 @@ impl Pipeline {
             bail!("--only {name}: no such stage; stages are {}", names.join(", "));
         }
         std::fs::create_dir_all(root).with_context(|| format!("{}: cannot create", root.display()))?;
-        let copy = std::fs::read(&self.path)?;
+        let copy = common::files::read(&self.path)?;
         write_atomic(&root.join("pipeline.toml"), &copy)?;
         Ok(())
     }

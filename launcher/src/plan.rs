@@ -32,7 +32,7 @@ struct Calibration {
 /// Epoch ends (`time/wall_s`) of a calibration stage.
 /// Each epoch's `time/wall_s` and, if it validated, its `time/eval_s`.
 fn walls(dir: &Path) -> Result<Vec<(f64, Option<f64>)>> {
-    let text = std::fs::read_to_string(dir.join(learner::run_dir::METRICS_FILE))
+    let text = common::files::read_text(dir.join(learner::run_dir::METRICS_FILE))
         .with_context(|| format!("{}: no metrics", dir.display()))?;
     Ok(text
         .lines()
@@ -45,9 +45,9 @@ fn walls(dir: &Path) -> Result<Vec<(f64, Option<f64>)>> {
 
 /// Measures every stage of one seed in `root` (reusing a calibration of the same pipeline file).
 fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
-    let pipeline_text = std::fs::read_to_string(&p.path)?;
+    let pipeline_text = common::files::read_text(&p.path)?;
     let file = root.join("calibration.json");
-    if let Some(c) = std::fs::read_to_string(&file).ok().and_then(|t| serde_json::from_str::<Calibration>(&t).ok())
+    if let Some(c) = common::files::read_text(&file).ok().and_then(|t| serde_json::from_str::<Calibration>(&t).ok())
         && c.pipeline == pipeline_text
     {
         common::say!("plan: rates from {}", file.display());
@@ -96,9 +96,9 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
 /// A stage's seconds from the rates of a calibration already in `root`/plan-calibration (none if
 /// `--plan` has not measured this pipeline file).
 pub fn estimate(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Option<f64> {
-    let text = std::fs::read_to_string(root.join("plan-calibration/calibration.json")).ok()?;
+    let text = common::files::read_text(root.join("plan-calibration/calibration.json")).ok()?;
     let c: Calibration = serde_json::from_str(&text).ok()?;
-    if c.pipeline != std::fs::read_to_string(&p.path).ok()? {
+    if c.pipeline != common::files::read_text(&p.path).ok()? {
         return None;
     }
     seconds(p, root, seed, stage, &c.rates).ok().map(|(s, _)| s)

@@ -15,7 +15,7 @@ struct Run {
 /// The per-epoch metrics of a run directory (none if it has not written any).
 pub fn read_metrics(dir: &Path) -> Result<Vec<serde_json::Map<String, serde_json::Value>>> {
     let path = dir.join(learner::run_dir::METRICS_FILE);
-    let Ok(text) = std::fs::read_to_string(&path) else { return Ok(Vec::new()) };
+    let Ok(text) = common::files::read_text(&path) else { return Ok(Vec::new()) };
     parse_metrics(&text, &path)
 }
 
@@ -32,9 +32,9 @@ pub fn parse_metrics(text: &str, path: &Path) -> Result<Vec<serde_json::Map<Stri
 
 fn load(dir: &Path) -> Result<Run> {
     let path = dir.join("metrics.jsonl");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let text = common::files::read_text(&path).with_context(|| format!("{}: cannot read", path.display()))?;
     let rows = parse_metrics(&text, &path)?;
-    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap_or_default();
+    let config = common::files::read_text(dir.join("config.toml")).unwrap_or_default();
     // A directory without a config (the mean of HERF's tasks trained apart) has no seed to show.
     let seed = config.lines().find_map(|l| l.strip_prefix("seed = ")).map(|s| format!("seed {s}, "));
     let wall = rows.last().and_then(|r| r.get(common::metrics::WALL_S)).and_then(Value::as_f64).unwrap_or(f64::NAN);

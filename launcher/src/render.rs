@@ -318,20 +318,36 @@ pub struct Rendered {
 
 /// The checkpoint of a run directory (its newest) or a checkpoint file, and the run's config from
 /// its header.
-pub fn run_config(target: &Path) -> Result<(PathBuf, Config)> {
-    let ckpt = if target.is_dir() { target.join(learner::run_dir::CHECKPOINT_FILE) } else { target.to_path_buf() };
-    if !ckpt.exists() {
-        bail!("{}: no checkpoint (a run directory holds {})", ckpt.display(), learner::run_dir::CHECKPOINT_FILE);
+pub fn run_checkpoint(target: &Path) -> Result<RunCheckpoint> {
+    let path = if target.is_dir() { target.join(learner::run_dir::CHECKPOINT_FILE) } else { target.to_path_buf() };
+    if !path.exists() {
+        bail!("{}: no checkpoint (a run directory holds {})", path.display(), learner::run_dir::CHECKPOINT_FILE);
     }
-    let config = learner::stored::read_header(&ckpt)?.config;
-    Ok((ckpt, config))
+    // Read once: everything taken from it (header, agent, discriminator) is of the same file.
+    let checkpoint = common::checkpoint::Checkpoint::read(&path)?;
+    let header = learner::stored::header(&checkpoint, &path)?;
+    Ok(RunCheckpoint { path, checkpoint, header })
+}
+
+/// A run's checkpoint, read, with its header.
+pub struct RunCheckpoint {
+    pub path: PathBuf,
+    pub checkpoint: common::checkpoint::Checkpoint,
+    pub header: learner::stored::Header,
+}
+
+impl RunCheckpoint {
+    /// Its agent, shaped as its run's config says.
+    pub fn agent(&self) -> Result<learner::sac::SacNets> {
+        learner::stored::agent_of(&self.checkpoint, &self.path, &self.header.config)
+    }
 }
 
 /// The run config and agent of a run directory (its newest checkpoint) or a checkpoint file.
 pub fn load_agent(target: &Path) -> Result<(Config, learner::sac::SacNets)> {
-    let (ckpt, config) = run_config(target)?;
-    let agent = learner::stored::load_agent(&ckpt, &config)?;
-    Ok((config, agent))
+    let run = run_checkpoint(target)?;
+    let agent = run.agent()?;
+    Ok((run.header.config, agent))
 }
 
 /// Rolls out the spec's skills of the agent at `target` and writes `out/sheet.png`,

@@ -111,7 +111,7 @@ fn relocate(dir: &Path, want: &Config, root: &Path) -> Result<()> {
     write_atomic(&path, text.as_bytes())?;
     let summary_path = dir.join(learner::run_dir::SUMMARY_FILE);
     if let Ok(mut summary) =
-        serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&summary_path).unwrap_or_default())
+        serde_json::from_str::<serde_json::Value>(&common::files::read_text(&summary_path).unwrap_or_default())
         && summary["files"].get(CONFIG_FILE).is_some()
     {
         summary["files"][CONFIG_FILE] = learner::run_dir::file_checksum(&summary, text.as_bytes()).into();

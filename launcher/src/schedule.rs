@@ -107,7 +107,7 @@ pub fn longest_chains(needs: &[&[usize]], cost: &[f64]) -> (Vec<f64>, Vec<Option
 
 /// Seconds per epoch of a stage directory so far, and the epochs it has done.
 fn measured(dir: &Path) -> Option<(f64, usize)> {
-    let text = std::fs::read_to_string(dir.join(learner::run_dir::METRICS_FILE)).ok()?;
+    let text = common::files::read_text(dir.join(learner::run_dir::METRICS_FILE)).ok()?;
     let last: Value = serde_json::from_str(text.lines().last()?).ok()?;
     let epoch = last["epoch"].as_u64()? as usize;
     Some((last[common::metrics::WALL_S].as_f64()? / epoch.max(1) as f64, epoch))

@@ -35,7 +35,7 @@ fn key(seed: u64, stage: &Stage) -> String {
 }
 
 pub(crate) fn load_jobs(root: &Path) -> BTreeMap<String, u64> {
-    std::fs::read_to_string(root.join(JOBS_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
+    common::files::read_text(root.join(JOBS_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
 }
 
 pub(crate) fn save_jobs(root: &Path, jobs: &BTreeMap<String, u64>) -> Result<()> {

@@ -575,7 +575,7 @@ impl<'a> Supervisor<'a> {
 /// the learner wrote none), as status "failed" with the reason.
 fn record_ending(dir: &Path, restarts: u64, learner_restarts: u32, failure: Option<&String>) -> Result<()> {
     let path = dir.join(learner::run_dir::SUMMARY_FILE);
-    let mut v: Value = match std::fs::read_to_string(&path) {
+    let mut v: Value = match common::files::read_text(&path) {
         Ok(text) => serde_json::from_str(&text).with_context(|| format!("{}", path.display()))?,
         Err(_) if failure.is_some() => serde_json::json!({}),
         Err(_) => return Ok(()),

@@ -116,12 +116,19 @@ pub fn compute(input: &ProfileInput) -> Result<Profile> {
         spec.random_states > 0 && spec.high_per_skill > 0 && spec.pairs > 0 && spec.points > 1,
         "profile: random_states, high_per_skill and pairs must be positive and points at least 2"
     );
+    // Each file read once (the DIAYN checkpoint is both the policy and a discriminator).
+    let mut files = std::collections::BTreeMap::new();
+    for path in input.discriminators.iter().map(|(_, p)| p).chain([&input.policy]) {
+        if !files.contains_key(path) {
+            files.insert(path.clone(), common::checkpoint::Checkpoint::read(path)?);
+        }
+    }
     let discs: Vec<Discriminator> = input
         .discriminators
         .iter()
-        .map(|(_, path)| crate::stored::load_discriminator(path, config))
+        .map(|(_, path)| crate::stored::checked_discriminator(&files[path], path, config))
         .collect::<Result<_>>()?;
-    let agent = crate::stored::load_agent(&input.policy, config)?;
+    let agent = crate::stored::agent_of(&files[&input.policy], &input.policy, config)?;
     let o = common::env::obs_dim(&config.env);
     let seed = common::seeds::profile(config.seed);
     let mut starts = Vec::with_capacity(spec.random_states * o);
@@ -216,7 +223,7 @@ impl Profile {
 
 /// Whether `dir` holds the profile of exactly `input`.
 pub fn finished(dir: &Path, input: &ProfileInput) -> Result<bool> {
-    let Ok(text) = std::fs::read_to_string(dir.join(JSON_FILE)) else { return Ok(false) };
+    let Ok(text) = common::files::read_text(dir.join(JSON_FILE)) else { return Ok(false) };
     let doc: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
     let Some(mut stored) = doc.get("input").cloned() else { return Ok(false) };
     // A profile recorded before `describe` took the comparable config kept its thread count.

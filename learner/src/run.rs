@@ -342,7 +342,7 @@ impl RunLoop {
             }
         }
         let metrics_path = dir.join(METRICS_FILE);
-        let text = std::fs::read_to_string(&metrics_path).unwrap_or_default();
+        let text = common::files::read_text(&metrics_path).unwrap_or_default();
         let kept: Vec<Map<String, Value>> = text
             .lines()
             .filter_map(|l| serde_json::from_str::<Map<String, Value>>(l).ok())
@@ -525,7 +525,7 @@ impl RunLoop {
             let epoch = m.get("epoch").and_then(Value::as_u64).unwrap_or(0);
             if self.validated(epoch) && !m.contains_key(common::metrics::EVAL_RETURN) {
                 let result = match self.distributed {
-                    true => match std::fs::read_to_string(crate::evaluator::result_file(&self.dir, epoch)) {
+                    true => match common::files::read_text(crate::evaluator::result_file(&self.dir, epoch)) {
                         Ok(text) => serde_json::from_str::<Map<String, Value>>(&text)
                             .with_context(|| format!("{}: epoch {epoch}'s validation", self.dir.display()))?,
                         Err(e) if e.kind() == std::io::ErrorKind::NotFound => break,

@@ -50,7 +50,7 @@ impl RunLock {
         let path = dir.join(file);
         let mut file = common::files::open_lock(&path)?;
         if file.try_lock().is_err() {
-            let pid = std::fs::read_to_string(&path).unwrap_or_default();
+            let pid = common::files::read_text(&path).unwrap_or_default();
             bail!("{}: {holder} is using this directory (pid {})", dir.display(), pid.trim());
         }
         use std::io::Seek;
@@ -149,7 +149,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
     }
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create run directory", dir.display()))?;
     let lock = RunLock::acquire(dir)?;
-    let stored = match std::fs::read_to_string(dir.join(CONFIG_FILE)) {
+    let stored = match common::files::read_text(dir.join(CONFIG_FILE)) {
         Ok(text) if !text.is_empty() => Config::parse(&text, &dir.join(CONFIG_FILE).display().to_string(), &[])?,
         _ => {
             // New: only the lock (and perhaps an empty config of a claim that died) is there.
@@ -168,7 +168,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
     }
     match ending(dir, Some(stored.total_transitions())) {
         Some((Status::Finished, _)) => {
-            return Ok(Claim::Finished(std::fs::read_to_string(dir.join(SUMMARY_FILE))?));
+            return Ok(Claim::Finished(common::files::read_text(dir.join(SUMMARY_FILE))?));
         }
         Some((_, Some(why))) => {
             common::say!("{}: summary.json says finished, but {why}; resuming from its checkpoint", dir.display());
@@ -248,7 +248,7 @@ pub fn ended(dir: &Path, target: Option<u64>) -> Option<Status> {
 
 /// `ended`, with why a summary that says finished was not believed.
 fn ending(dir: &Path, target: Option<u64>) -> Option<(Status, Option<String>)> {
-    let summary: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(SUMMARY_FILE)).ok()?).ok()?;
+    let summary: Value = serde_json::from_str(&common::files::read_text(dir.join(SUMMARY_FILE)).ok()?).ok()?;
     let status = match summary.get("status") {
         Some(s) => serde_json::from_value(s.clone()).ok()?,
         None if target.is_none_or(|t| summary["transitions_inserted"].as_u64() == Some(t)) => Status::Finished,
@@ -265,7 +265,7 @@ fn ending(dir: &Path, target: Option<u64>) -> Option<(Status, Option<String>)> {
 
 /// The last complete line of a run's metrics.jsonl (None before its first epoch).
 pub fn last_metrics(dir: &Path) -> Option<Value> {
-    let text = std::fs::read_to_string(dir.join(METRICS_FILE)).ok()?;
+    let text = common::files::read_text(dir.join(METRICS_FILE)).ok()?;
     text.lines().rev().find_map(|l| serde_json::from_str::<Value>(l).ok())
 }
 
@@ -300,7 +300,7 @@ fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
     for (name, crc) in files {
         // A file taken away is not a changed one (evidence directories keep only what later
         // stages read); a later stage that needs it says so when it opens it.
-        match std::fs::read(dir.join(name)) {
+        match common::files::read(dir.join(name)) {
             Err(_) => {}
             Ok(bytes) if crc.as_u64() != Some(file_checksum(summary, &bytes).into()) => {
                 return Some(format!("{name} is not the file it finished with (its checksum differs)"));
@@ -331,7 +331,7 @@ pub(crate) fn output_crcs(dir: &Path) -> Result<std::collections::BTreeMap<Strin
             || name == SUMMARY_FILE
             || name.contains(common::tensorboard::FILE_MARK);
         if !skip && entry.file_type()?.is_file() {
-            let bytes = std::fs::read(entry.path()).with_context(|| format!("{}", entry.path().display()))?;
+            let bytes = common::files::read(entry.path()).with_context(|| format!("{}", entry.path().display()))?;
             files.insert(name, crc32c::crc32c(&bytes));
         }
     }

@@ -78,7 +78,11 @@ pub fn save_discriminator(disc: &Discriminator, env: &EnvSpec, path: &Path) -> R
 /// The discriminator of a DIAYN run's checkpoint, or a distilled student's file, with the env it
 /// was trained on; its own widths and skill count. Loaded frozen (no optimiser state).
 pub fn read_discriminator(path: &Path) -> Result<(EnvSpec, Discriminator)> {
-    let c = Checkpoint::read(path)?;
+    discriminator_of(&Checkpoint::read(path)?, path)
+}
+
+/// `read_discriminator` of a file already read (`path` names it in errors).
+pub fn discriminator_of(c: &Checkpoint, path: &Path) -> Result<(EnvSpec, Discriminator)> {
     let name = path.display();
     let (env, num_skills, hidden): (EnvSpec, usize, Vec<usize>) = if c.meta.get("kind") == Some(&json!(DISC_KIND)) {
         let field = |k: &str| c.meta.get(k).cloned().with_context(|| format!("{name}: header has no \"{k}\""));
@@ -88,7 +92,7 @@ pub fn read_discriminator(path: &Path) -> Result<(EnvSpec, Discriminator)> {
             serde_json::from_value(field("hidden")?).with_context(|| format!("{name}: hidden"))?,
         )
     } else {
-        let h = header(&c, path)?;
+        let h = header(c, path)?;
         if h.config.mode != common::config::Mode::Diayn {
             bail!("{name}: checkpoint of a {} run has no trained discriminator", h.config.mode.name());
         }
@@ -102,7 +106,12 @@ pub fn read_discriminator(path: &Path) -> Result<(EnvSpec, Discriminator)> {
 /// `read_discriminator` for a run of `config`: the same env, observation layout and number of
 /// skills.
 pub fn load_discriminator(path: &Path, config: &Config) -> Result<Discriminator> {
-    let (env, disc) = read_discriminator(path)?;
+    checked_discriminator(&Checkpoint::read(path)?, path, config)
+}
+
+/// `load_discriminator` of a file already read.
+pub fn checked_discriminator(c: &Checkpoint, path: &Path, config: &Config) -> Result<Discriminator> {
+    let (env, disc) = discriminator_of(c, path)?;
     same_env(&env, config, path, "discriminator")?;
     if disc.num_skills() != config.diayn.num_skills {
         bail!(
@@ -122,7 +131,7 @@ pub fn load_policy(path: &Path, config: &Config) -> Result<Vec<f32>> {
 }
 
 /// `load_policy` of a checkpoint already read.
-fn policy_of(c: &Checkpoint, path: &Path, config: &Config) -> Result<Vec<f32>> {
+pub fn policy_of(c: &Checkpoint, path: &Path, config: &Config) -> Result<Vec<f32>> {
     let h = header(c, path)?;
     let name = path.display();
     same_env(&h.env, config, path, "policy")?;
@@ -155,7 +164,7 @@ pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<
 }
 
 /// `load_critics` of a checkpoint already read.
-fn critics_of(c: &Checkpoint, path: &Path, config: &Config, nets: &mut SacNets) -> Result<()> {
+pub fn critics_of(c: &Checkpoint, path: &Path, config: &Config, nets: &mut SacNets) -> Result<()> {
     let h = header(c, path)?;
     let name = path.display();
     same_env(&h.env, config, path, "critics")?;
@@ -195,9 +204,13 @@ fn critics_of(c: &Checkpoint, path: &Path, config: &Config, nets: &mut SacNets) 
 /// The policy (shaped as `config` says) and the critics (shaped as the checkpoint's own run) of a
 /// learner checkpoint: an agent to roll out deterministically.
 pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
-    let c = Checkpoint::read(path)?;
-    let policy_params = policy_of(&c, path, config)?;
-    let h = header(&c, path)?;
+    agent_of(&Checkpoint::read(path)?, path, config)
+}
+
+/// `load_agent` of a checkpoint already read.
+pub fn agent_of(c: &Checkpoint, path: &Path, config: &Config) -> Result<SacNets> {
+    let policy_params = policy_of(c, path, config)?;
+    let h = header(c, path)?;
     let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
     let own = SacConfig {
         hidden: config.sac.hidden.clone(),
@@ -209,7 +222,7 @@ pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
     nets.policy_params = policy_params;
     let mut own_config = config.clone();
     own_config.sac = own;
-    critics_of(&c, path, &own_config, &mut nets)?;
+    critics_of(c, path, &own_config, &mut nets)?;
     Ok(nets)
 }
 

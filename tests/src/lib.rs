@@ -249,3 +249,49 @@ pub fn png_size(path: &Path) -> (u32, u32) {
     let reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().unwrap();
     (reader.info().width, reader.info().height)
 }
+
+/// A small MCAP file whose chunk (compressed with `compression`: "", "zstd" or "lz4") holds one
+/// message record claiming `record_len` bytes: every other length in the file is true, and the
+/// chunk's CRC is 0 (none), so only the record's length is wrong.
+pub fn mcap_with_lying_record(compression: &str, record_len: u64) -> Vec<u8> {
+    fn string(out: &mut Vec<u8>, s: &str) {
+        out.extend((s.len() as u32).to_le_bytes());
+        out.extend(s.as_bytes());
+    }
+    fn record(out: &mut Vec<u8>, opcode: u8, body: &[u8]) {
+        out.push(opcode);
+        out.extend((body.len() as u64).to_le_bytes());
+        out.extend(body);
+    }
+    let mut inner = vec![0x05];
+    inner.extend(record_len.to_le_bytes());
+    inner.extend([0u8; 22]);
+    let compressed = match compression {
+        "" => inner.clone(),
+        "zstd" => zstd::bulk::compress(&inner, 3).unwrap(),
+        "lz4" => {
+            use std::io::Write;
+            let mut e = lz4::EncoderBuilder::new().build(Vec::new()).unwrap();
+            e.write_all(&inner).unwrap();
+            let (out, result) = e.finish();
+            result.unwrap();
+            out
+        }
+        other => panic!("no compression {other}"),
+    };
+    let mut file = b"\x89MCAP0\r\n".to_vec();
+    let mut header = Vec::new();
+    string(&mut header, "");
+    string(&mut header, "a damaged file");
+    record(&mut file, 0x01, &header);
+    let mut chunk = Vec::new();
+    chunk.extend(0u64.to_le_bytes());
+    chunk.extend(1u64.to_le_bytes());
+    chunk.extend((inner.len() as u64).to_le_bytes());
+    chunk.extend(0u32.to_le_bytes());
+    string(&mut chunk, compression);
+    chunk.extend((compressed.len() as u64).to_le_bytes());
+    chunk.extend(&compressed);
+    record(&mut file, 0x06, &chunk);
+    file
+}

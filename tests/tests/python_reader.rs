@@ -172,3 +172,36 @@ fn non_finite_observations_are_refused() {
         }
     }
 }
+
+/// Every command that reads a checkpoint reads it once, and only as a regular file: a FIFO (a
+/// checkpoint streamed once) is refused in one line, where `act` read it, then opened it again
+/// and waited for a second stream forever.
+#[test]
+fn a_checkpoint_that_is_a_fifo_is_refused_not_waited_on() {
+    let root = integration_tests::scratch_dir("fifo-checkpoint");
+    let fifo = root.join("checkpoint.ckpt");
+    let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let f = fifo.to_str().unwrap();
+    let obs = vec!["0"; 27].join(",");
+    let obs = format!("--obs={obs}");
+    let out_dir = root.join("out");
+    let commands: [&[&str]; 5] = [
+        &["act", f, &obs],
+        &["discriminate", f, &obs],
+        &["evaluate", f],
+        &["render", f, "--out", out_dir.to_str().unwrap()],
+        &["inspect", f],
+    ];
+    integration_tests::binary("launcher"); // built before the clock starts
+    for args in commands {
+        let start = std::time::Instant::now();
+        let out = launcher(args);
+        assert!(start.elapsed() < std::time::Duration::from_secs(30), "{args:?}");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+        assert!(stderr.ends_with("is a FIFO; refusing to read it\n"), "{args:?}: {stderr}");
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}

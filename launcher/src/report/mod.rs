@@ -92,7 +92,7 @@ pub struct Benchmarked {
 /// return at selection, and of the same skills validated again before training (`fresh`; none in
 /// files written before it, or if a task lacks it).
 pub fn skill_means(dir: &Path) -> (Option<f64>, Option<f64>) {
-    let text = std::fs::read_to_string(dir.join("skill_scores.json")).ok();
+    let text = common::files::read_text(dir.join("skill_scores.json")).ok();
     match text.and_then(|t| serde_json::from_str::<Value>(&t).ok()) {
         Some(doc) => (selection_mean(&doc), fresh_mean(&doc)),
         None => (None, None),

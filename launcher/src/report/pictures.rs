@@ -38,9 +38,9 @@ pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> anyhow::Result
     for agent in &pipeline.settings.finetune_agents {
         let stage = StageKind::Finetune.of_agent(agent);
         // The trained skill is in the checkpoint's header: no networks needed for it.
-        let skill = render::run_config(&dir.join(&stage))
+        let skill = render::run_checkpoint(&dir.join(&stage))
             .ok()
-            .and_then(|(_, c)| c.finetune.assignment.first().map(|a| a.skill));
+            .and_then(|run| run.header.config.finetune.assignment.first().map(|a| a.skill));
         if let Some(z) = skill {
             let task = &pipeline.settings.finetune_task;
             sheets.push((stage, format!("The {agent} agent fine-tuned on task {task}: its skill {z}"), vec![z]));
@@ -48,7 +48,7 @@ pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> anyhow::Result
     }
     for (stage, caption, skills) in sheets {
         let run = dir.join(&stage);
-        let summary = std::fs::read_to_string(run.join(learner::run_dir::SUMMARY_FILE)).ok();
+        let summary = common::files::read_text(run.join(learner::run_dir::SUMMARY_FILE)).ok();
         let status = summary.and_then(|t| serde_json::from_str::<Value>(&t).ok()).map(|v| v["status"].clone());
         let finished = status.is_some_and(|s| s == "finished");
         if !finished {

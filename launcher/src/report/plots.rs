@@ -260,7 +260,7 @@ pub(super) fn plots(
         ],
     )?;
     let profile_path = seed_dir(root, seeds[0]).join("profile").join(learner::profile::CSV_FILE);
-    if let Ok(text) = std::fs::read_to_string(&profile_path) {
+    if let Ok(text) = common::files::read_text(&profile_path) {
         let p = learner::profile::Profile::from_csv(&text, &profile_path)?;
         let band = |k: usize, sign: f64| -> Vec<(f64, f64)> {
             p.distance.iter().zip(&p.mean[k]).zip(&p.std[k]).map(|((d, m), s)| (*d, m + sign * s)).collect()

@@ -37,12 +37,14 @@ impl Distillation {
     /// the data; its critic picks the deterministic validation actions); fresh students.
     pub fn new(config: &Config, nets: &mut SacNets, rng: &mut impl Rng) -> Result<Self> {
         let path = config.distill.teacher.as_deref().expect("validated config");
-        let teacher = crate::stored::load_discriminator(path, config)?;
+        // Read once: the discriminator, the policy and its critics come from the same file.
+        let c = common::checkpoint::Checkpoint::read(path)?;
+        let teacher = crate::stored::checked_discriminator(&c, path, config)?;
         let (o, s, d) = (teacher.net.dense_in, teacher.num_skills(), &config.distill);
         let students =
             d.widths.iter().map(|&w| Discriminator::new(o, s, &vec![w; d.depth], config.sac.lr, rng)).collect();
-        nets.policy_params = crate::stored::load_policy(path, config)?;
-        crate::stored::load_critics(path, config, nets)?;
+        nets.policy_params = crate::stored::policy_of(&c, path, config)?;
+        crate::stored::critics_of(&c, path, config, nets)?;
         Ok(Distillation { teacher, students, labels: d.labels, cache: Cache::default(), teacher_probs: Vec::new() })
     }
 

@@ -38,9 +38,11 @@ impl FineTune {
     /// assignment's clones; Adam and the replay start fresh, as in both references.
     pub fn new(config: &Config, nets: &mut SacNets) -> Result<Self> {
         if let Some(path) = config.finetune.policy.as_deref() {
-            nets.policy_params = crate::stored::load_policy(path, config)?;
+            // Read once: the policy and its critics come from the same file.
+            let c = common::checkpoint::Checkpoint::read(path)?;
+            nets.policy_params = crate::stored::policy_of(&c, path, config)?;
             if config.finetune.load_critics {
-                crate::stored::load_critics(path, config, nets)
+                crate::stored::critics_of(&c, path, config, nets)
                     .map_err(|e| anyhow::anyhow!("{e} (or set finetune.load_critics = false)"))?;
             }
         }

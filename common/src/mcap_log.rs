@@ -362,15 +362,15 @@ pub const MAX_LOG_BYTES: u64 = 64 << 30;
 /// A message's channel, as its Channel record gave it.
 pub type Channel = mcap::records::Channel;
 
+/// What `each_message` hands each message to: its channel, log time and data.
+pub type MessageVisitor<'a> = dyn FnMut(&Channel, u64, &[u8]) -> std::ops::ControlFlow<()> + 'a;
+
 /// Hands on every message of the MCAP file in `bytes`, in file order, with its channel and log
 /// time, until `f` breaks; an error is where the file stops being readable. Every length the file
 /// gives (records, chunks' records, compressed and decompressed sizes) is bounded by
 /// `MAX_RECORD_BYTES` before it sizes anything: `mcap::MessageStream` sets no such bound inside a
 /// chunk, so a damaged length there would abort the process on its allocation.
-pub fn each_message(
-    bytes: &[u8],
-    f: &mut dyn FnMut(&Channel, u64, &[u8]) -> std::ops::ControlFlow<()>,
-) -> Result<(), mcap::McapError> {
+pub fn each_message(bytes: &[u8], f: &mut MessageVisitor) -> Result<(), mcap::McapError> {
     use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
     let options = LinearReaderOptions::default()
         .with_skip_end_magic(true)
@@ -449,8 +449,8 @@ fn decode_message(encoding: &str, data: &[u8], scratch: &mut proto::Transition) 
 }
 
 /// The env spec a transition channel names (logs from before it was recorded: none).
-pub fn channel_env(channel: &Channel) -> Option<EnvSpec> {
-    serde_json::from_str(channel.metadata.get("env")?).ok()
+pub fn channel_env(metadata: &BTreeMap<String, String>) -> Option<EnvSpec> {
+    serde_json::from_str(metadata.get("env")?).ok()
 }
 
 /// Hands on the messages of one file: its first `limit` transitions and the epochs up to
@@ -482,7 +482,7 @@ fn visit_file(path: &Path, limit: u64, max_steps: u64, f: &mut dyn FnMut(Entry))
                 return Break(());
             }
             if out.env.is_none() {
-                out.env = channel_env(channel);
+                out.env = channel_env(&channel.metadata);
             }
             let logged = Logged { t, learner_version, log_time };
             out.transitions += 1;
@@ -597,7 +597,7 @@ mod tests {
                 assert_eq!((schema.name.as_str(), schema.encoding.as_str()), ("clad.Transition", "protobuf"));
                 assert_eq!(&schema.data[..], DESCRIPTOR_SET);
                 assert_eq!(m.channel.message_encoding, "protobuf");
-                assert_eq!(channel_env(&m.channel), Some(env.clone()));
+                assert_eq!(channel_env(&m.channel.metadata), Some(env.clone()));
                 let p = proto::Transition::decode(&m.data[..]).unwrap();
                 let k = p.step;
                 assert_eq!((p.obs.len(), p.action.len(), p.next_obs.len()), (17, 6, 17));

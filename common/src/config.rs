@@ -471,6 +471,8 @@ pub enum ConfigError {
     SetSyntax(String),
     #[error("--set {arg}: {reason}")]
     SetPath { arg: String, reason: String },
+    #[error("--set {first} and --set {second}: the key {key} is given twice")]
+    SetTwice { first: String, second: String, key: String },
     #[error("{path}: {reason}")]
     Invalid { path: String, reason: String },
 }
@@ -489,6 +491,7 @@ impl Config {
             path: name.to_string(),
             reason: e.message().to_string(),
         })?;
+        refuse_a_key_twice(overrides)?;
         for arg in overrides {
             apply_override(&mut table, arg)?;
         }
@@ -760,6 +763,22 @@ impl Config {
 
 /// `a.b.c=value`: value is parsed as TOML (number, bool, array, quoted string), else taken as a
 /// bare string, so `--set env.kind=ant` works.
+/// The key an override `KEY=VALUE` sets, as the config names it (spaces around it dropped).
+pub fn override_key(arg: &str) -> Option<&str> {
+    arg.split_once('=').map(|(k, _)| k.trim())
+}
+
+/// Overrides that set one key twice are refused: which one would win is not the user's to guess.
+fn refuse_a_key_twice(overrides: &[String]) -> Result<(), ConfigError> {
+    for (i, second) in overrides.iter().enumerate() {
+        let Some(key) = override_key(second) else { continue };
+        if let Some(first) = overrides[..i].iter().find(|a| override_key(a) == Some(key)) {
+            return Err(ConfigError::SetTwice { first: first.clone(), second: second.clone(), key: key.to_string() });
+        }
+    }
+    Ok(())
+}
+
 fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError> {
     let (key, raw) = arg.split_once('=').ok_or_else(|| ConfigError::SetSyntax(arg.to_string()))?;
     let value = match format!("v = {raw}").parse::<toml::Table>() {

@@ -24,6 +24,27 @@ pub fn finite(text: &str) -> Result<f64, String> {
     }
 }
 
+/// Refuses a list the user gave with one value twice (`--seeds 0,0` would run one seed and count
+/// it as two); `flag` names the list in the refusal.
+pub fn distinct<T: PartialEq + std::fmt::Display>(flag: &str, values: &[T]) -> anyhow::Result<()> {
+    match values.iter().enumerate().find(|(i, v)| values[..*i].contains(v)) {
+        Some((_, v)) => anyhow::bail!("{flag}: {v} is given twice"),
+        None => Ok(()),
+    }
+}
+
+/// Refuses a `--set KEY=VALUE` whose key the command sets itself from one of its flags (`taken`:
+/// key and the flag that sets it): the one would silently override the other.
+pub fn sets_not_taken(sets: &[String], taken: &[(&str, &str)]) -> anyhow::Result<()> {
+    for set in sets {
+        let key = common::config::override_key(set);
+        if let Some((key, by)) = taken.iter().find(|(k, _)| Some(*k) == key) {
+            anyhow::bail!("--set {set}: {key} is set by {by}; give it there, not both");
+        }
+    }
+    Ok(())
+}
+
 /// `WIDTHxHEIGHT`, each 16-4096 pixels.
 pub fn parse_size(text: &str) -> Result<(u32, u32), String> {
     let bad = || format!("{text:?}: expected WIDTHxHEIGHT, e.g. 240x180, each 16-4096");

@@ -346,6 +346,12 @@ pub struct BenchLearningArgs {
 
 impl BenchLearningArgs {
     pub fn run(mut self) -> Result<()> {
+        crate::args::distinct("--seeds", &self.seeds)?;
+        let mut taken = vec![("seed", "--seeds"), ("train.log_mcap", "bench-learning (its runs log no MCAP)")];
+        if self.steps.is_some() {
+            taken.push(("train.epochs", "--steps"));
+        }
+        crate::args::sets_not_taken(&self.sets, &taken)?;
         for p in &self.peers {
             take_peer(&self.out, p, &self.seeds)?;
         }

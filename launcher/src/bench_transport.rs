@@ -183,6 +183,7 @@ pub struct BenchActorArgs {
 
 impl BenchActorArgs {
     pub fn run(self) -> Result<()> {
+        crate::args::distinct("--envs", &self.envs)?;
         let config = learner::bench::diayn_config(1, 1);
         for envs in self.envs {
             // Best of 3 alternating measurements each: the machine is shared and noisy.

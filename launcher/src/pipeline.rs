@@ -222,6 +222,7 @@ impl Pipeline {
             anyhow::anyhow!("{name}: pipeline{key}: {}", e.into_inner().message())
         })?;
         if let Some(seeds) = seeds {
+            crate::args::distinct("--seeds", &seeds)?;
             settings.seeds = seeds;
         }
         match table.get("mode").and_then(|m| m.as_str()) {
@@ -243,6 +244,15 @@ impl Pipeline {
         let distilled = &self.base_config.distill.widths;
         if s.seeds.is_empty() {
             return Err("pipeline.seeds must list at least one seed".into());
+        }
+        let lists = [
+            crate::args::distinct("pipeline.seeds", &s.seeds),
+            crate::args::distinct("pipeline.curriculum_widths", &s.curriculum_widths),
+            crate::args::distinct("pipeline.finetune_agents", &s.finetune_agents),
+            crate::args::distinct("pipeline.herf_agents", &s.herf_agents),
+        ];
+        if let Some(e) = lists.into_iter().find_map(Result::err) {
+            return Err(e.to_string());
         }
         if let Some(w) = s.curriculum_widths.iter().chain(&s.distilled_width).find(|w| !distilled.contains(w)) {
             return Err(format!("pipeline: width {w} is not one of distill.widths {distilled:?}"));
@@ -267,6 +277,11 @@ impl Pipeline {
         if s.actors > 16 {
             return Err("pipeline.actors must be at most 16".into());
         }
+        for (kind, sets) in &s.set {
+            let Some(kind) = StageKind::ALL.into_iter().find(|k| k.name() == kind) else { continue };
+            let taken = self.keys_set_for(kind);
+            crate::args::sets_not_taken(sets, &taken).map_err(|e| format!("pipeline.set.{}: {e}", kind.name()))?;
+        }
         // Every stage's config must be valid before anything runs.
         let root = Path::new("DIR");
         for stage in self.stages() {
@@ -275,6 +290,35 @@ impl Pipeline {
             }
         }
         Ok(())
+    }
+
+    /// The config keys `stage_config` sets for a stage of `kind`, with the pipeline setting each
+    /// comes from: a `[pipeline.set]` override of one would silently win over it. (`sac.alpha`
+    /// is not one: a kind's own α in `[pipeline.set]` is how a config gives HERF another α than
+    /// fine-tuning, configs/quickstart.toml.)
+    fn keys_set_for(&self, kind: StageKind) -> Vec<(&'static str, &'static str)> {
+        let mut keys = vec![("seed", "pipeline.seeds (or --seeds)"), ("mode", "the stage's kind")];
+        if self.settings.epochs.contains_key(kind.name()) {
+            keys.push(("train.epochs", "pipeline.epochs"));
+        }
+        let fresh = [("retrain.discriminator", "the pipeline (its DIAYN stage)")];
+        let curriculum = [
+            ("curriculum.discriminators", "pipeline.curriculum_widths"),
+            ("curriculum.switch_epochs", "pipeline.switch_epochs"),
+        ];
+        match kind {
+            StageKind::Diayn | StageKind::Profile | StageKind::HerfMean => {}
+            StageKind::Distill => keys.push(("distill.teacher", "the pipeline (its DIAYN stage)")),
+            StageKind::Retrain => keys.extend(fresh),
+            StageKind::Curriculum | StageKind::Distilled => keys.extend(fresh.into_iter().chain(curriculum)),
+            StageKind::Finetune | StageKind::Herf => {
+                keys.push(("finetune.policy", "pipeline.finetune_agents / herf_agents"));
+                if kind == StageKind::Finetune {
+                    keys.push(("task", "pipeline.finetune_task"));
+                }
+            }
+        }
+        keys
     }
 
     /// Every stage of a seed, each after the stages it needs.

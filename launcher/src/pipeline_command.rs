@@ -54,6 +54,8 @@ impl PipelineArgs {
     }
 
     pub fn run(self) -> Result<()> {
+        crate::args::distinct("--only", &self.only)?;
+        crate::args::distinct("--cores", &self.cores)?;
         let p = Pipeline::load(&self.config, self.seeds)?;
         let root = self.run_dir.unwrap_or_else(|| Pipeline::default_dir(&self.config));
         if self.status {

@@ -128,6 +128,9 @@ pub struct PlotArgs {
 
 impl PlotArgs {
     pub fn run(self) -> Result<()> {
+        crate::args::distinct("--metric", &self.metrics)?;
+        let dirs: Vec<String> = self.run_dirs.iter().map(|d| d.display().to_string()).collect();
+        crate::args::distinct("the run directories", &dirs)?;
         plot(&self.run_dirs, &self.metrics, &self.out, &self.title)
     }
 }

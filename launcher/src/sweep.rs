@@ -197,9 +197,16 @@ fn plan(config: &Path, grids: &[Grid], seeds: &[u64], sets: &[String], root: &Pa
     if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
         bail!("--grid {}: given twice", w[0]);
     }
+    for g in grids {
+        crate::args::distinct(&format!("--grid {}", g.key), &g.values)?;
+    }
     if seeds.is_empty() {
         bail!("--seeds: no seed");
     }
+    crate::args::distinct("--seeds", seeds)?;
+    let mut taken: Vec<(&str, &str)> = grids.iter().map(|g| (g.key.as_str(), "--grid")).collect();
+    taken.push(("seed", "--seeds"));
+    crate::args::sets_not_taken(sets, &taken)?;
     let mut out = Vec::new();
     let mut names = std::collections::BTreeSet::new();
     for arm in arms(grids) {

@@ -117,6 +117,26 @@ fn spawn(exe: &Path, config: &Path, job: &Job) -> Result<Child> {
         .context("cannot start launcher run")
 }
 
+/// Refuses runs whose recorded config (config.toml) differs from the one `config` with their
+/// `--set`s gives them: a report on them would set their numbers under this config's name.
+pub fn check_recorded(config: &Path, jobs: &[Job]) -> Result<()> {
+    for job in jobs {
+        let Ok(found) = common::config::Config::load(&job.dir.join(learner::run_dir::CONFIG_FILE), &[]) else {
+            continue;
+        };
+        let want = common::config::Config::load(config, &job.sets)?;
+        let comparable = learner::run_dir::comparable;
+        if let Some((key, there, here)) = learner::run_dir::first_difference(&comparable(&found), &comparable(&want)) {
+            anyhow::bail!(
+                "{}: ran another config than {} gives it ({key} is {there} there, {here} here); use the config it ran",
+                job.dir.display(),
+                config.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// A run that cannot resume (no MCAP log): moved to `<dir>.incomplete-<unix time>`.
 fn move_aside(job: &Job) -> Result<()> {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);

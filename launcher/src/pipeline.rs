@@ -510,6 +510,40 @@ impl Pipeline {
     }
 }
 
+impl Pipeline {
+    /// Where a training stage's recorded config (its config.toml) differs from the one this
+    /// pipeline gives it, a moved pipeline directory's input paths aside: (key, there, here).
+    /// None where the stage has no recorded config yet.
+    pub fn recorded_difference(&self, root: &Path, seed: u64, stage: &Stage) -> Option<(String, String, String)> {
+        if !stage.kind.runs() {
+            return None;
+        }
+        let dir = seed_dir(root, seed).join(&stage.name);
+        let found = Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[]).ok()?;
+        let want = self.stage_config(root, seed, stage).ok()?;
+        let comparable = learner::run_dir::comparable;
+        let difference = learner::run_dir::first_difference(&comparable(&found), &comparable(&want))?;
+        relocated(&found, &want, root).is_none().then_some(difference)
+    }
+
+    /// Refuses a pipeline directory whose stages ran another config than this one gives them:
+    /// what reads them (`report`) would set their numbers under this config's name.
+    pub fn check_recorded(&self, root: &Path) -> Result<()> {
+        for &seed in &self.settings.seeds {
+            for stage in self.stages() {
+                if let Some((key, there, here)) = self.recorded_difference(root, seed, &stage) {
+                    bail!(
+                        "{}: ran another config than {} gives it ({key} is {there} there, {here} here); use the config it ran",
+                        seed_dir(root, seed).join(&stage.name).display(),
+                        self.path.display()
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Whether `run_stage` would reuse the stage as it stands — its directory holds its finished
 /// result for the same config — checked without moving or writing anything.
 pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {

@@ -240,7 +240,12 @@ pub fn status(p: &Pipeline, root: &Path) -> Result<Vec<(String, String)>> {
             let dir: PathBuf = seed_dir(root, seed).join(&stage.name);
             let job = jobs.get(&k).copied();
             let from_files = match p.stage_done(root, seed, &stage)? {
-                true => Some("done".to_string()),
+                true => Some(match p.recorded_difference(root, seed, &stage) {
+                    None => "done".to_string(),
+                    Some((key, there, here)) => {
+                        format!("done with another config ({key} is {there} there, {here} here)")
+                    }
+                }),
                 false => learner::run_dir::ended(&dir, None).map(|s| format!("{s:?}").to_lowercase()),
             };
             let local = learner::run_dir::lock_holder(&dir);

@@ -146,6 +146,7 @@ impl SweepArgs {
             return Ok(());
         }
         if self.report_only {
+            crate::jobs::check_recorded(&self.config, &jobs)?;
             common::out!("{}", write_report(&root, &self.config, &arms, &self.metric)?.display())?;
             return Ok(());
         }

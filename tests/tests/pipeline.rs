@@ -269,6 +269,27 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     let out = launcher(&["report", config.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
     assert!(out.status.success());
     assert_eq!(std::fs::read_to_string(dir.join("report.md")).unwrap(), report);
+    // A config whose stages differ from the ones that ran is refused by `report`, which would set
+    // their numbers under its name; `--status` says which stage ran another config.
+    let other = root.join("hopper.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(&config).unwrap().replace("kind = \"half_cheetah\"", "kind = \"hopper\""),
+    )
+    .unwrap();
+    let out = launcher(&["report", other.to_str().unwrap(), "--run-dir", dir.to_str().unwrap()]);
+    let want = format!(
+        "error: {}: ran another config than {} gives it (env.kind is \"half_cheetah\" there, \"hopper\" here); use the config it ran\n",
+        seed.join("diayn").display(),
+        other.display()
+    );
+    assert_eq!((out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned()), (Some(1), want));
+    assert_eq!(std::fs::read_to_string(dir.join("report.md")).unwrap(), report);
+    let status = pipeline_status(&other, &dir);
+    assert!(
+        status.contains("seed5/diayn: done with another config (env.kind is \"half_cheetah\" there, \"hopper\" here), epoch 4 of 4\n"),
+        "{status}"
+    );
     // A link planted in place of the lock, the report or a figure is refused in one line; the
     // file it points to (outside the directory) is left as it was.
     for (name, command) in [("pipeline.lock", "pipeline"), ("report.md", "report"), ("validation.svg", "report")] {

@@ -81,6 +81,21 @@ fn a_grid_runs_every_arm_and_seed_reports_them_and_reuses_them() {
     assert!(again.status.success(), "{}", stderr(&again));
     let err = stderr(&again);
     assert_eq!((err.matches(": finished, reused").count(), err.matches(": started").count()), (8, 0), "{err}");
+
+    // --report-only with a config the runs did not run (another batch size) is refused: its
+    // report would set their numbers under that config's name.
+    let other = root.join("other.toml");
+    std::fs::write(&other, TINY_DIAYN.replace("batch_size = 16", "batch_size = 8")).unwrap();
+    let mut report_only = args.to_vec();
+    report_only[1] = other.to_str().unwrap();
+    report_only.push("--report-only");
+    let out_other = launcher(&report_only);
+    let want = format!(
+        "error: {}: ran another config than {} gives it (sac.batch_size is 16 there, 8 here); use the config it ran\n",
+        out.join(arms[0]).join("seed0").display(),
+        other.display()
+    );
+    assert_eq!((out_other.status.code(), stderr(&out_other)), (Some(1), want));
     std::fs::remove_dir_all(&root).unwrap();
 }
 

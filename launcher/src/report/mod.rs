@@ -346,6 +346,7 @@ impl ReportArgs {
         let p = Pipeline::load(&self.config, self.seeds)?;
         let root = self.run_dir.unwrap_or_else(|| Pipeline::default_dir(&self.config));
         anyhow::ensure!(root.is_dir(), "{}: no such pipeline directory", root.display());
+        p.check_recorded(&root)?;
         common::out!("{}", write(&root, &p)?.display())?;
         Ok(())
     }

@@ -30,7 +30,12 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             common::say!("error: actor {id}: {e}");
-            ExitCode::FAILURE
+            match e {
+                actor::process::ActorError::Transport(t) if t.is_no_room() => {
+                    ExitCode::from(common::transport::EXIT_NO_SHARED_MEMORY)
+                }
+                _ => ExitCode::FAILURE,
+            }
         }
     }
 }

@@ -47,6 +47,17 @@ pub struct TransportError {
     pub reason: String,
 }
 
+/// The exit status of an actor that cannot run for want of room in /dev/shm: the launcher does
+/// not restart it (it would fail again) but stops the run with its reason.
+pub const EXIT_NO_SHARED_MEMORY: u8 = 75;
+
+impl TransportError {
+    /// Whether this is `check_room`'s refusal (not a failure a restart could mend).
+    pub fn is_no_room(&self) -> bool {
+        self.what == "/dev/shm"
+    }
+}
+
 fn err(what: &'static str, e: impl std::fmt::Debug) -> TransportError {
     TransportError { what, reason: format!("{e:?}") }
 }
@@ -66,6 +77,58 @@ pub struct Domain {
 const SHM_DIR: &str = "/dev/shm";
 /// How iceoryx2's global management file's name ends (`global.node.global-mgmt-suffix`).
 const GLOBAL_MGMT_SUFFIX: &str = ".global_mgmt";
+
+/// Refuses to go on when /dev/shm cannot hold the domain's shared memory: iceoryx2 sizes its
+/// segments (sparse files) when it creates them, and a page that tmpfs cannot back is a SIGBUS
+/// when first written, not an error. So the bytes the domain's files may still take (their sizes
+/// less what tmpfs holds of them) must fit in what /dev/shm has free.
+fn check_room() -> Result<(), TransportError> {
+    use std::os::unix::fs::MetadataExt;
+    let prefix = &domain()?.prefix;
+    let mut need = 0u64;
+    let files = std::fs::read_dir(SHM_DIR).map_err(|e| err("/dev/shm", e))?;
+    for entry in files.flatten() {
+        if entry.file_name().to_string_lossy().starts_with(prefix.as_str())
+            && let Ok(m) = entry.metadata()
+        {
+            need += m.size().saturating_sub(m.blocks() * 512);
+        }
+    }
+    room_for(need)
+}
+
+/// Before the ports are made (iceoryx2 writes parts of its segments as it makes them): room for
+/// the payloads alone, a floor of what the segments take. `check_room` checks the whole after.
+fn room_for_payloads(weights_bytes: usize, schedule: &Schedule) -> Result<(), TransportError> {
+    let kept = versions_kept(schedule)?;
+    let transitions = schedule.actors as usize * TRANSITION_QUEUE * std::mem::size_of::<SentTransition>();
+    room_for(weights_bytes.saturating_mul(kept).saturating_add(transitions) as u64)
+}
+
+fn room_for(need: u64) -> Result<(), TransportError> {
+    let free = free_bytes(SHM_DIR).map_err(|e| err("/dev/shm", e))?;
+    if need > free {
+        let mb = |b: u64| b as f64 / (1 << 20) as f64;
+        let reason = format!(
+            "{:.2} MB free, the shared memory of this run (policy weights, transition queues) needs {:.2} MB more; make /dev/shm larger or run --inline",
+            mb(free),
+            mb(need)
+        );
+        return Err(TransportError { what: "/dev/shm", reason });
+    }
+    Ok(())
+}
+
+/// The bytes an unprivileged writer may still put on the file system holding `dir`.
+fn free_bytes(dir: &str) -> std::io::Result<u64> {
+    let path = std::ffi::CString::new(dir).expect("no NUL in a constant path");
+    let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
+    // SAFETY: a NUL-terminated path and a statvfs the call fills in.
+    if unsafe { libc::statvfs(path.as_ptr(), &mut s) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(s.f_bavail as u64 * s.f_frsize as u64)
+}
 
 fn uid() -> u32 {
     // SAFETY: getuid has no preconditions and cannot fail.
@@ -387,6 +450,7 @@ impl LearnerPorts {
     }
 
     fn open_now(ns: &str, num_weights: usize, schedule: &Schedule) -> Result<Self, TransportError> {
+        room_for_payloads(num_weights * 4, schedule)?;
         let node = node()?;
         let weights = weights_service(&node, ns, schedule)?
             .publisher_builder()
@@ -412,6 +476,7 @@ impl LearnerPorts {
             );
             resume.push(state_publisher(&state_service(&node, ns, "resume", a, schedule)?)?);
         }
+        check_room()?;
         Ok(LearnerPorts { node, transitions, states, resume, weights })
     }
 
@@ -489,6 +554,7 @@ impl ActorPorts {
             .buffer_size(versions_kept(schedule)?)
             .create()
             .map_err(|e| err("weights subscriber", e))?;
+        check_room()?;
         Ok(ActorPorts { node, transitions, states, resume, weights })
     }
 

@@ -283,6 +283,8 @@ struct Supervisor<'a> {
     /// The learner has been sent SIGTERM (Ctrl-C forwarded, or no actor left).
     stop_sent: bool,
     no_actor_left: bool,
+    /// Why an actor cannot run on this machine at all (no room in /dev/shm): the run's error.
+    actor_cannot_run: Option<String>,
     learner_stopped_said: bool,
     learner_gave_up: Option<String>,
     evaluator: EvaluatorSlot,
@@ -322,6 +324,7 @@ impl<'a> Supervisor<'a> {
             stall: Duration::from_secs_f64(config.train.actor_stall_s),
             stop_sent: false,
             no_actor_left: false,
+            actor_cannot_run: None,
             learner_stopped_said: false,
             learner_gave_up: None,
             evaluator,
@@ -439,6 +442,15 @@ impl<'a> Supervisor<'a> {
                     slot.finished = true;
                     continue;
                 }
+                if s.code() == Some(common::transport::EXIT_NO_SHARED_MEMORY.into()) {
+                    // A restart would fail the same way: the run stops with the actor's reason.
+                    let log = self.dir.join(format!("actor{id}.log"));
+                    let text = common::files::read_text(&log).unwrap_or_default();
+                    let reason = text.lines().rev().find(|l| l.starts_with("error: ")).unwrap_or("no room in /dev/shm");
+                    self.actor_cannot_run.get_or_insert_with(|| reason.trim_start_matches("error: ").to_string());
+                    slot.restarts = MAX_RESTARTS;
+                    continue;
+                }
                 if slot.restarts >= MAX_RESTARTS {
                     common::say!(
                         "launcher: actor {id} exited ({s}); restart limit {MAX_RESTARTS} reached, not restarting"
@@ -521,7 +533,9 @@ impl<'a> Supervisor<'a> {
     fn stop_without_actors(&mut self) {
         let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none() && !s.finished;
         if !self.stop_sent && self.slots.iter().any(gone) {
-            common::say!("launcher: an actor reached its restart limit {MAX_RESTARTS}; stopping the learner");
+            if self.actor_cannot_run.is_none() {
+                common::say!("launcher: an actor reached its restart limit {MAX_RESTARTS}; stopping the learner");
+            }
             terminate(&self.learner.child);
             self.stop_sent = true;
             self.no_actor_left = true;
@@ -555,11 +569,12 @@ impl<'a> Supervisor<'a> {
             let _ = child.wait();
         }
         common::transport::remove_stale_resources();
-        let no_actor = self.no_actor_left.then(|| {
-            format!(
+        let no_actor = self.no_actor_left.then(|| match &self.actor_cannot_run {
+            Some(why) => why.clone(),
+            None => format!(
                 "an actor failed {MAX_RESTARTS} restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
                 self.dir.display()
-            )
+            ),
         });
         let failure = no_actor.as_ref().or(self.learner_gave_up.as_ref());
         record_ending(self.dir, self.actor_restarts, self.learner_restarts, failure)?;

@@ -537,3 +537,39 @@ fn the_iceoryx2_domain_is_private_to_its_user() {
     }
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+/// With a /dev/shm too small for the run's shared memory (its own, in a private mount namespace:
+/// the machine's /dev/shm is never touched), a distributed run fails at once with lines naming
+/// /dev/shm, what it has free and what the run needs; no process dies of SIGBUS, none restarts.
+#[test]
+fn a_dev_shm_too_small_is_named_not_a_sigbus() {
+    let root = integration_tests::scratch_dir("small-shm");
+    let config = root.join("tiny.toml");
+    std::fs::write(&config, integration_tests::TINY_DIAYN).unwrap();
+    let launcher = integration_tests::binary("launcher");
+    for size in ["64k", "1m"] {
+        let dir = root.join(size);
+        let script = format!(
+            "mount -t tmpfs -o size={size} tmpfs /dev/shm && exec {} run {} --actors 1 --run-dir {}",
+            launcher.display(),
+            config.display(),
+            dir.display()
+        );
+        let out = std::process::Command::new("unshare").args(["-m", "sh", "-c", &script]).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{size}: {stderr}");
+        // Besides the refusals, at most the launcher's pointer to them.
+        let pointer = "error: learner failed (exit status: 1); see the messages above";
+        let lines: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error: ") && *l != pointer).collect();
+        assert!(!lines.is_empty() && lines.len() <= 2, "{size}: {stderr}");
+        assert!(!stderr.contains("SIGBUS") && !stderr.contains("restart"), "{size}: {stderr}");
+        for line in lines {
+            assert!(line.starts_with("error: ") && line.contains("iceoryx2: /dev/shm: "), "{size}: {stderr}");
+            assert!(
+                line.contains(" MB free, the shared memory of this run")
+                    && line.contains(" MB more; make /dev/shm larger or run --inline"),
+                "{size}: {stderr}"
+            );
+        }
+    }
+}

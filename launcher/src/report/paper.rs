@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use common::env::EnvKind;
-use common::metrics::EVAL_RETURN;
+use common::metrics::{EVAL_ORIGINAL_RETURN, EVAL_RETURN};
 use common::stats;
 
 use super::Row;
@@ -28,6 +28,8 @@ struct Curve {
     stage: &'static str,
     paper: [f64; 4],
     band: f64,
+    /// Which discriminator our value is on, where a figure's curves are scored on one.
+    scored_on: Option<&'static str>,
 }
 
 /// A figure: its title (what its curves are) and curves, for `env`.
@@ -36,8 +38,13 @@ struct Figure {
     curves: Vec<Curve>,
 }
 
+/// What the curriculum's Fig. 9 value is scored on, as the paper's curve is: the discriminator it
+/// trains on, which is a student until its switch.
+const CURRICULUM_SCORED_ON: &str = "the one it trains on (its student to the switch, then the original)";
+
 fn figures(env: EnvKind) -> Vec<Figure> {
-    let c = |figure, label, stage, paper, band| Curve { figure, label, stage, paper, band };
+    let c = |figure, label, stage, paper, band| Curve { figure, label, stage, paper, band, scored_on: None };
+    let on = |scored_on, curve: Curve| Curve { scored_on: Some(scored_on), ..curve };
     let finetune = |curves| Figure {
         title: "fine-tuning on the running task (Fig. 3; the paper's band: mean ± its half-width, unnamed)",
         curves,
@@ -68,8 +75,8 @@ fn figures(env: EnvKind) -> Vec<Figure> {
                 ],
             },
             fig9(vec![
-                c("9", "Curriculum", "curriculum", [2412.0, 2296.0, 2382.0, 2816.0], 505.0),
-                c("9", "Retraining", "retrain", [1249.0, 1575.0, 1983.0, 2312.0], 529.0),
+                on(CURRICULUM_SCORED_ON, c("9", "Curriculum", "curriculum", [2412.0, 2296.0, 2382.0, 2816.0], 505.0)),
+                on("the original", c("9", "Retraining", "retrain", [1249.0, 1575.0, 1983.0, 2312.0], 529.0)),
             ]),
         ],
         EnvKind::Ant => vec![
@@ -100,8 +107,8 @@ fn figures(env: EnvKind) -> Vec<Figure> {
 }
 
 /// A seed's mean validation return in (epoch − WINDOW, epoch + WINDOW] (at 1000: the last 50).
-fn near(rows: &[Row], epoch: f64) -> Option<f64> {
-    let curve = super::curve(rows, EVAL_RETURN);
+fn near(rows: &[Row], epoch: f64, metric: &str) -> Option<f64> {
+    let curve = super::curve(rows, metric);
     stats::average(curve.into_iter().filter(|&(e, _)| epoch - WINDOW < e && e <= epoch + WINDOW).map(|(_, v)| v))
 }
 
@@ -115,6 +122,28 @@ fn order(values: &[(&str, f64)]) -> String {
     let mut v = values.to_vec();
     v.sort_by(|a, b| b.1.total_cmp(&a.1));
     v.iter().map(|(l, _)| *l).collect::<Vec<_>>().join(" > ")
+}
+
+/// Where a figure's curriculum row is scored on its student, the curriculum on the original
+/// discriminator at the same epochs: like with like beside the retrained agent's row.
+fn on_the_original(figure: &Figure, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>]) -> Option<String> {
+    let curve = figure.curves.iter().find(|c| c.scored_on == Some(CURRICULUM_SCORED_ON))?;
+    let per_seed: Vec<Vec<Option<f64>>> = runs
+        .iter()
+        .zip(seeds)
+        .filter_map(|(r, _)| r.get(curve.stage).filter(|rows| !rows.is_empty()))
+        .map(|rows| EPOCHS.iter().map(|&e| near(rows, e, EVAL_ORIGINAL_RETURN)).collect())
+        .collect();
+    if per_seed.is_empty() {
+        return None;
+    }
+    let mean: Vec<Option<f64>> =
+        (0..EPOCHS.len()).map(|i| stats::average(per_seed.iter().filter_map(|v| v[i]))).collect();
+    Some(format!(
+        "Scored on the original discriminator, as the retrained agent is, the curriculum's `{}` is {} at 250 / 500 / 750 / 1000 (mean over seeds).",
+        EVAL_ORIGINAL_RETURN,
+        cells(&mean)
+    ))
 }
 
 /// The section (markdown); empty for an env whose stages of the paper's figures have not run.
@@ -133,7 +162,7 @@ pub fn section(env: EnvKind, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>])
                 .zip(runs)
                 .filter_map(|(&s, r)| {
                     let rows = r.get(curve.stage).filter(|rows| !rows.is_empty())?;
-                    Some((s, EPOCHS.iter().map(|&e| near(rows, e)).collect()))
+                    Some((s, EPOCHS.iter().map(|&e| near(rows, e, EVAL_RETURN)).collect()))
                 })
                 .collect();
             if per_seed.is_empty() {
@@ -154,12 +183,15 @@ pub fn section(env: EnvKind, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>])
             if !shown.contains(&curve.figure) {
                 shown.push(curve.figure);
             }
+            let stage = match curve.scored_on {
+                Some(d) => format!("`{}` on {d}", curve.stage),
+                None => format!("`{}`", curve.stage),
+            };
             let _ = writeln!(
                 rows,
-                "| {} (Fig. {}) | `{}` | {} | ±{:.0} | {} | {} | {gap} |",
+                "| {} (Fig. {}) | {stage} | {} | ±{:.0} | {} | {} | {gap} |",
                 curve.label,
                 curve.figure,
-                curve.stage,
                 cells(&curve.paper.map(Some)),
                 curve.band,
                 cells(&over_seeds),
@@ -186,6 +218,9 @@ pub fn section(env: EnvKind, seeds: &[u64], runs: &[BTreeMap<String, Vec<Row>>])
         // The order of the agents that ran, once each has a value at 1000.
         if ours_end.len() == paper_end.len() && paper_end.len() > 1 {
             let _ = writeln!(body, "\nAt 1000, the paper: {}; ours: {}.", order(&paper_end), order(&ours_end));
+        }
+        if let Some(line) = on_the_original(&figure, seeds, runs) {
+            let _ = writeln!(body, "\n{line}");
         }
         body.push('\n');
     }

@@ -254,9 +254,9 @@ mod tests {
     fn ours_is_the_mean_of_the_validations_around_each_epoch() {
         let r = rows(|e| e as f64);
         // (200, 300] → 250.5; (950, 1000] → 975.5.
-        assert_eq!(near(&r, 250.0), Some(250.5));
-        assert_eq!(near(&r, 1000.0), Some(975.5));
-        assert_eq!(near(&r[..100], 500.0), None);
+        assert_eq!(near(&r, 250.0, EVAL_RETURN), Some(250.5));
+        assert_eq!(near(&r, 1000.0, EVAL_RETURN), Some(975.5));
+        assert_eq!(near(&r[..100], 500.0, EVAL_RETURN), None);
     }
 
     #[test]

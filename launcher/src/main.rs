@@ -108,7 +108,22 @@ impl Command {
             Command::Run(_) | Command::PipelineStage(_) | Command::BenchLearning(_) => true,
             Command::Pipeline(a) => a.must_finish(),
             Command::Sweep(a) => a.must_finish(),
-            _ => false,
+            // Each names itself: a new command says here whether it must outlive a closed pipe.
+            Command::Report(_)
+            | Command::Inspect(_)
+            | Command::Act(_)
+            | Command::Discriminate(_)
+            | Command::Evaluate(_)
+            | Command::Plot(_)
+            | Command::Rollout(_)
+            | Command::Render(_)
+            | Command::Replay(_)
+            | Command::EnvReplay(_)
+            | Command::BenchEnv(_)
+            | Command::BenchTransport(_)
+            | Command::BenchActor(_)
+            | Command::BenchResume(_)
+            | Command::BenchLearner(_) => false,
         }
     }
 }

@@ -221,7 +221,16 @@ pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> 
         Ok(Ending::KeepLastCheckpoint) => run.finish(None, 0),
         Ok(Ending::Stopped) => match feed.collect(&ports, run.taken(), Some(Instant::now() + FINAL_STATES_WAIT)) {
             Ok(None) => {
-                common::say!("learner: the actors' states did not arrive; the run resumes from its last checkpoint");
+                match crate::run_dir::has_checkpoint(dir, config.train.keep_checkpoints) {
+                    true => common::say!(
+                        "learner: the actors' states did not arrive; the run resumes from its last checkpoint"
+                    ),
+                    // Stopped before any checkpoint could hold every actor's state: run again, it
+                    // starts over (the files of this start are set aside, not deleted).
+                    false => common::say!(
+                        "learner: the actors' states did not arrive before any checkpoint; the run starts over when run again"
+                    ),
+                }
                 run.finish(None, 0)
             }
             Ok(actors) => run.finish(actors, 0),

@@ -300,7 +300,11 @@ fn a_stop_while_the_processes_start_still_ends_the_run_as_interrupted() {
         let summary = integration_tests::json_file(&dir.join("summary.json"));
         assert_eq!(summary["status"], "interrupted");
         assert_eq!(inspect(&dir)["complete"], true, "MCAP finished properly");
-        assert!(dir.join("checkpoint.ckpt").exists());
+        // A checkpoint, unless the stop came before one could hold every actor's state (an actor
+        // still starting under load): then the learner says the run starts over.
+        let starts_over =
+            "learner: the actors' states did not arrive before any checkpoint; the run starts over when run again";
+        assert!(dir.join("checkpoint.ckpt").exists() || stderr.contains(starts_over), "round {round}: {stderr}");
         assert!(
             wait_for(Duration::from_secs(10), || processes_with(&needle).is_empty()),
             "{:?}",

@@ -14,11 +14,6 @@ use std::path::Path;
 
 // Every error of this module names its path once, first: callers add no path of their own.
 
-/// The refusal for a path that exists and is not a regular file; `Ok` when it is absent or regular.
-pub fn check_target(path: &Path) -> Result<()> {
-    named(path, target(path))
-}
-
 /// Creates `path`, or truncates it if it is a regular file.
 pub fn create(path: &Path) -> Result<File> {
     named(path, open(path, OpenOptions::new().write(true).create(true).truncate(true)))

@@ -44,11 +44,6 @@ pub fn header(c: &Checkpoint, path: &Path) -> Result<Header> {
     Ok(Header { config, env, counters })
 }
 
-/// The header of the learner checkpoint at `path`.
-pub fn read_header(path: &Path) -> Result<Header> {
-    header(&Checkpoint::read(path)?, path)
-}
-
 /// Refuses a checkpoint made for another env or observation layout.
 pub fn same_env(env: &EnvSpec, config: &Config, path: &Path, what: &str) -> Result<()> {
     if (env.kind, env.obs_layout) != (config.env.kind, config.env.obs_layout) {
@@ -126,11 +121,6 @@ pub fn checked_discriminator(c: &Checkpoint, path: &Path, config: &Config) -> Re
 
 /// The policy parameters of a learner checkpoint with skills (modes `distill`, `finetune`,
 /// `herf` start from one): same env and skill count, and the config's policy shape.
-pub fn load_policy(path: &Path, config: &Config) -> Result<Vec<f32>> {
-    policy_of(&Checkpoint::read(path)?, path, config)
-}
-
-/// `load_policy` of a checkpoint already read.
 pub fn policy_of(c: &Checkpoint, path: &Path, config: &Config) -> Result<Vec<f32>> {
     let h = header(c, path)?;
     let name = path.display();
@@ -159,11 +149,6 @@ pub fn policy_of(c: &Checkpoint, path: &Path, config: &Config) -> Result<Vec<f32
 
 /// The critics of a learner checkpoint (Q's; v1: V and its target; v2: the Q targets) into
 /// `nets`, for a fine-tuning run of `config`: same env, skills, widths, SAC form and Q count.
-pub fn load_critics(path: &Path, config: &Config, nets: &mut SacNets) -> Result<()> {
-    critics_of(&Checkpoint::read(path)?, path, config, nets)
-}
-
-/// `load_critics` of a checkpoint already read.
 pub fn critics_of(c: &Checkpoint, path: &Path, config: &Config, nets: &mut SacNets) -> Result<()> {
     let h = header(c, path)?;
     let name = path.display();

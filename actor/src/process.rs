@@ -30,6 +30,8 @@ pub enum ActorError {
     Transport(#[from] common::transport::TransportError),
     #[error(transparent)]
     Env(#[from] common::env::EnvError),
+    #[error(transparent)]
+    Loop(#[from] crate::worker::LoopError),
     #[error("CLAD_SEND_LOG {path}: {reason}")]
     SendLog { path: String, reason: std::io::Error },
     #[error("the learner's resume point for batch {batch}: {reason}")]

@@ -11,10 +11,21 @@ use common::env::{Env, EnvError};
 use common::nn::Cache;
 use common::plan::Plan;
 use common::policy::PolicyShape;
-use common::tasks::Task;
+use common::tasks::{Task, TaskError};
 use common::wire::Transition;
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
+
+/// Why an actor loop cannot start on a config.
+#[derive(Debug, thiserror::Error)]
+pub enum LoopError {
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    #[error(transparent)]
+    Task(#[from] TaskError),
+    #[error("mode {0}: finetune.assignment is empty (the launcher fills it in)")]
+    NoSkills(&'static str),
+}
 
 struct Slot {
     env: Env,
@@ -43,7 +54,7 @@ pub struct ActorLoop {
 impl ActorLoop {
     /// `seed` should differ between actors; env resets and action noise derive from it. A
     /// fine-tuning config must have its skill assignment filled in (`learner::objective::finetune::resolve`).
-    pub fn new(config: &Config, actor_id: u32, seed: u64) -> Result<Self, EnvError> {
+    pub fn new(config: &Config, actor_id: u32, seed: u64) -> Result<Self, LoopError> {
         common::nn::flush_denormals();
         let envs = config.train.envs_per_actor;
         let mut slots = Vec::with_capacity(envs);
@@ -53,8 +64,10 @@ impl ActorLoop {
             slots.push(Slot { obs: vec![0.0; env.obs_dim()], env, skill: 0, task: Task::Env, episode_id: 0 });
         }
         let (o, a) = (slots[0].env.obs_dim(), slots[0].env.act_dim());
-        let plan = Plan::new(config).expect("validated config");
-        assert!(!plan.skills.is_empty(), "mode {}: finetune.assignment is empty", config.mode.name());
+        let plan = Plan::new(config)?;
+        if plan.skills.is_empty() {
+            return Err(LoopError::NoSkills(config.mode.name()));
+        }
         let rng = common::seeds::stream_rng(seed, common::seeds::ACTOR_LOOP_STREAM);
         let mut actor = ActorLoop {
             actor_id,

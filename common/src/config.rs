@@ -8,60 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::EnvSpec;
 
-/// What the learner optimises.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    /// SAC on the task reward (`task`), no skills.
-    Sac,
-    /// DIAYN: skills, a discriminator, and its pseudo-reward.
-    Diayn,
-    /// A fresh agent on a frozen, pre-trained discriminator (`retrain.discriminator`), pseudo-reward
-    /// with log q clamped below at `retrain.log_q_min` (the thesis's code: −8).
-    Retrain,
-    /// A fresh agent on a schedule of frozen discriminators (`curriculum.discriminators`, switched
-    /// after `curriculum.switch_epochs`), validated also on the original (`retrain.discriminator`).
-    Curriculum,
-    /// Student discriminators (`distill.widths`) learn the skills of a frozen DIAYN run
-    /// (`distill.teacher`: its policy acts, its discriminator labels); no SAC update.
-    Distill,
-    /// A pre-trained policy (`finetune.policy`) fixed to its best skill on `task`, its critics
-    /// loaded too (`finetune.load_critics`), SAC on the task reward. Without `finetune.policy`: a randomly initialised agent (the
-    /// thesis's baseline), task k on skill k.
-    Finetune,
-    /// Fine-tuning on all 25 HERF tasks at once, one (possibly cloned) skill per task.
-    Herf,
-}
-
-impl Mode {
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Sac => "sac",
-            Mode::Diayn => "diayn",
-            Mode::Retrain => "retrain",
-            Mode::Curriculum => "curriculum",
-            Mode::Distill => "distill",
-            Mode::Finetune => "finetune",
-            Mode::Herf => "herf",
-        }
-    }
-
-    /// Modes whose policy takes a one-hot skill input.
-    pub fn uses_skills(self) -> bool {
-        match self {
-            Mode::Sac => false,
-            Mode::Diayn | Mode::Retrain | Mode::Curriculum | Mode::Distill | Mode::Finetune | Mode::Herf => true,
-        }
-    }
-
-    /// Modes that start from a pre-trained policy fixed to the skills in `finetune.assignment`.
-    pub fn fine_tunes(self) -> bool {
-        match self {
-            Mode::Finetune | Mode::Herf => true,
-            Mode::Sac | Mode::Diayn | Mode::Retrain | Mode::Curriculum | Mode::Distill => false,
-        }
-    }
-}
+use crate::mode::Input;
+pub use crate::mode::Mode;
 
 /// How the policy gradient is formed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -625,7 +573,7 @@ impl Config {
                 return Err(format!("{key} must be a finite non-negative number, not {v}"));
             }
         }
-        self.validate_mode()?;
+        self.mode.rules().validate(self)?;
         if self.mode.uses_skills() {
             if !(2..=MAX_SKILLS).contains(&self.diayn.num_skills) {
                 return Err(format!("diayn.num_skills must be in 2..={MAX_SKILLS}, not {}", self.diayn.num_skills));
@@ -641,99 +589,34 @@ impl Config {
         Ok(())
     }
 
-    fn validate_mode(&self) -> Result<(), String> {
-        match self.mode {
-            Mode::Sac | Mode::Diayn => Ok(()),
-            Mode::Retrain if self.retrain.discriminator.is_none() => {
-                Err("mode retrain needs retrain.discriminator (a DIAYN run's checkpoint)".into())
-            }
-            Mode::Retrain => Ok(()),
-            Mode::Curriculum => {
-                let c = &self.curriculum;
-                if c.discriminators.is_empty() {
-                    return Err("mode curriculum needs curriculum.discriminators (one checkpoint per stage)".into());
-                }
-                if c.switch_epochs.len() + 1 != c.discriminators.len() {
-                    return Err(format!(
-                        "curriculum.switch_epochs needs {} entries for {} discriminators, not {}",
-                        c.discriminators.len() - 1,
-                        c.discriminators.len(),
-                        c.switch_epochs.len()
-                    ));
-                }
-                if c.switch_epochs.windows(2).any(|w| w[0] >= w[1]) || c.switch_epochs.first() == Some(&0) {
-                    return Err("curriculum.switch_epochs must be positive and increasing".into());
-                }
-                if let Some(&e) = c.switch_epochs.last().filter(|&&e| e >= self.train.epochs) {
-                    return Err(format!(
-                        "curriculum.switch_epochs: {e} is not below train.epochs ({})",
-                        self.train.epochs
-                    ));
-                }
-                Ok(())
-            }
-            Mode::Distill => {
-                let d = &self.distill;
-                if d.teacher.is_none() {
-                    return Err("mode distill needs distill.teacher (a DIAYN run's checkpoint)".into());
-                }
-                if d.widths.is_empty() || d.widths.contains(&0) || d.depth == 0 {
-                    return Err("distill.widths must list positive widths and distill.depth be at least 1".into());
-                }
-                let mut w = d.widths.clone();
-                w.sort_unstable();
-                w.dedup();
-                if w.len() != d.widths.len() {
-                    return Err("distill.widths must not repeat a width".into());
-                }
-                Ok(())
-            }
-            Mode::Finetune | Mode::Herf => {
-                if self.mode == Mode::Herf && self.env.kind != crate::env::EnvKind::HalfCheetah {
-                    return Err("mode herf: the HERF tasks are defined for half_cheetah only".into());
-                }
-                if self.finetune.paths_per_skill == 0 {
-                    return Err("finetune.paths_per_skill must be at least 1".into());
-                }
-                for a in &self.finetune.assignment {
-                    if a.skill as usize >= self.diayn.num_skills || a.source as usize >= self.diayn.num_skills {
-                        return Err(format!("finetune.assignment: skill {} is not below diayn.num_skills", a.skill));
-                    }
-                    crate::tasks::Task::from_name(&a.task, self.env.kind).map_err(|e| format!("finetune: {e}"))?;
-                }
-                Ok(())
+    /// The files a run of this config reads from earlier runs (a pipeline's stage inputs), in
+    /// the order its mode lists their keys.
+    pub fn input_paths(&self) -> Vec<std::path::PathBuf> {
+        let mut paths = Vec::new();
+        for &input in self.mode.rules().inputs() {
+            match input {
+                Input::CurriculumDiscriminators => paths.extend(self.curriculum.discriminators.iter().cloned()),
+                Input::DistillTeacher => paths.extend(self.distill.teacher.iter().cloned()),
+                Input::FinetunePolicy => paths.extend(self.finetune.policy.iter().cloned()),
+                Input::RetrainDiscriminator => paths.extend(self.retrain.discriminator.iter().cloned()),
             }
         }
-    }
-
-    /// The files a run of this config reads from earlier runs (a pipeline's stage inputs), in a
-    /// fixed order: curriculum.discriminators, distill.teacher, finetune.policy,
-    /// retrain.discriminator.
-    pub fn input_paths(&self) -> Vec<std::path::PathBuf> {
-        let c = self;
-        c.curriculum
-            .discriminators
-            .iter()
-            .chain(&c.distill.teacher)
-            .chain(&c.finetune.policy)
-            .chain(&c.retrain.discriminator)
-            .cloned()
-            .collect()
+        paths
     }
 
     /// Replaces the input paths, given as `input_paths` lists them (the same number).
     pub fn set_input_paths(&mut self, paths: &[std::path::PathBuf]) {
         let mut it = paths.iter().cloned();
-        let c = self;
-        for p in c
-            .curriculum
-            .discriminators
-            .iter_mut()
-            .chain(&mut c.distill.teacher)
-            .chain(&mut c.finetune.policy)
-            .chain(&mut c.retrain.discriminator)
-        {
-            *p = it.next().expect("one path per input");
+        for &input in self.mode.rules().inputs() {
+            let slots: Vec<&mut std::path::PathBuf> = match input {
+                Input::CurriculumDiscriminators => self.curriculum.discriminators.iter_mut().collect(),
+                Input::DistillTeacher => self.distill.teacher.iter_mut().collect(),
+                Input::FinetunePolicy => self.finetune.policy.iter_mut().collect(),
+                Input::RetrainDiscriminator => self.retrain.discriminator.iter_mut().collect(),
+            };
+            for p in slots {
+                *p = it.next().expect("one path per input");
+            }
         }
     }
 

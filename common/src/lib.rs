@@ -12,6 +12,7 @@ pub mod gmm;
 pub mod gradcheck;
 pub mod mcap_log;
 pub mod metrics;
+pub mod mode;
 pub mod mujoco_log;
 pub mod nn;
 pub mod plan;

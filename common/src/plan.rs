@@ -3,7 +3,7 @@
 //! are drawn. Actors and the learner's validation read this instead of recomputing it from the
 //! mode; the mode-specific parts of learning itself are the learner's `objective` modules.
 
-use crate::config::{Config, Mode};
+use crate::config::Config;
 use crate::policy::PolicyShape;
 use crate::tasks::{Task, TaskError};
 
@@ -23,24 +23,9 @@ impl Plan {
     /// The plan of a validated config; a fine-tuning config needs its assignment filled in
     /// (an empty assignment plans no skills).
     pub fn new(config: &Config) -> Result<Plan, TaskError> {
-        let kind = config.env.kind;
-        let (skills, tasks) = match config.mode {
-            Mode::Sac => (vec![0], vec![Task::from_name(&config.task, kind)?]),
-            Mode::Finetune | Mode::Herf => {
-                let assigned = &config.finetune.assignment;
-                let task =
-                    |name: &str| Task::from_name(if config.mode == Mode::Herf { name } else { &config.task }, kind);
-                (
-                    assigned.iter().map(|a| a.skill).collect(),
-                    assigned.iter().map(|a| task(&a.task)).collect::<Result<_, _>>()?,
-                )
-            }
-            Mode::Diayn | Mode::Retrain | Mode::Curriculum | Mode::Distill => {
-                let task = Task::from_name(&config.task, kind)?;
-                ((0..config.diayn.num_skills as u32).collect(), vec![task; config.diayn.num_skills])
-            }
-        };
-        Ok(Plan { skills, tasks, policy: config.policy_shape(), skills_in_turn: config.mode == Mode::Distill })
+        let rules = config.mode.rules();
+        let (skills, tasks) = rules.skills_and_tasks(config)?;
+        Ok(Plan { skills, tasks, policy: config.policy_shape(), skills_in_turn: rules.skills_in_turn() })
     }
 }
 

@@ -11,10 +11,11 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use common::stats::{self, Bootstrap, REPS, average as mean};
+use common::stats::{self, average as mean};
 use serde_json::Value;
 
 use crate::plot::parse_metrics;
+use crate::report::over_seeds::{OverSeeds, interval};
 use crate::report::{Series, svg};
 
 /// The x resolution of the curves and of the table's "return at N steps": 1/20 of the longest
@@ -179,35 +180,40 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
     // Each seed's mean of its last episodes: the headline and the statistics' one run each.
     let lasts = |a: &Arm| -> Vec<f64> { a.seeds.iter().filter_map(|s| s.last(LAST_EPISODES)).collect() };
     let last = |a: &Arm| mean(lasts(a));
-    let runs = |a: &Arm| -> Vec<Vec<f64>> { lasts(a).into_iter().map(|v| vec![v]).collect() };
     let reference_arm = reference.and_then(|r| arms.iter().find(|a| a.label == r));
     let reference = reference_arm.and_then(last);
     // rliable's estimators over seeds (common::stats), seeded: the same runs give the same table.
-    let mut boot = Bootstrap::new(0, REPS);
-    let mut t = format!(
-        "| arm | seeds | return at {} | last {LAST_EPISODES} episodes: mean (min..max over seeds) | 95 % interval | ratio | P(arm > reference) [95 % interval] | min per run | env steps/s |\n|---|---|---|---|---|---|---|---|---|\n",
-        marks.iter().map(|m| format!("{} k", m / 1000)).collect::<Vec<_>>().join(" / ")
-    );
+    let mut boot = OverSeeds::new();
+    let mut t = String::new();
+    let at_marks =
+        format!("return at {}", marks.iter().map(|m| format!("{} k", m / 1000)).collect::<Vec<_>>().join(" / "));
+    let last_column = format!("last {LAST_EPISODES} episodes: mean (min..max over seeds)");
+    let names = [
+        "arm",
+        "seeds",
+        &at_marks,
+        &last_column,
+        "95 % interval",
+        "ratio",
+        "P(arm > reference) [95 % interval]",
+        "min per run",
+        "env steps/s",
+    ];
+    crate::report::header(&mut t, &names);
     for a in arms {
         let at: Vec<String> = marks.iter().map(|&m| cell(mean(a.seeds.iter().filter_map(|s| s.at(m, bin))))).collect();
-        let scores = runs(a);
-        let range = stats::min_max(scores.iter().flatten().copied());
+        let scores = lasts(a);
+        let range = stats::min_max(scores.iter().copied());
         let ratio = match (last(a), reference) {
             (Some(x), Some(r)) if r != 0.0 => format!("{:.2}×", x / r),
             _ => "—".into(),
         };
-        let interval = match scores.len() {
-            0 | 1 => "—".into(),
-            _ => {
-                let e = boot.estimate(&scores, stats::mean);
-                format!("[{:.0}, {:.0}]", e.low, e.high)
-            }
-        };
-        let improvement = match reference_arm.map(runs) {
+        let spread = boot.summary(&scores).interval_cell(0, "—");
+        let improvement = match reference_arm.map(lasts) {
             Some(r) if !r.is_empty() && !scores.is_empty() && reference_arm.map(|r| &r.label) != Some(&a.label) => {
-                let e = boot.probability_of_improvement(&scores, &r);
+                let e = boot.improvement(&scores, &r);
                 if scores.len() + r.len() > 2 {
-                    format!("{:.2} [{:.2}, {:.2}]", e.point, e.low, e.high)
+                    format!("{:.2} {}", e.point, interval(e, 2))
                 } else {
                     format!("{:.2} (1 seed each)", e.point)
                 }
@@ -217,18 +223,18 @@ pub fn table(arms: &[Arm], reference: Option<&str>) -> String {
         let wall = mean(a.seeds.iter().map(|s| s.wall_s).filter(|w| w.is_finite()));
         let sps = mean(a.seeds.iter().filter(|s| s.wall_s > 0.0).map(|s| s.steps as f64 / s.wall_s));
         let seeds: Vec<String> = a.seeds.iter().map(|s| s.seed.to_string()).collect();
-        t += &format!(
-            "| {}{} | {} | {} | {} ({}..{}) | {interval} | {ratio} | {improvement} | {} | {} |\n",
-            a.label,
-            if a.peer { " (peer)" } else { "" },
+        let cells = [
+            format!("{}{}", a.label, if a.peer { " (peer)" } else { "" }),
             seeds.join(","),
             at.join(" / "),
-            cell(last(a)),
-            cell(range.map(|r| r.0)),
-            cell(range.map(|r| r.1)),
+            format!("{} ({}..{})", cell(last(a)), cell(range.map(|r| r.0)), cell(range.map(|r| r.1))),
+            spread,
+            ratio,
+            improvement,
             wall.map(|w| format!("{:.1}", w / 60.0)).unwrap_or_else(|| "—".into()),
             cell(sps),
-        );
+        ];
+        crate::report::row(&mut t, &cells);
     }
     t
 }

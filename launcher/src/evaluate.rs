@@ -9,7 +9,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use common::config::{Config, EvalAction, Mode};
+use common::config::{Config, EvalAction};
+use common::mode::{FineTuning, Scoring};
 use learner::eval::{EvalResult, EvalSpec, evaluate};
 use learner::objective::finetune::{task_headline, validated_tasks};
 use serde_json::{Value, json};
@@ -33,10 +34,11 @@ fn discriminator_of(target_ckpt: &Path, config: &Config, given: Option<&Path>) -
     if let Some(path) = given {
         return Some(path.to_path_buf());
     }
-    if config.mode == Mode::Diayn {
-        return Some(target_ckpt.to_path_buf());
+    match config.mode.rules().scoring(config) {
+        Scoring::Own => Some(target_ckpt.to_path_buf()),
+        Scoring::Frozen(path) => Some(path),
+        Scoring::None => None,
     }
-    config.retrain.discriminator.clone()
 }
 
 /// The validation's scores as JSON: the headline `return` (on a discriminator: the mean over
@@ -110,7 +112,7 @@ fn task_scores(
     let tasks = validated_tasks(config)?;
     let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes, record: false, critic };
     let r = evaluate(config, &agent.policy, &agent.policy_params, &spec, seed)?;
-    let headline = task_headline(&r, config.mode == Mode::Herf);
+    let headline = task_headline(&r, config.mode.rules().fine_tunes() == Some(FineTuning::HerfTasks));
     Ok(json!({
         "discriminator": null,
         "skills": skills,

@@ -106,8 +106,9 @@ pub enum HerfTraining {
     Apart,
 }
 
-/// What a stage does. Its name is the key of `[pipeline.epochs]` and `[pipeline.set]`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// What a stage does. Its name (snake case) is the key of `[pipeline.epochs]` and `[pipeline.set]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, strum::EnumIter, strum::IntoStaticStr)]
+#[strum(serialize_all = "snake_case")]
 pub enum StageKind {
     Diayn,
     Distill,
@@ -124,31 +125,23 @@ pub enum StageKind {
     HerfMean,
 }
 
+/// What running a stage is: a training run (`launcher run`), or one of the two stages that
+/// compute from finished runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StageWork {
+    Train,
+    Profile,
+    HerfMean,
+}
+
 impl StageKind {
-    pub const ALL: [StageKind; 9] = [
-        StageKind::Diayn,
-        StageKind::Distill,
-        StageKind::Profile,
-        StageKind::Retrain,
-        StageKind::Curriculum,
-        StageKind::Distilled,
-        StageKind::Finetune,
-        StageKind::Herf,
-        StageKind::HerfMean,
-    ];
+    /// Every kind, in the order the enum lists them.
+    pub fn all() -> impl Iterator<Item = StageKind> {
+        <StageKind as strum::IntoEnumIterator>::iter()
+    }
 
     pub fn name(self) -> &'static str {
-        match self {
-            StageKind::Diayn => "diayn",
-            StageKind::Distill => "distill",
-            StageKind::Profile => "profile",
-            StageKind::Retrain => "retrain",
-            StageKind::Curriculum => "curriculum",
-            StageKind::Distilled => "distilled",
-            StageKind::Finetune => "finetune",
-            StageKind::Herf => "herf",
-            StageKind::HerfMean => "herf_mean",
-        }
+        self.into()
     }
 
     /// The stage of this kind for pre-trained agent `agent` (`finetune_retrain`, `herf_random`).
@@ -156,14 +149,28 @@ impl StageKind {
         format!("{}_{agent}", self.name())
     }
 
+    pub fn work(self) -> StageWork {
+        match self {
+            StageKind::Profile => StageWork::Profile,
+            StageKind::HerfMean => StageWork::HerfMean,
+            StageKind::Diayn
+            | StageKind::Distill
+            | StageKind::Retrain
+            | StageKind::Curriculum
+            | StageKind::Distilled
+            | StageKind::Finetune
+            | StageKind::Herf => StageWork::Train,
+        }
+    }
+
     /// Kinds that are a training run (`launcher run`); the profile and HERF-mean stages are not.
     pub fn runs(self) -> bool {
-        !matches!(self, StageKind::Profile | StageKind::HerfMean)
+        self.work() == StageWork::Train
     }
 
     /// The kinds that are training runs, by name.
     fn run_names() -> Vec<&'static str> {
-        Self::ALL.into_iter().filter(|k| k.runs()).map(Self::name).collect()
+        Self::all().filter(|k| k.runs()).map(Self::name).collect()
     }
 }
 const AGENTS: [&str; 5] = ["diayn", "retrain", "curriculum", "distilled", "random"];
@@ -278,7 +285,7 @@ impl Pipeline {
             return Err("pipeline.actors must be at most 16".into());
         }
         for (kind, sets) in &s.set {
-            let Some(kind) = StageKind::ALL.into_iter().find(|k| k.name() == kind) else { continue };
+            let Some(kind) = StageKind::all().find(|k| k.name() == kind) else { continue };
             let taken = self.keys_set_for(kind);
             crate::args::sets_not_taken(sets, &taken).map_err(|e| format!("pipeline.set.{}: {e}", kind.name()))?;
         }
@@ -388,6 +395,14 @@ impl Pipeline {
                 c.retrain.discriminator = Some(original.clone());
                 c.sac.alpha = Alpha::Fixed(s.retrain_alpha);
             };
+            // The pre-trained agent the stage needs (none: a random one), on tasks.
+            let fine_tune = |c: &mut Config, mode: Mode| {
+                c.mode = mode;
+                if let Some(agent) = stage.needs.first() {
+                    c.finetune.policy = Some(path(agent, CHECKPOINT_FILE));
+                }
+                c.sac.alpha = s.finetune_alpha;
+            };
             match kind {
                 StageKind::Diayn | StageKind::Profile | StageKind::HerfMean => {}
                 StageKind::Distill => {
@@ -406,22 +421,19 @@ impl Pipeline {
                     c.curriculum.switch_epochs = Vec::new();
                     fresh_agent(c, Mode::Curriculum);
                 }
-                StageKind::Finetune | StageKind::Herf => {
-                    c.mode = if kind == StageKind::Finetune { Mode::Finetune } else { Mode::Herf };
-                    if let Some(agent) = stage.needs.first() {
-                        c.finetune.policy = Some(path(agent, CHECKPOINT_FILE));
-                    }
-                    c.sac.alpha = s.finetune_alpha;
-                    if kind == StageKind::Finetune {
-                        c.task = s.finetune_task.clone();
-                    }
-                    // One HERF task apart: fine-tuning on it; scoring the skills on it alone
-                    // picks the skill HERF's scoring gives it (the same rollouts).
-                    if let Some(task) = &stage.task {
-                        c.mode = Mode::Finetune;
+                StageKind::Finetune => {
+                    fine_tune(c, Mode::Finetune);
+                    c.task = s.finetune_task.clone();
+                }
+                // One HERF task apart: fine-tuning on it; scoring the skills on it alone picks
+                // the skill HERF's scoring gives it (the same rollouts).
+                StageKind::Herf => match &stage.task {
+                    Some(task) => {
+                        fine_tune(c, Mode::Finetune);
                         c.task = task.clone();
                     }
-                }
+                    None => fine_tune(c, Mode::Herf),
+                },
             }
         };
         let sets: Vec<String> = s.set.get(kind.name()).into_iter().flatten().cloned().collect();
@@ -498,10 +510,10 @@ impl Pipeline {
     /// a finished stage of another config; a training stage's result has its config).
     pub fn stage_done(&self, root: &Path, seed: u64, stage: &Stage) -> Result<bool> {
         let dir = seed_dir(root, seed).join(&stage.name);
-        match stage.kind {
-            StageKind::Profile => learner::profile::finished(&dir, &self.profile_input(root, seed)?),
-            StageKind::HerfMean => Ok(crate::herf_mean::done(&dir, &herf_tasks(stage))),
-            _ => {
+        match stage.kind.work() {
+            StageWork::Profile => learner::profile::finished(&dir, &self.profile_input(root, seed)?),
+            StageWork::HerfMean => Ok(crate::herf_mean::done(&dir, &herf_tasks(stage))),
+            StageWork::Train => {
                 let target = self.stage_config(root, seed, stage)?.total_transitions();
                 let finished = learner::run_dir::ended(&dir, Some(target)) == Some(learner::run_dir::Status::Finished);
                 Ok(finished && dir.join(learner::run_dir::CONFIG_FILE).exists())

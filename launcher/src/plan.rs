@@ -14,7 +14,7 @@ use common::tasks::HERF_TASKS;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
+use crate::pipeline::{Pipeline, Stage, StageKind, StageWork, seed_dir};
 
 /// Seconds per training epoch and per validation of one stage; the profile stage: its whole run.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
@@ -72,9 +72,11 @@ fn calibrate(p: &Pipeline, root: &Path) -> Result<BTreeMap<String, Rate>> {
         common::say!("plan: calibrating {} ({} epochs)", stage.name, cal.stage_epochs(&stage));
         let start = Instant::now();
         crate::run_stages::run_stage(&cal, root, seed, &stage)?;
-        let rate = match stage.kind {
-            StageKind::Profile => Rate { train_epoch_s: start.elapsed().as_secs_f64(), eval_s: 0.0 },
-            _ => {
+        let rate = match stage.kind.work() {
+            StageWork::Profile | StageWork::HerfMean => {
+                Rate { train_epoch_s: start.elapsed().as_secs_f64(), eval_s: 0.0 }
+            }
+            StageWork::Train => {
                 let w = walls(&seed_dir(root, seed).join(&stage.name))?;
                 let n = w.len();
                 anyhow::ensure!(n >= 3, "{}: calibration needs 3 epochs, has {n}", stage.name);
@@ -113,9 +115,9 @@ fn seconds(
     rates: &BTreeMap<String, Rate>,
 ) -> Result<(f64, usize)> {
     let rate = rates.get(&stage.name).with_context(|| format!("no rate for stage {}", stage.name))?;
-    Ok(match stage.kind {
-        StageKind::Profile | StageKind::HerfMean => (rate.train_epoch_s, 1),
-        _ => {
+    Ok(match stage.kind.work() {
+        StageWork::Profile | StageWork::HerfMean => (rate.train_epoch_s, 1),
+        StageWork::Train => {
             let c = p.stage_config(root, seed, stage)?;
             let evals = c.train.epochs.div_ceil(c.train.eval_every);
             (c.train.epochs as f64 * rate.train_epoch_s + evals as f64 * rate.eval_s, c.train.threads)

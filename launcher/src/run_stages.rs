@@ -9,7 +9,7 @@ use common::config::Config;
 use common::files::write_atomic;
 use learner::run_dir::CONFIG_FILE;
 
-use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
+use crate::pipeline::{Pipeline, Stage, StageWork, seed_dir};
 
 /// Runs every stage of every seed that is not already done (or only the stages in `only`),
 /// `jobs` at once (1: in this process, one after another), then writes the report.
@@ -58,10 +58,10 @@ pub fn run_stage(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> Result<
             bail!("seed {seed} stage {}: needs stage {need} finished in {}", stage.name, needed.display());
         }
     }
-    match stage.kind {
-        StageKind::Profile => return run_profile(p, root, seed, &dir),
-        StageKind::HerfMean => return run_herf_mean(p, root, seed, stage, &dir),
-        _ => {}
+    match stage.kind.work() {
+        StageWork::Profile => return run_profile(p, root, seed, &dir),
+        StageWork::HerfMean => return run_herf_mean(p, root, seed, stage, &dir),
+        StageWork::Train => {}
     }
     if stage.task.is_some() {
         crate::herf_mean::check_not_together(dir.parent().expect("a task stage is under its HERF stage"))?;

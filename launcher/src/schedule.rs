@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail};
 use serde_json::Value;
 
-use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
+use crate::pipeline::{Pipeline, Stage, StageWork, seed_dir};
 
 const STATUS_EVERY: Duration = Duration::from_secs(10);
 
@@ -57,9 +57,9 @@ fn graph(p: &Pipeline, root: &Path, only: &[String]) -> Result<Vec<Node>> {
     for &seed in &p.settings.seeds {
         let first = nodes.len();
         for stage in &stages {
-            let (cost, epochs) = match stage.kind {
-                StageKind::Profile | StageKind::HerfMean => (1.0, 0),
-                _ => {
+            let (cost, epochs) = match stage.kind.work() {
+                StageWork::Profile | StageWork::HerfMean => (1.0, 0),
+                StageWork::Train => {
                     let c = p.stage_config(root, seed, stage)?;
                     (c.total_transitions() as f64, c.train.epochs)
                 }

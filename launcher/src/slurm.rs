@@ -15,7 +15,7 @@ use std::process::Command;
 
 use anyhow::{Context, Result, bail};
 
-use crate::pipeline::{Pipeline, Stage, StageKind, seed_dir};
+use crate::pipeline::{Pipeline, Stage, StageWork, seed_dir};
 
 /// Where and as whom jobs run (the `--partition` and `--account` of `pipeline` and `sweep`).
 #[derive(Default, clap::Args)]
@@ -158,9 +158,9 @@ pub fn submit(p: &Pipeline, config: &Path, root: &Path, only: &[String], opts: &
                 .filter_map(|n| pending.get(&format!("seed{seed}/{n}")))
                 .map(u64::to_string)
                 .collect();
-            let cpus = match stage.kind {
-                StageKind::Profile | StageKind::HerfMean => 1,
-                _ => p.stage_config(root, seed, stage)?.train.threads + p.settings.actors as usize,
+            let cpus = match stage.kind.work() {
+                StageWork::Profile | StageWork::HerfMean => 1,
+                StageWork::Train => p.stage_config(root, seed, stage)?.train.threads + p.settings.actors as usize,
             };
             let mut args = vec![format!("--cpus-per-task={cpus}")];
             args.push("--kill-on-invalid-dep=yes".into());

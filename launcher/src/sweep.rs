@@ -11,12 +11,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use common::config::Config;
-use common::stats::{self, Bootstrap, REPS};
+use common::stats::{MIN_RUNS_FOR_IQM, REPS};
 use serde_json::Value;
 
 use crate::args::Executor;
 use crate::jobs::Job;
 use crate::report::Series;
+use crate::report::over_seeds::{OverSeeds, number};
 
 /// One `--grid KEY=V1,V2,…`: a config key and the values it takes.
 #[derive(Clone, Debug, PartialEq)]
@@ -255,10 +256,11 @@ fn duration(seconds: f64) -> String {
 /// `DIR/report.md` and `DIR/curves.svg` from the finished runs of every arm.
 fn write_report(root: &Path, config: &Path, arms: &[(Arm, Vec<(u64, PathBuf)>)], metric: &str) -> Result<PathBuf> {
     std::fs::create_dir_all(root).with_context(|| format!("{}: cannot create", root.display()))?;
-    let mut boot = Bootstrap::new(0, REPS);
-    let mut table = format!(
-        "| arm | seeds finished | {metric} (final) per seed | mean | 95 % interval | IQM | wall-clock per run |\n|---|---|---|---|---|---|---|\n"
-    );
+    let mut boot = OverSeeds::new();
+    let mut table = String::new();
+    let column = format!("{metric} (final) per seed");
+    let names = ["arm", "seeds finished", &column, "mean", "95 % interval", "IQM", "wall-clock per run"];
+    crate::report::header(&mut table, &names);
     let mut series = Vec::new();
     for (arm, runs) in arms {
         let mut done = Vec::new();
@@ -268,25 +270,20 @@ fn write_report(root: &Path, config: &Path, arms: &[(Arm, Vec<(u64, PathBuf)>)],
             }
         }
         let finals: Vec<(u64, f64)> = done.iter().filter_map(|r| Some((r.seed, r.points.last()?.1))).collect();
-        let scores: Vec<Vec<f64>> = finals.iter().map(|f| vec![f.1]).collect();
+        let summary = boot.summary(&finals.iter().map(|f| f.1).collect::<Vec<_>>());
         let per_seed: Vec<String> = finals.iter().map(|(s, v)| format!("{s}: {v:.1}")).collect();
-        let mean = (!scores.is_empty()).then(|| stats::mean(&scores));
-        let interval = (scores.len() >= 2).then(|| boot.estimate(&scores, stats::mean));
-        let iqm = (scores.len() >= stats::MIN_RUNS_FOR_IQM).then(|| stats::iqm(&scores));
         let walls: Vec<f64> = done.iter().filter_map(|r| r.wall_s).collect();
         let wall = (!walls.is_empty()).then(|| walls.iter().sum::<f64>() / walls.len() as f64);
-        let num = |v: Option<f64>| v.map(|v| format!("{v:.1}")).unwrap_or_else(|| "—".into());
-        table += &format!(
-            "| {} | {}/{} | {} | {} | {} | {} | {} |\n",
+        let cells = [
             arm.name(),
-            done.len(),
-            runs.len(),
+            format!("{}/{}", done.len(), runs.len()),
             if per_seed.is_empty() { "—".into() } else { per_seed.join(", ") },
-            num(mean),
-            interval.map(|e| format!("[{:.1}, {:.1}]", e.low, e.high)).unwrap_or_else(|| "—".into()),
-            num(iqm),
+            number(summary.mean, 1),
+            summary.interval_cell(1, "—"),
+            number(summary.iqm, 1),
             wall.map(duration).unwrap_or_else(|| "—".into()),
-        );
+        ];
+        crate::report::row(&mut table, &cells);
         series.push(Series {
             label: format!("{} ({} seeds)", arm.name(), done.len()),
             per_seed: done.into_iter().map(|r| r.points).collect(),
@@ -299,7 +296,7 @@ fn write_report(root: &Path, config: &Path, arms: &[(Arm, Vec<(u64, PathBuf)>)],
          finished seed; mean over seeds, its 95 % percentile-bootstrap interval (2 or more seeds, {REPS} resamples, \
          seeded), the interquartile mean ({} or more seeds); wall-clock as measured (other jobs may have run beside).\n\n{table}\n![curves](curves.svg)\n",
         config.display(),
-        stats::MIN_RUNS_FOR_IQM
+        MIN_RUNS_FOR_IQM
     );
     let path = root.join("report.md");
     common::files::write_atomic(&path, text.as_bytes())?;

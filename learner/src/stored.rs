@@ -88,7 +88,7 @@ pub fn discriminator_of(c: &Checkpoint, path: &Path) -> Result<(EnvSpec, Discrim
         )
     } else {
         let h = header(c, path)?;
-        if h.config.mode != common::config::Mode::Diayn {
+        if !h.config.mode.rules().trains_discriminator() {
             bail!("{name}: checkpoint of a {} run has no trained discriminator", h.config.mode.name());
         }
         (h.env, h.config.diayn.num_skills, h.config.diayn.disc_hidden)

@@ -9,6 +9,7 @@
 //! thesis's code validates), so DIAYN, retrained, curriculum and distilled-only agents are
 //! compared on one scale, as in the thesis's Figures 12.4 and 12.5.
 
+pub(crate) mod over_seeds;
 mod paper;
 mod pictures;
 mod plots;
@@ -16,6 +17,8 @@ mod statistics;
 mod tables;
 mod thesis;
 mod values;
+
+pub(crate) use tables::{header, row};
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;

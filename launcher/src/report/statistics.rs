@@ -7,13 +7,11 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use common::stats::{self, Bootstrap, Estimate, MIN_RUNS_FOR_IQM, REPS};
+use common::stats::{self, Bootstrap, MIN_RUNS_FOR_IQM, REPS};
 
 use super::SeedResults;
+use super::over_seeds::{BOOTSTRAP_SEED, OverSeeds, interval, number};
 use super::plots::Envelope;
-
-/// Every interval of a report comes from this seed: the same results give the same report.
-const BOOTSTRAP_SEED: u64 = 0;
 
 /// What a quantity is, for the claims that pair them (the name is for the reader).
 #[derive(Clone, PartialEq)]
@@ -39,12 +37,10 @@ fn measured(what: Quantity, name: &str, seeds: &[SeedResults], f: impl Fn(&SeedR
     Measured { what, name: name.into(), values: seeds.iter().filter_map(|s| Some((s.seed, f(s)?))).collect() }
 }
 
-fn column(values: &[(u64, f64)]) -> Vec<Vec<f64>> {
-    values.iter().map(|(_, v)| vec![*v]).collect()
-}
-
-fn interval(e: Estimate) -> String {
-    format!("[{:.1}, {:.1}]", e.low, e.high)
+impl Measured {
+    fn runs(&self) -> Vec<f64> {
+        self.values.iter().map(|(_, v)| *v).collect()
+    }
 }
 
 /// The quantities the thesis compares, in the report's order.
@@ -124,7 +120,7 @@ pub fn section(seeds: &[SeedResults]) -> String {
     if q.is_empty() {
         return String::new();
     }
-    let mut boot = Bootstrap::new(BOOTSTRAP_SEED, REPS);
+    let mut boot = OverSeeds::new();
     let mut out = String::from("## Over seeds: means, 95 % intervals, probabilities of improvement\n\n");
     let _ = writeln!(
         out,
@@ -135,12 +131,16 @@ pub fn section(seeds: &[SeedResults]) -> String {
     );
     super::tables::header(&mut out, &["final return", "seeds", "per seed", "mean", "95 % interval", "IQM"]);
     for m in &q {
-        let col = column(&m.values);
-        let e = boot.estimate(&col, stats::mean);
+        let s = boot.summary(&m.runs());
         let per_seed: Vec<String> = m.values.iter().map(|(s, v)| format!("{s}: {v:.1}")).collect();
-        let iqm = if col.len() >= MIN_RUNS_FOR_IQM { format!("{:.1}", stats::iqm(&col)) } else { "—".into() };
-        let ci = if col.len() >= 2 { interval(e) } else { "— (1 seed)".into() };
-        let cells = [m.name.clone(), col.len().to_string(), per_seed.join(", "), format!("{:.1}", e.point), ci, iqm];
+        let cells = [
+            m.name.clone(),
+            s.runs.to_string(),
+            per_seed.join(", "),
+            number(s.mean, 1),
+            s.interval_cell(1, "— (1 seed)"),
+            number(s.iqm, 1),
+        ];
         super::tables::row(&mut out, &cells);
     }
     out.push('\n');
@@ -158,7 +158,7 @@ pub fn section(seeds: &[SeedResults]) -> String {
         );
         for (label, x, y) in pairs {
             let (mx, my) = (&q[x], &q[y]);
-            let (cx, cy) = (column(&mx.values), column(&my.values));
+            let (cx, cy) = (mx.runs(), my.runs());
             // The seeds both ran: the per-seed % and the thesis's % (the ratio of their means; its
             // 5 seeds ran every stage).
             let by_seed: BTreeMap<u64, f64> = my.values.iter().copied().collect();
@@ -171,8 +171,8 @@ pub fn section(seeds: &[SeedResults]) -> String {
                     (Some(mx), Some(my)) => percent(mx, my),
                     _ => "—".into(),
                 };
-            let p = boot.probability_of_improvement(&cx, &cy);
-            let ci = if cx.len() >= 2 || cy.len() >= 2 { interval_p(p) } else { "— (1 seed each)".into() };
+            let p = boot.improvement(&cx, &cy);
+            let ci = if cx.len() >= 2 || cy.len() >= 2 { interval(p, 2) } else { "— (1 seed each)".into() };
             let seeds = format!("{} / {}", cx.len(), cy.len());
             let cells = [label, seeds, of_means, per_seed.join(", "), format!("{:.2}", p.point), ci];
             super::tables::row(&mut out, &cells);
@@ -181,10 +181,6 @@ pub fn section(seeds: &[SeedResults]) -> String {
     }
     out.push_str(&herf_section(seeds, &mut boot));
     out
-}
-
-fn interval_p(e: Estimate) -> String {
-    format!("[{:.2}, {:.2}]", e.low, e.high)
 }
 
 /// HERF's final return per task, agents × (seeds × tasks), with the stratified bootstrap: the mean
@@ -206,7 +202,8 @@ fn herf_scores(seeds: &[SeedResults]) -> Option<(Vec<String>, ScoresByAgent)> {
     Some((tasks, by_agent))
 }
 
-fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
+fn herf_section(seeds: &[SeedResults], over_seeds: &mut OverSeeds) -> String {
+    let boot = over_seeds.bootstrap();
     let Some((tasks, by_agent)) = herf_scores(seeds) else { return String::new() };
     let mut out = format!(
         "HERF's final return on each of its {} tasks, runs resampled within each task (the stratified \
@@ -221,14 +218,13 @@ fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
     for (agent, scores) in &by_agent {
         // One seed: nothing to resample within a task.
         let several = scores.len() >= 2;
-        let show = |e: Estimate| if several { interval(e) } else { "— (1 seed)".into() };
-        let show_p = |e: Estimate| if several { interval_p(e) } else { "— (1 seed)".into() };
+        let show = |e, decimals| if several { interval(e, decimals) } else { "— (1 seed)".into() };
         let m = boot.estimate(scores, stats::mean);
         let i = boot.estimate(scores, stats::iqm);
         let (p, pci) = match (&random, agent.as_str()) {
             (Some(r), a) if a != "random" => {
                 let e = boot.probability_of_improvement(scores, r);
-                (format!("{:.2}", e.point), show_p(e))
+                (format!("{:.2}", e.point), show(e, 2))
             }
             _ => ("—".into(), "—".into()),
         };
@@ -236,9 +232,9 @@ fn herf_section(seeds: &[SeedResults], boot: &mut Bootstrap) -> String {
             agent.clone(),
             scores.len().to_string(),
             format!("{:.1}", m.point),
-            show(m),
+            show(m, 1),
             format!("{:.1}", i.point),
-            show(i),
+            show(i, 1),
             p,
             pci,
         ];

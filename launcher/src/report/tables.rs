@@ -33,11 +33,12 @@ fn frac(v: Option<f64>) -> String {
 }
 
 /// A markdown table's heading row and the rule under it.
-pub(super) fn header(out: &mut String, names: &[&str]) {
+pub(crate) fn header(out: &mut String, names: &[&str]) {
     let _ = writeln!(out, "| {} |\n|{}", names.join(" | "), "---|".repeat(names.len()));
 }
 
-pub(super) fn row(out: &mut String, cells: &[String]) {
+/// A markdown table's row.
+pub(crate) fn row(out: &mut String, cells: &[String]) {
     let _ = writeln!(out, "| {} |", cells.join(" | "));
 }
 

@@ -36,7 +36,7 @@ impl Distillation {
     /// The teacher's discriminator, and its policy and critics into `nets` (the policy generates
     /// the data; its critic picks the deterministic validation actions); fresh students.
     pub fn new(config: &Config, nets: &mut SacNets, rng: &mut impl Rng) -> Result<Self> {
-        let path = config.distill.teacher.as_deref().expect("validated config");
+        let Some(path) = config.distill.teacher.as_deref() else { anyhow::bail!("mode distill needs distill.teacher") };
         // Read once: the discriminator, the policy and its critics come from the same file.
         let c = common::checkpoint::Checkpoint::read(path)?;
         let teacher = crate::stored::checked_discriminator(&c, path, config)?;

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use anyhow::Result;
 use common::checkpoint::Checkpoint;
-use common::config::{Config, Mode};
+use common::config::Config;
 use serde_json::{Map, Value, json};
 
 use crate::discriminator::Discriminator;
@@ -38,17 +38,16 @@ impl Curriculum {
     /// Retrain: [retrain.discriminator]. Curriculum: its discriminators, validated on
     /// `retrain.discriminator` if given, else on the last stage.
     pub fn load(config: &Config) -> Result<Self> {
-        let (paths, switch_epochs) = match config.mode {
-            Mode::Curriculum => (config.curriculum.discriminators.clone(), config.curriculum.switch_epochs.clone()),
-            Mode::Retrain => (vec![config.retrain.discriminator.clone().expect("validated config")], Vec::new()),
-            Mode::Sac | Mode::Diayn | Mode::Distill | Mode::Finetune | Mode::Herf => {
-                anyhow::bail!("mode {} trains on no frozen discriminator", config.mode.name())
-            }
+        let name = config.mode.name();
+        let Some((paths, switch_epochs)) = config.mode.rules().frozen_schedule(config) else {
+            anyhow::bail!("mode {name} trains on no frozen discriminator")
         };
         let stages = paths.iter().map(|p| load_discriminator(p, config)).collect::<Result<Vec<_>>>()?;
+        let Some(last) = stages.last() else { anyhow::bail!("mode {name}: no frozen discriminator is named") };
+        // Scored on `retrain.discriminator` if given (read again only if it is not the last stage).
         let original = match &config.retrain.discriminator {
-            Some(p) if config.mode == Mode::Curriculum => load_discriminator(p, config)?,
-            _ => stages.last().expect("at least one stage").clone(),
+            Some(p) if paths.last() != Some(p) => load_discriminator(p, config)?,
+            _ => last.clone(),
         };
         Ok(Curriculum { stages, switch_epochs, current: 0, original, log_q_min: config.retrain.log_q_min() })
     }

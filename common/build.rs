@@ -17,7 +17,7 @@ fn main() {
     let out = std::path::PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     std::fs::write(out.join("clad_descriptor_set.bin"), files.encode_to_vec()).expect("cannot write to OUT_DIR");
     prost_build::Config::new().compile_fds(files).unwrap_or_else(|e| panic!("prost-build: {e}"));
-    // TensorBoard's event records (common/src/tensorboard.rs).
+    // TensorBoard's event records (common/src/logs/tensorboard.rs).
     let events = protox::compile(["tensorboard/event.proto"], ["proto"]).unwrap_or_else(|e| panic!("proto/: {e}"));
     prost_build::Config::new().compile_fds(events).unwrap_or_else(|e| panic!("prost-build: {e}"));
 }

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 MAGIC = b"CLADCKPT"
-# The envs' sizes (common/src/env.rs): actions per kind, observations per kind and layout.
+# The envs' sizes (common/src/sim/env.rs): actions per kind, observations per kind and layout.
 ACT_DIM = {"half_cheetah": 6, "ant": 8, "hopper": 3}
 OBS_DIM = {("half_cheetah", "v5"): 17, ("ant", "v5"): 105, ("ant", "ant_v1"): 111, ("hopper", "v5"): 11}
 PREFIX = 8 + 4 + 8

@@ -4,8 +4,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    common::mujoco_log::install();
-    common::nn::flush_denormals();
+    common::sim::mujoco_log::install();
+    common::nets::nn::flush_denormals();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
     let parsed = (
@@ -32,7 +32,7 @@ fn main() -> ExitCode {
             common::say!("error: actor {id}: {e}");
             match e {
                 actor::process::ActorError::Transport(t) if t.is_no_room() => {
-                    ExitCode::from(common::transport::EXIT_NO_SHARED_MEMORY)
+                    ExitCode::from(common::ipc::transport::EXIT_NO_SHARED_MEMORY)
                 }
                 _ => ExitCode::FAILURE,
             }

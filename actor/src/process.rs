@@ -1,6 +1,6 @@
 //! The actor process of the distributed mode: runs the env loop and sends every transition over
 //! iceoryx2 (waiting whenever the learner's queue for it is full). Which weights each batch is
-//! acted with is fixed by the run's schedule (`common::policy_lag`): the actor waits for that
+//! acted with is fixed by the run's schedule (`common::ipc::policy_lag`): the actor waits for that
 //! version, never acting with a newer or an older one. Before each batch it sends its loop's state
 //! to the learner, which keeps it for checkpoints and hands it to a restarted actor (the `resume`
 //! service), so a killed actor continues exactly where the run needs it. Exits on SIGINT/SIGTERM.
@@ -15,9 +15,9 @@ use std::path::Path;
 use std::time::Duration;
 
 use common::config::Config;
-use common::policy_lag::Schedule;
-use common::transport::ActorPorts;
-use common::wire::SentTransition;
+use common::ipc::policy_lag::Schedule;
+use common::ipc::transport::ActorPorts;
+use common::ipc::wire::SentTransition;
 
 use crate::worker::{ActorLoop, ActorState};
 
@@ -27,9 +27,9 @@ pub enum ActorError {
     #[error(transparent)]
     Config(#[from] common::config::ConfigError),
     #[error(transparent)]
-    Transport(#[from] common::transport::TransportError),
+    Transport(#[from] common::ipc::transport::TransportError),
     #[error(transparent)]
-    Env(#[from] common::env::EnvError),
+    Env(#[from] common::sim::env::EnvError),
     #[error(transparent)]
     Loop(#[from] crate::worker::LoopError),
     #[error("CLAD_SEND_LOG {path}: {reason}")]

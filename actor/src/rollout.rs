@@ -2,7 +2,7 @@
 
 use std::time::Instant;
 
-use common::env::{Env, EnvError};
+use common::sim::env::{Env, EnvError};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -74,7 +74,7 @@ pub fn run_episodes(env: &mut Env, policy: &mut RandomPolicy, episodes: usize) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::env::{EnvKind, EnvSpec, MAX_EPISODE_STEPS};
+    use common::sim::env::{EnvKind, EnvSpec, MAX_EPISODE_STEPS};
 
     #[test]
     fn episodes_run_to_the_time_limit_and_repeat_with_the_seed() {

@@ -5,14 +5,14 @@
 //! with the reward of that skill's task. The single-process mode and the actor process run this
 //! same loop.
 
-pub use common::actor_state::{ActorState, SlotState};
 use common::config::Config;
-use common::env::{Env, EnvError};
-use common::nn::Cache;
+pub use common::ipc::actor_state::{ActorState, SlotState};
+use common::ipc::wire::Transition;
+use common::nets::nn::Cache;
+use common::nets::policy::PolicyShape;
 use common::plan::Plan;
-use common::policy::PolicyShape;
-use common::tasks::{Task, TaskError};
-use common::wire::Transition;
+use common::sim::env::{Env, EnvError};
+use common::sim::tasks::{Task, TaskError};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
@@ -55,7 +55,7 @@ impl ActorLoop {
     /// `seed` should differ between actors; env resets and action noise derive from it. A
     /// fine-tuning config must have its skill assignment filled in (`learner::objective::finetune::resolve`).
     pub fn new(config: &Config, actor_id: u32, seed: u64) -> Result<Self, LoopError> {
-        common::nn::flush_denormals();
+        common::nets::nn::flush_denormals();
         let envs = config.train.envs_per_actor;
         let mut slots = Vec::with_capacity(envs);
         for i in 0..envs {
@@ -196,7 +196,7 @@ impl ActorLoop {
 
     /// Continues from `state` (taken from a loop of the same config): the next steps give the
     /// transitions the snapshotted loop would have given.
-    pub fn restore(&mut self, state: &ActorState, kind: common::env::EnvKind) -> Result<(), String> {
+    pub fn restore(&mut self, state: &ActorState, kind: common::sim::env::EnvKind) -> Result<(), String> {
         if state.slots.len() != self.slots.len() {
             return Err(format!("saved actor has {} envs, the config {}", state.slots.len(), self.slots.len()));
         }

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::env::EnvSpec;
+use crate::sim::env::EnvSpec;
 
 use crate::mode::Input;
 pub use crate::mode::Mode;
@@ -250,10 +250,10 @@ pub struct SacConfig {
     pub components: usize,
     /// How the policy's log σ is read from its output: "clip" (DIAYN's reference) or "tanh"
     /// (CleanRL's; starts with σ ≈ 0.22 instead of 1).
-    pub log_std: crate::gmm::LogStd,
+    pub log_std: crate::nets::gmm::LogStd,
     /// How the policy, Q and V networks start: "xavier" (DIAYN's reference) or "torch"
     /// (PyTorch's `nn.Linear` default, as CleanRL's networks start).
-    pub init: crate::nn::Init,
+    pub init: crate::nets::nn::Init,
     /// Weight of the policy regulariser ½(mean log σ² + mean μ²).
     pub reg: f32,
     /// 1 = one Q network (the reference); 2 = twin Q with the minimum.
@@ -288,8 +288,8 @@ impl Default for SacConfig {
             policy_every: 1,
             hidden: vec![300, 300],
             components: 4,
-            log_std: crate::gmm::LogStd::Clip,
-            init: crate::nn::Init::Xavier,
+            log_std: crate::nets::gmm::LogStd::Clip,
+            init: crate::nets::nn::Init::Xavier,
             reg: 1e-3,
             q_nets: 1,
             policy_loss: PolicyLoss::LikelihoodRatio,
@@ -585,7 +585,7 @@ impl Config {
         if let Some(m) = self.retrain.log_q_min.filter(|m| !m.is_finite() || *m > 0.0) {
             return Err(format!("retrain.log_q_min must be a finite number at most 0 (a log-probability), not {m}"));
         }
-        crate::tasks::Task::from_name(&self.task, self.env.kind).map_err(|e| format!("task: {e}"))?;
+        crate::sim::tasks::Task::from_name(&self.task, self.env.kind).map_err(|e| format!("task: {e}"))?;
         Ok(())
     }
 
@@ -632,9 +632,9 @@ impl Config {
 
     /// The policy network this config's actors and learner share: the env's observation and
     /// action sizes, the skills, `sac.hidden` and `sac.components`.
-    pub fn policy_shape(&self) -> crate::policy::PolicyShape {
-        let (o, a) = (crate::env::obs_dim(&self.env), crate::env::act_dim(self.env.kind));
-        crate::policy::PolicyShape::new(o, self.num_skills(), a, &self.sac.hidden, self.sac.components)
+    pub fn policy_shape(&self) -> crate::nets::policy::PolicyShape {
+        let (o, a) = (crate::sim::env::obs_dim(&self.env), crate::sim::env::act_dim(self.env.kind));
+        crate::nets::policy::PolicyShape::new(o, self.num_skills(), a, &self.sac.hidden, self.sac.components)
             .with_log_std(self.sac.log_std)
     }
 
@@ -685,7 +685,7 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::EnvKind;
+    use crate::sim::env::EnvKind;
 
     const MINIMAL: &str = "mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n";
 

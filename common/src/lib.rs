@@ -1,26 +1,20 @@
-//! What every process of the system shares: the MuJoCo environments and task rewards, the nets and
-//! the policy, configs, checkpoints, the wire types and their transport, and the MCAP log.
+//! What every process of the system shares, in four parts and the run's definition:
+//! - `sim`: the MuJoCo environments and the HERF task rewards;
+//! - `nets`: the networks, the policy and Adam;
+//! - `stats`: rliable's estimators over runs;
+//! - `ipc` and `logs`: the transport between processes and its payloads; the MCAP log,
+//!   TensorBoard and the console;
+//! - a run's definition and files: `config`, `mode`, `plan`, `seeds`, `metrics`, `checkpoint`, `files`.
 
-pub mod actor_state;
 pub mod checkpoint;
 pub mod config;
-pub mod console;
-pub mod env;
 pub mod files;
-pub mod gmm;
-#[cfg(any(test, feature = "gradcheck"))]
-pub mod gradcheck;
-pub mod mcap_log;
+pub mod ipc;
+pub mod logs;
 pub mod metrics;
 pub mod mode;
-pub mod mujoco_log;
-pub mod nn;
+pub mod nets;
 pub mod plan;
-pub mod policy;
-pub mod policy_lag;
 pub mod seeds;
+pub mod sim;
 pub mod stats;
-pub mod tasks;
-pub mod tensorboard;
-pub mod transport;
-pub mod wire;

@@ -4,8 +4,8 @@
 //! mode; the mode-specific parts of learning itself are the learner's `objective` modules.
 
 use crate::config::Config;
-use crate::policy::PolicyShape;
-use crate::tasks::{Task, TaskError};
+use crate::nets::policy::PolicyShape;
+use crate::sim::tasks::{Task, TaskError};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Plan {
@@ -32,7 +32,7 @@ impl Plan {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tasks::HERF_TASKS;
+    use crate::sim::tasks::HERF_TASKS;
 
     fn plan(text: &str) -> Plan {
         let base = "[env]\nkind = \"half_cheetah\"\n[sac]\nhidden = [8]\n[diayn]\nnum_skills = 4\n";

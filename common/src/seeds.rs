@@ -31,7 +31,7 @@ pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
 
 /// Actor loop `actor_id` of a run: the single-process mode's one loop is actor 0, so a
 /// distributed run's actor 0 steps the same envs with the same noise. A restarted actor process
-/// continues its loop from the state the learner kept (`common::policy_lag`), not from a seed.
+/// continues its loop from the state the learner kept (`common::ipc::policy_lag`), not from a seed.
 pub fn actor_loop(seed: u64, actor_id: u32) -> u64 {
     seed ^ (streams::ACTOR << 40) ^ ((actor_id as u64) << 20)
 }

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use common::env::{EnvKind, EnvSpec, ObsLayout, RewardForm};
+use common::sim::env::{EnvKind, EnvSpec, ObsLayout, RewardForm};
 
 /// A count a user types, bounded before anything is created: MIN..=MAX.
 pub fn count<const MIN: usize, const MAX: usize>(text: &str) -> Result<usize, String> {

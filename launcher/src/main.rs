@@ -2,35 +2,13 @@
 //! `common`, `actor` and `learner` libraries and this crate's modules (pipeline, scheduling, Slurm,
 //! reports, inspection, benchmarks).
 
-mod act;
 mod args;
-mod bench_env;
-mod bench_learner;
-mod bench_learning;
-mod bench_resume;
-mod bench_transport;
-mod discriminate;
-mod env_replay;
-mod evaluate;
-mod experiment;
-mod herf_mean;
-mod inspect;
-mod jobs;
+mod bench;
 mod pipeline;
-mod pipeline_command;
-mod plan;
-mod plot;
-mod progress;
-mod render;
-mod replay;
 mod report;
-mod rollout;
-mod run_stages;
-mod schedule;
-mod slurm;
+mod run;
 mod stop;
-mod supervise;
-mod sweep;
+mod tools;
 
 use std::process::ExitCode;
 
@@ -49,60 +27,60 @@ struct Cli {
 enum Command {
     /// Run an experiment config (see configs/): a learner process and N actor processes, or
     /// everything in one process with --inline.
-    Run(experiment::RunArgs),
+    Run(run::experiment::RunArgs),
     /// The thesis's chain per seed (DIAYN, distill, profile, retrain, curriculum, distilled-only,
     /// fine-tuning, HERF), resuming at the first missing stage; writes DIR/report.md.
-    Pipeline(pipeline_command::PipelineArgs),
+    Pipeline(pipeline::command::PipelineArgs),
     /// One stage of a pipeline (what `pipeline --jobs N` starts per stage).
     #[command(hide = true)]
-    PipelineStage(pipeline_command::PipelineStageArgs),
+    PipelineStage(pipeline::command::PipelineStageArgs),
     /// A grid of settings × seeds of one experiment config, each an inline run (--jobs at once,
     /// finished runs reused, cut ones resumed); writes DIR/report.md with a row per arm.
-    Sweep(sweep::SweepArgs),
+    Sweep(run::sweep::SweepArgs),
     /// Rewrite a pipeline's report.md and plots from what its stages have written so far.
     Report(report::ReportArgs),
     /// What a run's MCAP log holds: channels, transitions per actor, episodes, skills, policy lag.
-    Inspect(inspect::InspectArgs),
+    Inspect(tools::inspect::InspectArgs),
     /// The deterministic action of a checkpoint's policy on one observation, as JSON.
-    Act(act::ActArgs),
+    Act(tools::act::ActArgs),
     /// A discriminator's log q(z|s) on one observation (a DIAYN checkpoint or a distilled
     /// student's file), as JSON.
-    Discriminate(discriminate::DiscriminateArgs),
+    Discriminate(tools::discriminate::DiscriminateArgs),
     /// Validate a checkpoint's agent as its run does (every skill's deterministic rollout, scored
     /// on a discriminator and the env's reward), without training it; one JSON object.
-    Evaluate(evaluate::EvaluateArgs),
+    Evaluate(tools::evaluate::EvaluateArgs),
     /// Plot per-epoch metrics of one or more runs against env steps (SVG).
-    Plot(plot::PlotArgs),
+    Plot(tools::plot::PlotArgs),
     /// SAC learning over seeds beside a peer's: runs CONFIG for each seed (inline, --jobs at once)
     /// into OUT/runs/LABEL/, takes --peer CSVs into OUT/peers/, writes OUT/README.md and curves.svg.
-    BenchLearning(bench_learning::BenchLearningArgs),
+    BenchLearning(bench::learning::BenchLearningArgs),
     /// Random-policy episodes on one env; prints env steps/s and episode returns.
-    Rollout(rollout::RolloutArgs),
+    Rollout(tools::rollout::RolloutArgs),
     /// Draw each skill's deterministic rollout offscreen (MuJoCo's renderer through EGL): an
     /// animated GIF per rollout and a contact sheet PNG, one tile per skill, into OUT.
-    Render(render::RenderArgs),
+    Render(tools::render::RenderArgs),
     /// Re-simulate a logged episode from its logged reset state and actions and check that it
     /// reproduces the logged observations, rewards and end exactly; --out draws it to a GIF.
-    Replay(replay::ReplayArgs),
+    Replay(tools::resimulate::ReplayArgs),
     /// Replay actions from an exact state and print one JSON line per step (see env_replay.rs).
-    EnvReplay(env_replay::EnvReplayArgs),
+    EnvReplay(tools::env_replay::EnvReplayArgs),
     /// Env steps/s with random actions next to raw mj_step throughput (× the frame skip) of the same model.
-    BenchEnv(bench_env::BenchEnvArgs),
+    BenchEnv(bench::env::BenchEnvArgs),
     /// iceoryx2 transitions/s and latency, and the time to broadcast the policy weights.
-    BenchTransport(bench_transport::BenchTransportArgs),
+    BenchTransport(bench::transport::BenchTransportArgs),
     /// Actor-loop env steps/s with batched policy inference vs the raw env, half_cheetah DIAYN shapes.
-    BenchActor(bench_transport::BenchActorArgs),
+    BenchActor(bench::transport::BenchActorArgs),
     /// What resuming costs: logging N transitions to MCAP, rebuilding the replay buffer from
     /// them, writing and restoring the config's checkpoint.
-    BenchResume(bench_resume::BenchResumeArgs),
+    BenchResume(bench::resume::BenchResumeArgs),
     /// Full DIAYN learner updates per second with the thesis's shapes.
-    BenchLearner(bench_learner::BenchLearnerArgs),
+    BenchLearner(bench::learner::BenchLearnerArgs),
 }
 
 impl Command {
     /// Whether this command must finish what it starts even if nobody reads its output: it trains
     /// (holds runs open until their checkpoints and summaries are written) or submits a chain of
-    /// Slurm jobs. It then outlives a closed stderr or stdout (`common::console`).
+    /// Slurm jobs. It then outlives a closed stderr or stdout (`common::logs::console`).
     fn must_finish(&self) -> bool {
         match self {
             Command::Run(_) | Command::PipelineStage(_) | Command::BenchLearning(_) => true,
@@ -131,13 +109,13 @@ impl Command {
 fn main() -> ExitCode {
     // A closed pipe ends a command that only prints quietly, as for any Unix tool (`launcher …
     // | head -1`); one that trains or submits ignores it and goes on to save its results.
-    common::console::end_on_closed_pipe();
+    common::logs::console::end_on_closed_pipe();
     let cli = Cli::parse();
     if cli.command.must_finish() {
-        common::console::outlive_closed_pipe();
+        common::logs::console::outlive_closed_pipe();
     }
-    common::mujoco_log::install();
-    common::nn::flush_denormals();
+    common::sim::mujoco_log::install();
+    common::nets::nn::flush_denormals();
     let done = match cli.command {
         Command::Run(a) => a.run(),
         Command::Pipeline(a) => a.run(),

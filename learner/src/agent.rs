@@ -2,8 +2,8 @@
 //! replay buffer and counters, and the one-update-per-env-step rule.
 
 use common::config::Config;
-use common::env::{act_dim, obs_dim};
-use common::wire::Transition;
+use common::ipc::wire::Transition;
+use common::sim::env::{act_dim, obs_dim};
 use rand_chacha::ChaCha8Rng;
 
 use crate::objective::Objective;
@@ -51,11 +51,11 @@ impl Learner {
         let replay_rng = common::seeds::replay(config.seed, counters.updates);
         let mut sac = Sac::new(&config.sac, nets, opt, common::seeds::sac_update(config.seed, counters.updates));
         sac.updates = counters.updates;
-        common::nn::flush_denormals();
+        common::nets::nn::flush_denormals();
         let pool = (config.train.threads > 1).then(|| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(config.train.threads)
-                .start_handler(|_| common::nn::flush_denormals())
+                .start_handler(|_| common::nets::nn::flush_denormals())
                 .build()
                 .expect("thread pool")
         });

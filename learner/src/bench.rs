@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use common::config::Config;
-use common::wire::Transition;
+use common::ipc::wire::Transition;
 use rand::RngExt;
 
 use crate::agent::{Learner, stream_rng};
@@ -49,7 +49,7 @@ pub fn bench_checkpoint(
     let mut learner = crate::checkpoint::restore(&c, path, &config)?;
     let dir = path.parent().unwrap_or(std::path::Path::new("."));
     let mut data = "random";
-    if real_data && !common::mcap_log::log_files(dir).is_empty() {
+    if real_data && !common::logs::mcap_log::log_files(dir).is_empty() {
         let steps = learner.counters.env_steps;
         crate::run::rebuild_replay(dir, &mut learner.replay, steps, crate::run::LogFingerprint::new(&config))?;
         data = "the run's own";

@@ -117,7 +117,7 @@ mod tests {
     fn saved_after_one_update(cfg: &Config, name: &str) -> (Learner, std::path::PathBuf, std::path::PathBuf) {
         let mut learner = Learner::new(cfg).unwrap();
         for k in 0..6 {
-            learner.insert(&common::wire::Transition { skill: k % 3, ..Default::default() });
+            learner.insert(&common::ipc::wire::Transition { skill: k % 3, ..Default::default() });
         }
         learner.update();
         let dir = std::env::temp_dir().join(format!("learner-ckpt-{name}-{}", std::process::id()));

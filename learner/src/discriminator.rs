@@ -3,7 +3,7 @@
 //! with uniform p(z), scored on s_t — the state the action was taken in — as DIAYN's reference
 //! code (haarnoja/sac `diayn.py`) and the thesis's code do (the paper writes s_{t+1}).
 
-use common::nn::{Adam, Cache, Input, Mlp};
+use common::nets::nn::{Adam, Cache, Input, Mlp};
 use faer::MatRef;
 use rand::Rng;
 
@@ -222,7 +222,7 @@ mod tests {
         let (_, stats) = d.update(&obs, &skills);
         assert!((stats.loss as f64 - loss(&d, &params)).abs() < 1e-5);
         let grads = d.grads.clone();
-        common::gradcheck::check_grads("disc", &grads, &mut params.clone(), &mut |p| loss(&d, p));
+        common::nets::gradcheck::check_grads("disc", &grads, &mut params.clone(), &mut |p| loss(&d, p));
     }
 
     #[test]
@@ -256,7 +256,7 @@ mod tests {
             let stats = student.distill_step(&obs, &skills, &p_t, soft);
             assert!((stats.loss as f64 - loss(&student, &params)).abs() < 1e-5, "soft={soft}");
             let grads = student.grads.clone();
-            common::gradcheck::check_grads("student", &grads, &mut params.clone(), &mut |p| loss(&student, p));
+            common::nets::gradcheck::check_grads("student", &grads, &mut params.clone(), &mut |p| loss(&student, p));
         }
     }
 

@@ -1,7 +1,7 @@
 //! Episodes followed through their transitions: each (actor, env)'s return so far, the returns of
 //! finished episodes, and gaps in step numbers (transitions that never arrived).
 
-use common::wire::Transition;
+use common::ipc::wire::Transition;
 
 /// Follows every (actor, env) episode through its transitions: returns of finished episodes, and
 /// gaps in step numbers (a transition that never arrived).

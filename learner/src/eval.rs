@@ -7,10 +7,10 @@
 //! state acted in, log q(z|s_t) − log p(z) (what DIAYN's reward uses during training).
 
 use common::config::Config;
-use common::env::{Env, EnvError};
-use common::nn::Cache;
-use common::policy::{Critic, GreedyScratch, PolicyShape};
-use common::tasks::Task;
+use common::nets::nn::Cache;
+use common::nets::policy::{Critic, GreedyScratch, PolicyShape};
+use common::sim::env::{Env, EnvError};
+use common::sim::tasks::Task;
 
 use crate::discriminator::{Discriminator, argmax};
 
@@ -248,15 +248,15 @@ mod tests {
         let policy = PolicyShape::new(17, 3, 6, &[8], 4);
         let mut params = vec![0.0; policy.num_params()];
         policy.net.init(&mut params, &mut rng);
-        let q = common::nn::Mlp::new(23, 3, &[8], 1);
+        let q = common::nets::nn::Mlp::new(23, 3, &[8], 1);
         let mut q_params = vec![0.0; q.num_params()];
         q.init(&mut q_params, &mut rng);
         let qs = [q_params];
-        let run = |config: &Config, critic: Option<common::policy::Critic>| {
+        let run = |config: &Config, critic: Option<common::nets::policy::Critic>| {
             let spec = EvalSpec { skills: &[0, 1, 2], tasks: &[], discs: &[], episodes: 1, record: false, critic };
             evaluate(config, &policy, &params, &spec, 5).unwrap().env_return
         };
-        let critic = || Some(common::policy::Critic { net: &q, params: &qs });
+        let critic = || Some(common::nets::policy::Critic { net: &q, params: &qs });
         let (by_critic, heaviest) = (run(&config, critic()), run(&config, None));
         assert_ne!(by_critic, heaviest);
         config.train.eval_action = common::config::EvalAction::Heaviest;

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    common::mujoco_log::install();
-    common::nn::flush_denormals();
+    common::sim::mujoco_log::install();
+    common::nets::nn::flush_denormals();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let value = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
     if args.first().map(String::as_str) == Some("--evaluate") {

@@ -1,5 +1,5 @@
 //! The learner process of the distributed mode: takes the actors' transitions over iceoryx2 in the
-//! run's fixed order (`common::policy_lag`: batch by batch, actor by actor), runs the same
+//! run's fixed order (`common::ipc::policy_lag`: batch by batch, actor by actor), runs the same
 //! `RunLoop` as the single-process mode, and broadcasts the policy after every version the actors
 //! act with. Each actor's loop state arrives before each of its batches; the learner keeps the one
 //! before the first batch it still needs, hands it to a restarted actor (`resume`) and writes it,
@@ -13,11 +13,11 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use common::actor_state::ActorState;
 use common::config::Config;
-use common::policy_lag::Schedule;
-use common::transport::LearnerPorts;
-use common::wire::{ActorStateHeader, Transition};
+use common::ipc::actor_state::ActorState;
+use common::ipc::policy_lag::Schedule;
+use common::ipc::transport::LearnerPorts;
+use common::ipc::wire::{ActorStateHeader, Transition};
 
 use crate::run::{Resumed, RunLoop};
 use crate::run_dir::{CONFIG_FILE, Summary};

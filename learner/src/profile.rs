@@ -9,9 +9,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use common::config::Config;
-use common::env::Env;
 use common::files::write_atomic;
-use common::nn::Cache;
+use common::nets::nn::Cache;
+use common::sim::env::Env;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -129,7 +129,7 @@ pub fn compute(input: &ProfileInput) -> Result<Profile> {
         .map(|(_, path)| crate::stored::checked_discriminator(&files[path], path, config))
         .collect::<Result<_>>()?;
     let agent = crate::stored::agent_of(&files[&input.policy], &input.policy, config)?;
-    let o = common::env::obs_dim(&config.env);
+    let o = common::sim::env::obs_dim(&config.env);
     let seed = common::seeds::profile(config.seed);
     let mut starts = Vec::with_capacity(spec.random_states * o);
     let mut obs = vec![0.0f64; o];
@@ -141,7 +141,7 @@ pub fn compute(input: &ProfileInput) -> Result<Profile> {
     }
     // High-reward states: each skill's best-scored observations on the original discriminator.
     let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
-    let critic = Some(common::policy::Critic { net: &agent.q, params: &agent.q_params });
+    let critic = Some(common::nets::policy::Critic { net: &agent.q, params: &agent.q_params });
     let rollouts = EvalSpec { skills: &skills, tasks: &[], discs: &[], episodes: 1, record: true, critic };
     let visited = evaluate(config, &agent.policy, &agent.policy_params, &rollouts, seed)?.visited;
     let (log_q_min, s) = (config.retrain.log_q_min(), config.num_skills());

@@ -1,6 +1,6 @@
 //! Uniform replay buffer (a ring of fixed capacity) and the minibatch layout the updates read.
 
-use common::wire::Transition;
+use common::ipc::wire::Transition;
 use rand::{Rng, RngExt};
 
 /// A minibatch, column-major with one column per sample.

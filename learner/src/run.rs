@@ -8,7 +8,7 @@
 //! learner, random streams, the epoch in progress, each actor loop's state and the transitions
 //! stepped but not taken are in it; the replay buffer is rebuilt from the MCAP log; epochs logged
 //! after the checkpoint are dropped and taken again. The continuation is bit-identical to an
-//! uninterrupted run, in either mode (the distributed one by its schedule, `common::policy_lag`).
+//! uninterrupted run, in either mode (the distributed one by its schedule, `common::ipc::policy_lag`).
 //! A run with no checkpoint yet starts over.
 
 use std::io::Write;
@@ -16,11 +16,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use common::actor_state::ActorState;
 use common::config::Config;
 use common::files::write_atomic;
-use common::mcap_log::McapLog;
-use common::wire::Transition;
+use common::ipc::actor_state::ActorState;
+use common::ipc::wire::Transition;
+use common::logs::mcap_log::McapLog;
 use serde_json::{Map, Value, json};
 
 use crate::agent::Learner;
@@ -28,7 +28,7 @@ use crate::episodes::EpisodeTracker;
 use crate::epoch::EpochStats;
 use crate::eval::{EvalResult, EvalSpec, evaluate};
 use crate::run_dir::*;
-use common::policy_lag::Schedule;
+use common::ipc::policy_lag::Schedule;
 
 /// Deterministic validation of the current policy, with the mode's scores as `eval/*` fields;
 /// `eval/return` is the headline: the pseudo-reward on the discriminator that shapes the reward
@@ -39,7 +39,7 @@ pub(crate) fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<M
     let tasks = objective.validation_tasks(config)?;
     let discs = objective.discriminators();
     let nets = &learner.sac.nets;
-    let critic = Some(common::policy::Critic { net: &nets.q, params: &nets.q_params });
+    let critic = Some(common::nets::policy::Critic { net: &nets.q, params: &nets.q_params });
     let spec =
         EvalSpec { skills, tasks: &tasks, discs: &discs, episodes: config.train.eval_episodes, record: false, critic };
     let r = evaluate(config, &nets.policy, &nets.policy_params, &spec, seed)?;
@@ -105,7 +105,7 @@ pub struct LogFingerprint {
 
 impl LogFingerprint {
     pub fn new(config: &Config) -> Self {
-        LogFingerprint { obs: common::env::obs_dim(&config.env), act: common::env::act_dim(config.env.kind) }
+        LogFingerprint { obs: common::sim::env::obs_dim(&config.env), act: common::sim::env::act_dim(config.env.kind) }
     }
 
     pub fn add(&self, crc: u32, t: &Transition) -> u32 {
@@ -157,10 +157,10 @@ pub fn rebuild_replay(
     replay: &mut crate::replay::ReplayBuffer,
     steps: u64,
     fingerprint: LogFingerprint,
-) -> Result<(u64, u32, common::mcap_log::LogSummary), common::mcap_log::McapLogError> {
+) -> Result<(u64, u32, common::logs::mcap_log::LogSummary), common::logs::mcap_log::McapLogError> {
     let (mut taken, mut crc) = (0u64, 0u32);
-    let log = common::mcap_log::visit_run(dir, &mut |e| {
-        if let common::mcap_log::Entry::Transition(l) = e
+    let log = common::logs::mcap_log::visit_run(dir, &mut |e| {
+        if let common::logs::mcap_log::Entry::Transition(l) = e
             && taken < steps
         {
             replay.insert(&l.t);
@@ -192,7 +192,7 @@ pub struct RunLoop {
     /// The newest checkpoint holds lines back for their validation.
     saved_with_held: bool,
     fingerprint: LogFingerprint,
-    events: common::tensorboard::EventWriter,
+    events: common::logs::tensorboard::EventWriter,
     schedule: Schedule,
     /// Fed by actor processes (else by the actor loop in this thread).
     distributed: bool,
@@ -232,12 +232,12 @@ impl RunLoop {
         kept: &[Map<String, Value>],
     ) -> Result<Self> {
         // TensorBoard's view: written anew from the metrics the run keeps, then one event per epoch.
-        let hparams = common::tensorboard::hparams_of(&serde_json::to_value(crate::run_dir::comparable(config))?);
-        let events = common::tensorboard::EventWriter::rewrite(dir, kept, &hparams)
+        let hparams = common::logs::tensorboard::hparams_of(&serde_json::to_value(crate::run_dir::comparable(config))?);
+        let events = common::logs::tensorboard::EventWriter::rewrite(dir, kept, &hparams)
             .context("cannot write the TensorBoard event file")?;
         let mcap = match config.train.log_mcap {
             true => {
-                let path = common::mcap_log::log_file(dir, common::mcap_log::log_files(dir).len() as u32);
+                let path = common::logs::mcap_log::log_file(dir, common::logs::mcap_log::log_files(dir).len() as u32);
                 let log = McapLog::create(&path, learner.counters.env_steps, &config.env)
                     .context("cannot create MCAP log")?;
                 Some(log)
@@ -309,7 +309,7 @@ impl RunLoop {
             );
         }
         // Input paths aside: a pipeline directory copied elsewhere names its inputs anew
-        // (launcher/src/run_stages.rs `relocate`); the MCAP fingerprint below binds the data.
+        // (launcher/src/pipeline/stages.rs `relocate`); the MCAP fingerprint below binds the data.
         let without_inputs = |c: &Config| {
             let mut c = comparable(c);
             c.set_input_paths(&vec![PathBuf::new(); c.input_paths().len()]);

@@ -231,7 +231,7 @@ pub struct Summary {
     /// How the transitions were taken: actor processes, policy lag, weights_every (one actor at
     /// lag 0 and weights_every 1: lockstep, the single-process run's transitions).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub schedule: Option<common::policy_lag::Schedule>,
+    pub schedule: Option<common::ipc::policy_lag::Schedule>,
     /// "inline" (one process) or "distributed" (actor processes).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mode: Option<String>,
@@ -329,7 +329,7 @@ pub(crate) fn output_crcs(dir: &Path) -> Result<std::collections::BTreeMap<Strin
             || older_checkpoint(&name)
             || name == LOCK_FILE
             || name == SUMMARY_FILE
-            || name.contains(common::tensorboard::FILE_MARK);
+            || name.contains(common::logs::tensorboard::FILE_MARK);
         if !skip && entry.file_type()?.is_file() {
             let bytes = common::files::read(entry.path()).with_context(|| format!("{}", entry.path().display()))?;
             files.insert(name, crc32c::crc32c(&bytes));
@@ -343,7 +343,7 @@ pub(crate) fn output_crcs(dir: &Path) -> Result<std::collections::BTreeMap<Strin
 /// `DIR/discarded.<k>/`, not overwritten, and a line says so.
 pub(crate) fn set_aside_without_checkpoint(dir: &Path) -> Result<()> {
     let metrics = dir.join(METRICS_FILE);
-    let mut earlier = common::mcap_log::log_files(dir);
+    let mut earlier = common::logs::mcap_log::log_files(dir);
     if std::fs::metadata(&metrics).is_ok_and(|m| m.len() > 0) {
         earlier.push(metrics);
     }

@@ -21,9 +21,9 @@
 //! and give bit-identical results to 1 thread.
 
 use common::config::{Alpha, PolicyLoss, SacConfig, SacForm};
-use common::gmm::{squash, squash_correction_grad};
-use common::nn::{Adam, Cache, Input, Mlp, polyak};
-use common::policy::PolicyShape;
+use common::nets::gmm::{squash, squash_correction_grad};
+use common::nets::nn::{Adam, Cache, Input, Mlp, polyak};
+use common::nets::policy::PolicyShape;
 use faer::{MatMut, MatRef};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -578,8 +578,8 @@ impl ActorWork {
 mod tests {
     use super::*;
     use crate::replay::ReplayBuffer;
-    use common::gradcheck::check_grads;
-    use common::wire::Transition;
+    use common::ipc::wire::Transition;
+    use common::nets::gradcheck::check_grads;
     use rand::RngExt;
 
     const O: usize = 3;
@@ -720,7 +720,7 @@ mod tests {
     /// Both log σ heads: DIAYN's clipped one and CleanRL's tanh-squashed one.
     #[test]
     fn reparameterized_policy_gradient_matches_finite_differences() {
-        for log_std in [common::gmm::LogStd::Clip, common::gmm::LogStd::Tanh] {
+        for log_std in [common::nets::gmm::LogStd::Clip, common::nets::gmm::LogStd::Tanh] {
             reparameterized_gradient_check(SacConfig { log_std, ..small(PolicyLoss::Reparameterized, 1) });
         }
     }

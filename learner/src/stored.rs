@@ -7,8 +7,8 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use common::checkpoint::Checkpoint;
 use common::config::{Config, SacConfig, SacForm};
-use common::env::EnvSpec;
-use common::nn::{Adam, Mlp};
+use common::nets::nn::{Adam, Mlp};
+use common::sim::env::EnvSpec;
 use serde_json::{Value, json};
 
 use crate::discriminator::Discriminator;
@@ -93,7 +93,7 @@ pub fn discriminator_of(c: &Checkpoint, path: &Path) -> Result<(EnvSpec, Discrim
         }
         (h.env, h.config.diayn.num_skills, h.config.diayn.disc_hidden)
     };
-    let net = Mlp::new(common::env::obs_dim(&env), 0, &hidden, num_skills);
+    let net = Mlp::new(common::sim::env::obs_dim(&env), 0, &hidden, num_skills);
     let params = c.tensor_of_len(path, "disc", net.num_params())?;
     Ok((env, Discriminator::from_params(net, params, Adam::new(0, 0.0))))
 }
@@ -196,7 +196,7 @@ pub fn load_agent(path: &Path, config: &Config) -> Result<SacNets> {
 pub fn agent_of(c: &Checkpoint, path: &Path, config: &Config) -> Result<SacNets> {
     let policy_params = policy_of(c, path, config)?;
     let h = header(c, path)?;
-    let (o, a) = (common::env::obs_dim(&config.env), common::env::act_dim(config.env.kind));
+    let (o, a) = (common::sim::env::obs_dim(&config.env), common::sim::env::act_dim(config.env.kind));
     let own = SacConfig {
         hidden: config.sac.hidden.clone(),
         components: config.sac.components,

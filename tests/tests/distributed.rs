@@ -445,7 +445,7 @@ fn stopped_actors_are_noticed_killed_and_restarted() {
     std::fs::remove_dir_all(&root).unwrap();
 }
 
-/// A run's iceoryx2 files belong to its user alone (`common::transport::domain`): a private
+/// A run's iceoryx2 files belong to its user alone (`common::ipc::transport::domain`): a private
 /// directory and /dev/shm files readable by the owner only, so another user cannot truncate them;
 /// a file or directory another user put where the run's go is refused in one line before
 /// anything waits on it, and a management file emptied (by a crash, or before this guard) is

@@ -702,7 +702,7 @@ fn herf_tasks_apart_run_alone_and_their_mean_is_the_herf_stage() {
     assert!(stderr.contains("[seed 5 herf_retrain/hop-60] run directory: "), "{stderr}");
     assert!(stderr.contains("pipeline: seed 5 herf_retrain: the mean of its 25 tasks trained apart"), "{stderr}");
     let herf = dir.join("seed5/herf_retrain");
-    let tasks: Vec<&str> = common::tasks::HERF_TASKS.iter().map(|t| t.name).collect();
+    let tasks: Vec<&str> = common::sim::tasks::HERF_TASKS.iter().map(|t| t.name).collect();
     let rows = |d: &Path| -> Vec<Value> {
         let text = std::fs::read_to_string(d.join("metrics.jsonl")).unwrap();
         text.lines().map(|l| serde_json::from_str(l).unwrap()).collect()

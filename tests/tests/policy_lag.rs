@@ -1,4 +1,4 @@
-//! The distributed mode gives one answer per config and seed (`common::policy_lag`), with real
+//! The distributed mode gives one answer per config and seed (`common::ipc::policy_lag`), with real
 //! processes: lockstep (`train.policy_lag = 0`, one actor) is the single-process run bit for bit,
 //! on a DIAYN and a fine-tuning config; two actors at lag 4 give the same metrics every time —
 //! beside a process that burns a core, and through a SIGKILL of an actor, of the learner and of the

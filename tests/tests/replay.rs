@@ -3,8 +3,8 @@
 //! observation, reward and end flag exactly; a log whose structure is valid but whose content was
 //! changed is caught at the changed step, with one line and exit code 1.
 
-use common::env::{EnvKind, EnvSpec};
-use common::mcap_log::{McapLog, read_run};
+use common::logs::mcap_log::{McapLog, read_run};
+use common::sim::env::{EnvKind, EnvSpec};
 use integration_tests::{launcher, scratch_dir};
 
 /// The tiny DIAYN run on ant, 2 actor processes of 2 envs each.

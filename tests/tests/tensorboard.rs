@@ -47,7 +47,7 @@ fn expected(dir: &Path) -> Map<String, Value> {
 }
 
 fn event_file(dir: &Path) -> std::path::PathBuf {
-    let files = common::tensorboard::event_files(dir);
+    let files = common::logs::tensorboard::event_files(dir);
     assert_eq!(files.len(), 1, "{files:?}");
     files[0].clone()
 }

@@ -3,7 +3,7 @@
 
 use super::{FineTuning, Input, ModeRules};
 use crate::config::Config;
-use crate::tasks::{Task, TaskError};
+use crate::sim::tasks::{Task, TaskError};
 
 pub struct Finetune;
 

@@ -2,7 +2,7 @@
 
 use super::{FineTuning, Input, ModeRules};
 use crate::config::Config;
-use crate::tasks::{Task, TaskError};
+use crate::sim::tasks::{Task, TaskError};
 
 pub struct Herf;
 
@@ -12,7 +12,7 @@ impl ModeRules for Herf {
     }
 
     fn validate(&self, config: &Config) -> Result<(), String> {
-        if config.env.kind != crate::env::EnvKind::HalfCheetah {
+        if config.env.kind != crate::sim::env::EnvKind::HalfCheetah {
             return Err("mode herf: the HERF tasks are defined for half_cheetah only".into());
         }
         super::finetune::validate_fine_tuning(config)

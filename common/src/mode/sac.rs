@@ -2,7 +2,7 @@
 
 use super::ModeRules;
 use crate::config::Config;
-use crate::tasks::{Task, TaskError};
+use crate::sim::tasks::{Task, TaskError};
 
 pub struct Sac;
 

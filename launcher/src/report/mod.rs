@@ -129,7 +129,7 @@ pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
     let mut sums: BTreeMap<String, (f64, usize)> = BTreeMap::new();
     for (key, v) in row {
         let (Some(task), Some(v)) = (key.strip_prefix(common::metrics::EVAL_HERF_PREFIX), v.as_f64()) else { continue };
-        if let Some(class) = common::tasks::herf_class(task) {
+        if let Some(class) = common::sim::tasks::herf_class(task) {
             let e = sums.entry(class.to_string()).or_default();
             *e = (e.0 + v, e.1 + 1);
         }
@@ -141,7 +141,7 @@ pub fn herf_classes(row: &Row) -> BTreeMap<String, f64> {
 fn load_seed(root: &Path, seed: u64, pipeline: &Pipeline) -> Result<BTreeMap<String, Vec<Row>>> {
     let mut out = BTreeMap::new();
     for stage in pipeline.stages() {
-        let rows = crate::plot::read_metrics(&seed_dir(root, seed).join(&stage.name))?;
+        let rows = crate::tools::plot::read_metrics(&seed_dir(root, seed).join(&stage.name))?;
         out.insert(stage.name, rows);
     }
     Ok(out)

@@ -9,8 +9,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use common::env::EnvKind;
 use common::metrics::{EVAL_ORIGINAL_RETURN, EVAL_RETURN};
+use common::sim::env::EnvKind;
 use common::stats;
 
 use super::Row;

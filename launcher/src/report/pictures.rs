@@ -6,7 +6,7 @@ use std::path::Path;
 use serde_json::Value;
 
 use crate::pipeline::{Pipeline, StageKind, seed_dir};
-use crate::render;
+use crate::tools::render;
 
 const RETRAINED: &str = "retrained agent (rewarded by the frozen DIAYN discriminator)";
 

@@ -291,7 +291,7 @@ pub(super) fn plots(
     let caption =
         format!("Fine-tuning on task {} by pre-trained agent, {}", s.finetune_task, seeds_note(seeds, &panels));
     emit("finetune.svg", caption, "fine-tuning", "epoch", panels)?;
-    let classes = common::tasks::HERF_CLASSES;
+    let classes = common::sim::tasks::HERF_CLASSES;
     let herf_class_curve = |stage: &str, class: &str| -> Vec<Vec<(f64, f64)>> {
         runs.iter()
             .map(|r| {

@@ -9,7 +9,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use common::env::EnvKind;
+use common::sim::env::EnvKind;
 use common::stats::{self, Bootstrap, REPS, percent_increase as percent};
 
 use super::Row;

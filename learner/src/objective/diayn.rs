@@ -6,7 +6,7 @@ use std::path::Path;
 use anyhow::Result;
 use common::checkpoint::Checkpoint;
 use common::config::Config;
-use common::env::obs_dim;
+use common::sim::env::obs_dim;
 use rand::Rng;
 use serde_json::{Map, Value};
 

@@ -9,8 +9,8 @@ use std::path::Path;
 use anyhow::Result;
 use common::checkpoint::Checkpoint;
 use common::config::{Config, Labels};
-use common::env::EnvSpec;
-use common::nn::Cache;
+use common::nets::nn::Cache;
+use common::sim::env::EnvSpec;
 use rand::Rng;
 use serde_json::{Map, Value, json};
 

@@ -13,7 +13,7 @@ use common::checkpoint::Checkpoint;
 use common::config::{Config, SkillAssignment};
 use common::files::write_atomic;
 use common::mode::FineTuning;
-use common::tasks::Task;
+use common::sim::tasks::Task;
 use serde_json::{Map, Value, json};
 
 use crate::eval::{EvalResult, EvalSpec, evaluate};
@@ -199,7 +199,7 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
     let names = match config.mode.rules().fine_tunes() {
         _ if !config.finetune.assignment.is_empty() => return Ok(config.clone()),
         None => return Ok(config.clone()),
-        Some(FineTuning::HerfTasks) => common::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect(),
+        Some(FineTuning::HerfTasks) => common::sim::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect(),
         Some(FineTuning::OneTask) => vec![config.task.clone()],
     };
     let Some(path) = config.finetune.policy.as_deref() else {
@@ -214,7 +214,7 @@ pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
     };
     // The loaded agent's own critic picks its deterministic actions.
     let agent = crate::stored::load_agent(path, config)?;
-    let critic = Some(common::policy::Critic { net: &agent.q, params: &agent.q_params });
+    let critic = Some(common::nets::policy::Critic { net: &agent.q, params: &agent.q_params });
     let tasks: Vec<Task> = names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?;
     let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
     let episodes = config.finetune.paths_per_skill;
@@ -272,7 +272,7 @@ mod tests {
         let skills = common::plan::Plan::new(&resolved).unwrap().skills;
         let m = crate::run::validate(&learner, &skills, common::seeds::validation(resolved.seed, 0)).unwrap();
         let validated: Vec<Value> =
-            common::tasks::HERF_TASKS.iter().map(|t| m[&common::metrics::eval_herf(t.name)].clone()).collect();
+            common::sim::tasks::HERF_TASKS.iter().map(|t| m[&common::metrics::eval_herf(t.name)].clone()).collect();
         assert_eq!(doc["fresh"].as_array().unwrap(), &validated);
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -307,7 +307,7 @@ mod tests {
     #[test]
     fn a_cloned_skill_acts_and_is_valued_exactly_like_its_source() {
         use common::config::{SacConfig, SacForm};
-        use common::nn::{Cache, Input};
+        use common::nets::nn::{Cache, Input};
         use rand::SeedableRng;
         for form in [SacForm::V1, SacForm::V2] {
             let cfg = SacConfig { hidden: vec![8], components: 2, q_nets: 2, form, ..SacConfig::default() };
@@ -320,7 +320,7 @@ mod tests {
                 nets.policy.act(&nets.policy_params, &obs, &[z], true, &mut rng, &mut Default::default(), &mut out);
                 out
             };
-            let value = |net: &common::nn::Mlp, params: &[f32], dense: &[f32], z: u16| {
+            let value = |net: &common::nets::nn::Mlp, params: &[f32], dense: &[f32], z: u16| {
                 let mut c = Cache::default();
                 let skills = [z];
                 net.forward(
@@ -331,7 +331,7 @@ mod tests {
                 c.output()[0]
             };
             // Every net that takes the skill: (net, params, its dense input).
-            let critics = |n: &SacNets| -> Vec<(common::nn::Mlp, Vec<f32>, Vec<f32>)> {
+            let critics = |n: &SacNets| -> Vec<(common::nets::nn::Mlp, Vec<f32>, Vec<f32>)> {
                 let sa = [0.2f32, -0.4, 0.9, 0.5, -0.1].to_vec();
                 let qs = n.q_params.iter().chain(&n.q_target_params).map(|p| (n.q.clone(), p.clone(), sa.clone()));
                 let vs = [&n.v_params, &n.v_target_params].into_iter().filter(|p| !p.is_empty());

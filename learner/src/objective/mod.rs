@@ -5,10 +5,10 @@
 //! [`Objective`] — but for the fine-tuning modes' skill scoring (`finetune::resolve`), which fills
 //! in the config's assignment when a run claims its directory, before anything is built.
 
+pub mod curriculum;
 pub mod diayn;
 pub mod distill;
 pub mod finetune;
-pub mod frozen;
 pub mod task;
 
 use std::borrow::Cow;
@@ -17,8 +17,8 @@ use std::path::Path;
 use anyhow::Result;
 use common::checkpoint::Checkpoint;
 use common::config::{Config, Mode};
-use common::env::EnvSpec;
-use common::tasks::Task;
+use common::sim::env::EnvSpec;
+use common::sim::tasks::Task;
 use rand_chacha::ChaCha8Rng;
 use serde_json::{Map, Value};
 
@@ -59,7 +59,7 @@ pub fn build(config: &Config, nets: &mut SacNets, rng: &mut ChaCha8Rng) -> Resul
     Ok(match config.mode {
         Mode::Sac => Box::new(task::TaskReward),
         Mode::Diayn => Box::new(diayn::Diayn::new(config, rng)),
-        Mode::Retrain | Mode::Curriculum => Box::new(frozen::Curriculum::load(config)?),
+        Mode::Retrain | Mode::Curriculum => Box::new(curriculum::Curriculum::load(config)?),
         Mode::Distill => Box::new(distill::Distillation::new(config, nets, rng)?),
         Mode::Finetune | Mode::Herf => Box::new(finetune::FineTune::new(config, nets)?),
     })

@@ -22,15 +22,15 @@ const PREFIX: usize = 8 + 4 + 8;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TensorInfo {
-    pub name: String,
-    pub len: usize,
+    name: String,
+    len: usize,
 }
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
     /// Free-form metadata; `tensors` is added on write and removed on read.
     pub meta: serde_json::Map<String, Value>,
-    pub tensors: Vec<(String, Vec<f32>)>,
+    tensors: Vec<(String, Vec<f32>)>,
 }
 
 #[derive(Debug, thiserror::Error)]

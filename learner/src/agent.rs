@@ -16,12 +16,12 @@ pub use crate::objective::UpdateStats;
 pub use crate::stored::Counters;
 
 pub struct Learner {
-    pub config: Config,
+    pub(crate) config: Config,
     pub sac: Sac,
     /// What the mode adds to SAC (`objective::build`).
-    pub objective: Box<dyn Objective>,
-    pub replay: ReplayBuffer,
-    pub counters: Counters,
+    pub(crate) objective: Box<dyn Objective>,
+    pub(crate) replay: ReplayBuffer,
+    pub(crate) counters: Counters,
     batch: Batch,
     replay_rng: ChaCha8Rng,
     pool: Option<rayon::ThreadPool>,

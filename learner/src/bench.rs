@@ -11,7 +11,7 @@ use crate::agent::{Learner, stream_rng};
 
 pub struct BenchResult {
     pub updates: u64,
-    pub seconds: f64,
+    seconds: f64,
 }
 
 impl BenchResult {

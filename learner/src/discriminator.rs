@@ -10,9 +10,9 @@ use rand::Rng;
 /// Per-update statistics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct DiscStats {
-    pub loss: f32,
-    pub accuracy: f32,
-    pub mean_reward: f32,
+    loss: f32,
+    accuracy: f32,
+    mean_reward: f32,
 }
 
 impl DiscStats {
@@ -25,9 +25,9 @@ impl DiscStats {
 
 #[derive(Clone)]
 pub struct Discriminator {
-    pub net: Mlp,
-    pub params: Vec<f32>,
-    pub adam: Adam,
+    pub(crate) net: Mlp,
+    pub(crate) params: Vec<f32>,
+    pub(crate) adam: Adam,
     cache: Cache,
     grads: Vec<f32>,
     d_out: Vec<f32>,
@@ -112,11 +112,11 @@ impl Discriminator {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StudentStats {
     /// Cross-entropy on the executed skill (hard labels) or KL(teacher ‖ student) (soft labels).
-    pub loss: f32,
+    loss: f32,
     /// Fraction of the batch where the student ranks the executed skill first.
-    pub accuracy: f32,
+    accuracy: f32,
     /// Fraction where the student's most likely skill is the teacher's.
-    pub agreement: f32,
+    agreement: f32,
 }
 
 impl StudentStats {

@@ -9,9 +9,9 @@ use common::ipc::wire::Transition;
 pub struct EpisodeTracker {
     /// (actor, env) → (episode, next step, return so far); a list in checkpoints (JSON keys are strings).
     #[serde(with = "open_episodes")]
-    pub(crate) open: std::collections::BTreeMap<(u32, u32), (u64, u32, f64)>,
-    pub dropped: u64,
-    pub per_actor: std::collections::BTreeMap<u32, u64>,
+    open: std::collections::BTreeMap<(u32, u32), (u64, u32, f64)>,
+    pub(crate) dropped: u64,
+    pub(crate) per_actor: std::collections::BTreeMap<u32, u64>,
 }
 
 impl EpisodeTracker {

@@ -31,7 +31,7 @@ pub struct EvalSpec<'a> {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EvalResult {
     /// [task][skill]
-    pub task_return: Vec<Vec<f64>>,
+    pub(crate) task_return: Vec<Vec<f64>>,
     pub env_return: Vec<f64>,
     /// [disc][skill]: clamped, on the next observation.
     pub disc_return: Vec<Vec<f64>>,
@@ -40,12 +40,12 @@ pub struct EvalResult {
     /// Per disc: fraction of steps where q(z|s) ranks the true skill first.
     pub disc_accuracy: Vec<f64>,
     /// Per disc: fraction of steps where its most likely skill is the first disc's.
-    pub disc_agreement: Vec<f64>,
+    pub(crate) disc_agreement: Vec<f64>,
     /// Steps an episode lived (up to `eval_max_steps`; fewer where it terminated), per skill.
     pub steps: Vec<f64>,
     /// With `EvalSpec::record`: per rollout (skill-major, `episodes` per skill), the observations
     /// it acted on, concatenated.
-    pub visited: Vec<Vec<f32>>,
+    pub(crate) visited: Vec<Vec<f32>>,
 }
 
 impl EvalResult {

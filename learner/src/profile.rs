@@ -27,10 +27,10 @@ pub const JSON_FILE: &str = "profile.json";
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ProfileSpec {
-    pub random_states: usize,
-    pub high_per_skill: usize,
+    random_states: usize,
+    high_per_skill: usize,
     pub pairs: usize,
-    pub points: usize,
+    points: usize,
 }
 
 impl Default for ProfileSpec {

@@ -6,19 +6,19 @@ use rand::{Rng, RngExt};
 /// A minibatch, column-major with one column per sample.
 #[derive(Clone, Debug, Default)]
 pub struct Batch {
-    pub obs_dim: usize,
-    pub act_dim: usize,
+    pub(crate) obs_dim: usize,
+    pub(crate) act_dim: usize,
     /// obs_dim × B
-    pub obs: Vec<f32>,
+    pub(crate) obs: Vec<f32>,
     /// obs_dim × B
-    pub next_obs: Vec<f32>,
+    pub(crate) next_obs: Vec<f32>,
     /// (obs_dim + act_dim) × B: the Q network's dense input [s; a].
-    pub obs_act: Vec<f32>,
-    pub skills: Vec<u16>,
+    pub(crate) obs_act: Vec<f32>,
+    pub(crate) skills: Vec<u16>,
     /// The task reward of each transition (mode `sac`).
-    pub rewards: Vec<f32>,
+    pub(crate) rewards: Vec<f32>,
     /// 1.0 where the episode terminated (no bootstrap), else 0.0; time-limit ends bootstrap.
-    pub dones: Vec<f32>,
+    pub(crate) dones: Vec<f32>,
 }
 
 impl Batch {

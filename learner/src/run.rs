@@ -175,8 +175,8 @@ pub fn rebuild_replay(
 /// takes one update once the buffer is warm, and closes epochs every `steps_per_epoch`
 /// transitions (metrics, validation; the driver then writes the checkpoint if one is due).
 pub struct RunLoop {
-    pub config: Config,
-    pub learner: Learner,
+    config: Config,
+    learner: Learner,
     dir: PathBuf,
     metrics: std::fs::File,
     mcap: Option<McapLog>,

@@ -209,32 +209,32 @@ pub enum Status {
 pub struct Summary {
     pub status: Status,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub error: Option<String>,
+    pub(crate) error: Option<String>,
     pub transitions_inserted: u64,
     pub updates: u64,
     /// Transitions known to be missing: gaps in the step numbers of an actor's episodes.
-    pub dropped: u64,
-    pub actor_restarts: u64,
+    pub(crate) dropped: u64,
+    pub(crate) actor_restarts: u64,
     /// Distributed mode: learner processes the launcher restarted (it adds the count).
-    pub learner_restarts: u64,
-    pub wall_s: f64,
-    pub final_eval_return: Option<f64>,
+    pub(crate) learner_restarts: u64,
+    pub(crate) wall_s: f64,
+    pub(crate) final_eval_return: Option<f64>,
     /// Transitions inserted per actor id.
-    pub per_actor: std::collections::BTreeMap<u32, u64>,
+    pub(crate) per_actor: std::collections::BTreeMap<u32, u64>,
     /// A finished run: the checksum of each file it leaves for others (`output_crcs`), so a
     /// summary that says finished is believed only with the files it finished with.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
-    pub files: std::collections::BTreeMap<String, u32>,
+    pub(crate) files: std::collections::BTreeMap<String, u32>,
     /// How `files` are checksummed (`FILES_CHECKSUM`; absent: CRC-32, an older summary).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub files_checksum: Option<String>,
+    pub(crate) files_checksum: Option<String>,
     /// How the transitions were taken: actor processes, policy lag, weights_every (one actor at
     /// lag 0 and weights_every 1: lockstep, the single-process run's transitions).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub schedule: Option<common::ipc::policy_lag::Schedule>,
+    pub(crate) schedule: Option<common::ipc::policy_lag::Schedule>,
     /// "inline" (one process) or "distributed" (actor processes).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub mode: Option<String>,
+    pub(crate) mode: Option<String>,
 }
 
 /// How the run in `dir` ended, from its `summary.json`: none if it has none (still running,

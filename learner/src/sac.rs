@@ -38,13 +38,13 @@ pub struct SacNets {
     pub q: Mlp,
     pub q_params: Vec<Vec<f32>>,
     /// v2: the Polyak target of each Q (v1: none).
-    pub q_target_params: Vec<Vec<f32>>,
-    pub v: Mlp,
+    pub(crate) q_target_params: Vec<Vec<f32>>,
+    pub(crate) v: Mlp,
     /// v1's V and its target (v2: empty).
-    pub v_params: Vec<f32>,
-    pub v_target_params: Vec<f32>,
+    pub(crate) v_params: Vec<f32>,
+    pub(crate) v_target_params: Vec<f32>,
     /// `alpha = "auto"`: the learned log α (starts at 0, α = 1); unused otherwise.
-    pub log_alpha: f32,
+    pub(crate) log_alpha: f32,
 }
 
 impl SacNets {
@@ -89,11 +89,11 @@ impl SacNets {
 /// Adam state of every network.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SacOptimizers {
-    pub policy: Adam,
-    pub q: Vec<Adam>,
-    pub v: Adam,
+    pub(crate) policy: Adam,
+    pub(crate) q: Vec<Adam>,
+    pub(crate) v: Adam,
     /// log α's (one value; none unless `alpha = "auto"`).
-    pub alpha: Adam,
+    pub(crate) alpha: Adam,
 }
 
 impl SacOptimizers {
@@ -112,15 +112,15 @@ impl SacOptimizers {
 /// Means over the minibatch of one update.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SacLosses {
-    pub q_loss: f32,
-    pub v_loss: f32,
-    pub policy_loss: f32,
+    q_loss: f32,
+    v_loss: f32,
+    policy_loss: f32,
     /// −mean log π: a one-sample estimate of the policy's entropy.
-    pub entropy: f32,
-    pub q_mean: f32,
-    pub v_mean: f32,
+    entropy: f32,
+    q_mean: f32,
+    v_mean: f32,
     /// The α this update used.
-    pub alpha: f32,
+    alpha: f32,
 }
 
 impl SacLosses {
@@ -180,11 +180,11 @@ struct ActorWork {
 }
 
 pub struct Sac {
-    pub cfg: SacConfig,
+    cfg: SacConfig,
     pub nets: SacNets,
-    pub opt: SacOptimizers,
+    pub(crate) opt: SacOptimizers,
     /// Updates taken (decides the policy's turn under `policy_every`); a resumed run sets it.
-    pub updates: u64,
+    pub(crate) updates: u64,
     critic: CriticWork,
     actor: ActorWork,
     /// The actor half's losses from its last turn, reported on the updates between turns.

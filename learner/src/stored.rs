@@ -21,14 +21,14 @@ pub const DISC_KIND: &str = "clad-discriminator";
 /// How far a learner had come: what a checkpoint's header counts.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Counters {
-    pub env_steps: u64,
-    pub updates: u64,
+    pub(crate) env_steps: u64,
+    pub(crate) updates: u64,
     pub epochs: u64,
 }
 
 pub struct Header {
     pub config: Config,
-    pub env: EnvSpec,
+    pub(crate) env: EnvSpec,
     pub counters: Counters,
 }
 

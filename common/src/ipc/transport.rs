@@ -43,8 +43,8 @@ pub type WeightsSubscriber = Subscriber<ipc::Service, [f32], WeightsHeader>;
 #[derive(Debug, thiserror::Error)]
 #[error("iceoryx2: {what}: {reason}")]
 pub struct TransportError {
-    pub what: &'static str,
-    pub reason: String,
+    what: &'static str,
+    reason: String,
 }
 
 /// The exit status of an actor that cannot run for want of room in /dev/shm: the launcher does
@@ -69,8 +69,8 @@ pub const SETUP_TIMEOUT: Duration = Duration::from_secs(20);
 /// This user's iceoryx2 domain: the prefix of its /dev/shm files and its private directory.
 #[derive(Debug)]
 pub struct Domain {
-    pub prefix: String,
-    pub dir: PathBuf,
+    prefix: String,
+    dir: PathBuf,
     config: Config,
 }
 
@@ -435,11 +435,11 @@ fn receive_state(subscriber: &StateSubscriber) -> Result<Option<(ActorStateHeade
 }
 
 pub struct LearnerPorts {
-    pub node: Node<ipc::Service>,
+    node: Node<ipc::Service>,
     transitions: Vec<TransitionSubscriber>,
     states: Vec<StateSubscriber>,
     resume: Vec<StatePublisher>,
-    pub weights: WeightsPublisher,
+    weights: WeightsPublisher,
 }
 
 impl LearnerPorts {

@@ -329,7 +329,7 @@ pub enum Entry<'a> {
 #[derive(Default)]
 pub struct LogSummary {
     /// Transitions handed on.
-    pub transitions: u64,
+    transitions: u64,
     /// Messages handed on, per topic.
     pub channels: BTreeMap<String, u64>,
     /// Transition messages with a foreign encoding or size (skipped).

@@ -49,7 +49,7 @@ impl LogStd {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Gmm {
     pub k: usize,
-    pub act_dim: usize,
+    pub(crate) act_dim: usize,
     pub log_std: LogStd,
 }
 

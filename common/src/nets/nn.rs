@@ -29,7 +29,7 @@ pub enum Init {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Mlp {
     pub dense_in: usize,
-    pub skills: usize,
+    pub(crate) skills: usize,
     pub hidden: Vec<usize>,
     pub out: usize,
 }

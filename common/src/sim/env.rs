@@ -135,11 +135,11 @@ pub enum EnvError {
 /// An env's state between steps (`Env::snapshot`), as a resumable checkpoint stores it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EnvState {
-    pub mujoco: Vec<f64>,
-    pub qpos_before: Vec<f64>,
-    pub main_xy: [f64; 2],
-    pub elapsed_steps: u32,
-    pub rng: ChaCha8Rng,
+    mujoco: Vec<f64>,
+    qpos_before: Vec<f64>,
+    main_xy: [f64; 2],
+    elapsed_steps: u32,
+    rng: ChaCha8Rng,
 }
 
 /// MuJoCo's `mjMAXVAL`: a state beyond it is "unstable" and reset by `mj_step`.

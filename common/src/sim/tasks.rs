@@ -30,8 +30,8 @@ pub enum HerfKind {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HerfTask {
     pub name: &'static str,
-    pub kind: HerfKind,
-    pub target: f64,
+    kind: HerfKind,
+    target: f64,
 }
 
 const fn herf(name: &'static str, kind: HerfKind, target: f64) -> HerfTask {

@@ -9,9 +9,9 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 pub struct BenchRow {
-    pub env: &'static str,
-    pub wrapper_steps_per_s: f64,
-    pub raw_steps_per_s: f64,
+    env: &'static str,
+    wrapper_steps_per_s: f64,
+    raw_steps_per_s: f64,
 }
 
 impl BenchRow {

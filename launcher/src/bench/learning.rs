@@ -30,10 +30,10 @@ const LAST_EPISODES: usize = 10;
 /// One seed's training: every finished episode as (env steps at its end, return), and wall-clock.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SeedCurve {
-    pub seed: u64,
-    pub episodes: Vec<(u64, f64)>,
-    pub steps: u64,
-    pub wall_s: f64,
+    seed: u64,
+    episodes: Vec<(u64, f64)>,
+    steps: u64,
+    wall_s: f64,
 }
 
 impl SeedCurve {
@@ -63,9 +63,9 @@ impl SeedCurve {
 /// An arm of the comparison: ours (a config) or a peer, over seeds.
 #[derive(Clone, Debug)]
 pub struct Arm {
-    pub label: String,
-    pub peer: bool,
-    pub seeds: Vec<SeedCurve>,
+    label: String,
+    peer: bool,
+    seeds: Vec<SeedCurve>,
 }
 
 fn seed_of(name: &str, prefix: &str) -> Option<u64> {

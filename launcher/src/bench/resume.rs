@@ -10,13 +10,13 @@ use common::config::Config;
 use common::logs::mcap_log::McapLog;
 
 pub struct ResumeCost {
-    pub transitions: u64,
-    pub mcap_bytes: u64,
-    pub log_s: f64,
-    pub rebuild_s: f64,
-    pub checkpoint_bytes: u64,
-    pub checkpoint_write_s: f64,
-    pub checkpoint_restore_s: f64,
+    transitions: u64,
+    mcap_bytes: u64,
+    log_s: f64,
+    rebuild_s: f64,
+    checkpoint_bytes: u64,
+    checkpoint_write_s: f64,
+    checkpoint_restore_s: f64,
 }
 
 /// Measures in `scratch` (created, then removed): the config's actor loop with uniform random

@@ -18,10 +18,10 @@ use common::sim::env::Env;
 use rand::SeedableRng;
 
 pub struct TransportResult {
-    pub transitions_per_s: f64,
-    pub latency_p50_us: f64,
-    pub latency_p99_us: f64,
-    pub broadcast_ms: f64,
+    transitions_per_s: f64,
+    latency_p50_us: f64,
+    latency_p99_us: f64,
+    broadcast_ms: f64,
 }
 
 pub fn bench_transport(seconds: f64, num_weights: usize) -> Result<TransportResult> {

@@ -19,8 +19,8 @@ use crate::pipeline::{Pipeline, Stage, StageKind, StageWork, seed_dir};
 /// Seconds per training epoch and per validation of one stage; the profile stage: its whole run.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct Rate {
-    pub train_epoch_s: f64,
-    pub eval_s: f64,
+    train_epoch_s: f64,
+    eval_s: f64,
 }
 
 #[derive(Serialize, Deserialize)]

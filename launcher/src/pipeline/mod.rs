@@ -39,15 +39,15 @@ pub struct PipelineConfig {
     pub seeds: Vec<u64>,
     /// Actor processes per run; 0 runs each stage inline (one process, bit-identical per seed).
     #[serde(default)]
-    pub actors: u32,
+    actors: u32,
     /// Student widths the curriculum climbs, in order, before the original discriminator
     /// (the thesis: [20]; a multi-level curriculum: [20, 80, 300]). Each must be a distilled width.
     #[serde(default = "default_curriculum_widths")]
-    pub curriculum_widths: Vec<usize>,
+    curriculum_widths: Vec<usize>,
     /// Epochs after which the curriculum moves to its next discriminator (one per student).
-    pub switch_epochs: Vec<usize>,
+    switch_epochs: Vec<usize>,
     /// The student the `distilled` stage trains on alone (default: the first curriculum width).
-    pub distilled_width: Option<usize>,
+    distilled_width: Option<usize>,
     /// The task of the `finetune_*` stages ("env" = the env's own reward, or a HERF task name).
     #[serde(default = "common::config::default_task")]
     pub finetune_task: String,
@@ -67,26 +67,26 @@ pub struct PipelineConfig {
     pub herf_training: HerfTraining,
     /// α of the fresh agents (retrain, curriculum, distilled) (the thesis: 1.0).
     #[serde(default = "one")]
-    pub retrain_alpha: f32,
+    retrain_alpha: f32,
     /// α of fine-tuning and HERF: the thesis's 1.0, or "auto" (learned toward
     /// `sac.target_entropy`, beyond the thesis: at 1.0 and reward scale 1 a fine-tuned policy
     /// stays near its largest entropy for the first hundreds of epochs, docs/evidence/finetune_ab).
     #[serde(default = "alpha_one")]
-    pub finetune_alpha: Alpha,
+    finetune_alpha: Alpha,
     /// Epochs per stage kind (diayn, distill, retrain, curriculum, distilled, finetune, herf);
     /// a kind not listed keeps `train.epochs`.
     #[serde(default)]
-    pub epochs: BTreeMap<String, usize>,
+    epochs: BTreeMap<String, usize>,
     /// Extra `key=value` overrides per stage kind, e.g. `herf = ["train.eval_every=50"]`.
     #[serde(default)]
-    pub set: BTreeMap<String, Vec<String>>,
+    set: BTreeMap<String, Vec<String>>,
     #[serde(default)]
     pub profile: learner::profile::ProfileSpec,
     /// Printed at the top of the report: what this budget can and cannot show.
     pub note: Option<String>,
     /// `--executor slurm`: extra `sbatch` options for every stage's job, e.g. `["--mem=8G"]`.
     #[serde(default)]
-    pub sbatch: Vec<String>,
+    sbatch: Vec<String>,
 }
 
 fn default_curriculum_widths() -> Vec<usize> {
@@ -199,7 +199,7 @@ pub struct Stage {
     /// `Finetune` for `finetune_retrain`.
     pub kind: StageKind,
     /// Stages whose outputs this one reads.
-    pub needs: Vec<String>,
+    needs: Vec<String>,
     /// A HERF task trained apart (`herf_<agent>/<task>`).
     pub task: Option<String>,
 }

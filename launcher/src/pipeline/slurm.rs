@@ -22,10 +22,10 @@ use crate::pipeline::{Pipeline, Stage, StageWork, seed_dir};
 pub struct SlurmOptions {
     /// With --executor slurm: the partition of the jobs.
     #[arg(long)]
-    pub partition: Option<String>,
+    partition: Option<String>,
     /// With --executor slurm: the account the jobs are charged to.
     #[arg(long)]
-    pub account: Option<String>,
+    account: Option<String>,
 }
 
 const JOBS_FILE: &str = "slurm/jobs.json";

@@ -46,33 +46,33 @@ fn curve(rows: &[Row], key: &str) -> Vec<(f64, f64)> {
 /// The final numbers of one seed.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SeedResults {
-    pub seed: u64,
-    pub diayn: Option<f64>,
+    seed: u64,
+    diayn: Option<f64>,
     /// How often DIAYN's discriminator names the executed skill on its final validation.
-    pub diayn_accuracy: Option<f64>,
-    pub retrained: Option<f64>,
-    pub curriculum: Option<f64>,
+    diayn_accuracy: Option<f64>,
+    retrained: Option<f64>,
+    curriculum: Option<f64>,
     /// The distilled-only agent on the original discriminator, and on its own student.
-    pub distilled_original: Option<f64>,
-    pub distilled_score: Option<f64>,
+    distilled_original: Option<f64>,
+    distilled_score: Option<f64>,
     /// (width, validation accuracy, agreement with the teacher).
-    pub students: Vec<(usize, Option<f64>, Option<f64>)>,
-    pub finetune: Vec<Finetuned>,
-    pub herf: Vec<Benchmarked>,
+    students: Vec<(usize, Option<f64>, Option<f64>)>,
+    finetune: Vec<Finetuned>,
+    herf: Vec<Benchmarked>,
 }
 
 /// One fine-tuning stage: its skill's return when it was selected and before training
 /// (`skill_scores.json`; none for a random initialisation) and its validations.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Finetuned {
-    pub agent: String,
-    pub selection: Option<f64>,
+    agent: String,
+    selection: Option<f64>,
     /// The selected skill on fresh validation episodes, before any update.
-    pub fresh: Option<f64>,
-    pub first: Option<f64>,
+    fresh: Option<f64>,
+    first: Option<f64>,
     /// The best validation after the first.
-    pub best_later: Option<f64>,
-    pub last: Option<f64>,
+    best_later: Option<f64>,
+    last: Option<f64>,
 }
 
 /// One HERF stage: the mean over its tasks of the selected skills' returns, the lowest
@@ -80,15 +80,15 @@ pub struct Finetuned {
 /// class means.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Benchmarked {
-    pub agent: String,
-    pub selection: Option<f64>,
+    agent: String,
+    selection: Option<f64>,
     /// The selected skills on fresh validation episodes, before any update.
-    pub fresh: Option<f64>,
-    pub lowest_first_20: Option<f64>,
-    pub last: Option<f64>,
-    pub classes: BTreeMap<String, f64>,
+    fresh: Option<f64>,
+    lowest_first_20: Option<f64>,
+    last: Option<f64>,
+    classes: BTreeMap<String, f64>,
     /// Each task's final validation return.
-    pub tasks: BTreeMap<String, f64>,
+    tasks: BTreeMap<String, f64>,
 }
 
 /// From `DIR/skill_scores.json`, read once: the mean over tasks of each task's selected skill's

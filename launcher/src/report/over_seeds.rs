@@ -19,7 +19,7 @@ pub struct Summary {
     pub runs: usize,
     pub mean: Option<f64>,
     /// From 2 runs on.
-    pub interval: Option<Estimate>,
+    interval: Option<Estimate>,
     /// From `MIN_RUNS_FOR_IQM` runs on.
     pub iqm: Option<f64>,
 }

@@ -22,8 +22,8 @@ use crate::run::jobs::Job;
 /// One `--grid KEY=V1,V2,…`: a config key and the values it takes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Grid {
-    pub key: String,
-    pub values: Vec<String>,
+    key: String,
+    values: Vec<String>,
 }
 
 /// `KEY=V1,V2`: values split at commas outside brackets (`sac.hidden=[64,64],[256,256]`).
@@ -58,7 +58,7 @@ pub fn parse_grid(text: &str) -> Result<Grid, String> {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Arm {
     /// `key=value` per grid, in the grids' order: its `--set`s.
-    pub sets: Vec<String>,
+    sets: Vec<String>,
 }
 
 impl Arm {

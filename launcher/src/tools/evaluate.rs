@@ -17,14 +17,14 @@ use serde_json::{Value, json};
 
 /// What to evaluate and how.
 pub struct Evaluation<'a> {
-    pub target: &'a Path,
-    pub discriminator: Option<&'a Path>,
-    pub eval_action: Option<EvalAction>,
-    pub episodes: usize,
-    pub steps: Option<u32>,
+    target: &'a Path,
+    discriminator: Option<&'a Path>,
+    eval_action: Option<EvalAction>,
+    episodes: usize,
+    steps: Option<u32>,
     /// Default: the seed of the run's validation at the checkpoint's epoch, so that with the run's
     /// settings the numbers are that validation's.
-    pub seed: Option<u64>,
+    seed: Option<u64>,
 }
 
 /// The discriminator that scores a run's agent: the given file, the DIAYN run's own, or the

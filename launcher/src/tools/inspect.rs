@@ -12,9 +12,9 @@ use serde_json::{Value, json};
 
 #[derive(Default)]
 pub struct Filters {
-    pub actor: Option<u32>,
-    pub skill: Option<u32>,
-    pub episode: Option<u64>,
+    actor: Option<u32>,
+    skill: Option<u32>,
+    episode: Option<u64>,
 }
 
 #[derive(Default)]

@@ -149,7 +149,7 @@ pub struct Gif {
     palette: Option<(color_quant::NeuQuant, Vec<u8>)>,
     /// 5-5-5 RGB → palette index + 1 (0: not looked up yet).
     table: Vec<u16>,
-    pub frames: usize,
+    frames: usize,
 }
 
 impl Gif {
@@ -192,9 +192,9 @@ impl Gif {
 /// An RGB image.
 #[derive(Clone)]
 pub struct Image {
-    pub width: usize,
-    pub height: usize,
-    pub rgb: Vec<u8>,
+    width: usize,
+    height: usize,
+    rgb: Vec<u8>,
 }
 
 impl Image {
@@ -278,9 +278,9 @@ fn tile_steps(steps: u32, n: usize) -> Vec<u32> {
 
 /// One skill's tile: its frames and how far it moved forward (m).
 pub struct Tile {
-    pub skill: u32,
-    pub frames: Vec<Image>,
-    pub forward: f64,
+    skill: u32,
+    frames: Vec<Image>,
+    forward: f64,
 }
 
 /// One tile per rollout, in the order given, `columns` per row with 4-px gaps: the skill's number
@@ -312,8 +312,8 @@ pub fn contact_sheet(tiles: &[Tile], columns: usize) -> Image {
 
 /// What `render` drew.
 pub struct Rendered {
-    pub sheet: PathBuf,
-    pub gifs: Vec<PathBuf>,
+    sheet: PathBuf,
+    gifs: Vec<PathBuf>,
 }
 
 /// The checkpoint of a run directory (its newest) or a checkpoint file, and the run's config from

@@ -14,29 +14,29 @@ use common::sim::env::{Env, state_dims};
 /// Which episode: actor, env of the actor, episode of the env.
 #[derive(Clone, Copy, Debug)]
 pub struct EpisodeKey {
-    pub actor: u32,
-    pub env_index: u32,
-    pub episode: u64,
+    actor: u32,
+    env_index: u32,
+    episode: u64,
 }
 
 /// Where a replay first left the log.
 #[derive(Debug, PartialEq)]
 pub struct Mismatch {
-    pub step: u32,
-    pub what: String,
+    step: u32,
+    what: String,
 }
 
 pub struct Replayed {
-    pub steps: usize,
-    pub mismatch: Option<Mismatch>,
+    steps: usize,
+    mismatch: Option<Mismatch>,
 }
 
 /// Rendering of the replay: the GIF, its frame size and a frame every `every` steps.
 pub struct Clip<'a> {
-    pub path: &'a Path,
-    pub width: u32,
-    pub height: u32,
-    pub every: u32,
+    path: &'a Path,
+    width: u32,
+    height: u32,
+    every: u32,
 }
 
 fn first_difference(what: &str, logged: &[f32], replayed: &[f64]) -> Option<String> {

@@ -26,12 +26,12 @@ pub fn stage_at(switch_epochs: &[usize], epochs_done: usize) -> usize {
 }
 
 pub struct Curriculum {
-    pub stages: Vec<Discriminator>,
-    pub switch_epochs: Vec<usize>,
-    pub current: usize,
+    stages: Vec<Discriminator>,
+    switch_epochs: Vec<usize>,
+    current: usize,
     /// The original DIAYN discriminator every validation is also scored on.
-    pub original: Discriminator,
-    pub log_q_min: f32,
+    original: Discriminator,
+    log_q_min: f32,
 }
 
 impl Curriculum {

@@ -20,7 +20,7 @@ use crate::stored::{load_adam, push_adam};
 use super::Objective;
 
 pub struct Diayn {
-    pub disc: Discriminator,
+    disc: Discriminator,
 }
 
 impl Diayn {

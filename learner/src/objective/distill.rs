@@ -25,8 +25,8 @@ use crate::stored::{load_adam, push_adam};
 use super::Objective;
 
 pub struct Distillation {
-    pub teacher: Discriminator,
-    pub students: Vec<Discriminator>,
+    teacher: Discriminator,
+    students: Vec<Discriminator>,
     labels: Labels,
     cache: Cache,
     teacher_probs: Vec<f32>,

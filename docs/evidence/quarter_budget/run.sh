@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# How docs/evidence/ was made: configs/evidence_half_cheetah.toml (seed 2, 250 epochs per agent
+# How docs/evidence/quarter_budget/ was made: configs/evidence_half_cheetah.toml (seed 2, 250 epochs per agent
 # stage) on 2 cores, two stages at a time with --only, then the report copied here.
 # Run from the repository root after `cargo build --release --bins`.
 set -euo pipefail

@@ -56,8 +56,9 @@ done
 for arm in thesis_recipe fresh_critics learned_alpha; do $L report $E/$arm.toml --run-dir runs/finetune_ab/$arm; done
 
 # full_budget/: the early dip with the thesis-budget agents of docs/evidence/full_budget (seed 0),
-# their pipeline stage configs (assignment filled in) under /work/evidence-runs/hc/seed0.
-S=/work/evidence-runs/hc/seed0
+# their pipeline stage configs (assignment filled in) in the pipeline directory given as the first
+# argument (a copy of docs/evidence/full_budget run by the pipeline, as its README says).
+S=${1:?usage: run.sh PIPELINE_DIR (the thesis-budget half_cheetah pipeline directory)}/seed0
 F=runs/finetune_ab/full_budget
 herf() { # herf ARM CONFIG EPOCHS SETS...
   local arm=$1 cfg=$2 n=$3; shift 3

@@ -204,6 +204,13 @@ impl ActorLoop {
             if s.obs.len() != slot.obs.len() {
                 return Err(format!("saved observation has {} values, the env {}", s.obs.len(), slot.obs.len()));
             }
+            if !self.plan.skills.contains(&s.skill) {
+                return Err(format!(
+                    "saved skill {} is not one of the run's {} skills",
+                    s.skill,
+                    self.plan.skills.len()
+                ));
+            }
             slot.env.restore(&s.env).map_err(|e| e.to_string())?;
             slot.obs.copy_from_slice(&s.obs);
             slot.skill = s.skill;

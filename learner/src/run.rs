@@ -300,7 +300,15 @@ impl RunLoop {
         // takes them by the same one (any two that give the single-process run's are one).
         let written_with = state.schedule.unwrap_or_else(|| Schedule::lockstep(config));
         let same = written_with == schedule || (written_with.is_lockstep() && schedule.is_lockstep());
-        if !same || (!state.actors.is_empty() && state.actors.len() as u64 != schedule.actors) {
+        if same && !state.actors.is_empty() && state.actors.len() as u64 != schedule.actors {
+            bail!(
+                "{}: run state: holds {} actor loop(s) for a run of {} actor process(es) (a damaged file?)",
+                path.display(),
+                state.actors.len(),
+                schedule.actors
+            );
+        }
+        if !same {
             bail!(
                 "{}: written by a run of {}; resume it the same way, not with {}",
                 path.display(),
@@ -392,6 +400,15 @@ impl RunLoop {
             .map(|h| from_hex(h).and_then(|b| Transition::from_bytes(&b)))
             .collect::<Option<Vec<_>>>()
             .with_context(|| format!("{}: run state: a pending transition does not decode", path.display()))?;
+        // Checked here, before any actor starts: a damaged state or transition is one line.
+        let plan = common::plan::Plan::new(config)?;
+        for (i, t) in pending.iter().enumerate() {
+            t.check(&plan, schedule.actors, schedule.envs as usize)
+                .map_err(|e| anyhow::anyhow!("{}: run state: pending transition {i}: {e}", path.display()))?;
+        }
+        for (a, s) in state.actors.iter().enumerate() {
+            s.check(config).map_err(|e| anyhow::anyhow!("{}: run state: actor {a}'s loop: {e}", path.display()))?;
+        }
         let actors = state.actors.clone();
         common::say!("resuming {} at epoch {epochs} ({steps} transitions) from {}", dir.display(), path.display());
         // How it stopped before no longer says how it ends (a SIGKILL now would leave a stale

@@ -358,7 +358,7 @@ fn sigkill_of_the_launcher_takes_every_child_down_cleanly() {
 }
 
 /// With one actor that keeps dying, the run ends once its restarts are used up: a one-line error
-/// and a non-zero exit, not a launcher waiting forever.
+/// with the actor's own last error, and a non-zero exit, not a launcher waiting forever.
 #[test]
 fn a_run_whose_actors_all_fail_ends_with_an_error() {
     let root = integration_tests::scratch_dir("distributed-no-actor");
@@ -377,8 +377,10 @@ fn a_run_whose_actors_all_fail_ends_with_an_error() {
     assert_eq!(
         last,
         format!(
-            "error: an actor failed 5 restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
-            dir.display()
+            "error: actor 0 failed 5 restarts, its last error: actor 0: model /nonexistent/half_cheetah.xml did not load: \
+             model load failed: ParseXML: Error opening file '/nonexistent/half_cheetah.xml'; the learner stopped with its \
+             checkpoint (log: {})",
+            dir.join("actor0.log").display()
         )
     );
     let summary = integration_tests::json_file(&dir.join("summary.json"));

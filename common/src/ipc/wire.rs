@@ -128,6 +128,27 @@ impl Transition {
         unsafe { std::slice::from_raw_parts(self as *const Self as *const u8, std::mem::size_of::<Self>()) }
     }
 
+    /// Whether this transition can be one of a run of `plan` with `actors` actors of `envs` envs
+    /// each: its actor, env and skill exist, and its observations and action are finite. Checked
+    /// where transitions are read back from a file (a checkpoint's pending ones).
+    pub fn check(&self, plan: &crate::plan::Plan, actors: u64, envs: usize) -> Result<(), String> {
+        if self.actor_id as u64 >= actors || self.env_index as usize >= envs {
+            return Err(format!(
+                "actor {} env {}: not one of the run's {actors} × {envs}",
+                self.actor_id, self.env_index
+            ));
+        }
+        if !plan.skills.contains(&self.skill) {
+            return Err(format!("skill {} is not one of the run's {} skills", self.skill, plan.skills.len()));
+        }
+        let (o, a) = (plan.policy.obs_dim(), plan.policy.act_dim());
+        let values = self.obs[..o].iter().chain(&self.next_obs[..o]).chain(&self.action[..a]);
+        if let Some(v) = values.copied().find(|v| !v.is_finite()) {
+            return Err(format!("value {v} is not a finite number"));
+        }
+        Ok(())
+    }
+
     /// `as_bytes`'s inverse; also reads the first `V1_BYTES` of the old layout (no reset state).
     pub fn from_bytes(bytes: &[u8]) -> Option<Self> {
         if bytes.len() != std::mem::size_of::<Self>() && bytes.len() != Self::V1_BYTES {

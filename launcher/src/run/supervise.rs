@@ -285,6 +285,8 @@ struct Supervisor<'a> {
     no_actor_left: bool,
     /// Why an actor cannot run on this machine at all (no room in /dev/shm): the run's error.
     actor_cannot_run: Option<String>,
+    /// The first actor past its restart limit, with its last error line.
+    actor_gave_up: Option<String>,
     learner_stopped_said: bool,
     learner_gave_up: Option<String>,
     evaluator: EvaluatorSlot,
@@ -325,6 +327,7 @@ impl<'a> Supervisor<'a> {
             stop_sent: false,
             no_actor_left: false,
             actor_cannot_run: None,
+            actor_gave_up: None,
             learner_stopped_said: false,
             learner_gave_up: None,
             evaluator,
@@ -444,10 +447,8 @@ impl<'a> Supervisor<'a> {
                 }
                 if s.code() == Some(common::ipc::transport::EXIT_NO_SHARED_MEMORY.into()) {
                     // A restart would fail the same way: the run stops with the actor's reason.
-                    let log = self.dir.join(format!("actor{id}.log"));
-                    let text = common::files::read_text(&log).unwrap_or_default();
-                    let reason = text.lines().rev().find(|l| l.starts_with("error: ")).unwrap_or("no room in /dev/shm");
-                    self.actor_cannot_run.get_or_insert_with(|| reason.trim_start_matches("error: ").to_string());
+                    let reason = last_error(&self.dir.join(format!("actor{id}.log")));
+                    self.actor_cannot_run.get_or_insert_with(|| reason.unwrap_or_else(|| "no room in /dev/shm".into()));
                     slot.restarts = MAX_RESTARTS;
                     continue;
                 }
@@ -455,6 +456,14 @@ impl<'a> Supervisor<'a> {
                     common::say!(
                         "launcher: actor {id} exited ({s}); restart limit {MAX_RESTARTS} reached, not restarting"
                     );
+                    let log = self.dir.join(format!("actor{id}.log"));
+                    let why = last_error(&log).map_or(String::new(), |e| format!(", its last error: {e}"));
+                    self.actor_gave_up.get_or_insert_with(|| {
+                        format!(
+                            "actor {id} failed {MAX_RESTARTS} restarts{why}; the learner stopped with its checkpoint (log: {})",
+                            log.display()
+                        )
+                    });
                     continue;
                 }
                 let backoff = Duration::from_millis(200 << slot.restarts);
@@ -488,9 +497,11 @@ impl<'a> Supervisor<'a> {
                 e.child = None;
                 if !self.stop_sent {
                     if e.restarts >= MAX_RESTARTS {
+                        let log = self.dir.join("evaluator.log");
+                        let last = last_error(&log).map_or(String::new(), |e| format!(", its last error: {e}"));
                         let why = format!(
-                            "the evaluator failed {MAX_RESTARTS} restarts (see {}/evaluator.log); the learner stopped with its checkpoint",
-                            self.dir.display()
+                            "the evaluator failed {MAX_RESTARTS} restarts{last}; the learner stopped with its checkpoint (log: {})",
+                            log.display()
                         );
                         common::say!("launcher: {why}");
                         terminate(&self.learner.child);
@@ -569,9 +580,9 @@ impl<'a> Supervisor<'a> {
             let _ = child.wait();
         }
         common::ipc::transport::remove_stale_resources();
-        let no_actor = self.no_actor_left.then(|| match &self.actor_cannot_run {
-            Some(why) => why.clone(),
-            None => format!(
+        let no_actor = self.no_actor_left.then(|| match (&self.actor_cannot_run, &self.actor_gave_up) {
+            (Some(why), _) | (None, Some(why)) => why.clone(),
+            (None, None) => format!(
                 "an actor failed {MAX_RESTARTS} restarts (see {}/actor<N>.log); the learner stopped with its checkpoint",
                 self.dir.display()
             ),
@@ -603,6 +614,12 @@ fn record_ending(dir: &Path, restarts: u64, learner_restarts: u32, failure: Opti
     }
     write_atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
     Ok(())
+}
+
+/// The last `error: ` line a child process wrote to its log, without the prefix.
+fn last_error(log: &Path) -> Option<String> {
+    let text = common::files::read_text(log).ok()?;
+    text.lines().rev().find_map(|l| l.strip_prefix("error: ")).map(str::to_string)
 }
 
 #[cfg(test)]

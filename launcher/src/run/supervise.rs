@@ -27,12 +27,55 @@ fn sibling_binary(name: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
+/// A supervised process's restarts: each exit is followed by a restart after a doubling backoff
+/// (0.2 s, 0.4 s, ...), up to `MAX_RESTARTS`; then it is given up.
+#[derive(Default)]
+struct Restarts {
+    done: u32,
+    at: Option<Instant>,
+}
+
+impl Restarts {
+    /// After an exit: the backoff before the restart now scheduled, or none when the restarts are
+    /// used up.
+    fn schedule(&mut self) -> Option<Duration> {
+        if self.done >= MAX_RESTARTS {
+            return None;
+        }
+        let backoff = Duration::from_millis(200 << self.done);
+        self.at = Some(Instant::now() + backoff);
+        Some(backoff)
+    }
+
+    /// Whether the scheduled restart is due; then it is counted.
+    fn due(&mut self) -> bool {
+        if self.at.is_none_or(|t| Instant::now() < t) {
+            return false;
+        }
+        (self.at, self.done) = (None, self.done + 1);
+        true
+    }
+
+    /// No more restarts: a restart would fail the same way.
+    fn use_up(&mut self) {
+        (self.at, self.done) = (None, MAX_RESTARTS);
+    }
+}
+
+/// The run's error when `who` used up its restarts: its own last error line and its log.
+fn gave_up(who: &str, log: &Path) -> String {
+    let last = last_error(log).map_or(String::new(), |e| format!(", its last error: {e}"));
+    format!(
+        "{who} failed {MAX_RESTARTS} restarts{last}; the learner stopped with its checkpoint (log: {})",
+        log.display()
+    )
+}
+
 struct ActorSlot {
     child: Option<Child>,
     /// It exited with success: the run needs nothing more of it.
     finished: bool,
-    restarts: u32,
-    restart_at: Option<Instant>,
+    restarts: Restarts,
     /// Transitions the learner had from this actor at the last epoch line, and since when.
     sent: u64,
     progress_at: Instant,
@@ -47,8 +90,7 @@ impl ActorSlot {
         let mut slot = ActorSlot {
             child: None,
             finished: false,
-            restarts: 0,
-            restart_at: None,
+            restarts: Restarts::default(),
             sent: 0,
             progress_at: now,
             cpu: 0,
@@ -165,8 +207,7 @@ fn spawn_evaluator(bin: &Path, dir: &Path) -> Result<Child> {
 /// stall time (stopped, hung). Its work is in files, so a restart redoes what was cut.
 struct EvaluatorSlot {
     child: Option<Child>,
-    restarts: u32,
-    restart_at: Option<Instant>,
+    restarts: Restarts,
     cpu: u64,
     cpu_moved_at: Instant,
 }
@@ -301,8 +342,7 @@ impl<'a> Supervisor<'a> {
         let learner = spawn_learner(&learner_bin, dir, actors, lock)?;
         let evaluator = EvaluatorSlot {
             child: Some(spawn_evaluator(&learner_bin, dir)?),
-            restarts: 0,
-            restart_at: None,
+            restarts: Restarts::default(),
             cpu: 0,
             cpu_moved_at: Instant::now(),
         };
@@ -416,7 +456,7 @@ impl<'a> Supervisor<'a> {
         for (id, slot) in self.slots.iter_mut().enumerate() {
             let ns = &self.learner.namespace;
             slot.started(spawn_actor(&self.actor_bin, self.dir, ns, (id as u32, self.actors), self.generation, 0)?);
-            slot.restart_at = None;
+            slot.restarts.at = None;
         }
         Ok(LearnerExit::Restarted)
     }
@@ -445,42 +485,32 @@ impl<'a> Supervisor<'a> {
                     slot.finished = true;
                     continue;
                 }
+                let log = self.dir.join(format!("actor{id}.log"));
                 if s.code() == Some(common::ipc::transport::EXIT_NO_SHARED_MEMORY.into()) {
                     // A restart would fail the same way: the run stops with the actor's reason.
-                    let reason = last_error(&self.dir.join(format!("actor{id}.log")));
-                    self.actor_cannot_run.get_or_insert_with(|| reason.unwrap_or_else(|| "no room in /dev/shm".into()));
-                    slot.restarts = MAX_RESTARTS;
+                    let reason = last_error(&log).unwrap_or_else(|| "no room in /dev/shm".into());
+                    self.actor_cannot_run.get_or_insert(reason);
+                    slot.restarts.use_up();
                     continue;
                 }
-                if slot.restarts >= MAX_RESTARTS {
+                let Some(backoff) = slot.restarts.schedule() else {
                     common::say!(
                         "launcher: actor {id} exited ({s}); restart limit {MAX_RESTARTS} reached, not restarting"
                     );
-                    let log = self.dir.join(format!("actor{id}.log"));
-                    let why = last_error(&log).map_or(String::new(), |e| format!(", its last error: {e}"));
-                    self.actor_gave_up.get_or_insert_with(|| {
-                        format!(
-                            "actor {id} failed {MAX_RESTARTS} restarts{why}; the learner stopped with its checkpoint (log: {})",
-                            log.display()
-                        )
-                    });
+                    self.actor_gave_up.get_or_insert_with(|| gave_up(&format!("actor {id}"), &log));
                     continue;
-                }
-                let backoff = Duration::from_millis(200 << slot.restarts);
+                };
                 common::say!(
                     "launcher: actor {id} exited ({s}); restart {}/{MAX_RESTARTS} in {:.1} s",
-                    slot.restarts + 1,
+                    slot.restarts.done + 1,
                     backoff.as_secs_f64()
                 );
-                slot.restart_at = Some(Instant::now() + backoff);
             }
-            if slot.restart_at.is_some_and(|t| Instant::now() >= t) {
-                slot.restart_at = None;
-                slot.restarts += 1;
+            if slot.restarts.due() {
                 self.actor_restarts += 1;
                 common::ipc::transport::remove_stale_resources();
                 let ns = &self.learner.namespace;
-                let (generation, n) = (self.generation, slot.restarts);
+                let (generation, n) = (self.generation, slot.restarts.done);
                 slot.started(spawn_actor(&self.actor_bin, self.dir, ns, (id as u32, self.actors), generation, n)?);
             }
         }
@@ -496,26 +526,19 @@ impl<'a> Supervisor<'a> {
             if let Some(status) = child.try_wait()? {
                 e.child = None;
                 if !self.stop_sent {
-                    if e.restarts >= MAX_RESTARTS {
-                        let log = self.dir.join("evaluator.log");
-                        let last = last_error(&log).map_or(String::new(), |e| format!(", its last error: {e}"));
-                        let why = format!(
-                            "the evaluator failed {MAX_RESTARTS} restarts{last}; the learner stopped with its checkpoint (log: {})",
-                            log.display()
-                        );
+                    let Some(backoff) = e.restarts.schedule() else {
+                        let why = gave_up("the evaluator", &self.dir.join("evaluator.log"));
                         common::say!("launcher: {why}");
                         terminate(&self.learner.child);
                         self.stop_sent = true;
                         self.learner_gave_up = Some(why);
                         return Ok(());
-                    }
-                    let backoff = Duration::from_millis(200 << e.restarts);
+                    };
                     common::say!(
                         "launcher: the evaluator exited ({status}); restart {}/{MAX_RESTARTS} in {:.1} s",
-                        e.restarts + 1,
+                        e.restarts.done + 1,
                         backoff.as_secs_f64()
                     );
-                    e.restart_at = Some(Instant::now() + backoff);
                 }
             } else if !self.learner_stopped_said {
                 let (state, cpu) = process_stat(child.id()).unwrap_or(('?', e.cpu));
@@ -532,8 +555,8 @@ impl<'a> Supervisor<'a> {
                 }
             }
         }
-        if e.restart_at.is_some_and(|t| Instant::now() >= t) {
-            (e.restart_at, e.restarts, e.cpu, e.cpu_moved_at) = (None, e.restarts + 1, 0, Instant::now());
+        if e.restarts.due() {
+            (e.cpu, e.cpu_moved_at) = (0, Instant::now());
             e.child = Some(spawn_evaluator(&self.learner_bin, self.dir)?);
         }
         Ok(())
@@ -542,7 +565,7 @@ impl<'a> Supervisor<'a> {
     /// An actor used up its restarts: the run takes every actor's batches in turn, so it cannot
     /// go on; the learner stops with its checkpoint.
     fn stop_without_actors(&mut self) {
-        let gone = |s: &ActorSlot| s.child.is_none() && s.restart_at.is_none() && !s.finished;
+        let gone = |s: &ActorSlot| s.child.is_none() && s.restarts.at.is_none() && !s.finished;
         if !self.stop_sent && self.slots.iter().any(gone) {
             if self.actor_cannot_run.is_none() {
                 common::say!("launcher: an actor reached its restart limit {MAX_RESTARTS}; stopping the learner");

@@ -1,11 +1,14 @@
 //! The learner's state for one run: SAC, what makes its reward (the objective of the mode), the
 //! replay buffer and counters, and the one-update-per-env-step rule.
 
+use anyhow::Result;
 use common::config::Config;
 use common::ipc::wire::Transition;
 use common::sim::env::{act_dim, obs_dim};
 use rand_chacha::ChaCha8Rng;
+use serde_json::{Map, Value, json};
 
+use crate::eval::{EvalResult, EvalSpec, evaluate};
 use crate::objective::Objective;
 use crate::replay::{Batch, ReplayBuffer};
 use crate::sac::{Sac, SacNets, SacOptimizers};
@@ -104,5 +107,42 @@ impl Learner {
         let stats = self.objective.update(&mut self.sac, &self.batch, self.pool.as_ref());
         self.counters.updates += 1;
         stats
+    }
+
+    /// Deterministic validation of the current policy, with the mode's scores as `eval/*` fields;
+    /// `eval/return` is the headline: the pseudo-reward on the discriminator that shapes the reward
+    /// (diayn, retrain, curriculum; distill: the teacher's), else the task return.
+    pub(crate) fn validate(&self, skills: &[u32], seed: u64) -> Result<Map<String, Value>> {
+        let learner = self;
+        let config = &learner.config;
+        let objective = &learner.objective;
+        let tasks = objective.validation_tasks(config)?;
+        let discs = objective.discriminators();
+        let nets = &learner.sac.nets;
+        let critic = Some(common::nets::policy::Critic { net: &nets.q, params: &nets.q_params });
+        let spec = EvalSpec {
+            skills,
+            tasks: &tasks,
+            discs: &discs,
+            episodes: config.train.eval_episodes,
+            record: false,
+            critic,
+        };
+        let r = evaluate(config, &nets.policy, &nets.policy_params, &spec, seed)?;
+        let mut m = Map::new();
+        let headline = objective.headline(&r);
+        m.insert(common::metrics::EVAL_RETURN.into(), json!(EvalResult::mean(&headline)));
+        m.insert(common::metrics::EVAL_ENV_RETURN_PER_SKILL.into(), json!(r.env_return));
+        m.insert(common::metrics::EVAL_TASK_RETURN_PER_SKILL.into(), json!(r.task_return[0]));
+        if let Some(acc) = r.disc_accuracy.first() {
+            m.insert(common::metrics::EVAL_DISC_RETURN_PER_SKILL.into(), json!(r.disc_return[0]));
+            m.insert(
+                common::metrics::EVAL_DISC_RETURN_UNCLAMPED.into(),
+                json!(EvalResult::mean(&r.disc_return_unclamped[0])),
+            );
+            m.insert(common::metrics::EVAL_DISC_ACCURACY.into(), json!(acc));
+        }
+        objective.validation_metrics(&r, &mut m);
+        Ok(m)
     }
 }

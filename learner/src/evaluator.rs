@@ -2,7 +2,7 @@
 //! epoch-end validations, off the learner's critical path. At the end of a validated epoch the
 //! learner writes a snapshot of itself (`eval/epoch<N>.ckpt`: policy, critics, discriminators, the
 //! curriculum's stage) and trains on; the evaluator validates each snapshot as the learner would
-//! have (`run::validate`, the same seed) and writes the result (`eval/epoch<N>.json`, atomically);
+//! have (`Learner::validate`, the same seed) and writes the result (`eval/epoch<N>.json`, atomically);
 //! the learner then writes that epoch's metrics line, lines staying in epoch order. Snapshots are
 //! removed once no checkpoint names their epoch as pending, so a validation is redone from its
 //! snapshot after any kill: none is ever lost, and the result does not depend on when it ran.
@@ -53,7 +53,7 @@ pub fn validate_snapshot(config: &Config, dir: &Path, epoch: u64) -> Result<Map<
     let learner = crate::checkpoint::restore(&c, &path, config)?;
     let skills = common::plan::Plan::new(config)?.skills;
     let started = Instant::now();
-    let mut m = crate::run::validate(&learner, &skills, common::seeds::validation(config.seed, epoch))?;
+    let mut m = learner.validate(&skills, common::seeds::validation(config.seed, epoch))?;
     m.insert(common::metrics::EVAL_S.into(), json!(started.elapsed().as_secs_f64()));
     Ok(m)
 }

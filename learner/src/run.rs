@@ -26,39 +26,8 @@ use serde_json::{Map, Value, json};
 use crate::agent::Learner;
 use crate::episodes::EpisodeTracker;
 use crate::epoch::EpochStats;
-use crate::eval::{EvalResult, EvalSpec, evaluate};
 use crate::run_dir::*;
 use common::ipc::policy_lag::Schedule;
-
-/// Deterministic validation of the current policy, with the mode's scores as `eval/*` fields;
-/// `eval/return` is the headline: the pseudo-reward on the discriminator that shapes the reward
-/// (diayn, retrain, curriculum; distill: the teacher's), else the task return.
-pub(crate) fn validate(learner: &Learner, skills: &[u32], seed: u64) -> Result<Map<String, Value>> {
-    let config = &learner.config;
-    let objective = &learner.objective;
-    let tasks = objective.validation_tasks(config)?;
-    let discs = objective.discriminators();
-    let nets = &learner.sac.nets;
-    let critic = Some(common::nets::policy::Critic { net: &nets.q, params: &nets.q_params });
-    let spec =
-        EvalSpec { skills, tasks: &tasks, discs: &discs, episodes: config.train.eval_episodes, record: false, critic };
-    let r = evaluate(config, &nets.policy, &nets.policy_params, &spec, seed)?;
-    let mut m = Map::new();
-    let headline = objective.headline(&r);
-    m.insert(common::metrics::EVAL_RETURN.into(), json!(EvalResult::mean(&headline)));
-    m.insert(common::metrics::EVAL_ENV_RETURN_PER_SKILL.into(), json!(r.env_return));
-    m.insert(common::metrics::EVAL_TASK_RETURN_PER_SKILL.into(), json!(r.task_return[0]));
-    if let Some(acc) = r.disc_accuracy.first() {
-        m.insert(common::metrics::EVAL_DISC_RETURN_PER_SKILL.into(), json!(r.disc_return[0]));
-        m.insert(
-            common::metrics::EVAL_DISC_RETURN_UNCLAMPED.into(),
-            json!(EvalResult::mean(&r.disc_return_unclamped[0])),
-        );
-        m.insert(common::metrics::EVAL_DISC_ACCURACY.into(), json!(acc));
-    }
-    objective.validation_metrics(&r, &mut m);
-    Ok(m)
-}
 
 /// What a run's loop holds besides the learner, saved under `run` in every checkpoint so that a
 /// resumed run continues exactly: the epoch in progress, the episodes being followed and, in the
@@ -509,7 +478,7 @@ impl RunLoop {
             } else {
                 let seed = common::seeds::validation(config.seed, epoch as u64);
                 let started = Instant::now();
-                m.extend(validate(learner, &self.skills, seed)?);
+                m.extend(learner.validate(&self.skills, seed)?);
                 m.insert(common::metrics::EVAL_S.into(), json!(started.elapsed().as_secs_f64()));
             }
         }

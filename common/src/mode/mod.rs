@@ -13,36 +13,9 @@ mod sac;
 
 use std::path::PathBuf;
 
-use serde::{Deserialize, Serialize};
-
 use crate::config::Config;
+pub use crate::config::Mode;
 use crate::sim::tasks::{Task, TaskError};
-
-/// What the learner optimises.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, strum::IntoStaticStr)]
-#[serde(rename_all = "snake_case")]
-#[strum(serialize_all = "snake_case")]
-pub enum Mode {
-    /// SAC on the task reward (`task`), no skills.
-    Sac,
-    /// DIAYN: skills, a discriminator, and its pseudo-reward.
-    Diayn,
-    /// A fresh agent on a frozen, pre-trained discriminator (`retrain.discriminator`), pseudo-reward
-    /// with log q clamped below at `retrain.log_q_min` (the thesis's code: −8).
-    Retrain,
-    /// A fresh agent on a schedule of frozen discriminators (`curriculum.discriminators`, switched
-    /// after `curriculum.switch_epochs`), validated also on the original (`retrain.discriminator`).
-    Curriculum,
-    /// Student discriminators (`distill.widths`) learn the skills of a frozen DIAYN run
-    /// (`distill.teacher`: its policy acts, its discriminator labels); no SAC update.
-    Distill,
-    /// A pre-trained policy (`finetune.policy`) fixed to its best skill on `task`, its critics
-    /// loaded too (`finetune.load_critics`), SAC on the task reward. Without `finetune.policy`: a
-    /// randomly initialised agent (the thesis's baseline), task k on skill k.
-    Finetune,
-    /// Fine-tuning on all 25 HERF tasks at once, one (possibly cloned) skill per task.
-    Herf,
-}
 
 impl Mode {
     /// The mode's rules: the one place a mode's variant is matched outside its objective.

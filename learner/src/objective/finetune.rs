@@ -270,7 +270,7 @@ mod tests {
             serde_json::from_str(&std::fs::read_to_string(dir.join("skill_scores.json")).unwrap()).unwrap();
         let learner = crate::agent::Learner::new(&resolved).unwrap();
         let skills = common::plan::Plan::new(&resolved).unwrap().skills;
-        let m = crate::run::validate(&learner, &skills, common::seeds::validation(resolved.seed, 0)).unwrap();
+        let m = learner.validate(&skills, common::seeds::validation(resolved.seed, 0)).unwrap();
         let validated: Vec<Value> =
             common::sim::tasks::HERF_TASKS.iter().map(|t| m[&common::metrics::eval_herf(t.name)].clone()).collect();
         assert_eq!(doc["fresh"].as_array().unwrap(), &validated);

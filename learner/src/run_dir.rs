@@ -103,8 +103,10 @@ pub fn comparable(config: &Config) -> Config {
     c
 }
 
-/// The first key (in sorted order) whose value differs between two configs, with both values.
+/// The first key (in sorted order) whose value differs between two configs as far as a run's
+/// result depends on them (`comparable`), with both values.
 pub fn first_difference(a: &Config, b: &Config) -> Option<(String, String, String)> {
+    let (a, b) = (comparable(a), comparable(b));
     fn flatten(prefix: &str, v: &Value, out: &mut std::collections::BTreeMap<String, String>) {
         match v {
             Value::Object(m) => m.iter().for_each(|(k, v)| flatten(&format!("{prefix}{k}."), v, out)),
@@ -114,8 +116,8 @@ pub fn first_difference(a: &Config, b: &Config) -> Option<(String, String, Strin
         }
     }
     let (mut fa, mut fb) = (Default::default(), Default::default());
-    flatten("", &serde_json::to_value(a).ok()?, &mut fa);
-    flatten("", &serde_json::to_value(b).ok()?, &mut fb);
+    flatten("", &serde_json::to_value(&a).ok()?, &mut fa);
+    flatten("", &serde_json::to_value(&b).ok()?, &mut fb);
     let keys: std::collections::BTreeSet<&String> = fa.keys().chain(fb.keys()).collect();
     keys.into_iter().find(|k| fa.get(*k) != fb.get(*k)).map(|k| {
         let show = |m: &std::collections::BTreeMap<String, String>| m.get(k).cloned().unwrap_or_else(|| "unset".into());
@@ -160,7 +162,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             return Ok(Claim::Run(Box::new(config.clone()), lock));
         }
     };
-    if let Some((key, there, here)) = first_difference(&comparable(&stored), &comparable(config)) {
+    if let Some((key, there, here)) = first_difference(&stored, config) {
         bail!(
             "{}: holds a run of another config ({key} is {there} there, {here} here); pass a new --run-dir",
             dir.display()

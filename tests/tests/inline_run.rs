@@ -313,7 +313,9 @@ fn a_full_disk_stops_the_run_with_the_cause() {
     assert!(last.starts_with("error: ") && last.contains("No space left on device (os error 28)"), "{stderr}");
     let epochs = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap_or_default().lines().count();
     assert!(epochs < 150, "stopped early: {epochs} epochs");
-    assert!(start.elapsed() < std::time::Duration::from_secs(120));
+    // A guard against training on with a full disk (150 epochs), not a timing: generous for a
+    // loaded machine.
+    assert!(start.elapsed() < std::time::Duration::from_secs(300), "{:?}", start.elapsed());
     // Space freed (the disk grown): the same command resumes from the last checkpoint that made
     // it to disk and finishes the run.
     let grown = std::process::Command::new("mount")

@@ -540,8 +540,7 @@ impl Pipeline {
         let dir = seed_dir(root, seed).join(&stage.name);
         let found = Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[]).ok()?;
         let want = self.stage_config(root, seed, stage).ok()?;
-        let comparable = learner::run_dir::comparable;
-        let difference = learner::run_dir::first_difference(&comparable(&found), &comparable(&want))?;
+        let difference = learner::run_dir::first_difference(&found, &want)?;
         relocated(&found, &want, root).is_none().then_some(difference)
     }
 
@@ -550,12 +549,9 @@ impl Pipeline {
     pub fn check_recorded(&self, root: &Path) -> Result<()> {
         for &seed in &self.settings.seeds {
             for stage in self.stages() {
-                if let Some((key, there, here)) = self.recorded_difference(root, seed, &stage) {
-                    bail!(
-                        "{}: ran another config than {} gives it ({key} is {there} there, {here} here); use the config it ran",
-                        seed_dir(root, seed).join(&stage.name).display(),
-                        self.path.display()
-                    );
+                if let Some(difference) = self.recorded_difference(root, seed, &stage) {
+                    let dir = seed_dir(root, seed).join(&stage.name);
+                    return Err(crate::run::jobs::ran_another_config(&dir, &self.path, difference));
                 }
             }
         }
@@ -578,9 +574,7 @@ pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {
     else {
         return false;
     };
-    let comparable = learner::run_dir::comparable;
-    learner::run_dir::first_difference(&comparable(&found), &comparable(&config)).is_none()
-        || relocated(&found, &config, root).is_some()
+    learner::run_dir::first_difference(&found, &config).is_none() || relocated(&found, &config, root).is_some()
 }
 
 /// A stage copied with its pipeline directory (`cp -a D E`, then the pipeline on E) holds a
@@ -594,8 +588,7 @@ pub fn relocated(found: &Config, want: &Config, root: &Path) -> Option<(Config, 
     }
     let mut moved = found.clone();
     moved.set_input_paths(&new);
-    let comparable = learner::run_dir::comparable;
-    if learner::run_dir::first_difference(&comparable(&moved), &comparable(want)).is_some() {
+    if learner::run_dir::first_difference(&moved, want).is_some() {
         return None;
     }
     let mut old_root = None;

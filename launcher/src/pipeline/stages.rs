@@ -135,9 +135,7 @@ fn finished(dir: &Path, config: &Config) -> Result<bool> {
     }
     // No config: not a run (HERF's tasks trained apart, say): moved aside like another config's.
     let found = Config::load(&dir.join(CONFIG_FILE), &[]).ok();
-    let difference = found.as_ref().map(|f| {
-        learner::run_dir::first_difference(&learner::run_dir::comparable(f), &learner::run_dir::comparable(config))
-    });
+    let difference = found.as_ref().map(|f| learner::run_dir::first_difference(f, config));
     let ended = learner::run_dir::ended(dir, Some(config.total_transitions()));
     if found.is_none() || ended != Some(learner::run_dir::Status::Finished) {
         if difference.as_ref().is_none_or(|d| d.is_some()) {

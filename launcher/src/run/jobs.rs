@@ -125,16 +125,21 @@ pub fn check_recorded(config: &Path, jobs: &[Job]) -> Result<()> {
             continue;
         };
         let want = common::config::Config::load(config, &job.sets)?;
-        let comparable = learner::run_dir::comparable;
-        if let Some((key, there, here)) = learner::run_dir::first_difference(&comparable(&found), &comparable(&want)) {
-            anyhow::bail!(
-                "{}: ran another config than {} gives it ({key} is {there} there, {here} here); use the config it ran",
-                job.dir.display(),
-                config.display()
-            );
+        if let Some(difference) = learner::run_dir::first_difference(&found, &want) {
+            return Err(ran_another_config(&job.dir, config, difference));
         }
     }
     Ok(())
+}
+
+/// The error for a directory whose recorded config is not the one `source` gives it (a
+/// `first_difference`): whatever reads it would set its numbers under `source`'s name.
+pub fn ran_another_config(dir: &Path, source: &Path, (key, there, here): (String, String, String)) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{}: ran another config than {} gives it ({key} is {there} there, {here} here); use the config it ran",
+        dir.display(),
+        source.display()
+    )
 }
 
 /// A run that cannot resume (no MCAP log): moved to `<dir>.incomplete-<unix time>`.

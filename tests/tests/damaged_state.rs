@@ -54,6 +54,8 @@ fn resume(config: &str, dir: &Path) -> (Option<i32>, String) {
     (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
+/// Each damage (a skill the run does not have, an observation or MuJoCo state of the wrong size, a
+/// qpos past MuJoCo's limit, another number of actor loops) is one line naming it.
 #[test]
 fn a_damaged_actor_state_is_refused_in_one_line() {
     let root = integration_tests::scratch_dir("damaged-state");
@@ -66,7 +68,7 @@ fn a_damaged_actor_state_is_refused_in_one_line() {
     assert!(stderr.contains("at epoch 2 (400 transitions)"), "{stderr}");
     assert_eq!(integration_tests::metrics_without_time(&intact), integration_tests::metrics_without_time(&done));
 
-    let cases: [(&str, Damage, &str); 4] = [
+    let cases: [(&str, Damage, &str); 5] = [
         (
             "skill",
             Box::new(|r: &mut Value| r["actors"][0]["slots"][0]["skill"] = json!(1_000_000)),
@@ -81,6 +83,11 @@ fn a_damaged_actor_state_is_refused_in_one_line() {
             "mujoco state",
             Box::new(|r: &mut Value| r["actors"][0]["slots"][0]["env"]["mujoco"] = json!(vec![0.0; 5])),
             "actor 0's loop: env 0: state has 5 values, half_cheetah has 91",
+        ),
+        (
+            "unstable state",
+            Box::new(|r: &mut Value| r["actors"][0]["slots"][0]["env"]["mujoco"][3] = json!(1e300)),
+            "actor 0's loop: env 0: state value 3 is 1e300, beyond MuJoCo's limit of 1e10 (it would reset the simulation)",
         ),
         (
             "actor count",

@@ -349,6 +349,13 @@ impl Env {
         if let Some((index, &value)) = s.mujoco.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(EnvError::StateNotFinite { what: "state", index, value });
         }
+        // The integration state starts with time, qpos, qvel: MuJoCo resets a simulation whose qpos
+        // or qvel pass its limit, so a saved one there is damaged.
+        let (nq, nv) = (self.init_qpos.len(), self.init_qvel.len());
+        let mut moving = s.mujoco.iter().enumerate().skip(1).take(nq + nv);
+        if let Some((index, &value)) = moving.find(|(_, v)| v.abs() > MUJOCO_MAX_VALUE) {
+            return Err(EnvError::StateTooLarge { what: "state", index, value });
+        }
         self.data.reset();
         self.data
             .set_state(&s.mujoco, mujoco_rs::mujoco_c::mjtState::mjSTATE_INTEGRATION as u32)

@@ -25,7 +25,7 @@ pub fn run_inline(
     let (mut run, resumed) = RunLoop::open(config, dir, None)?;
     let mut actor = ActorLoop::new(config, 0, common::seeds::actor_loop(config.seed, 0))?;
     if let Some(state) = resumed.actors.first()
-        && let Err(e) = actor.restore(state, config.env.kind)
+        && let Err(e) = actor.restore(state, config)
     {
         return Err(run.fail(anyhow::anyhow!("{}: cannot resume the actor loop: {e}", dir.display())));
     }

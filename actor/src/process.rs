@@ -192,7 +192,7 @@ fn wait_for_resume(ports: &ActorPorts, actor: &mut ActorLoop, config: &Config) -
             }
             let state: ActorState = serde_json::from_slice(&bytes)
                 .map_err(|e| ActorError::Resume { batch, reason: format!("does not decode: {e}") })?;
-            actor.restore(&state, config.env.kind).map_err(|reason| ActorError::Resume { batch, reason })?;
+            actor.restore(&state, config).map_err(|reason| ActorError::Resume { batch, reason })?;
             return Ok(Some(batch));
         }
         if ports.node.wait(Duration::from_millis(1)).is_err() {

@@ -194,27 +194,16 @@ impl ActorLoop {
         }
     }
 
-    /// Continues from `state` (taken from a loop of the same config): the next steps give the
-    /// transitions the snapshotted loop would have given.
-    pub fn restore(&mut self, state: &ActorState, kind: common::sim::env::EnvKind) -> Result<(), String> {
-        if state.slots.len() != self.slots.len() {
-            return Err(format!("saved actor has {} envs, the config {}", state.slots.len(), self.slots.len()));
-        }
+    /// Continues from `state` (taken from a loop of `config`, checked as the learner checks a
+    /// checkpoint's: `ActorState::check`): the next steps give the transitions the snapshotted loop
+    /// would have given.
+    pub fn restore(&mut self, state: &ActorState, config: &Config) -> Result<(), String> {
+        state.check(config, &self.plan.skills)?;
         for (slot, s) in self.slots.iter_mut().zip(&state.slots) {
-            if s.obs.len() != slot.obs.len() {
-                return Err(format!("saved observation has {} values, the env {}", s.obs.len(), slot.obs.len()));
-            }
-            if !self.plan.skills.contains(&s.skill) {
-                return Err(format!(
-                    "saved skill {} is not one of the run's {} skills",
-                    s.skill,
-                    self.plan.skills.len()
-                ));
-            }
             slot.env.restore(&s.env).map_err(|e| e.to_string())?;
             slot.obs.copy_from_slice(&s.obs);
             slot.skill = s.skill;
-            slot.task = Task::from_name(&s.task, kind).map_err(|e| e.to_string())?;
+            slot.task = Task::from_name(&s.task, config.env.kind).map_err(|e| e.to_string())?;
             slot.episode_id = s.episode_id;
         }
         self.rng = state.rng.clone();

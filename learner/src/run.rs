@@ -287,8 +287,9 @@ impl RunLoop {
         }
         // Input paths aside: a pipeline directory copied elsewhere names its inputs anew
         // (launcher/src/pipeline/stages.rs `relocate`); the MCAP fingerprint below binds the data.
+        // (first_difference compares what a result depends on: `comparable`.)
         let without_inputs = |c: &Config| {
-            let mut c = comparable(c);
+            let mut c = c.clone();
             c.set_input_paths(&vec![PathBuf::new(); c.input_paths().len()]);
             c
         };
@@ -376,7 +377,8 @@ impl RunLoop {
                 .map_err(|e| anyhow::anyhow!("{}: run state: pending transition {i}: {e}", path.display()))?;
         }
         for (a, s) in state.actors.iter().enumerate() {
-            s.check(config).map_err(|e| anyhow::anyhow!("{}: run state: actor {a}'s loop: {e}", path.display()))?;
+            s.check(config, &plan.skills)
+                .map_err(|e| anyhow::anyhow!("{}: run state: actor {a}'s loop: {e}", path.display()))?;
         }
         let actors = state.actors.clone();
         common::say!("resuming {} at epoch {epochs} ({steps} transitions) from {}", dir.display(), path.display());

@@ -5,7 +5,6 @@
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::Config;
-use crate::plan::Plan;
 use crate::sim::env::{Env, EnvState};
 use crate::sim::tasks::Task;
 
@@ -30,16 +29,16 @@ pub struct ActorState {
 }
 
 impl ActorState {
-    /// Whether this state can be an actor loop of `config`: one slot per env, each a state the
-    /// env accepts, with an observation of the env's size and finite values, one of the run's
-    /// skills and a known task. The learner checks a checkpoint's states with this before any
-    /// actor starts, so a damaged one is one line instead of an actor that fails its restarts.
-    pub fn check(&self, config: &Config) -> Result<(), String> {
+    /// Whether this state can be an actor loop of `config` drawing `skills` (its plan's): one slot
+    /// per env, each a state the env accepts, with an observation of the env's size and finite
+    /// values, one of the skills and a known task. The learner checks a checkpoint's states with
+    /// this before any actor starts, so a damaged one is one line instead of an actor that fails
+    /// its restarts; an actor loop checks what it restores with it too.
+    pub fn check(&self, config: &Config, skills: &[u32]) -> Result<(), String> {
         let envs = config.train.envs_per_actor;
         if self.slots.len() != envs {
             return Err(format!("{} envs, the config {envs}", self.slots.len()));
         }
-        let skills = Plan::new(config).map_err(|e| e.to_string())?.skills;
         let mut env = Env::new(&config.env).map_err(|e| e.to_string())?;
         for (i, s) in self.slots.iter().enumerate() {
             env.restore(&s.env).map_err(|e| format!("env {i}: {e}"))?;

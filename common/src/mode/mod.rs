@@ -45,6 +45,12 @@ impl Mode {
     pub fn fine_tunes(self) -> bool {
         self.rules().fine_tunes().is_some()
     }
+
+    /// Whether each validated skill has a task of its own (`herf`: task k on the k-th assigned
+    /// skill) rather than the config's one `task`.
+    pub fn each_skill_its_task(self) -> bool {
+        self.rules().fine_tunes() == Some(FineTuning::HerfTasks)
+    }
 }
 
 /// A file a run reads from an earlier one, by the config key that names it.

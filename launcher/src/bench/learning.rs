@@ -14,7 +14,7 @@ use anyhow::{Context, Result, bail};
 use common::stats::{self, average as mean};
 use serde_json::Value;
 
-use crate::report::over_seeds::{OverSeeds, interval};
+use crate::report::over_seeds::{OverSeeds, interval, number};
 use crate::report::{Series, svg};
 use crate::tools::plot::parse_metrics;
 
@@ -168,7 +168,7 @@ pub fn read_arms(out: &Path) -> Result<Vec<Arm>> {
 }
 
 fn cell(v: Option<f64>) -> String {
-    v.map(|v| format!("{v:.0}")).unwrap_or_else(|| "—".into())
+    number(v, 0)
 }
 
 /// The table: per arm and seed count, mean over seeds of the return near 25/50/100 % of the

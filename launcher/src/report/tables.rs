@@ -25,11 +25,11 @@ fn gain(from: Option<f64>, to: Option<f64>, max_return: f64) -> String {
 }
 
 fn cell(v: Option<f64>) -> String {
-    v.map_or("—".into(), |v| format!("{v:.1}"))
+    super::over_seeds::number(v, 1)
 }
 
 fn frac(v: Option<f64>) -> String {
-    v.map_or("—".into(), |v| format!("{v:.3}"))
+    super::over_seeds::number(v, 3)
 }
 
 /// A markdown table's heading row and the rule under it.

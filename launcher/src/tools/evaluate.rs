@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use common::config::{Config, EvalAction};
-use common::mode::{FineTuning, Scoring};
+use common::mode::Scoring;
 use learner::eval::{EvalResult, EvalSpec, evaluate};
 use learner::objective::finetune::{task_headline, validated_tasks};
 use serde_json::{Value, json};
@@ -112,7 +112,7 @@ fn task_scores(
     let tasks = validated_tasks(config)?;
     let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes, record: false, critic };
     let r = evaluate(config, &agent.policy, &agent.policy_params, &spec, seed)?;
-    let headline = task_headline(&r, config.mode.rules().fine_tunes() == Some(FineTuning::HerfTasks));
+    let headline = task_headline(&r, config.mode.each_skill_its_task());
     Ok(json!({
         "discriminator": null,
         "skills": skills,

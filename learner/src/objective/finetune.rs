@@ -53,7 +53,7 @@ impl FineTune {
         clone_skills(nets, &config.finetune.assignment);
         Ok(FineTune {
             tasks: validated_tasks(config)?,
-            herf: config.mode.rules().fine_tunes() == Some(FineTuning::HerfTasks),
+            herf: config.mode.each_skill_its_task(),
             critic_warmup_epochs: config.finetune.critic_warmup_epochs,
             epochs_done: 0,
         })
@@ -63,9 +63,9 @@ impl FineTune {
 /// The tasks a run without a discriminator validates (modes `sac`, `finetune`, `herf`): its
 /// `task`; HERF the assignment's, task k on the k-th validated skill.
 pub fn validated_tasks(config: &Config) -> Result<Vec<Task>> {
-    let names: Vec<&str> = match config.mode.rules().fine_tunes() {
-        Some(FineTuning::HerfTasks) => config.finetune.assignment.iter().map(|a| a.task.as_str()).collect(),
-        Some(FineTuning::OneTask) | None => vec![config.task.as_str()],
+    let names: Vec<&str> = match config.mode.each_skill_its_task() {
+        true => config.finetune.assignment.iter().map(|a| a.task.as_str()).collect(),
+        false => vec![config.task.as_str()],
     };
     Ok(names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?)
 }
@@ -196,8 +196,10 @@ pub fn assigned_in(dir: &Path, config: Config) -> Result<Config> {
 /// validated again before any update. A config with an assignment is returned as is;
 /// without `finetune.policy` (a random initialisation) task k gets skill k.
 pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
+    if !config.finetune.assignment.is_empty() {
+        return Ok(config.clone());
+    }
     let names = match config.mode.rules().fine_tunes() {
-        _ if !config.finetune.assignment.is_empty() => return Ok(config.clone()),
         None => return Ok(config.clone()),
         Some(FineTuning::HerfTasks) => common::sim::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect(),
         Some(FineTuning::OneTask) => vec![config.task.clone()],

@@ -14,6 +14,7 @@ pub mod logs;
 pub mod metrics;
 pub mod mode;
 pub mod nets;
+pub mod paths;
 pub mod plan;
 pub mod seeds;
 pub mod sim;

@@ -61,7 +61,7 @@ pub fn validate_snapshot(config: &Config, dir: &Path, epoch: u64) -> Result<Map<
 /// The evaluator's loop: validates every pending snapshot, oldest first, until it is killed (it
 /// holds nothing that a kill could lose: results are written atomically).
 pub fn run_evaluator(dir: &Path) -> Result<()> {
-    let config = Config::load(&dir.join(crate::run_dir::CONFIG_FILE), &[])?;
+    let config = crate::run_dir::read_config(dir)?;
     common::say!("evaluator pid {}", std::process::id());
     loop {
         match pending(dir).first() {

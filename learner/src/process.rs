@@ -20,7 +20,7 @@ use common::ipc::transport::LearnerPorts;
 use common::ipc::wire::{ActorStateHeader, Transition};
 
 use crate::run::{Resumed, RunLoop};
-use crate::run_dir::{CONFIG_FILE, Summary};
+use crate::run_dir::Summary;
 
 /// How long a stopping learner waits for the actors' states its final checkpoint needs; without
 /// them it keeps the checkpoint before (the run resumes from there).
@@ -205,7 +205,7 @@ impl Feed {
 
 /// Runs until the configured number of transitions is in, or SIGINT/SIGTERM arrives.
 pub fn run_learner(dir: &Path, namespace: &str, actors: u32) -> Result<Summary> {
-    let config = Config::load(&dir.join(CONFIG_FILE), &[])?;
+    let config = crate::run_dir::read_config(dir)?;
     let schedule = Schedule::new(&config, actors);
     let (mut run, resumed) = RunLoop::open(&config, dir, Some(schedule))?;
     let mut feed = match Feed::new(schedule, &config, run.taken(), resumed) {

@@ -52,28 +52,37 @@ pub struct ProfileInput {
 }
 
 impl ProfileInput {
-    /// The inputs as `profile.json` records them; the config as `run_dir::comparable` has it (the
-    /// learner thread count is no input: a profile does not depend on it).
-    fn describe(&self) -> serde_json::Value {
+    /// The inputs as `DIR/profile.json` records them: the config as `run_dir::comparable` has it
+    /// (the learner thread count is no input: a profile does not depend on it), the checkpoints
+    /// relative to `dir` (a pipeline directory copied elsewhere names its own stages).
+    fn describe(&self, dir: &Path) -> serde_json::Value {
+        let here = |p: &Path| common::paths::relative_to(p, dir);
         json!({
             "config": crate::run_dir::comparable(&self.config).to_toml(),
-            "policy": self.policy,
-            "discriminators": self.discriminators,
+            "policy": here(&self.policy),
+            "discriminators": self.discriminators.iter().map(|(n, p)| (n, here(p))).collect::<Vec<_>>(),
             "spec": self.spec,
         })
     }
 
-    /// `describe` with each input named by its last three components (`seed<N>/<stage>/<file>`):
-    /// a pipeline directory copied elsewhere holds the same profile.
-    fn describe_in_place(&self) -> serde_json::Value {
+    /// Each checkpoint as one file wherever it was named from (`paths::absolute`).
+    fn files(&self) -> Vec<PathBuf> {
+        let all = std::iter::once(&self.policy).chain(self.discriminators.iter().map(|(_, p)| p));
+        all.map(|p| common::paths::absolute(p)).collect()
+    }
+
+    /// Each checkpoint named by its last three components (`seed<N>/<stage>/<file>`): how a
+    /// profile recorded with absolute paths is known in a pipeline directory copied elsewhere.
+    fn in_place(&self) -> Vec<PathBuf> {
         let tail = |p: &Path| -> PathBuf {
             let parts: Vec<_> = p.components().collect();
             parts[parts.len().saturating_sub(3)..].iter().collect()
         };
-        let mut d = self.describe();
-        d["policy"] = json!(tail(&self.policy));
-        d["discriminators"] = json!(self.discriminators.iter().map(|(n, p)| (n, tail(p))).collect::<Vec<_>>());
-        d
+        std::iter::once(&self.policy).chain(self.discriminators.iter().map(|(_, p)| p)).map(|p| tail(p)).collect()
+    }
+
+    fn names(&self) -> Vec<&str> {
+        self.discriminators.iter().map(|(n, _)| n.as_str()).collect()
     }
 }
 
@@ -230,13 +239,23 @@ pub fn finished(dir: &Path, input: &ProfileInput) -> Result<bool> {
     if let Some(config) = stored["config"].as_str().and_then(|t| Config::parse(t, "profile.json", &[]).ok()) {
         stored["config"] = json!(crate::run_dir::comparable(&config).to_toml());
     }
-    let moved = ProfileInput {
-        policy: serde_json::from_value(stored["policy"].clone()).unwrap_or_default(),
-        discriminators: serde_json::from_value(stored["discriminators"].clone()).unwrap_or_default(),
+    let recorded = ProfileInput {
+        policy: common::paths::resolve_from(
+            &serde_json::from_value::<PathBuf>(stored["policy"].clone()).unwrap_or_default(),
+            dir,
+        ),
+        discriminators: serde_json::from_value::<Vec<(String, PathBuf)>>(stored["discriminators"].clone())
+            .unwrap_or_default()
+            .into_iter()
+            .map(|(n, p)| (n, common::paths::resolve_from(&p, dir)))
+            .collect(),
         ..input.clone()
     };
-    let same = stored == input.describe()
-        || (moved.describe() == stored && moved.describe_in_place() == input.describe_in_place());
+    let want = input.describe(dir);
+    let same_settings = stored["config"] == want["config"] && stored["spec"] == want["spec"];
+    let same_files = recorded.names() == input.names()
+        && (recorded.files() == input.files() || recorded.in_place() == input.in_place());
+    let same = same_settings && same_files;
     Ok(same && dir.join(CSV_FILE).exists())
 }
 
@@ -246,7 +265,7 @@ pub fn run(input: &ProfileInput, dir: &Path) -> Result<()> {
     let profile = compute(input)?;
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     write_atomic(&dir.join(CSV_FILE), profile.to_csv().as_bytes())?;
-    let doc = json!({ "input": input.describe(), "wall_s": start.elapsed().as_secs_f64() });
+    let doc = json!({ "input": input.describe(dir), "wall_s": start.elapsed().as_secs_f64() });
     write_atomic(&dir.join(JSON_FILE), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     Ok(())
 }
@@ -302,17 +321,37 @@ mod tests {
             std::fs::write(dir.join(JSON_FILE), doc.to_string()).unwrap();
         };
         let (one, two) = (input(&["train.threads=1"]), input(&["train.threads=2"]));
-        record(one.describe());
+        record(one.describe(&dir));
         assert!(!finished(&dir, &two).unwrap(), "no profile.csv yet");
         std::fs::write(dir.join(CSV_FILE), "").unwrap();
         assert!(finished(&dir, &two).unwrap());
         assert!(!finished(&dir, &input(&["train.threads=2", "sac.alpha=0.5"])).unwrap());
         // As a profile written before: the config's own TOML, thread count and all.
-        let mut old = two.describe();
+        let mut old = two.describe(&dir);
         old["config"] = json!(two.config.to_toml());
         assert!(old["config"].as_str().unwrap().contains("threads = 2"));
         record(old);
         assert!(finished(&dir, &one).unwrap());
+        // The checkpoints are recorded relative to the profile's directory; the profile copied
+        // into another pipeline directory is the same there, and so is one recorded with the
+        // absolute paths of the directory it came from.
+        record(one.describe(&dir));
+        let text = std::fs::read_to_string(dir.join(JSON_FILE)).unwrap();
+        assert!(text.contains("\"policy\":\"seed0/diayn/checkpoint.ckpt\""), "{text}");
+        let copy = dir.join("copy");
+        std::fs::create_dir_all(&copy).unwrap();
+        let moved = ProfileInput {
+            policy: copy.join("seed0/diayn/checkpoint.ckpt"),
+            discriminators: vec![("original".into(), copy.join("seed0/diayn/checkpoint.ckpt"))],
+            ..one.clone()
+        };
+        for recorded in [text.clone(), text.replace("\"seed0/", &format!("\"{}/seed0/", dir.display()))] {
+            std::fs::write(copy.join(JSON_FILE), recorded).unwrap();
+            std::fs::write(copy.join(CSV_FILE), "").unwrap();
+            assert!(finished(&copy, &moved).unwrap());
+        }
+        let renamed = ProfileInput { discriminators: vec![("w20".into(), moved.policy.clone())], ..moved.clone() };
+        assert!(!finished(&copy, &renamed).unwrap());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -20,6 +20,23 @@ pub const MCAP_FILE: &str = "transitions.mcap";
 
 pub const LOCK_FILE: &str = "run.lock";
 
+/// `dir`'s config.toml. Its input paths are recorded relative to `dir` (`config_text`), so that
+/// a pipeline directory copied elsewhere names its own stages; they come back as from the
+/// working directory.
+pub fn read_config(dir: &Path) -> Result<Config, common::config::ConfigError> {
+    Ok(Config::load(&dir.join(CONFIG_FILE), &[])?.inputs_resolved_from(dir))
+}
+
+/// What `dir`'s config.toml holds for `config`: its input paths relative to `dir`.
+pub fn config_text(dir: &Path, config: &Config) -> String {
+    config.inputs_relative_to(dir).to_toml()
+}
+
+/// Writes `dir`'s config.toml (`config_text`).
+pub fn write_config(dir: &Path, config: &Config) -> Result<()> {
+    write_atomic(&dir.join(CONFIG_FILE), config_text(dir, config).as_bytes()).context("cannot write config")
+}
+
 /// The newest checkpoint file first, then the older ones kept beside it.
 pub fn checkpoint_files(dir: &Path, keep: usize) -> Vec<PathBuf> {
     (0..keep.max(1))
@@ -100,6 +117,9 @@ pub fn comparable(config: &Config) -> Config {
     c.train.policy_lag = common::config::DEFAULT_POLICY_LAG;
     c.train.weights_every = 1;
     c.finetune.assignment.clear();
+    // An input named relative to the working directory or absolute is the same file.
+    let inputs: Vec<PathBuf> = c.input_paths().iter().map(|p| common::paths::absolute(p)).collect();
+    c.set_input_paths(&inputs);
     c
 }
 
@@ -152,13 +172,15 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create run directory", dir.display()))?;
     let lock = RunLock::acquire(dir)?;
     let stored = match common::files::read_text(dir.join(CONFIG_FILE)) {
-        Ok(text) if !text.is_empty() => Config::parse(&text, &dir.join(CONFIG_FILE).display().to_string(), &[])?,
+        Ok(text) if !text.is_empty() => {
+            Config::parse(&text, &dir.join(CONFIG_FILE).display().to_string(), &[])?.inputs_resolved_from(dir)
+        }
         _ => {
             // New: only the lock (and perhaps an empty config of a claim that died) is there.
             if entries().iter().any(|n| !ours(n)) {
                 bail!("{}: run directory exists and is not empty; pass a new --run-dir", dir.display());
             }
-            write_atomic(&dir.join(CONFIG_FILE), config.to_toml().as_bytes()).context("cannot write config")?;
+            write_config(dir, config)?;
             return Ok(Claim::Run(Box::new(config.clone()), lock));
         }
     };
@@ -189,7 +211,7 @@ pub fn claim(dir: &Path, config: &Config) -> Result<Claim> {
             stored.train.threads
         );
         stored.train.threads = config.train.threads;
-        write_atomic(&dir.join(CONFIG_FILE), stored.to_toml().as_bytes()).context("cannot write config")?;
+        write_config(dir, &stored)?;
     }
     Ok(Claim::Run(Box::new(stored), lock))
 }
@@ -291,7 +313,7 @@ pub fn file_checksum(summary: &Value, bytes: &[u8]) -> u32 {
 /// finished with changed since (its checksum in the summary's `files`; summaries from before
 /// `files` existed are checked by their metrics only).
 fn unfinished_files(dir: &Path, summary: &Value) -> Option<String> {
-    if let Ok(own) = Config::load(&dir.join(CONFIG_FILE), &[]) {
+    if let Ok(own) = read_config(dir) {
         let target = own.total_transitions();
         let steps = last_metrics(dir).and_then(|m| m["env_steps"].as_u64()).unwrap_or(0);
         if steps != target {

@@ -314,10 +314,23 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
     assert_eq!(std::fs::read_to_string(seed.join("retrain/metrics.jsonl")).unwrap(), before);
 
-    // The directory copied elsewhere (`cp -a`): every stage is the same stage moved, reused,
-    // its config naming its inputs in the copy; a second run says nothing more.
+    // The directory copied elsewhere (`cp -a`): its configs name their inputs relative to their
+    // own directories, so every stage is the same stage there, reused as it is.
     let copy = root.join("copy");
     assert!(Command::new("cp").args(["-a"]).arg(&dir).arg(&copy).status().unwrap().success());
+    let retrain_config = copy.join("seed5/retrain/config.toml");
+    let retrain = std::fs::read_to_string(&retrain_config).unwrap();
+    assert!(retrain.contains("discriminator = \"../diayn/checkpoint.ckpt\"\n"), "{retrain}");
+    let (ok, stderr) = pipeline(&config, &copy);
+    assert!(ok, "{stderr}");
+    assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
+    assert!(!stderr.contains("copied pipeline directory"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&retrain_config).unwrap(), retrain);
+    // A config recorded with absolute input paths (as versions before relative ones wrote them)
+    // in the directory it was copied from: the stage is known as moved, and its config is
+    // rewritten relative.
+    let absolute = dir.join("seed5/diayn/checkpoint.ckpt").display().to_string();
+    std::fs::write(&retrain_config, retrain.replace("../diayn/checkpoint.ckpt", &absolute)).unwrap();
     let (ok, stderr) = pipeline(&config, &copy);
     assert!(ok, "{stderr}");
     assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
@@ -328,8 +341,7 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
         copy.display()
     );
     assert!(stderr.contains(&moved), "{stderr}");
-    let retrain = std::fs::read_to_string(copy.join("seed5/retrain/config.toml")).unwrap();
-    assert!(retrain.contains(&copy.join("seed5/diayn/checkpoint.ckpt").display().to_string()), "{retrain}");
+    assert_eq!(std::fs::read_to_string(&retrain_config).unwrap(), retrain);
     let (ok, stderr) = pipeline(&config, &copy);
     assert!(ok && !stderr.contains("copied pipeline directory"), "{stderr}");
 

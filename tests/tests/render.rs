@@ -49,6 +49,9 @@ fn renders_clips_and_a_sheet_headless() {
     assert_eq!(meta["skills"], serde_json::json!([0, 3]));
     assert_eq!(meta["tile_steps"], serde_json::json!([0, 15, 30]));
     assert_eq!(meta["env"], "half_cheetah");
+    // The run as seen from the pictures' directory.
+    let target = std::path::Path::new("..").join(run.strip_prefix(&root).unwrap());
+    assert_eq!(meta["target"], target.display().to_string());
 
     // Only the sheet: no GIFs.
     let sheet_only = root.join("sheet-only");

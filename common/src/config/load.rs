@@ -201,6 +201,24 @@ impl Config {
         }
     }
 
+    /// This config with its input paths as the directory `dir` records them: relative to it
+    /// (`paths::relative_to`), so that the directory names its inputs wherever it is copied.
+    pub fn inputs_relative_to(&self, dir: &std::path::Path) -> Config {
+        let mut c = self.clone();
+        let paths: Vec<_> = self.input_paths().iter().map(|p| crate::paths::relative_to(p, dir)).collect();
+        c.set_input_paths(&paths);
+        c
+    }
+
+    /// A config read from the directory `dir` (`inputs_relative_to`), its input paths named as
+    /// from the working directory again.
+    pub fn inputs_resolved_from(&self, dir: &std::path::Path) -> Config {
+        let mut c = self.clone();
+        let paths: Vec<_> = self.input_paths().iter().map(|p| crate::paths::resolve_from(p, dir)).collect();
+        c.set_input_paths(&paths);
+        c
+    }
+
     /// Transitions the whole run takes.
     pub fn total_transitions(&self) -> u64 {
         (self.train.epochs * self.train.steps_per_epoch) as u64

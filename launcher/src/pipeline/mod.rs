@@ -538,7 +538,7 @@ impl Pipeline {
             return None;
         }
         let dir = seed_dir(root, seed).join(&stage.name);
-        let found = Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[]).ok()?;
+        let found = learner::run_dir::read_config(&dir).ok()?;
         let want = self.stage_config(root, seed, stage).ok()?;
         let difference = learner::run_dir::first_difference(&found, &want)?;
         relocated(&found, &want, root).is_none().then_some(difference)
@@ -569,21 +569,23 @@ pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {
         return true; // its finished check has matched its inputs already
     }
     let dir = seed_dir(root, seed).join(&stage.name);
-    let (Ok(config), Ok(found)) =
-        (p.stage_config(root, seed, stage), Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[]))
-    else {
+    let (Ok(config), Ok(found)) = (p.stage_config(root, seed, stage), learner::run_dir::read_config(&dir)) else {
         return false;
     };
     learner::run_dir::first_difference(&found, &config).is_none() || relocated(&found, &config, root).is_some()
 }
 
-/// A stage copied with its pipeline directory (`cp -a D E`, then the pipeline on E) holds a
-/// config whose inputs name D's stages. If `found` differs from `want` only in input paths, and
+/// A stage copied with its pipeline directory (`cp -a D E`, then the pipeline on E) whose
+/// config names its inputs by absolute paths (as recorded before configs named them relative to
+/// their run directory, `run_dir::config_text`) names D's stages. If `found` differs from `want` only in input paths, and
 /// each of its paths is `want`'s below `root` (E) placed under one same old root (D), the stage
 /// is that one moved: returns `found` with `want`'s paths, and the old root.
 pub fn relocated(found: &Config, want: &Config, root: &Path) -> Option<(Config, PathBuf)> {
     let (old, new) = (found.input_paths(), want.input_paths());
-    if old == new || old.len() != new.len() {
+    let same_files = |a: &[PathBuf], b: &[PathBuf]| {
+        a.iter().map(|p| common::paths::absolute(p)).eq(b.iter().map(|p| common::paths::absolute(p)))
+    };
+    if same_files(&old, &new) || old.len() != new.len() {
         return None;
     }
     let mut moved = found.clone();

@@ -220,8 +220,7 @@ fn cut(dir: &Path, wrote_epochs: bool) -> Option<String> {
     if !wrote_epochs {
         return None;
     }
-    let keep = common::config::Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[])
-        .map_or(1, |c| c.train.keep_checkpoints);
+    let keep = learner::run_dir::read_config(dir).map_or(1, |c| c.train.keep_checkpoints);
     Some(match learner::run_dir::has_checkpoint(dir, keep) {
         true => "cut without a summary, resumes from its checkpoint".into(),
         false => "cut without a summary before its first checkpoint, starts again".into(),

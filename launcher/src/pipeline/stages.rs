@@ -105,9 +105,9 @@ fn run_herf_mean(p: &Pipeline, root: &Path, seed: u64, stage: &Stage, dir: &Path
 /// line says so.
 fn relocate(dir: &Path, want: &Config, root: &Path) -> Result<()> {
     let path = dir.join(CONFIG_FILE);
-    let Ok(found) = Config::load(&path, &[]) else { return Ok(()) };
+    let Ok(found) = learner::run_dir::read_config(dir) else { return Ok(()) };
     let Some((moved, old_root)) = crate::pipeline::relocated(&found, want, root) else { return Ok(()) };
-    let text = moved.to_toml();
+    let text = learner::run_dir::config_text(dir, &moved);
     write_atomic(&path, text.as_bytes())?;
     let summary_path = dir.join(learner::run_dir::SUMMARY_FILE);
     if let Ok(mut summary) =
@@ -134,7 +134,7 @@ fn finished(dir: &Path, config: &Config) -> Result<bool> {
         return Ok(false);
     }
     // No config: not a run (HERF's tasks trained apart, say): moved aside like another config's.
-    let found = Config::load(&dir.join(CONFIG_FILE), &[]).ok();
+    let found = learner::run_dir::read_config(dir).ok();
     let difference = found.as_ref().map(|f| learner::run_dir::first_difference(f, config));
     let ended = learner::run_dir::ended(dir, Some(config.total_transitions()));
     if found.is_none() || ended != Some(learner::run_dir::Status::Finished) {

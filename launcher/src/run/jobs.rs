@@ -121,7 +121,7 @@ fn spawn(exe: &Path, config: &Path, job: &Job) -> Result<Child> {
 /// `--set`s gives them: a report on them would set their numbers under this config's name.
 pub fn check_recorded(config: &Path, jobs: &[Job]) -> Result<()> {
     for job in jobs {
-        let Ok(found) = common::config::Config::load(&job.dir.join(learner::run_dir::CONFIG_FILE), &[]) else {
+        let Ok(found) = learner::run_dir::read_config(&job.dir) else {
             continue;
         };
         let want = common::config::Config::load(config, &job.sets)?;

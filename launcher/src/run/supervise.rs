@@ -350,7 +350,7 @@ impl<'a> Supervisor<'a> {
         for id in 0..actors {
             slots.push(ActorSlot::new(spawn_actor(&actor_bin, dir, &learner.namespace, (id, actors), generation, 0)?));
         }
-        let config = common::config::Config::load(&dir.join(learner::run_dir::CONFIG_FILE), &[])?;
+        let config = learner::run_dir::read_config(dir)?;
         Ok(Supervisor {
             dir,
             actors,

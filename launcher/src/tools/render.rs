@@ -437,7 +437,8 @@ pub fn render(target: &Path, spec: &RenderSpec, out: &Path) -> Result<Rendered> 
     let sheet = out.join("sheet.png");
     contact_sheet(&tiles, spec.sheet_columns).save_png(&sheet)?;
     let doc = json!({
-        "target": target.display().to_string(),
+        // Where the run is as seen from here: a pipeline directory copied elsewhere still names it.
+        "target": common::paths::relative_to(target, out).display().to_string(),
         "env": config.env.kind.name(),
         "skills": skills,
         "forward_m": tiles.iter().map(|t| t.forward).collect::<Vec<_>>(),

@@ -186,7 +186,7 @@ pub fn assigned_in(dir: &Path, config: Config) -> Result<Config> {
         return Ok(config);
     }
     let resolved = resolve(&config, Some(dir))?;
-    common::files::write_atomic(&dir.join(crate::run_dir::CONFIG_FILE), resolved.to_toml().as_bytes())?;
+    crate::run_dir::write_config(dir, &resolved)?;
     Ok(resolved)
 }
 

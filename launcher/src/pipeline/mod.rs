@@ -463,12 +463,18 @@ impl Pipeline {
         settings.switch_epochs = (1..=n).collect();
         settings.epochs = StageKind::run_names().into_iter().map(|k| (k.to_string(), 3)).collect();
         settings.epochs.insert("curriculum".into(), n + 2);
-        for kind in StageKind::run_names() {
+        // The calibration's settings take the place of the stage's own of the same key (a
+        // thesis config validates fine-tuning every epoch: `train.eval_every=1`).
+        let mut set = |kind: &str, arg: &str| {
             let sets = settings.set.entry(kind.to_string()).or_default();
-            sets.push("train.eval_every=1000".into());
-            sets.push("train.log_mcap=false".into());
+            sets.retain(|s| common::config::override_key(s) != common::config::override_key(arg));
+            sets.push(arg.to_string());
+        };
+        for kind in StageKind::run_names() {
+            set(kind, "train.eval_every=1000");
+            set(kind, "train.log_mcap=false");
         }
-        settings.set.entry("distill".into()).or_default().push("distill.samples_per_skill=10".into());
+        set("distill", "distill.samples_per_skill=10");
         Pipeline { path: self.path.clone(), base: self.base.clone(), base_config: self.base_config.clone(), settings }
     }
 
@@ -774,6 +780,17 @@ mod tests {
             if std::fs::read_to_string(path).unwrap().contains("[pipeline]") {
                 let p = Pipeline::load(path, None).unwrap_or_else(|e| panic!("{e:#}"));
                 assert!(p.stages().len() >= 8, "{}", path.display());
+                // Every stage's config, and its calibration's (`--plan`), is one that runs.
+                let cal = p.for_calibration();
+                for (p, what) in [(&p, "stage"), (&cal, "calibration")] {
+                    for stage in p.stages().iter().filter(|s| s.kind.runs()) {
+                        let c = p.stage_config(Path::new("out"), p.settings.seeds[0], stage);
+                        let c = c.unwrap_or_else(|e| panic!("{}: {what} {}: {e:#}", path.display(), stage.name));
+                        if what == "calibration" {
+                            assert_eq!((c.train.eval_every, c.train.epochs), (1000, cal.stage_epochs(stage)));
+                        }
+                    }
+                }
                 pipelines += 1;
             } else {
                 Config::load(path, &[]).unwrap_or_else(|e| panic!("{e}"));

@@ -1,4 +1,5 @@
-//! A run directory and its protocol: the files a run leaves (`config.toml` the resolved config,
+//! A run directory and its protocol: the files a run leaves (`config.toml` the resolved config, its
+//! input paths relative to the directory,
 //! `metrics.jsonl` one object per epoch, `checkpoint.ckpt` the latest and `checkpoint.1.ckpt`, ...
 //! the ones before it, `transitions.mcap` and a resumed run's `transitions.1.mcap`, ...,
 //! `summary.json` at the end, `run.lock` held while a run uses it), claiming a directory for a

@@ -39,6 +39,7 @@ pub fn relative_to(path: &Path, base: &Path) -> PathBuf {
     if path.as_os_str().is_empty() {
         return PathBuf::new();
     }
+    let base = if base.as_os_str().is_empty() { Path::new(".") } else { base };
     let (to, from) = (absolute(path), absolute(base));
     let (to, from): (Vec<_>, Vec<_>) = (to.components().collect(), from.components().collect());
     let shared = to.iter().zip(&from).take_while(|(a, b)| a == b).count();
@@ -89,6 +90,7 @@ mod tests {
             Path::new("../diayn/c")
         );
         assert_eq!(relative_to(Path::new(""), Path::new("/r")), Path::new(""));
+        assert_eq!(relative_to(&cwd.join("a/c"), Path::new("")), Path::new("a/c"));
         assert_eq!(resolve_from(Path::new("/abs/c"), Path::new("/r")), Path::new("/abs/c"));
     }
 }

@@ -14,7 +14,9 @@ use serde_json::{Value, json};
 use crate::agent::Learner;
 use crate::stored::{KIND, header, load_adam, push_adam, same_env};
 
-pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
+/// The learner as a checkpoint to be written into `dir`: its config's input paths are recorded
+/// relative to `dir` (as `run_dir::config_text` records them), and `stored::header` reads them back.
+pub fn to_checkpoint(learner: &Learner, dir: &Path) -> Checkpoint {
     let mut c = Checkpoint::new();
     let nets = &learner.sac.nets;
     let opt = &learner.sac.opt;
@@ -43,7 +45,8 @@ pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
     }
     learner.objective.save(&mut c, &mut adam);
     c.meta.insert("kind".into(), json!(KIND));
-    c.meta.insert("config".into(), serde_json::to_value(&learner.config).expect("serialisable"));
+    let config = learner.config.inputs_relative_to(dir);
+    c.meta.insert("config".into(), serde_json::to_value(&config).expect("serialisable"));
     c.meta.insert("env".into(), serde_json::to_value(&learner.config.env).expect("serialisable"));
     c.meta.insert("counters".into(), serde_json::to_value(learner.counters).expect("serialisable"));
     c.meta.insert("adam".into(), Value::Object(adam));
@@ -52,7 +55,9 @@ pub fn to_checkpoint(learner: &Learner) -> Checkpoint {
 }
 
 pub fn save(learner: &Learner, path: &Path) -> Result<()> {
-    to_checkpoint(learner).write(path).with_context(|| format!("{}: cannot write checkpoint", path.display()))
+    to_checkpoint(learner, path.parent().unwrap_or(Path::new(".")))
+        .write(path)
+        .with_context(|| format!("{}: cannot write checkpoint", path.display()))
 }
 
 /// Restores a learner of `config` from its checkpoint, refusing one whose env or network shapes
@@ -141,7 +146,8 @@ mod tests {
         assert_eq!(disc(&back), disc(&learner));
         assert_eq!(back.counters, learner.counters);
         // Same bytes when saved again: nothing is lost or reordered.
-        assert_eq!(to_checkpoint(&back).to_bytes(), to_checkpoint(&learner).to_bytes());
+        let here = Path::new(".");
+        assert_eq!(to_checkpoint(&back, here).to_bytes(), to_checkpoint(&learner, here).to_bytes());
 
         let ant = config(&DIAYN.replace("half_cheetah", "ant"));
         let err = load(&path, &ant).err().unwrap().to_string();

@@ -471,7 +471,7 @@ impl RunLoop {
                 // stage from the epochs done, and this epoch was shaped by the stage before the
                 // switch that may follow it (which the single-process run validates).
                 learner.counters.epochs -= 1;
-                let snapshot = crate::checkpoint::to_checkpoint(learner);
+                let snapshot = crate::checkpoint::to_checkpoint(learner, &crate::evaluator::eval_dir(&self.dir));
                 learner.counters.epochs += 1;
                 let path = crate::evaluator::snapshot_file(&self.dir, epoch as u64);
                 common::files::create_dir(&crate::evaluator::eval_dir(&self.dir))
@@ -574,7 +574,7 @@ impl RunLoop {
         let held: Vec<u64> = state.held.iter().filter_map(|m| m.get("epoch")?.as_u64()).collect();
         state.schedule = self.distributed.then_some(self.schedule);
         state.pending = pending.iter().map(|t| to_hex(t.as_bytes())).collect();
-        let mut c = crate::checkpoint::to_checkpoint(&self.learner);
+        let mut c = crate::checkpoint::to_checkpoint(&self.learner, &self.dir);
         c.meta.insert("run".into(), serde_json::to_value(&state)?);
         let files = checkpoint_files(&self.dir, self.config.train.keep_checkpoints);
         for k in (1..files.len()).rev() {

@@ -39,6 +39,8 @@ pub fn header(c: &Checkpoint, path: &Path) -> Result<Header> {
     }
     let field = |k: &str| c.meta.get(k).cloned().with_context(|| format!("{name}: header has no \"{k}\""));
     let config: Config = serde_json::from_value(field("config")?).with_context(|| format!("{name}: config"))?;
+    // Its inputs as `checkpoint::to_checkpoint` records them: relative to the checkpoint's directory.
+    let config = config.inputs_resolved_from(path.parent().unwrap_or(Path::new(".")));
     let env: EnvSpec = serde_json::from_value(field("env")?).with_context(|| format!("{name}: env"))?;
     let counters: Counters = serde_json::from_value(field("counters")?).with_context(|| format!("{name}: counters"))?;
     Ok(Header { config, env, counters })

@@ -326,6 +326,10 @@ fn pipeline_runs_every_stage_resumes_and_reports() {
     assert_eq!(stderr.matches("done, reused").count(), STAGES.len(), "{stderr}");
     assert!(!stderr.contains("copied pipeline directory"), "{stderr}");
     assert_eq!(std::fs::read_to_string(&retrain_config).unwrap(), retrain);
+    // So does its checkpoint's header: read in the copy, it names the copy's discriminator.
+    let at = copy.join("seed5/retrain/checkpoint.ckpt");
+    let header = learner::stored::header(&common::checkpoint::Checkpoint::read(&at).unwrap(), &at).unwrap();
+    assert_eq!(header.config.input_paths(), [copy.join("seed5/diayn/checkpoint.ckpt")]);
     // A config recorded with absolute input paths (as versions before relative ones wrote them)
     // in the directory it was copied from: the stage is known as moved, and its config is
     // rewritten relative.

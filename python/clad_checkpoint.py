@@ -2,7 +2,9 @@
 
 A checkpoint (common/src/checkpoint.rs) is `CLADCKPT`, a format version (u32), a header length
 (u64), a JSON header (config, env spec, counters, ...; "tensors" lists each tensor's name and
-length), the tensors' float32 values, and (format 2) the CRC-32 of everything before it.
+length), the tensors' float32 values, and (format 2) the CRC-32 of everything before it. The
+config's input paths (`retrain.discriminator`, `finetune.policy`, ...) are relative to the
+checkpoint's directory, as the run directory's config.toml records them.
 
     import clad_checkpoint as cc
     ckpt = cc.read("runs/quickstart/seed0/diayn/checkpoint.ckpt")

@@ -65,10 +65,14 @@ impl ProfileInput {
         })
     }
 
+    /// The policy's checkpoint, then each discriminator's.
+    fn checkpoints(&self) -> impl Iterator<Item = &PathBuf> {
+        std::iter::once(&self.policy).chain(self.discriminators.iter().map(|(_, p)| p))
+    }
+
     /// Each checkpoint as one file wherever it was named from (`paths::absolute`).
     fn files(&self) -> Vec<PathBuf> {
-        let all = std::iter::once(&self.policy).chain(self.discriminators.iter().map(|(_, p)| p));
-        all.map(|p| common::paths::absolute(p)).collect()
+        self.checkpoints().map(|p| common::paths::absolute(p)).collect()
     }
 
     /// Each checkpoint named by its last three components (`seed<N>/<stage>/<file>`): how a
@@ -78,7 +82,7 @@ impl ProfileInput {
             let parts: Vec<_> = p.components().collect();
             parts[parts.len().saturating_sub(3)..].iter().collect()
         };
-        std::iter::once(&self.policy).chain(self.discriminators.iter().map(|(_, p)| p)).map(|p| tail(p)).collect()
+        self.checkpoints().map(|p| tail(p)).collect()
     }
 
     fn names(&self) -> Vec<&str> {

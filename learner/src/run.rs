@@ -471,10 +471,11 @@ impl RunLoop {
                 // stage from the epochs done, and this epoch was shaped by the stage before the
                 // switch that may follow it (which the single-process run validates).
                 learner.counters.epochs -= 1;
-                let snapshot = crate::checkpoint::to_checkpoint(learner, &crate::evaluator::eval_dir(&self.dir));
+                let eval_dir = crate::evaluator::eval_dir(&self.dir);
+                let snapshot = crate::checkpoint::to_checkpoint(learner, &eval_dir);
                 learner.counters.epochs += 1;
                 let path = crate::evaluator::snapshot_file(&self.dir, epoch as u64);
-                common::files::create_dir(&crate::evaluator::eval_dir(&self.dir))
+                common::files::create_dir(&eval_dir)
                     .and_then(|_| snapshot.write(&path))
                     .context("cannot write the validation snapshot")?;
             } else {

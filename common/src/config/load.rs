@@ -204,17 +204,19 @@ impl Config {
     /// This config with its input paths as the directory `dir` records them: relative to it
     /// (`paths::relative_to`), so that the directory names its inputs wherever it is copied.
     pub fn inputs_relative_to(&self, dir: &std::path::Path) -> Config {
-        let mut c = self.clone();
-        let paths: Vec<_> = self.input_paths().iter().map(|p| crate::paths::relative_to(p, dir)).collect();
-        c.set_input_paths(&paths);
-        c
+        self.with_inputs(|p| crate::paths::relative_to(p, dir))
     }
 
     /// A config read from the directory `dir` (`inputs_relative_to`), its input paths named as
     /// from the working directory again.
     pub fn inputs_resolved_from(&self, dir: &std::path::Path) -> Config {
+        self.with_inputs(|p| crate::paths::resolve_from(p, dir))
+    }
+
+    /// This config with each input path `p` replaced by `f(p)`.
+    fn with_inputs(&self, f: impl Fn(&std::path::Path) -> std::path::PathBuf) -> Config {
         let mut c = self.clone();
-        let paths: Vec<_> = self.input_paths().iter().map(|p| crate::paths::resolve_from(p, dir)).collect();
+        let paths: Vec<_> = self.input_paths().iter().map(|p| f(p)).collect();
         c.set_input_paths(&paths);
         c
     }

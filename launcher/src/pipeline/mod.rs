@@ -583,15 +583,13 @@ pub fn reusable(p: &Pipeline, root: &Path, seed: u64, stage: &Stage) -> bool {
 
 /// A stage copied with its pipeline directory (`cp -a D E`, then the pipeline on E) whose
 /// config names its inputs by absolute paths (as recorded before configs named them relative to
-/// their run directory, `run_dir::config_text`) names D's stages. If `found` differs from `want` only in input paths, and
-/// each of its paths is `want`'s below `root` (E) placed under one same old root (D), the stage
+/// their run directory, `run_dir::config_text`) names D's stages. If `found` differs from `want`
+/// only in input paths (not the same files: `first_difference` compares them as such), and each
+/// of its paths is `want`'s below `root` (E) placed under one same old root (D), the stage
 /// is that one moved: returns `found` with `want`'s paths, and the old root.
 pub fn relocated(found: &Config, want: &Config, root: &Path) -> Option<(Config, PathBuf)> {
     let (old, new) = (found.input_paths(), want.input_paths());
-    let same_files = |a: &[PathBuf], b: &[PathBuf]| {
-        a.iter().map(|p| common::paths::absolute(p)).eq(b.iter().map(|p| common::paths::absolute(p)))
-    };
-    if same_files(&old, &new) || old.len() != new.len() {
+    if old.len() != new.len() || learner::run_dir::first_difference(found, want).is_none() {
         return None;
     }
     let mut moved = found.clone();

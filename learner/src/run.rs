@@ -259,7 +259,9 @@ impl RunLoop {
         };
         let mut state: RunState =
             serde_json::from_value(c.meta["run"].clone()).with_context(|| format!("{}: run state", path.display()))?;
-        state.epoch.name_students(&config.distill.widths);
+        if let common::mode::ObjectiveKind::Distill(settings) = config.mode.rules().objective() {
+            state.epoch.name_students(&settings.widths);
+        }
         if let Some(actor) = state.actor.take()
             && state.actors.is_empty()
         {

@@ -117,7 +117,9 @@ pub fn comparable(config: &Config) -> Config {
     // checkpoint and summary: `Schedule`) and checked on resume; a single-process run has none.
     c.train.policy_lag = common::config::DEFAULT_POLICY_LAG;
     c.train.weights_every = 1;
-    c.finetune.assignment.clear();
+    if let Some(settings) = c.mode.rules_mut().fine_tuning_mut() {
+        settings.assignment.clear();
+    }
     // An input named relative to the working directory or absolute is the same file.
     let inputs: Vec<PathBuf> = c.input_paths().iter().map(|p| common::paths::absolute(p)).collect();
     c.set_input_paths(&inputs);
@@ -394,4 +396,26 @@ pub fn default_run_dir(config_path: &Path) -> PathBuf {
     let stem = config_path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     PathBuf::from("runs").join(format!("{stem}-{secs}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A run's result depends on its own mode's section, not on the sections of other modes its
+    /// file gives (a pipeline's base config names its later stages' settings).
+    #[test]
+    fn configs_differ_only_in_what_their_mode_reads() {
+        let base = "[env]\nkind = \"half_cheetah\"\n[distill]\nteacher = \"t.ckpt\"\n";
+        let parse = |mode: &str, sets: &[&str]| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            Config::parse(&format!("mode = \"{mode}\"\n{base}"), "t", &sets).unwrap()
+        };
+        let widths = ["distill.widths=[8]"];
+        assert_eq!(first_difference(&parse("diayn", &[]), &parse("diayn", &widths)), None);
+        let (key, a, b) = first_difference(&parse("distill", &[]), &parse("distill", &widths)).unwrap();
+        assert_eq!((key.as_str(), a.as_str(), b.as_str()), ("distill.widths", "[20,300]", "[8]"));
+        let (key, a, b) = first_difference(&parse("diayn", &[]), &parse("distill", &[])).unwrap();
+        assert_eq!((key.as_str(), a.as_str(), b.as_str()), ("distill.depth", "unset", "2"));
+    }
 }

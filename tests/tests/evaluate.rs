@@ -90,7 +90,7 @@ fn an_agent_without_a_discriminator_is_scored_as_its_run_validates_it() {
     let tuned = tiny_run(&root.join("finetune"), &["--inline"], &["mode=finetune", "task=flip+4", &policy]);
     let last = last_metrics(&tuned);
     let config = common::config::Config::load(&tuned.join("config.toml"), &[]).unwrap();
-    let skill = config.finetune.assignment[0].skill;
+    let skill = config.mode.fine_tuning().unwrap().assignment[0].skill;
     let e = evaluate(&[tuned.to_str().unwrap()]).unwrap();
     assert_eq!((&e["discriminator"], &e["skills"], &e["tasks"]), (&Value::Null, &json!([skill]), &json!(["flip+4"])));
     assert_eq!(e["return"], last[EVAL_RETURN]);

@@ -4,7 +4,6 @@
 use std::path::Path;
 
 use super::*;
-use crate::mode::Input;
 
 impl Config {
     /// Reads a TOML file, applies `--set key=value` overrides and validates the result.
@@ -16,40 +15,117 @@ impl Config {
 
     /// Like `load`, from TOML text; `name` names the source in errors.
     pub fn parse(text: &str, name: &str, overrides: &[String]) -> Result<Config, ConfigError> {
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| ConfigError::Toml {
-            path: name.to_string(),
-            reason: e.message().to_string(),
-        })?;
-        refuse_a_key_twice(overrides)?;
-        for arg in overrides {
-            apply_override(&mut table, arg)?;
-        }
-        let config: Config = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-            let key = e.path().to_string();
-            let reason = e.into_inner().message().to_string();
-            ConfigError::Field { path: name.to_string(), key, reason }
-        })?;
-        config.validate().map_err(|reason| ConfigError::Invalid { path: name.to_string(), reason })?;
-        Ok(config)
+        Ok(read(text, name, overrides)?.1)
     }
 
-    /// This config changed by `edit` (typed), then by `overrides` (`--set` strings, e.g. a
-    /// pipeline's per-stage `set`), and validated again; `name` names the source in errors.
+    /// The mode's own checks, then those of the keys that depend on the mode.
+    fn validate(&self) -> Result<(), String> {
+        self.mode.rules().validate(self)?;
+        if self.mode.uses_skills() {
+            if !(2..=MAX_SKILLS).contains(&self.diayn.num_skills) {
+                return Err(format!("diayn.num_skills must be in 2..={MAX_SKILLS}, not {}", self.diayn.num_skills));
+            }
+            if self.diayn.disc_hidden.contains(&0) {
+                return Err("diayn.disc_hidden must list positive widths".into());
+            }
+        }
+        if let Some(m) = self.retrain.log_q_min.filter(|m| !m.is_finite() || *m > 0.0) {
+            return Err(format!("retrain.log_q_min must be a finite number at most 0 (a log-probability), not {m}"));
+        }
+        crate::sim::tasks::Task::from_name(&self.task, self.env.kind).map_err(|e| format!("task: {e}"))?;
+        Ok(())
+    }
+    /// The files a run of this config reads from earlier runs (a pipeline's stage inputs), in
+    /// the order its mode lists them.
+    pub fn input_paths(&self) -> Vec<std::path::PathBuf> {
+        self.clone().inputs_mut().into_iter().map(|p| p.clone()).collect()
+    }
+
+    /// Replaces the input paths, given as `input_paths` lists them (the same number).
+    pub fn set_input_paths(&mut self, paths: &[std::path::PathBuf]) {
+        let mut it = paths.iter().cloned();
+        for p in self.inputs_mut() {
+            *p = it.next().expect("one path per input");
+        }
+    }
+
+    fn inputs_mut(&mut self) -> Vec<&mut std::path::PathBuf> {
+        let Config { mode, retrain, .. } = self;
+        mode.rules_mut().inputs_mut(retrain)
+    }
+
+    /// This config with its input paths as the directory `dir` records them: relative to it
+    /// (`paths::relative_to`), so that the directory names its inputs wherever it is copied.
+    pub fn inputs_relative_to(&self, dir: &std::path::Path) -> Config {
+        self.with_inputs(|p| crate::paths::relative_to(p, dir))
+    }
+
+    /// A config read from the directory `dir` (`inputs_relative_to`), its input paths named as
+    /// from the working directory again.
+    pub fn inputs_resolved_from(&self, dir: &std::path::Path) -> Config {
+        self.with_inputs(|p| crate::paths::resolve_from(p, dir))
+    }
+
+    /// This config with each input path `p` replaced by `f(p)`.
+    fn with_inputs(&self, f: impl Fn(&std::path::Path) -> std::path::PathBuf) -> Config {
+        let mut c = self.clone();
+        let paths: Vec<_> = self.input_paths().iter().map(|p| f(p)).collect();
+        c.set_input_paths(&paths);
+        c
+    }
+
+    /// Transitions the whole run takes.
+    pub fn total_transitions(&self) -> u64 {
+        (self.train.epochs * self.train.steps_per_epoch) as u64
+    }
+
+    /// Skills the policy is conditioned on (0 in mode `sac`: no skill input).
+    pub fn num_skills(&self) -> usize {
+        if self.mode.uses_skills() { self.diayn.num_skills } else { 0 }
+    }
+
+    /// The policy network this config's actors and learner share: the env's observation and
+    /// action sizes, the skills, `sac.hidden` and `sac.components`.
+    pub fn policy_shape(&self) -> crate::nets::policy::PolicyShape {
+        let (o, a) = (crate::sim::env::obs_dim(&self.env), crate::sim::env::act_dim(self.env.kind));
+        crate::nets::policy::PolicyShape::new(o, self.num_skills(), a, &self.sac.hidden, self.sac.components)
+            .with_log_std(self.sac.log_std)
+    }
+
+    /// The config as TOML, for the run directory.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a config always serialises")
+    }
+}
+
+impl ConfigFile {
+    /// Reads TOML text as a file of every section (a pipeline's base config), applies `--set`
+    /// overrides and validates it as a run of its own mode; `name` names the source in errors.
+    pub fn parse(text: &str, name: &str, overrides: &[String]) -> Result<ConfigFile, ConfigError> {
+        Ok(read(text, name, overrides)?.0)
+    }
+
+    /// The run config of this file changed by `edit` (typed), then by `overrides` (`--set`
+    /// strings, e.g. a pipeline's per-stage `set`), and validated; `name` names the source in errors.
     pub fn edited(
         &self,
         name: &str,
-        edit: impl FnOnce(&mut Config),
+        edit: impl FnOnce(&mut ConfigFile),
         overrides: &[String],
     ) -> Result<Config, ConfigError> {
-        let mut config = self.clone();
-        edit(&mut config);
-        let text = toml::to_string(&config)
+        let mut file = self.clone();
+        edit(&mut file);
+        let text = toml::to_string(&file)
             .map_err(|e| ConfigError::Invalid { path: name.to_string(), reason: e.to_string() })?;
-        Self::parse(&text, name, overrides)
+        Config::parse(&text, name, overrides)
     }
 
+    /// The checks of the keys every mode has, and of every section the file gives (a pipeline's
+    /// later stages read them).
     fn validate(&self) -> Result<(), String> {
         let s = &self.sac;
+        let (distill, finetune) = (self.distill.clone().unwrap_or_default(), self.finetune.clone().unwrap_or_default());
+
         let positive = [
             ("train.epochs", self.train.epochs),
             ("train.eval_episodes", self.train.eval_episodes),
@@ -79,9 +155,9 @@ impl Config {
             ("train.policy_lag", self.train.policy_lag, MAX_POLICY_LAG),
             ("train.weights_every", self.train.weights_every, MAX_POLICY_LAG),
             ("sac.replay_capacity", s.replay_capacity, MAX_REPLAY),
-            ("distill.depth", self.distill.depth, 64),
-            ("distill.samples_per_skill", self.distill.samples_per_skill, 1_000_000),
-            ("finetune.paths_per_skill", self.finetune.paths_per_skill, 1000),
+            ("distill.depth", distill.depth, 64),
+            ("distill.samples_per_skill", distill.samples_per_skill, 1_000_000),
+            ("finetune.paths_per_skill", finetune.paths_per_skill, 1000),
         ];
         if let Some((key, v, max)) = at_most.iter().find(|(_, v, max)| v > max) {
             return Err(format!("{key} must be at most {max}, not {v}"));
@@ -100,7 +176,7 @@ impl Config {
         let widths = [
             ("sac.hidden", &s.hidden),
             ("diayn.disc_hidden", &self.diayn.disc_hidden),
-            ("distill.widths", &self.distill.widths),
+            ("distill.widths", &distill.widths),
         ];
         for (key, list) in widths {
             if let Some(w) = list.iter().find(|&&w| w > MAX_WIDTH) {
@@ -154,95 +230,29 @@ impl Config {
                 return Err(format!("{key} must be a finite non-negative number, not {v}"));
             }
         }
-        self.mode.rules().validate(self)?;
-        if self.mode.uses_skills() {
-            if !(2..=MAX_SKILLS).contains(&self.diayn.num_skills) {
-                return Err(format!("diayn.num_skills must be in 2..={MAX_SKILLS}, not {}", self.diayn.num_skills));
-            }
-            if self.diayn.disc_hidden.contains(&0) {
-                return Err("diayn.disc_hidden must list positive widths".into());
-            }
-        }
-        if let Some(m) = self.retrain.log_q_min.filter(|m| !m.is_finite() || *m > 0.0) {
-            return Err(format!("retrain.log_q_min must be a finite number at most 0 (a log-probability), not {m}"));
-        }
-        crate::sim::tasks::Task::from_name(&self.task, self.env.kind).map_err(|e| format!("task: {e}"))?;
         Ok(())
     }
+}
 
-    /// The files a run of this config reads from earlier runs (a pipeline's stage inputs), in
-    /// the order its mode lists their keys.
-    pub fn input_paths(&self) -> Vec<std::path::PathBuf> {
-        let mut paths = Vec::new();
-        for &input in self.mode.rules().inputs() {
-            match input {
-                Input::CurriculumDiscriminators => paths.extend(self.curriculum.discriminators.iter().cloned()),
-                Input::DistillTeacher => paths.extend(self.distill.teacher.iter().cloned()),
-                Input::FinetunePolicy => paths.extend(self.finetune.policy.iter().cloned()),
-                Input::RetrainDiscriminator => paths.extend(self.retrain.discriminator.iter().cloned()),
-            }
-        }
-        paths
+/// The file of `text` with `overrides` applied, validated, and the run config read from it.
+fn read(text: &str, name: &str, overrides: &[String]) -> Result<(ConfigFile, Config), ConfigError> {
+    let mut table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ConfigError::Toml { path: name.to_string(), reason: e.message().to_string() })?;
+    refuse_a_key_twice(overrides)?;
+    for arg in overrides {
+        apply_override(&mut table, arg)?;
     }
-
-    /// Replaces the input paths, given as `input_paths` lists them (the same number).
-    pub fn set_input_paths(&mut self, paths: &[std::path::PathBuf]) {
-        let mut it = paths.iter().cloned();
-        for &input in self.mode.rules().inputs() {
-            let slots: Vec<&mut std::path::PathBuf> = match input {
-                Input::CurriculumDiscriminators => self.curriculum.discriminators.iter_mut().collect(),
-                Input::DistillTeacher => self.distill.teacher.iter_mut().collect(),
-                Input::FinetunePolicy => self.finetune.policy.iter_mut().collect(),
-                Input::RetrainDiscriminator => self.retrain.discriminator.iter_mut().collect(),
-            };
-            for p in slots {
-                *p = it.next().expect("one path per input");
-            }
-        }
-    }
-
-    /// This config with its input paths as the directory `dir` records them: relative to it
-    /// (`paths::relative_to`), so that the directory names its inputs wherever it is copied.
-    pub fn inputs_relative_to(&self, dir: &std::path::Path) -> Config {
-        self.with_inputs(|p| crate::paths::relative_to(p, dir))
-    }
-
-    /// A config read from the directory `dir` (`inputs_relative_to`), its input paths named as
-    /// from the working directory again.
-    pub fn inputs_resolved_from(&self, dir: &std::path::Path) -> Config {
-        self.with_inputs(|p| crate::paths::resolve_from(p, dir))
-    }
-
-    /// This config with each input path `p` replaced by `f(p)`.
-    fn with_inputs(&self, f: impl Fn(&std::path::Path) -> std::path::PathBuf) -> Config {
-        let mut c = self.clone();
-        let paths: Vec<_> = self.input_paths().iter().map(|p| f(p)).collect();
-        c.set_input_paths(&paths);
-        c
-    }
-
-    /// Transitions the whole run takes.
-    pub fn total_transitions(&self) -> u64 {
-        (self.train.epochs * self.train.steps_per_epoch) as u64
-    }
-
-    /// Skills the policy is conditioned on (0 in mode `sac`: no skill input).
-    pub fn num_skills(&self) -> usize {
-        if self.mode.uses_skills() { self.diayn.num_skills } else { 0 }
-    }
-
-    /// The policy network this config's actors and learner share: the env's observation and
-    /// action sizes, the skills, `sac.hidden` and `sac.components`.
-    pub fn policy_shape(&self) -> crate::nets::policy::PolicyShape {
-        let (o, a) = (crate::sim::env::obs_dim(&self.env), crate::sim::env::act_dim(self.env.kind));
-        crate::nets::policy::PolicyShape::new(o, self.num_skills(), a, &self.sac.hidden, self.sac.components)
-            .with_log_std(self.sac.log_std)
-    }
-
-    /// The config as TOML, for the run directory.
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).expect("a config always serialises")
-    }
+    let file: ConfigFile = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+        let key = e.path().to_string();
+        let reason = e.into_inner().message().to_string();
+        ConfigError::Field { path: name.to_string(), key, reason }
+    })?;
+    let invalid = |reason| ConfigError::Invalid { path: name.to_string(), reason };
+    file.validate().map_err(invalid)?;
+    let config = Config::from(file.clone());
+    config.validate().map_err(invalid)?;
+    Ok((file, config))
 }
 
 /// `a.b.c=value`: value is parsed as TOML (number, bool, array, quoted string), else taken as a
@@ -377,6 +387,38 @@ mod tests {
         let c = Config::parse(MINIMAL, "t.toml", &sets.map(String::from)).unwrap();
         assert_eq!((c.sac.alpha, c.sac.form, c.sac.policy_lr()), (Alpha::Auto, SacForm::V2, 3e-4));
         assert_eq!(Config::parse(&c.to_toml(), "copy.toml", &[]).unwrap(), c);
+    }
+
+    #[test]
+    fn a_run_config_holds_its_own_mode_section_only() {
+        let text = format!("{MINIMAL}[distill]\nwidths = [8]\ndepth = 1\n[finetune]\npaths_per_skill = 3\n");
+        let diayn = Config::parse(&text, "t.toml", &[]).unwrap();
+        let toml = diayn.to_toml();
+        assert!(
+            !toml.contains("[distill]") && !toml.contains("[finetune]") && !toml.contains("[curriculum]"),
+            "{toml}"
+        );
+        assert_eq!(Config::parse(&toml, "copy.toml", &[]).unwrap(), diayn);
+        // The file keeps every section: a pipeline's later stages read theirs from it.
+        let file = ConfigFile::parse(&text, "t.toml", &[]).unwrap();
+        assert_eq!(file.distill.as_ref().map(|d| (d.widths.clone(), d.depth)), Some((vec![8], 1)));
+        let distill = file
+            .edited(
+                "t.toml",
+                |f| {
+                    f.mode = ModeName::Distill;
+                    f.distill.get_or_insert_default().teacher = Some("t.ckpt".into());
+                },
+                &[],
+            )
+            .unwrap();
+        let want = DistillConfig { teacher: Some("t.ckpt".into()), widths: vec![8], depth: 1, ..Default::default() };
+        assert_eq!(distill.mode, Mode::Distill(want));
+        let toml = distill.to_toml();
+        assert!(toml.contains("[distill]") && !toml.contains("[finetune]"), "{toml}");
+        // A section a run does not read is still checked: a pipeline's later stage would read it.
+        let err = Config::parse(MINIMAL, "t.toml", &["finetune.paths_per_skill=5000".into()]).unwrap_err();
+        assert_eq!(err.to_string(), "t.toml: finetune.paths_per_skill must be at most 1000, not 5000");
     }
 
     #[test]

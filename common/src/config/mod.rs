@@ -5,33 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::mode::{CurriculumConfig, DistillConfig, FinetuneConfig, Labels, Mode, ModeName, SkillAssignment};
 use crate::sim::env::EnvSpec;
-
-/// What the learner optimises.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, strum::IntoStaticStr)]
-#[serde(rename_all = "snake_case")]
-#[strum(serialize_all = "snake_case")]
-pub enum Mode {
-    /// SAC on the task reward (`task`), no skills.
-    Sac,
-    /// DIAYN: skills, a discriminator, and its pseudo-reward.
-    Diayn,
-    /// A fresh agent on a frozen, pre-trained discriminator (`retrain.discriminator`), pseudo-reward
-    /// with log q clamped below at `retrain.log_q_min` (the thesis's code: −8).
-    Retrain,
-    /// A fresh agent on a schedule of frozen discriminators (`curriculum.discriminators`, switched
-    /// after `curriculum.switch_epochs`), validated also on the original (`retrain.discriminator`).
-    Curriculum,
-    /// Student discriminators (`distill.widths`) learn the skills of a frozen DIAYN run
-    /// (`distill.teacher`: its policy acts, its discriminator labels); no SAC update.
-    Distill,
-    /// A pre-trained policy (`finetune.policy`) fixed to its best skill on `task`, its critics
-    /// loaded too (`finetune.load_critics`), SAC on the task reward. Without `finetune.policy`: a
-    /// randomly initialised agent (the thesis's baseline), task k on skill k.
-    Finetune,
-    /// Fine-tuning on all 25 HERF tasks at once, one (possibly cloned) skill per task.
-    Herf,
-}
 
 /// How the policy gradient is formed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -45,15 +20,33 @@ pub enum PolicyLoss {
     Reparameterized,
 }
 
+/// A run's config: the mode with its own settings, and the sections every mode reads. It is
+/// read and written as a `ConfigFile`, which holds the other modes' sections too.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(from = "ConfigFile", into = "ConfigFile")]
 pub struct Config {
     pub mode: Mode,
     /// Seeds every random stream of the run.
-    #[serde(default)]
     pub seed: u64,
     pub env: EnvSpec,
     /// The reward SAC maximises in mode `sac`: "env" (the env's own) or a HERF task name.
+    pub task: String,
+    pub sac: SacConfig,
+    pub diayn: DiaynConfig,
+    pub train: TrainConfig,
+    pub retrain: RetrainConfig,
+}
+
+/// A config file's shape: `mode = "…"` and every section. A pipeline's base config is one (it
+/// names the settings of its later stages' modes too); a run's `Config` is read from one and
+/// written as one with its own mode's section only.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigFile {
+    pub mode: ModeName,
+    #[serde(default)]
+    pub seed: u64,
+    pub env: EnvSpec,
     #[serde(default = "default_task")]
     pub task: String,
     #[serde(default)]
@@ -64,105 +57,35 @@ pub struct Config {
     pub train: TrainConfig,
     #[serde(default)]
     pub retrain: RetrainConfig,
-    #[serde(default)]
-    pub curriculum: CurriculumConfig,
-    #[serde(default)]
-    pub distill: DistillConfig,
-    #[serde(default)]
-    pub finetune: FinetuneConfig,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curriculum: Option<CurriculumConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distill: Option<DistillConfig>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finetune: Option<FinetuneConfig>,
 }
 
-/// Mode `curriculum`: discriminator k shapes the reward from epoch `switch_epochs[k-1]` on.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CurriculumConfig {
-    /// Checkpoints holding a discriminator (a DIAYN run's, or a distill run's `student_w<W>.ckpt`).
-    pub discriminators: Vec<std::path::PathBuf>,
-    /// Completed epochs after which the next discriminator takes over (one fewer than stages).
-    pub switch_epochs: Vec<usize>,
-}
-
-/// Distillation targets.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Labels {
-    /// Cross-entropy on the executed skill (the thesis).
-    #[default]
-    Hard,
-    /// KL(teacher ‖ student) on the teacher's probabilities q(·|s).
-    Soft,
-}
-
-/// Mode `distill`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DistillConfig {
-    /// A DIAYN run's checkpoint: its policy generates the data, its discriminator is the teacher.
-    pub teacher: Option<std::path::PathBuf>,
-    /// One student per width, each `depth` hidden layers of that width.
-    pub widths: Vec<usize>,
-    pub depth: usize,
-    pub labels: Labels,
-    /// Samples per skill collected before the first student update (skills taken in turn).
-    pub samples_per_skill: usize,
-}
-
-impl Default for DistillConfig {
-    fn default() -> Self {
-        DistillConfig { teacher: None, widths: vec![20, 300], depth: 2, labels: Labels::Hard, samples_per_skill: 1000 }
+impl From<ConfigFile> for Config {
+    fn from(mut file: ConfigFile) -> Config {
+        let mode = Mode::from_file(file.mode, &mut file);
+        let ConfigFile { seed, env, task, sac, diayn, train, retrain, .. } = file;
+        Config { mode, seed, env, task, sac, diayn, train, retrain }
     }
 }
 
-/// One fine-tuned task and the policy skill that serves it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SkillAssignment {
-    pub task: String,
-    /// The skill input the task trains (a clone of `source` when `skill != source`).
-    pub skill: u32,
-    /// The pre-trained skill that scored best on the task.
-    pub source: u32,
-}
-
-/// Modes `finetune` and `herf`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct FinetuneConfig {
-    /// A learner checkpoint whose policy is loaded (DIAYN, retrain or curriculum); none = a
-    /// randomly initialised policy (the baseline).
-    pub policy: Option<std::path::PathBuf>,
-    /// Deterministic scoring rollouts per skill when choosing the best skill (2: CLAD-pytorch's
-    /// `num_runs` in `configs/mode/finetune.yaml` and `herf.yaml`).
-    pub paths_per_skill: usize,
-    /// Filled in by the launcher before the run starts (from scoring every skill); a config
-    /// that already lists it skips the scoring.
-    pub assignment: Vec<SkillAssignment>,
-    /// Also load the checkpoint's critics (Q, and V with its target or the Q targets), their
-    /// skill columns cloned like the policy's: what the thesis's code does (CLAD-pytorch
-    /// `utils/algo_selector.py` loads the whole state dict for DIAYN_finetune and HERF). false =
-    /// fresh critics, the thesis text's algorithm and haarnoja/sac's `use_pretrained_values = False`.
-    /// Adam states and the replay buffer start fresh either way.
-    pub load_critics: bool,
-    /// Epochs at the start in which only the critics (Q, V) learn and the policy stays as loaded,
-    /// so the policy's first steps follow a critic fitted to the new rewards (beyond the thesis;
-    /// 0 = the thesis's algorithm: the policy learns from the first update). Measured in
-    /// docs/evidence/finetune_ab/full_budget: it postpones the early fall of HERF, not removes it.
-    pub critic_warmup_epochs: usize,
-}
-
-impl Default for FinetuneConfig {
-    fn default() -> Self {
-        FinetuneConfig {
-            policy: None,
-            paths_per_skill: 2,
-            assignment: Vec::new(),
-            load_critics: true,
-            critic_warmup_epochs: 0,
-        }
+impl From<Config> for ConfigFile {
+    fn from(c: Config) -> ConfigFile {
+        let Config { mode, seed, env, task, sac, diayn, train, retrain } = c;
+        let (curriculum, distill, finetune) = (None, None, None);
+        let mut file =
+            ConfigFile { mode: mode.tag(), seed, env, task, sac, diayn, train, retrain, curriculum, distill, finetune };
+        mode.to_file(&mut file);
+        file
     }
 }
 
-/// Mode `retrain`.
+/// The original discriminator (`discriminator`: what mode `retrain` trains on, and what every
+/// mode but `diayn` is scored on) and the clamp of every pseudo-reward scored on a discriminator.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RetrainConfig {

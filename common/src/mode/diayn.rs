@@ -1,8 +1,10 @@
 //! Mode `diayn`: skills, a discriminator, and its pseudo-reward.
 
-use super::{ModeRules, Scoring};
-use crate::config::Config;
+use super::{ModeFile, ModeRules, ObjectiveKind, Scoring};
+use crate::config::{Config, ConfigFile};
 
+/// Mode `diayn`'s settings are the common `[diayn]` section (every skill-conditioned mode reads it).
+#[derive(Clone, Debug, PartialEq)]
 pub struct Diayn;
 
 impl ModeRules for Diayn {
@@ -10,11 +12,19 @@ impl ModeRules for Diayn {
         true
     }
 
-    fn validate(&self, _config: &Config) -> Result<(), String> {
-        Ok(())
+    fn objective(&self) -> ObjectiveKind<'_> {
+        ObjectiveKind::Diayn
     }
 
     fn scoring(&self, _config: &Config) -> Scoring {
         Scoring::Own
     }
+}
+
+impl ModeFile for Diayn {
+    fn from_file(_: &mut ConfigFile) -> Self {
+        Diayn
+    }
+
+    fn to_file(&self, _: &mut ConfigFile) {}
 }

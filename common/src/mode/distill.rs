@@ -1,35 +1,81 @@
 //! Mode `distill`: student discriminators learn the skills of a frozen DIAYN run
 //! (`distill.teacher`); no SAC update.
 
-use super::{Input, ModeRules};
-use crate::config::Config;
+use std::path::PathBuf;
 
-pub struct Distill;
+use serde::{Deserialize, Serialize};
 
-impl ModeRules for Distill {
-    fn validate(&self, config: &Config) -> Result<(), String> {
-        let d = &config.distill;
-        if d.teacher.is_none() {
+use super::{ModeFile, ModeRules, ObjectiveKind};
+use crate::config::{ConfigFile, RetrainConfig};
+
+/// Distillation targets.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Labels {
+    /// Cross-entropy on the executed skill (the thesis).
+    #[default]
+    Hard,
+    /// KL(teacher ‖ student) on the teacher's probabilities q(·|s).
+    Soft,
+}
+
+/// Mode `distill` (`[distill]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DistillConfig {
+    /// A DIAYN run's checkpoint: its policy generates the data, its discriminator is the teacher.
+    pub teacher: Option<PathBuf>,
+    /// One student per width, each `depth` hidden layers of that width.
+    pub widths: Vec<usize>,
+    pub depth: usize,
+    pub labels: Labels,
+    /// Samples per skill collected before the first student update (skills taken in turn).
+    pub samples_per_skill: usize,
+}
+
+impl Default for DistillConfig {
+    fn default() -> Self {
+        DistillConfig { teacher: None, widths: vec![20, 300], depth: 2, labels: Labels::Hard, samples_per_skill: 1000 }
+    }
+}
+
+impl ModeRules for DistillConfig {
+    fn objective(&self) -> ObjectiveKind<'_> {
+        ObjectiveKind::Distill(self)
+    }
+
+    fn validate(&self, _config: &crate::config::Config) -> Result<(), String> {
+        if self.teacher.is_none() {
             return Err("mode distill needs distill.teacher (a DIAYN run's checkpoint)".into());
         }
-        if d.widths.is_empty() || d.widths.contains(&0) || d.depth == 0 {
+        if self.widths.is_empty() || self.widths.contains(&0) || self.depth == 0 {
             return Err("distill.widths must list positive widths and distill.depth be at least 1".into());
         }
-        let mut w = d.widths.clone();
+        let mut w = self.widths.clone();
         w.sort_unstable();
         w.dedup();
-        if w.len() != d.widths.len() {
+        if w.len() != self.widths.len() {
             return Err("distill.widths must not repeat a width".into());
         }
         Ok(())
     }
 
-    fn inputs(&self) -> &'static [Input] {
-        &[Input::DistillTeacher]
+    fn inputs_mut<'a>(&'a mut self, _retrain: &'a mut RetrainConfig) -> Vec<&'a mut PathBuf> {
+        self.teacher.iter_mut().collect()
     }
 
     /// Every skill its share of the students' data.
     fn skills_in_turn(&self) -> bool {
         true
+    }
+}
+
+impl ModeFile for DistillConfig {
+    fn from_file(file: &mut ConfigFile) -> Self {
+        file.distill.take().unwrap_or_default()
+    }
+
+    fn to_file(&self, file: &mut ConfigFile) {
+        file.distill = Some(self.clone());
     }
 }

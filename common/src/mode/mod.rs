@@ -1,69 +1,142 @@
-//! The training modes. `Mode` is the config's `mode` key; each mode's file implements
-//! `ModeRules`: its validation, the files it reads from earlier runs, the skills and tasks its
-//! actors act on, and which discriminators it trains, is rewarded by and is scored on. The
-//! learner's objective for each mode is in `learner::objective`.
-
-mod curriculum;
-mod diayn;
-mod distill;
-mod finetune;
-mod herf;
-mod retrain;
-mod sac;
+//! The training modes. `Mode` is the config's `mode` with the settings only that mode reads:
+//! each variant carries its mode's type, defined in the mode's own file, which implements
+//! `ModeRules` (its validation, the files it reads from earlier runs, the skills and tasks its
+//! actors act on, which discriminators it trains, is rewarded by and is scored on, and which
+//! learning objective it has) and `ModeFile` (which section of the config file it is read from).
+//! The learner's objectives are in `learner::objective`.
 
 use std::path::PathBuf;
 
-use crate::config::Config;
-pub use crate::config::Mode;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Config, ConfigFile, RetrainConfig};
 use crate::sim::tasks::{Task, TaskError};
 
-impl Mode {
-    /// The mode's rules: the one place a mode's variant is matched outside its objective.
-    pub fn rules(self) -> &'static dyn ModeRules {
-        match self {
-            Mode::Sac => &sac::Sac,
-            Mode::Diayn => &diayn::Diayn,
-            Mode::Retrain => &retrain::Retrain,
-            Mode::Curriculum => &curriculum::Curriculum,
-            Mode::Distill => &distill::Distill,
-            Mode::Finetune => &finetune::Finetune,
-            Mode::Herf => &herf::Herf,
-        }
-    }
+/// Declares the modes: `Mode` (a variant per mode, carrying the mode's type), `ModeName` (the
+/// config file's `mode = "…"`), and the matches that take one to the other and to the rules.
+/// A new mode is its own file and one line here.
+macro_rules! modes {
+    ($($(#[$doc:meta])* $variant:ident($module:ident::$ty:ident),)*) => {
+        $(mod $module;)*
+        $(pub use $module::$ty;)*
 
+        /// What the learner optimises, with the settings only that mode reads.
+        #[derive(Clone, Debug, PartialEq)]
+        pub enum Mode {
+            $($(#[$doc])* $variant($ty),)*
+        }
+
+        /// A mode's name, as the config file gives it (`mode = "diayn"`).
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, strum::IntoStaticStr)]
+        #[serde(rename_all = "snake_case")]
+        #[strum(serialize_all = "snake_case")]
+        pub enum ModeName {
+            $($variant,)*
+        }
+
+        impl Mode {
+            /// The mode's rules: the one place a mode's variant is matched.
+            pub fn rules(&self) -> &dyn ModeRules {
+                match self {
+                    $(Mode::$variant(m) => m,)*
+                }
+            }
+
+            /// The mode's rules, to change its settings.
+            pub fn rules_mut(&mut self) -> &mut dyn ModeRules {
+                match self {
+                    $(Mode::$variant(m) => m,)*
+                }
+            }
+
+            /// The mode's name in the config file.
+            pub fn tag(&self) -> ModeName {
+                match self {
+                    $(Mode::$variant(_) => ModeName::$variant,)*
+                }
+            }
+
+            /// The mode `name`, its settings taken from their section of `file`.
+            pub(crate) fn from_file(name: ModeName, file: &mut ConfigFile) -> Mode {
+                match name {
+                    $(ModeName::$variant => Mode::$variant(<$ty as ModeFile>::from_file(file)),)*
+                }
+            }
+
+            /// Writes the mode's name and settings into `file`.
+            pub(crate) fn to_file(&self, file: &mut ConfigFile) {
+                file.mode = self.tag();
+                match self {
+                    $(Mode::$variant(m) => m.to_file(file),)*
+                }
+            }
+        }
+    };
+}
+
+modes! {
+    /// SAC on the task reward (`task`), no skills.
+    Sac(sac::Sac),
+    /// DIAYN: skills, a discriminator, and its pseudo-reward.
+    Diayn(diayn::Diayn),
+    /// A fresh agent on a frozen, pre-trained discriminator (`retrain.discriminator`),
+    /// pseudo-reward with log q clamped below at `retrain.log_q_min` (the thesis's code: −8).
+    Retrain(retrain::Retrain),
+    /// A fresh agent on a schedule of frozen discriminators (`curriculum.discriminators`,
+    /// switched after `curriculum.switch_epochs`), validated also on the original
+    /// (`retrain.discriminator`).
+    Curriculum(curriculum::CurriculumConfig),
+    /// Student discriminators (`distill.widths`) learn the skills of a frozen DIAYN run
+    /// (`distill.teacher`: its policy acts, its discriminator labels); no SAC update.
+    Distill(distill::DistillConfig),
+    /// A pre-trained policy (`finetune.policy`) fixed to its best skill on `task`, its critics
+    /// loaded too (`finetune.load_critics`), SAC on the task reward. Without `finetune.policy`:
+    /// a randomly initialised agent (the thesis's baseline), task k on skill k.
+    Finetune(finetune::FinetuneConfig),
+    /// Fine-tuning on all 25 HERF tasks at once, one (possibly cloned) skill per task.
+    Herf(herf::Herf),
+}
+
+pub use distill::Labels;
+pub use finetune::SkillAssignment;
+
+impl ModeName {
     /// The name the config gives it (`mode = "diayn"`).
     pub fn name(self) -> &'static str {
         self.into()
     }
+}
+
+impl Mode {
+    /// The name the config gives it (`mode = "diayn"`).
+    pub fn name(&self) -> &'static str {
+        self.tag().name()
+    }
 
     /// Whether the policy is conditioned on a skill (every mode but `sac`).
-    pub fn uses_skills(self) -> bool {
+    pub fn uses_skills(&self) -> bool {
         self.rules().uses_skills()
     }
 
-    /// Whether the run fine-tunes a policy on tasks, one skill each (`finetune`, `herf`).
-    pub fn fine_tunes(self) -> bool {
-        self.rules().fine_tunes().is_some()
+    /// The fine-tuning settings of a mode that fine-tunes a policy on tasks (`finetune`, `herf`).
+    pub fn fine_tuning(&self) -> Option<&FinetuneConfig> {
+        self.rules().fine_tuning().map(|(_, f)| f)
     }
 
     /// Whether each validated skill has a task of its own (`herf`: task k on the k-th assigned
     /// skill) rather than the config's one `task`.
-    pub fn each_skill_its_task(self) -> bool {
-        self.rules().fine_tunes() == Some(FineTuning::HerfTasks)
+    pub fn each_skill_its_task(&self) -> bool {
+        matches!(self.rules().fine_tuning(), Some((FineTuning::HerfTasks, _)))
     }
 }
 
-/// A file a run reads from an earlier one, by the config key that names it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Input {
-    /// `curriculum.discriminators` (every entry).
-    CurriculumDiscriminators,
-    /// `distill.teacher`.
-    DistillTeacher,
-    /// `finetune.policy`.
-    FinetunePolicy,
-    /// `retrain.discriminator`.
-    RetrainDiscriminator,
+/// How a mode is read from and written to the config file: the section its settings are in.
+pub trait ModeFile {
+    /// The mode's settings, taken from their section of `file` (its default where the file has none).
+    fn from_file(file: &mut ConfigFile) -> Self;
+
+    /// Writes the settings into their section of `file`.
+    fn to_file(&self, file: &mut ConfigFile);
 }
 
 /// The discriminator a run's agent is scored on.
@@ -86,15 +159,36 @@ pub enum FineTuning {
     HerfTasks,
 }
 
-/// What a mode is, apart from its learning objective.
-pub trait ModeRules: Sync {
+/// The learner's objective a mode trains with (built in `learner::objective`), with the settings
+/// it needs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ObjectiveKind<'a> {
+    /// SAC on the task reward.
+    TaskReward,
+    /// SAC on DIAYN's pseudo-reward, and the discriminator trained beside it.
+    Diayn,
+    /// SAC on the pseudo-reward of frozen discriminators (`ModeRules::frozen_schedule`).
+    Frozen,
+    /// Students learn a frozen discriminator; no SAC update.
+    Distill(&'a DistillConfig),
+    /// A pre-trained (or random) policy fine-tuned with SAC on task rewards.
+    FineTune(&'a FinetuneConfig),
+}
+
+/// What a mode is: its checks, inputs, skills and tasks, discriminators and objective.
+pub trait ModeRules {
     /// Whether the policy is conditioned on a skill.
     fn uses_skills(&self) -> bool {
         true
     }
 
-    /// How the mode fine-tunes on tasks; none for a mode that does not.
-    fn fine_tunes(&self) -> Option<FineTuning> {
+    /// How the mode fine-tunes on tasks, with its settings; none for a mode that does not.
+    fn fine_tuning(&self) -> Option<(FineTuning, &FinetuneConfig)> {
+        None
+    }
+
+    /// The fine-tuning settings, to fill in the assignment; none for a mode that does not.
+    fn fine_tuning_mut(&mut self) -> Option<&mut FinetuneConfig> {
         None
     }
 
@@ -104,12 +198,18 @@ pub trait ModeRules: Sync {
         false
     }
 
-    /// The mode's own checks of a config whose common keys are valid: one line naming the key.
-    fn validate(&self, config: &Config) -> Result<(), String>;
+    /// The learner's objective.
+    fn objective(&self) -> ObjectiveKind<'_>;
 
-    /// The keys naming the files the run reads from earlier runs, in a fixed order.
-    fn inputs(&self) -> &'static [Input] {
-        &[]
+    /// The mode's own checks of a config whose common keys are valid: one line naming the key.
+    fn validate(&self, _config: &Config) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// The paths of the files the run reads from earlier runs, in a fixed order: the mode's own,
+    /// and `retrain.discriminator` (given here) if the mode reads it.
+    fn inputs_mut<'a>(&'a mut self, _retrain: &'a mut RetrainConfig) -> Vec<&'a mut PathBuf> {
+        Vec::new()
     }
 
     /// The frozen discriminators whose pseudo-reward trains the agent, with the epochs after
@@ -136,25 +236,28 @@ pub trait ModeRules: Sync {
     }
 }
 
-/// The assigned skills of a fine-tuning run and the task each trains: its own (HERF) or the
-/// config's `task`.
-fn assigned_skills_and_tasks(config: &Config, own_tasks: bool) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
-    let assigned = &config.finetune.assignment;
-    let task = |name: &str| Task::from_name(if own_tasks { name } else { &config.task }, config.env.kind);
-    Ok((assigned.iter().map(|a| a.skill).collect(), assigned.iter().map(|a| task(&a.task)).collect::<Result<_, _>>()?))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn each_name_is_the_one_the_config_file_gives() {
-        let all = [Mode::Sac, Mode::Diayn, Mode::Retrain, Mode::Curriculum, Mode::Distill, Mode::Finetune, Mode::Herf];
+        let all = [
+            ModeName::Sac,
+            ModeName::Diayn,
+            ModeName::Retrain,
+            ModeName::Curriculum,
+            ModeName::Distill,
+            ModeName::Finetune,
+            ModeName::Herf,
+        ];
         let names = ["sac", "diayn", "retrain", "curriculum", "distill", "finetune", "herf"];
         for (mode, name) in all.into_iter().zip(names) {
             assert_eq!(mode.name(), name);
             assert_eq!(serde_json::to_value(mode).unwrap(), serde_json::json!(name));
+            let text = format!("mode = \"{name}\"\n[env]\nkind = \"half_cheetah\"\n");
+            let mut file: ConfigFile = toml::from_str(&text).unwrap();
+            assert_eq!(Mode::from_file(mode, &mut file).tag(), mode);
         }
     }
 
@@ -165,18 +268,21 @@ mod tests {
             [retrain]\ndiscriminator = \"o\"\n[distill]\nteacher = \"t\"\n";
         let mut c = Config::parse(text, "t", &[]).unwrap();
         let p = |names: &[&str]| names.iter().map(PathBuf::from).collect::<Vec<_>>();
-        // distill.teacher is not an input of a curriculum run.
+        // distill.teacher is not an input of a curriculum run, nor part of its config.
         assert_eq!(c.input_paths(), p(&["a", "b", "o"]));
         c.set_input_paths(&p(&["x", "y", "z"]));
         assert_eq!(
-            (c.curriculum.discriminators.clone(), c.retrain.discriminator.clone()),
-            (p(&["x", "y"]), Some("z".into()))
+            c.mode,
+            Mode::Curriculum(CurriculumConfig { discriminators: p(&["x", "y"]), switch_epochs: vec![2] })
         );
-        assert_eq!(c.distill.teacher, Some("t".into()));
-        c.mode = Mode::Distill;
-        assert_eq!(c.input_paths(), p(&["t"]));
-        assert_eq!(Mode::Curriculum.rules().frozen_schedule(&c), Some((p(&["x", "y"]), vec![2])));
-        assert_eq!(Mode::Diayn.rules().scoring(&c), Scoring::Own);
-        assert_eq!(Mode::Curriculum.rules().scoring(&c), Scoring::Frozen("z".into()));
+        assert_eq!(c.retrain.discriminator, Some("z".into()));
+        assert!(!c.to_toml().contains("[distill]"), "{}", c.to_toml());
+        assert_eq!(c.mode.rules().frozen_schedule(&c), Some((p(&["x", "y"]), vec![2])));
+        assert_eq!(c.mode.rules().scoring(&c), Scoring::Frozen("z".into()));
+        let d = Config::parse(&text.replace("\"curriculum\"", "\"distill\""), "t", &[]).unwrap();
+        assert_eq!(d.input_paths(), p(&["t"]));
+        let diayn = Config::parse(&text.replace("\"curriculum\"", "\"diayn\""), "t", &[]).unwrap();
+        assert_eq!(diayn.mode.rules().scoring(&diayn), Scoring::Own);
+        assert_eq!(diayn.input_paths(), p(&[]));
     }
 }

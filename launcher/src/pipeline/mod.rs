@@ -27,7 +27,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use common::config::{Alpha, Config, Mode};
+use common::config::{Alpha, Config, ConfigFile, CurriculumConfig, ModeName};
 use common::files::write_atomic;
 use learner::run_dir::CHECKPOINT_FILE;
 use serde::Deserialize;
@@ -187,7 +187,8 @@ pub struct Pipeline {
     pub path: PathBuf,
     /// The config without `[pipeline]`, as TOML text, with `mode = "diayn"`.
     base: String,
-    pub base_config: Config,
+    /// The base config with every section it gives: the later stages' modes read theirs.
+    pub base_config: ConfigFile,
     pub settings: PipelineConfig,
 }
 
@@ -247,7 +248,7 @@ impl Pipeline {
         }
         table.insert("mode".into(), "diayn".into());
         let base = toml::to_string(&table).expect("a TOML table serialises");
-        let base_config = Config::parse(&base, &name, &[])?;
+        let base_config = ConfigFile::parse(&base, &name, &[])?;
         let pipeline = Pipeline { path: path.to_path_buf(), base, base_config, settings };
         pipeline.validate().map_err(|e| anyhow::anyhow!("{name}: {e}"))?;
         Ok(pipeline)
@@ -255,7 +256,7 @@ impl Pipeline {
 
     fn validate(&self) -> Result<(), String> {
         let s = &self.settings;
-        let distilled = &self.base_config.distill.widths;
+        let distilled = &self.distilled_widths();
         if s.seeds.is_empty() {
             return Err("pipeline.seeds must list at least one seed".into());
         }
@@ -391,55 +392,63 @@ impl Pipeline {
         if !kind.runs() {
             bail!("stage {} has no experiment config", stage.name);
         }
-        let edit = |c: &mut Config| {
+        let edit = |c: &mut ConfigFile| {
             c.seed = seed;
             if let Some(&e) = s.epochs.get(kind.name()) {
                 c.train.epochs = e;
             }
             // A fresh agent on frozen discriminators, validated on the original.
-            let fresh_agent = |c: &mut Config, mode: Mode| {
+            let fresh_agent = |c: &mut ConfigFile, mode: ModeName| {
                 c.mode = mode;
                 c.retrain.discriminator = Some(original.clone());
                 c.sac.alpha = Alpha::Fixed(s.retrain_alpha);
             };
             // The pre-trained agent the stage needs (none: a random one), on tasks.
-            let fine_tune = |c: &mut Config, mode: Mode| {
+            let fine_tune = |c: &mut ConfigFile, mode: ModeName| {
                 c.mode = mode;
                 if let Some(agent) = stage.needs.first() {
-                    c.finetune.policy = Some(path(agent, CHECKPOINT_FILE));
+                    c.finetune.get_or_insert_default().policy = Some(path(agent, CHECKPOINT_FILE));
                 }
                 c.sac.alpha = s.finetune_alpha;
             };
             match kind {
                 StageKind::Diayn | StageKind::Profile | StageKind::HerfMean => {}
                 StageKind::Distill => {
-                    c.mode = Mode::Distill;
-                    c.distill.teacher = Some(original.clone());
+                    c.mode = ModeName::Distill;
+                    c.distill.get_or_insert_default().teacher = Some(original.clone());
                 }
-                StageKind::Retrain => fresh_agent(c, Mode::Retrain),
+                StageKind::Retrain => fresh_agent(c, ModeName::Retrain),
                 StageKind::Curriculum => {
-                    c.curriculum.discriminators =
-                        s.curriculum_widths.iter().map(|&w| student(w)).chain([original.clone()]).collect();
-                    c.curriculum.switch_epochs = s.switch_epochs.clone();
-                    fresh_agent(c, Mode::Curriculum);
+                    c.curriculum = Some(CurriculumConfig {
+                        discriminators: s
+                            .curriculum_widths
+                            .iter()
+                            .map(|&w| student(w))
+                            .chain([original.clone()])
+                            .collect(),
+                        switch_epochs: s.switch_epochs.clone(),
+                    });
+                    fresh_agent(c, ModeName::Curriculum);
                 }
                 StageKind::Distilled => {
-                    c.curriculum.discriminators = vec![student(s.distilled_width.unwrap_or(s.curriculum_widths[0]))];
-                    c.curriculum.switch_epochs = Vec::new();
-                    fresh_agent(c, Mode::Curriculum);
+                    c.curriculum = Some(CurriculumConfig {
+                        discriminators: vec![student(s.distilled_width.unwrap_or(s.curriculum_widths[0]))],
+                        switch_epochs: Vec::new(),
+                    });
+                    fresh_agent(c, ModeName::Curriculum);
                 }
                 StageKind::Finetune => {
-                    fine_tune(c, Mode::Finetune);
+                    fine_tune(c, ModeName::Finetune);
                     c.task = s.finetune_task.clone();
                 }
                 // One HERF task apart: fine-tuning on it; scoring the skills on it alone picks
                 // the skill HERF's scoring gives it (the same rollouts).
                 StageKind::Herf => match &stage.task {
                     Some(task) => {
-                        fine_tune(c, Mode::Finetune);
+                        fine_tune(c, ModeName::Finetune);
                         c.task = task.clone();
                     }
-                    None => fine_tune(c, Mode::Herf),
+                    None => fine_tune(c, ModeName::Herf),
                 },
             }
         };
@@ -486,6 +495,11 @@ impl Pipeline {
         (cores / per_stage.max(1)).max(1)
     }
 
+    /// The widths of the distilled students (`distill.widths` of the base config).
+    pub fn distilled_widths(&self) -> Vec<usize> {
+        self.base_config.distill.clone().unwrap_or_default().widths
+    }
+
     /// Checks `only` and creates `root` with a copy of the pipeline config.
     pub fn prepare(&self, root: &Path, only: &[String]) -> Result<()> {
         let stages = self.stages();
@@ -508,7 +522,7 @@ impl Pipeline {
         let seed_dir = seed_dir(root, seed);
         let config = self.stage_config(root, seed, &self.stages()[0])?;
         let mut discs = vec![("original".to_string(), seed_dir.join("diayn").join(CHECKPOINT_FILE))];
-        for &w in &config.distill.widths {
+        for w in self.distilled_widths() {
             discs.push((format!("w{w}"), seed_dir.join("distill").join(learner::objective::distill::student_file(w))));
         }
         Ok(learner::profile::ProfileInput {
@@ -621,7 +635,7 @@ pub fn seed_dir(root: &Path, seed: u64) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::config::Alpha;
+    use common::config::{Alpha, Mode};
 
     fn write(text: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("pipeline-unit-{}-{}", std::process::id(), text.len()));
@@ -651,23 +665,17 @@ mod tests {
         let original = PathBuf::from("out/seed4/diayn/checkpoint.ckpt");
         let c = config("curriculum");
         assert_eq!(c.seed, 4);
-        assert_eq!(
-            c.curriculum.discriminators,
-            [
-                PathBuf::from("out/seed4/distill/student_w20.ckpt"),
-                PathBuf::from("out/seed4/distill/student_w300.ckpt"),
-                original.clone()
-            ]
-        );
-        assert_eq!(c.curriculum.switch_epochs, [3, 6]);
+        let students = ["out/seed4/distill/student_w20.ckpt", "out/seed4/distill/student_w300.ckpt"].map(PathBuf::from);
+        let discriminators = [&students[..], std::slice::from_ref(&original)].concat();
+        assert_eq!(c.mode, Mode::Curriculum(CurriculumConfig { discriminators, switch_epochs: vec![3, 6] }));
         assert_eq!((c.sac.alpha, c.train.epochs), (Alpha::Fixed(1.0), 10));
         let d = config("distilled");
-        assert_eq!(d.curriculum.discriminators, [PathBuf::from("out/seed4/distill/student_w20.ckpt")]);
-        assert!(d.curriculum.switch_epochs.is_empty());
+        let discriminators = vec![students[0].clone()];
+        assert_eq!(d.mode, Mode::Curriculum(CurriculumConfig { discriminators, switch_epochs: vec![] }));
         assert_eq!(d.retrain.discriminator.as_ref(), Some(&original));
         assert_eq!(config("retrain").train.eval_every, 5);
         let f = config("finetune_retrain");
-        assert_eq!(f.finetune.policy, Some(PathBuf::from("out/seed4/retrain/checkpoint.ckpt")));
+        assert_eq!(f.mode.fine_tuning().unwrap().policy, Some(PathBuf::from("out/seed4/retrain/checkpoint.ckpt")));
         assert_eq!((f.train.epochs, f.task.as_str(), f.sac.alpha), (2, "env", Alpha::Fixed(1.0)));
         assert_eq!(config("diayn").sac.alpha, Alpha::Fixed(0.1));
     }
@@ -720,8 +728,8 @@ mod tests {
             p.stage_config(Path::new("out"), 0, &stage).unwrap()
         };
         let (f, h) = (config("finetune_diayn"), config("herf_diayn"));
-        assert_eq!((f.sac.alpha, f.finetune.load_critics), (Alpha::Auto, true));
-        assert_eq!((h.sac.alpha, h.finetune.load_critics), (Alpha::Fixed(1.0), false));
+        assert_eq!((f.sac.alpha, f.mode.fine_tuning().unwrap().load_critics), (Alpha::Auto, true));
+        assert_eq!((h.sac.alpha, h.mode.fine_tuning().unwrap().load_critics), (Alpha::Fixed(1.0), false));
         let bad = format!("{BASE}[pipeline]\nseeds = [0]\nswitch_epochs = [3]\nfinetune_alpha = \"high\"\n");
         let err = Pipeline::load(&write(&bad), None).err().unwrap().to_string();
         assert!(
@@ -752,12 +760,15 @@ mod tests {
         assert_eq!(herf_tasks(mean), tasks);
         assert_eq!(mean.needs, tasks.iter().map(|t| format!("herf_diayn/{t}")).collect::<Vec<_>>());
         let c = p.stage_config(Path::new("out"), 0, herf[24]).unwrap();
-        assert_eq!((c.mode, c.task.as_str(), c.train.epochs, c.train.eval_every), (Mode::Finetune, "hop-60", 7, 7));
-        assert_eq!(c.finetune.policy, Some(PathBuf::from("out/seed0/diayn/checkpoint.ckpt")));
+        assert_eq!(
+            (c.mode.tag(), c.task.as_str(), c.train.epochs, c.train.eval_every),
+            (ModeName::Finetune, "hop-60", 7, 7)
+        );
+        assert_eq!(c.mode.fine_tuning().unwrap().policy, Some(PathBuf::from("out/seed0/diayn/checkpoint.ckpt")));
         assert!(p.stage_config(Path::new("out"), 0, mean).is_err(), "the mean is no training run");
         let random = stages.iter().find(|s| s.name == "herf_random/stand+90").unwrap();
         assert!(random.needs.is_empty());
-        assert_eq!(p.stage_config(Path::new("out"), 0, random).unwrap().finetune.policy, None);
+        assert_eq!(p.stage_config(Path::new("out"), 0, random).unwrap().mode.fine_tuning().unwrap().policy, None);
         // `--only herf_diayn` selects its tasks and their mean; a task alone by its own name.
         let only = |names: &[&str]| -> Vec<String> {
             let only: Vec<String> = names.iter().map(|n| n.to_string()).collect();

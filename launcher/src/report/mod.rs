@@ -149,7 +149,7 @@ fn load_seed(root: &Path, seed: u64, pipeline: &Pipeline) -> Result<BTreeMap<Str
 
 fn results(seed_dir: &Path, seed: u64, runs: &BTreeMap<String, Vec<Row>>, pipeline: &Pipeline) -> SeedResults {
     let rows = |name: &str| runs.get(name).map(Vec::as_slice).unwrap_or(&[]);
-    let widths = &pipeline.base_config.distill.widths;
+    let widths = &pipeline.distilled_widths();
     let s = &pipeline.settings;
     SeedResults {
         seed,
@@ -296,10 +296,10 @@ fn finetune_start(root: &Path, pipeline: &Pipeline, kind: StageKind) -> String {
     let Some(config) = stage.and_then(|st| pipeline.stage_config(root, pipeline.settings.seeds[0], &st).ok()) else {
         return String::new();
     };
-    let mut critics =
-        String::from(if config.finetune.load_critics { "Q/V loaded with the policy" } else { "fresh Q/V" });
-    if config.finetune.critic_warmup_epochs > 0 {
-        critics += &format!(", the policy held for {} epochs", config.finetune.critic_warmup_epochs);
+    let Some(settings) = config.mode.fine_tuning() else { return String::new() };
+    let mut critics = String::from(if settings.load_critics { "Q/V loaded with the policy" } else { "fresh Q/V" });
+    if settings.critic_warmup_epochs > 0 {
+        critics += &format!(", the policy held for {} epochs", settings.critic_warmup_epochs);
     }
     let alpha = match config.sac.alpha {
         common::config::Alpha::Fixed(a) => format!("α = {a}"),

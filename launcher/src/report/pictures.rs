@@ -40,7 +40,7 @@ pub(super) fn skill_pictures(root: &Path, pipeline: &Pipeline) -> anyhow::Result
         // The trained skill is in the checkpoint's header: no networks needed for it.
         let skill = render::run_checkpoint(&dir.join(&stage))
             .ok()
-            .and_then(|run| run.header.config.finetune.assignment.first().map(|a| a.skill));
+            .and_then(|run| run.header.config.mode.fine_tuning()?.assignment.first().map(|a| a.skill));
         if let Some(z) = skill {
             let task = &pipeline.settings.finetune_task;
             sheets.push((stage, format!("The {agent} agent fine-tuned on task {task}: its skill {z}"), vec![z]));

@@ -214,7 +214,7 @@ pub(super) fn plots(
     let caption =
         format!("Validation return on the original discriminator (Fig. 12.3/12.6), {}", seeds_note(seeds, &panels));
     emit("validation.svg", caption, "validation return on the original discriminator", "epoch", panels)?;
-    let widths = &pipeline.base_config.distill.widths;
+    let widths = &pipeline.distilled_widths();
     // A curve per student width of one validation metric.
     let students = |metric: &str| -> Vec<Series> {
         let stage = StageKind::Distill.name();

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use anyhow::Result;
 use common::checkpoint::Checkpoint;
-use common::config::{Config, Labels};
+use common::config::{Config, DistillConfig, Labels};
 use common::nets::nn::Cache;
 use common::sim::env::EnvSpec;
 use rand::Rng;
@@ -28,6 +28,8 @@ pub struct Distillation {
     teacher: Discriminator,
     students: Vec<Discriminator>,
     labels: Labels,
+    /// `distill.samples_per_skill`.
+    samples_per_skill: usize,
     cache: Cache,
     teacher_probs: Vec<f32>,
 }
@@ -35,17 +37,25 @@ pub struct Distillation {
 impl Distillation {
     /// The teacher's discriminator, and its policy and critics into `nets` (the policy generates
     /// the data; its critic picks the deterministic validation actions); fresh students.
-    pub fn new(config: &Config, nets: &mut SacNets, rng: &mut impl Rng) -> Result<Self> {
-        let Some(path) = config.distill.teacher.as_deref() else { anyhow::bail!("mode distill needs distill.teacher") };
+    pub fn new(config: &Config, d: &DistillConfig, nets: &mut SacNets, rng: &mut impl Rng) -> Result<Self> {
+        let Some(path) = d.teacher.as_deref() else { anyhow::bail!("mode distill needs distill.teacher") };
         // Read once: the discriminator, the policy and its critics come from the same file.
         let c = common::checkpoint::Checkpoint::read(path)?;
         let teacher = crate::stored::checked_discriminator(&c, path, config)?;
-        let (o, s, d) = (teacher.net.dense_in, teacher.num_skills(), &config.distill);
+        let (o, s) = (teacher.net.dense_in, teacher.num_skills());
         let students =
             d.widths.iter().map(|&w| Discriminator::new(o, s, &vec![w; d.depth], config.sac.lr, rng)).collect();
         nets.policy_params = crate::stored::policy_of(&c, path, config)?;
         crate::stored::critics_of(&c, path, config, nets)?;
-        Ok(Distillation { teacher, students, labels: d.labels, cache: Cache::default(), teacher_probs: Vec::new() })
+        let (labels, samples_per_skill) = (d.labels, d.samples_per_skill);
+        Ok(Distillation {
+            teacher,
+            students,
+            labels,
+            samples_per_skill,
+            cache: Cache::default(),
+            teacher_probs: Vec::new(),
+        })
     }
 
     /// The students' widths, in config order (file names and metric names use them).
@@ -70,7 +80,7 @@ impl Objective for Distillation {
 
     /// `distill.samples_per_skill` for every skill.
     fn warm_up(&self, config: &Config) -> usize {
-        config.distill.samples_per_skill * config.diayn.num_skills
+        self.samples_per_skill * config.diayn.num_skills
     }
 
     fn save(&self, c: &mut Checkpoint, adam: &mut Map<String, Value>) {

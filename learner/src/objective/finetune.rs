@@ -10,7 +10,7 @@ use std::path::Path;
 
 use anyhow::{Result, bail};
 use common::checkpoint::Checkpoint;
-use common::config::{Config, SkillAssignment};
+use common::config::{Config, FinetuneConfig, SkillAssignment};
 use common::files::write_atomic;
 use common::mode::FineTuning;
 use common::sim::tasks::Task;
@@ -37,24 +37,24 @@ pub struct FineTune {
 impl FineTune {
     /// `finetune.policy` (and with `finetune.load_critics` its critics) into `nets`, then the
     /// assignment's clones; Adam and the replay start fresh, as in both references.
-    pub fn new(config: &Config, nets: &mut SacNets) -> Result<Self> {
-        if let Some(path) = config.finetune.policy.as_deref() {
+    pub fn new(config: &Config, settings: &FinetuneConfig, nets: &mut SacNets) -> Result<Self> {
+        if let Some(path) = settings.policy.as_deref() {
             // Read once: the policy and its critics come from the same file.
             let c = common::checkpoint::Checkpoint::read(path)?;
             nets.policy_params = crate::stored::policy_of(&c, path, config)?;
-            if config.finetune.load_critics {
+            if settings.load_critics {
                 crate::stored::critics_of(&c, path, config, nets)
                     .map_err(|e| anyhow::anyhow!("{e} (or set finetune.load_critics = false)"))?;
             }
         }
-        if config.finetune.assignment.is_empty() {
+        if settings.assignment.is_empty() {
             bail!("mode {}: finetune.assignment is empty (the launcher fills it in)", config.mode.name());
         }
-        clone_skills(nets, &config.finetune.assignment);
+        clone_skills(nets, &settings.assignment);
         Ok(FineTune {
             tasks: validated_tasks(config)?,
             herf: config.mode.each_skill_its_task(),
-            critic_warmup_epochs: config.finetune.critic_warmup_epochs,
+            critic_warmup_epochs: settings.critic_warmup_epochs,
             epochs_done: 0,
         })
     }
@@ -63,9 +63,9 @@ impl FineTune {
 /// The tasks a run without a discriminator validates (modes `sac`, `finetune`, `herf`): its
 /// `task`; HERF the assignment's, task k on the k-th validated skill.
 pub fn validated_tasks(config: &Config) -> Result<Vec<Task>> {
-    let names: Vec<&str> = match config.mode.each_skill_its_task() {
-        true => config.finetune.assignment.iter().map(|a| a.task.as_str()).collect(),
-        false => vec![config.task.as_str()],
+    let names: Vec<&str> = match config.mode.rules().fine_tuning() {
+        Some((FineTuning::HerfTasks, settings)) => settings.assignment.iter().map(|a| a.task.as_str()).collect(),
+        Some((FineTuning::OneTask, _)) | None => vec![config.task.as_str()],
     };
     Ok(names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?)
 }
@@ -182,7 +182,7 @@ pub fn clone_skills(nets: &mut SacNets, assignment: &[SkillAssignment]) {
 /// run, or one that died while scoring its skills) gets it (`resolve`), written to its
 /// config.toml; any other is returned as it is.
 pub fn assigned_in(dir: &Path, config: Config) -> Result<Config> {
-    if !config.mode.fine_tunes() || !config.finetune.assignment.is_empty() {
+    if config.mode.fine_tuning().is_none_or(|settings| !settings.assignment.is_empty()) {
         return Ok(config);
     }
     let resolved = resolve(&config, Some(dir))?;
@@ -196,49 +196,56 @@ pub fn assigned_in(dir: &Path, config: Config) -> Result<Config> {
 /// validated again before any update. A config with an assignment is returned as is;
 /// without `finetune.policy` (a random initialisation) task k gets skill k.
 pub fn resolve(config: &Config, dir: Option<&Path>) -> Result<Config> {
-    if !config.finetune.assignment.is_empty() {
+    let Some((fine_tuning, settings)) = config.mode.rules().fine_tuning() else { return Ok(config.clone()) };
+    if !settings.assignment.is_empty() {
         return Ok(config.clone());
     }
-    let names = match config.mode.rules().fine_tunes() {
-        None => return Ok(config.clone()),
-        Some(FineTuning::HerfTasks) => common::sim::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect(),
-        Some(FineTuning::OneTask) => vec![config.task.clone()],
+    let names = match fine_tuning {
+        FineTuning::HerfTasks => common::sim::tasks::HERF_TASKS.iter().map(|t| t.name.to_string()).collect(),
+        FineTuning::OneTask => vec![config.task.clone()],
     };
-    let Some(path) = config.finetune.policy.as_deref() else {
+    let Some(path) = settings.policy.as_deref() else {
         // A randomly initialised policy has no skills to score: task k trains skill k.
         if names.len() > config.num_skills() {
             bail!("{} tasks need {} distinct skills; the policy has {}", names.len(), names.len(), config.num_skills());
         }
-        let mut resolved = config.clone();
-        resolved.finetune.assignment =
+        let assignment =
             (0..names.len() as u32).zip(names).map(|(z, task)| SkillAssignment { task, skill: z, source: z }).collect();
-        return Ok(resolved);
+        return Ok(with_assignment(config, assignment));
     };
     // The loaded agent's own critic picks its deterministic actions.
     let agent = crate::stored::load_agent(path, config)?;
     let critic = Some(common::nets::policy::Critic { net: &agent.q, params: &agent.q_params });
     let tasks: Vec<Task> = names.iter().map(|n| Task::from_name(n, config.env.kind)).collect::<Result<_, _>>()?;
     let skills: Vec<u32> = (0..config.num_skills() as u32).collect();
-    let episodes = config.finetune.paths_per_skill;
+    let episodes = settings.paths_per_skill;
     let spec = EvalSpec { skills: &skills, tasks: &tasks, discs: &[], episodes, record: false, critic };
     let seed = common::seeds::skill_scoring(config.seed);
     let r = evaluate(config, &agent.policy, &agent.policy_params, &spec, seed)?;
-    let mut resolved = config.clone();
-    resolved.finetune.assignment = assign(&names, &r.task_return, config.num_skills())?;
+    let assignment = assign(&names, &r.task_return, config.num_skills())?;
     if let Some(dir) = dir {
-        let sources: Vec<u32> = resolved.finetune.assignment.iter().map(|a| a.source).collect();
+        let sources: Vec<u32> = assignment.iter().map(|a| a.source).collect();
         let spec = EvalSpec { skills: &sources, episodes: config.train.eval_episodes, ..spec };
         let fresh =
             evaluate(config, &agent.policy, &agent.policy_params, &spec, common::seeds::validation(config.seed, 0))?;
         let doc = json!({
             "tasks": names,
             "scores": r.task_return,
-            "assignment": resolved.finetune.assignment,
+            "assignment": assignment,
             "fresh": fresh_returns(&fresh.task_return),
         });
         write_atomic(&dir.join("skill_scores.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     }
-    Ok(resolved)
+    Ok(with_assignment(config, assignment))
+}
+
+/// A fine-tuning `config` with `assignment` filled in.
+fn with_assignment(config: &Config, assignment: Vec<SkillAssignment>) -> Config {
+    let mut resolved = config.clone();
+    if let Some(settings) = resolved.mode.rules_mut().fine_tuning_mut() {
+        settings.assignment = assignment;
+    }
+    resolved
 }
 
 /// Each task's return on its own selected skill, from an evaluation of the selected skills
@@ -266,7 +273,8 @@ mod tests {
         let herf = diayn.replace("mode = \"diayn\"", "mode = \"herf\"")
             + &format!("[finetune]\npolicy = {:?}\n", dir.join("a.ckpt").to_str().unwrap());
         let resolved = resolve(&Config::parse(&herf, "t", &[]).unwrap(), Some(&dir)).unwrap();
-        assert!(resolved.finetune.assignment.iter().any(|a| a.skill != a.source), "some skills are cloned");
+        let assignment = &resolved.mode.fine_tuning().unwrap().assignment;
+        assert!(assignment.iter().any(|a| a.skill != a.source), "some skills are cloned");
 
         let doc: Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("skill_scores.json")).unwrap()).unwrap();

@@ -16,7 +16,8 @@ use std::path::Path;
 
 use anyhow::Result;
 use common::checkpoint::Checkpoint;
-use common::config::{Config, Mode};
+use common::config::Config;
+use common::mode::ObjectiveKind;
 use common::sim::env::EnvSpec;
 use common::sim::tasks::Task;
 use rand_chacha::ChaCha8Rng;
@@ -56,12 +57,12 @@ impl UpdateStats {
 /// from is written into `nets` (a pre-trained policy, its critics). `rng` is the learner's
 /// initialisation stream, drawn after the SAC networks.
 pub fn build(config: &Config, nets: &mut SacNets, rng: &mut ChaCha8Rng) -> Result<Box<dyn Objective>> {
-    Ok(match config.mode {
-        Mode::Sac => Box::new(task::TaskReward),
-        Mode::Diayn => Box::new(diayn::Diayn::new(config, rng)),
-        Mode::Retrain | Mode::Curriculum => Box::new(curriculum::Curriculum::load(config)?),
-        Mode::Distill => Box::new(distill::Distillation::new(config, nets, rng)?),
-        Mode::Finetune | Mode::Herf => Box::new(finetune::FineTune::new(config, nets)?),
+    Ok(match config.mode.rules().objective() {
+        ObjectiveKind::TaskReward => Box::new(task::TaskReward),
+        ObjectiveKind::Diayn => Box::new(diayn::Diayn::new(config, rng)),
+        ObjectiveKind::Frozen => Box::new(curriculum::Curriculum::load(config)?),
+        ObjectiveKind::Distill(settings) => Box::new(distill::Distillation::new(config, settings, nets, rng)?),
+        ObjectiveKind::FineTune(settings) => Box::new(finetune::FineTune::new(config, settings, nets)?),
     })
 }
 

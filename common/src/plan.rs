@@ -24,7 +24,7 @@ impl Plan {
     /// (an empty assignment plans no skills).
     pub fn new(config: &Config) -> Result<Plan, TaskError> {
         let rules = config.mode.rules();
-        let (skills, tasks) = rules.skills_and_tasks(config)?;
+        let (skills, tasks) = rules.skills_and_tasks(config.common())?;
         Ok(Plan { skills, tasks, policy: config.policy_shape(), skills_in_turn: rules.skills_in_turn() })
     }
 }

@@ -20,7 +20,7 @@ impl Config {
 
     /// The mode's own checks, then those of the keys that depend on the mode.
     fn validate(&self) -> Result<(), String> {
-        self.mode.rules().validate(self)?;
+        self.mode.rules().validate(self.common())?;
         if self.mode.uses_skills() {
             if !(2..=MAX_SKILLS).contains(&self.diayn.num_skills) {
                 return Err(format!("diayn.num_skills must be in 2..={MAX_SKILLS}, not {}", self.diayn.num_skills));
@@ -296,7 +296,9 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError>
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mode::Scoring;
     use crate::sim::env::EnvKind;
+    use std::path::PathBuf;
 
     const MINIMAL: &str = "mode = \"diayn\"\n[env]\nkind = \"half_cheetah\"\n";
 
@@ -419,6 +421,52 @@ mod tests {
         // A section a run does not read is still checked: a pipeline's later stage would read it.
         let err = Config::parse(MINIMAL, "t.toml", &["finetune.paths_per_skill=5000".into()]).unwrap_err();
         assert_eq!(err.to_string(), "t.toml: finetune.paths_per_skill must be at most 1000, not 5000");
+    }
+
+    #[test]
+    fn each_name_is_the_one_the_config_file_gives() {
+        let all = [
+            ModeName::Sac,
+            ModeName::Diayn,
+            ModeName::Retrain,
+            ModeName::Curriculum,
+            ModeName::Distill,
+            ModeName::Finetune,
+            ModeName::Herf,
+        ];
+        let names = ["sac", "diayn", "retrain", "curriculum", "distill", "finetune", "herf"];
+        for (mode, name) in all.into_iter().zip(names) {
+            assert_eq!(mode.name(), name);
+            assert_eq!(serde_json::to_value(mode).unwrap(), serde_json::json!(name));
+            let text = format!("mode = \"{name}\"\n[env]\nkind = \"half_cheetah\"\n");
+            let file: ConfigFile = toml::from_str(&text).unwrap();
+            assert_eq!(Config::from(file).mode.tag(), mode);
+        }
+    }
+
+    #[test]
+    fn a_mode_reads_only_its_own_inputs_in_its_order() {
+        let text = "mode = \"curriculum\"\n[env]\nkind = \"half_cheetah\"\n[train]\nepochs = 5\n\
+            [curriculum]\ndiscriminators = [\"a\", \"b\"]\nswitch_epochs = [2]\n\
+            [retrain]\ndiscriminator = \"o\"\n[distill]\nteacher = \"t\"\n";
+        let mut c = Config::parse(text, "t", &[]).unwrap();
+        let p = |names: &[&str]| names.iter().map(PathBuf::from).collect::<Vec<_>>();
+        // distill.teacher is not an input of a curriculum run, nor part of its config.
+        assert_eq!(c.input_paths(), p(&["a", "b", "o"]));
+        c.set_input_paths(&p(&["x", "y", "z"]));
+        assert_eq!(
+            c.mode,
+            Mode::Curriculum(CurriculumConfig { discriminators: p(&["x", "y"]), switch_epochs: vec![2] })
+        );
+        assert_eq!(c.retrain.discriminator, Some("z".into()));
+        assert!(!c.to_toml().contains("[distill]"), "{}", c.to_toml());
+        assert_eq!(c.mode.rules().frozen_schedule(c.common()), Some((p(&["x", "y"]), vec![2])));
+        assert_eq!(c.mode.rules().scoring(c.common()), Scoring::Frozen("z".into()));
+        let d = Config::parse(&text.replace("\"curriculum\"", "\"distill\""), "t", &[]).unwrap();
+        assert_eq!(d.input_paths(), p(&["t"]));
+        let diayn = Config::parse(&text.replace("\"curriculum\"", "\"diayn\""), "t", &[]).unwrap();
+        assert_eq!(diayn.mode.rules().scoring(diayn.common()), Scoring::Own);
+        assert_eq!(diayn.input_paths(), p(&[]));
     }
 
     #[test]

@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::{ModeFile, ModeRules, ObjectiveKind};
-use crate::config::{Config, ConfigFile, RetrainConfig};
+use super::{ModeFile, ModeRules, ObjectiveKind, ModeSections};
+use crate::config::sections::{Common, RetrainConfig};
 
 /// Mode `curriculum` (`[curriculum]`): discriminator k shapes the reward from epoch
 /// `switch_epochs[k-1]` on.
@@ -25,7 +25,7 @@ impl ModeRules for CurriculumConfig {
         ObjectiveKind::Frozen
     }
 
-    fn validate(&self, config: &Config) -> Result<(), String> {
+    fn validate(&self, config: Common<'_>) -> Result<(), String> {
         if self.discriminators.is_empty() {
             return Err("mode curriculum needs curriculum.discriminators (one checkpoint per stage)".into());
         }
@@ -50,17 +50,17 @@ impl ModeRules for CurriculumConfig {
         self.discriminators.iter_mut().chain(retrain.discriminator.iter_mut()).collect()
     }
 
-    fn frozen_schedule(&self, _config: &Config) -> Option<(Vec<PathBuf>, Vec<usize>)> {
+    fn frozen_schedule(&self, _config: Common<'_>) -> Option<(Vec<PathBuf>, Vec<usize>)> {
         Some((self.discriminators.clone(), self.switch_epochs.clone()))
     }
 }
 
 impl ModeFile for CurriculumConfig {
-    fn from_file(file: &mut ConfigFile) -> Self {
-        file.curriculum.take().unwrap_or_default()
+    fn from_sections(sections: &mut ModeSections) -> Self {
+        sections.curriculum.take().unwrap_or_default()
     }
 
-    fn to_file(&self, file: &mut ConfigFile) {
-        file.curriculum = Some(self.clone());
+    fn to_sections(&self, sections: &mut ModeSections) {
+        sections.curriculum = Some(self.clone());
     }
 }

@@ -1,7 +1,7 @@
 //! Mode `diayn`: skills, a discriminator, and its pseudo-reward.
 
-use super::{ModeFile, ModeRules, ObjectiveKind, Scoring};
-use crate::config::{Config, ConfigFile};
+use super::{ModeFile, ModeRules, ObjectiveKind, Scoring, ModeSections};
+use crate::config::sections::Common;
 
 /// Mode `diayn`'s settings are the common `[diayn]` section (every skill-conditioned mode reads it).
 #[derive(Clone, Debug, PartialEq)]
@@ -16,15 +16,15 @@ impl ModeRules for Diayn {
         ObjectiveKind::Diayn
     }
 
-    fn scoring(&self, _config: &Config) -> Scoring {
+    fn scoring(&self, _config: Common<'_>) -> Scoring {
         Scoring::Own
     }
 }
 
 impl ModeFile for Diayn {
-    fn from_file(_: &mut ConfigFile) -> Self {
+    fn from_sections(_: &mut ModeSections) -> Self {
         Diayn
     }
 
-    fn to_file(&self, _: &mut ConfigFile) {}
+    fn to_sections(&self, _: &mut ModeSections) {}
 }

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::{ModeFile, ModeRules, ObjectiveKind};
-use crate::config::{ConfigFile, RetrainConfig};
+use super::{ModeFile, ModeRules, ObjectiveKind, ModeSections};
+use crate::config::sections::{Common, RetrainConfig};
 
 /// Distillation targets.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -44,7 +44,7 @@ impl ModeRules for DistillConfig {
         ObjectiveKind::Distill(self)
     }
 
-    fn validate(&self, _config: &crate::config::Config) -> Result<(), String> {
+    fn validate(&self, _config: Common<'_>) -> Result<(), String> {
         if self.teacher.is_none() {
             return Err("mode distill needs distill.teacher (a DIAYN run's checkpoint)".into());
         }
@@ -71,11 +71,11 @@ impl ModeRules for DistillConfig {
 }
 
 impl ModeFile for DistillConfig {
-    fn from_file(file: &mut ConfigFile) -> Self {
-        file.distill.take().unwrap_or_default()
+    fn from_sections(sections: &mut ModeSections) -> Self {
+        sections.distill.take().unwrap_or_default()
     }
 
-    fn to_file(&self, file: &mut ConfigFile) {
-        file.distill = Some(self.clone());
+    fn to_sections(&self, sections: &mut ModeSections) {
+        sections.distill = Some(self.clone());
     }
 }

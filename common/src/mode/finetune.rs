@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::{FineTuning, ModeFile, ModeRules, ObjectiveKind};
-use crate::config::{Config, ConfigFile, RetrainConfig};
+use super::{FineTuning, ModeFile, ModeRules, ObjectiveKind, ModeSections};
+use crate::config::sections::{Common, RetrainConfig};
 use crate::sim::tasks::{Task, TaskError};
 
 /// One fine-tuned task and the policy skill that serves it.
@@ -71,7 +71,7 @@ impl ModeRules for FinetuneConfig {
         ObjectiveKind::FineTune(self)
     }
 
-    fn validate(&self, config: &Config) -> Result<(), String> {
+    fn validate(&self, config: Common<'_>) -> Result<(), String> {
         self.validate_fine_tuning(config)
     }
 
@@ -79,25 +79,25 @@ impl ModeRules for FinetuneConfig {
         self.policy.iter_mut().collect()
     }
 
-    fn skills_and_tasks(&self, config: &Config) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
+    fn skills_and_tasks(&self, config: Common<'_>) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
         self.assigned_skills_and_tasks(config, false)
     }
 }
 
 impl ModeFile for FinetuneConfig {
-    fn from_file(file: &mut ConfigFile) -> Self {
-        file.finetune.take().unwrap_or_default()
+    fn from_sections(sections: &mut ModeSections) -> Self {
+        sections.finetune.take().unwrap_or_default()
     }
 
-    fn to_file(&self, file: &mut ConfigFile) {
-        file.finetune = Some(self.clone());
+    fn to_sections(&self, sections: &mut ModeSections) {
+        sections.finetune = Some(self.clone());
     }
 }
 
 impl FinetuneConfig {
     /// The checks both fine-tuning modes make: scoring rollouts, and an assignment (if given) of
     /// existing skills to known tasks.
-    pub(super) fn validate_fine_tuning(&self, config: &Config) -> Result<(), String> {
+    pub(super) fn validate_fine_tuning(&self, config: Common<'_>) -> Result<(), String> {
         if self.paths_per_skill == 0 {
             return Err("finetune.paths_per_skill must be at least 1".into());
         }
@@ -113,10 +113,10 @@ impl FinetuneConfig {
     /// The assigned skills and the task each trains: its own (HERF) or the config's `task`.
     pub(super) fn assigned_skills_and_tasks(
         &self,
-        config: &Config,
+        config: Common<'_>,
         own_tasks: bool,
     ) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
-        let task = |name: &str| Task::from_name(if own_tasks { name } else { &config.task }, config.env.kind);
+        let task = |name: &str| Task::from_name(if own_tasks { name } else { config.task }, config.env.kind);
         let tasks = self.assignment.iter().map(|a| task(&a.task)).collect::<Result<_, _>>()?;
         Ok((self.assignment.iter().map(|a| a.skill).collect(), tasks))
     }

@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-use super::{FineTuning, FinetuneConfig, ModeFile, ModeRules, ObjectiveKind};
-use crate::config::{Config, ConfigFile, RetrainConfig};
+use super::{FineTuning, FinetuneConfig, ModeFile, ModeRules, ObjectiveKind, ModeSections};
+use crate::config::sections::{Common, RetrainConfig};
 use crate::sim::tasks::{Task, TaskError};
 
 /// Mode `herf`: the fine-tuning settings of `[finetune]`, every HERF task at once.
@@ -23,7 +23,7 @@ impl ModeRules for Herf {
         ObjectiveKind::FineTune(&self.0)
     }
 
-    fn validate(&self, config: &Config) -> Result<(), String> {
+    fn validate(&self, config: Common<'_>) -> Result<(), String> {
         if config.env.kind != crate::sim::env::EnvKind::HalfCheetah {
             return Err("mode herf: the HERF tasks are defined for half_cheetah only".into());
         }
@@ -35,17 +35,17 @@ impl ModeRules for Herf {
     }
 
     /// Each assigned skill on its own task.
-    fn skills_and_tasks(&self, config: &Config) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
+    fn skills_and_tasks(&self, config: Common<'_>) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
         self.0.assigned_skills_and_tasks(config, true)
     }
 }
 
 impl ModeFile for Herf {
-    fn from_file(file: &mut ConfigFile) -> Self {
-        Herf(FinetuneConfig::from_file(file))
+    fn from_sections(sections: &mut ModeSections) -> Self {
+        Herf(FinetuneConfig::from_sections(sections))
     }
 
-    fn to_file(&self, file: &mut ConfigFile) {
-        self.0.to_file(file)
+    fn to_sections(&self, sections: &mut ModeSections) {
+        self.0.to_sections(sections)
     }
 }

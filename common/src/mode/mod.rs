@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Config, ConfigFile, RetrainConfig};
+use crate::config::sections::{Common, RetrainConfig};
 use crate::sim::tasks::{Task, TaskError};
 
 /// Declares the modes: `Mode` (a variant per mode, carrying the mode's type), `ModeName` (the
@@ -56,18 +56,17 @@ macro_rules! modes {
                 }
             }
 
-            /// The mode `name`, its settings taken from their section of `file`.
-            pub(crate) fn from_file(name: ModeName, file: &mut ConfigFile) -> Mode {
+            /// The mode `name`, its settings taken from their section of a config file.
+            pub(crate) fn from_sections(name: ModeName, sections: &mut ModeSections) -> Mode {
                 match name {
-                    $(ModeName::$variant => Mode::$variant(<$ty as ModeFile>::from_file(file)),)*
+                    $(ModeName::$variant => Mode::$variant(<$ty as ModeFile>::from_sections(sections)),)*
                 }
             }
 
-            /// Writes the mode's name and settings into `file`.
-            pub(crate) fn to_file(&self, file: &mut ConfigFile) {
-                file.mode = self.tag();
+            /// Writes the mode's settings into their section of a config file.
+            pub(crate) fn to_sections(&self, sections: &mut ModeSections) {
                 match self {
-                    $(Mode::$variant(m) => m.to_file(file),)*
+                    $(Mode::$variant(m) => m.to_sections(sections),)*
                 }
             }
         }
@@ -130,13 +129,21 @@ impl Mode {
     }
 }
 
+/// The sections of a config file that belong to one mode each (`config::ConfigFile` gives them).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ModeSections {
+    pub curriculum: Option<CurriculumConfig>,
+    pub distill: Option<DistillConfig>,
+    pub finetune: Option<FinetuneConfig>,
+}
+
 /// How a mode is read from and written to the config file: the section its settings are in.
 pub trait ModeFile {
-    /// The mode's settings, taken from their section of `file` (its default where the file has none).
-    fn from_file(file: &mut ConfigFile) -> Self;
+    /// The mode's settings, taken from their section (its default where the file has none).
+    fn from_sections(sections: &mut ModeSections) -> Self;
 
-    /// Writes the settings into their section of `file`.
-    fn to_file(&self, file: &mut ConfigFile);
+    /// Writes the settings into their section.
+    fn to_sections(&self, sections: &mut ModeSections);
 }
 
 /// The discriminator a run's agent is scored on.
@@ -202,7 +209,7 @@ pub trait ModeRules {
     fn objective(&self) -> ObjectiveKind<'_>;
 
     /// The mode's own checks of a config whose common keys are valid: one line naming the key.
-    fn validate(&self, _config: &Config) -> Result<(), String> {
+    fn validate(&self, _config: Common<'_>) -> Result<(), String> {
         Ok(())
     }
 
@@ -214,75 +221,24 @@ pub trait ModeRules {
 
     /// The frozen discriminators whose pseudo-reward trains the agent, with the epochs after
     /// which the next takes over (one fewer); none for a mode not rewarded by frozen ones.
-    fn frozen_schedule(&self, _config: &Config) -> Option<(Vec<PathBuf>, Vec<usize>)> {
+    fn frozen_schedule(&self, _config: Common<'_>) -> Option<(Vec<PathBuf>, Vec<usize>)> {
         None
     }
 
     /// The discriminator the agent is scored on: by default the original named by
     /// `retrain.discriminator`, if any.
-    fn scoring(&self, config: &Config) -> Scoring {
+    fn scoring(&self, config: Common<'_>) -> Scoring {
         config.retrain.discriminator.clone().map_or(Scoring::None, Scoring::Frozen)
     }
 
     /// The skills actors start episodes with and validation scores, and the task rewarding each.
-    fn skills_and_tasks(&self, config: &Config) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
-        let task = Task::from_name(&config.task, config.env.kind)?;
+    fn skills_and_tasks(&self, config: Common<'_>) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
+        let task = Task::from_name(config.task, config.env.kind)?;
         Ok(((0..config.diayn.num_skills as u32).collect(), vec![task; config.diayn.num_skills]))
     }
 
     /// Whether skills are drawn in turn instead of at random (every skill its share of data).
     fn skills_in_turn(&self) -> bool {
         false
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn each_name_is_the_one_the_config_file_gives() {
-        let all = [
-            ModeName::Sac,
-            ModeName::Diayn,
-            ModeName::Retrain,
-            ModeName::Curriculum,
-            ModeName::Distill,
-            ModeName::Finetune,
-            ModeName::Herf,
-        ];
-        let names = ["sac", "diayn", "retrain", "curriculum", "distill", "finetune", "herf"];
-        for (mode, name) in all.into_iter().zip(names) {
-            assert_eq!(mode.name(), name);
-            assert_eq!(serde_json::to_value(mode).unwrap(), serde_json::json!(name));
-            let text = format!("mode = \"{name}\"\n[env]\nkind = \"half_cheetah\"\n");
-            let mut file: ConfigFile = toml::from_str(&text).unwrap();
-            assert_eq!(Mode::from_file(mode, &mut file).tag(), mode);
-        }
-    }
-
-    #[test]
-    fn a_mode_reads_only_its_own_inputs_in_its_order() {
-        let text = "mode = \"curriculum\"\n[env]\nkind = \"half_cheetah\"\n[train]\nepochs = 5\n\
-            [curriculum]\ndiscriminators = [\"a\", \"b\"]\nswitch_epochs = [2]\n\
-            [retrain]\ndiscriminator = \"o\"\n[distill]\nteacher = \"t\"\n";
-        let mut c = Config::parse(text, "t", &[]).unwrap();
-        let p = |names: &[&str]| names.iter().map(PathBuf::from).collect::<Vec<_>>();
-        // distill.teacher is not an input of a curriculum run, nor part of its config.
-        assert_eq!(c.input_paths(), p(&["a", "b", "o"]));
-        c.set_input_paths(&p(&["x", "y", "z"]));
-        assert_eq!(
-            c.mode,
-            Mode::Curriculum(CurriculumConfig { discriminators: p(&["x", "y"]), switch_epochs: vec![2] })
-        );
-        assert_eq!(c.retrain.discriminator, Some("z".into()));
-        assert!(!c.to_toml().contains("[distill]"), "{}", c.to_toml());
-        assert_eq!(c.mode.rules().frozen_schedule(&c), Some((p(&["x", "y"]), vec![2])));
-        assert_eq!(c.mode.rules().scoring(&c), Scoring::Frozen("z".into()));
-        let d = Config::parse(&text.replace("\"curriculum\"", "\"distill\""), "t", &[]).unwrap();
-        assert_eq!(d.input_paths(), p(&["t"]));
-        let diayn = Config::parse(&text.replace("\"curriculum\"", "\"diayn\""), "t", &[]).unwrap();
-        assert_eq!(diayn.mode.rules().scoring(&diayn), Scoring::Own);
-        assert_eq!(diayn.input_paths(), p(&[]));
     }
 }

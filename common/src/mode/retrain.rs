@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-use super::{ModeFile, ModeRules, ObjectiveKind};
-use crate::config::{Config, ConfigFile, RetrainConfig};
+use super::{ModeFile, ModeRules, ObjectiveKind, ModeSections};
+use crate::config::sections::{Common, RetrainConfig};
 
 /// Mode `retrain` reads the common `[retrain]` section (the original discriminator, which
 /// other modes are scored on too).
@@ -15,7 +15,7 @@ impl ModeRules for Retrain {
         ObjectiveKind::Frozen
     }
 
-    fn validate(&self, config: &Config) -> Result<(), String> {
+    fn validate(&self, config: Common<'_>) -> Result<(), String> {
         match config.retrain.discriminator {
             None => Err("mode retrain needs retrain.discriminator (a DIAYN run's checkpoint)".into()),
             Some(_) => Ok(()),
@@ -26,15 +26,15 @@ impl ModeRules for Retrain {
         retrain.discriminator.iter_mut().collect()
     }
 
-    fn frozen_schedule(&self, config: &Config) -> Option<(Vec<PathBuf>, Vec<usize>)> {
+    fn frozen_schedule(&self, config: Common<'_>) -> Option<(Vec<PathBuf>, Vec<usize>)> {
         Some((config.retrain.discriminator.iter().cloned().collect(), Vec::new()))
     }
 }
 
 impl ModeFile for Retrain {
-    fn from_file(_: &mut ConfigFile) -> Self {
+    fn from_sections(_: &mut ModeSections) -> Self {
         Retrain
     }
 
-    fn to_file(&self, _: &mut ConfigFile) {}
+    fn to_sections(&self, _: &mut ModeSections) {}
 }

@@ -1,7 +1,7 @@
 //! Mode `sac`: SAC on the task reward, no skills.
 
-use super::{ModeFile, ModeRules, ObjectiveKind};
-use crate::config::{Config, ConfigFile};
+use super::{ModeFile, ModeRules, ObjectiveKind, ModeSections};
+use crate::config::sections::Common;
 use crate::sim::tasks::{Task, TaskError};
 
 /// Mode `sac` has no settings of its own.
@@ -18,15 +18,15 @@ impl ModeRules for Sac {
     }
 
     /// Skill 0 (the policy takes no skill) on the config's task.
-    fn skills_and_tasks(&self, config: &Config) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
-        Ok((vec![0], vec![Task::from_name(&config.task, config.env.kind)?]))
+    fn skills_and_tasks(&self, config: Common<'_>) -> Result<(Vec<u32>, Vec<Task>), TaskError> {
+        Ok((vec![0], vec![Task::from_name(config.task, config.env.kind)?]))
     }
 }
 
 impl ModeFile for Sac {
-    fn from_file(_: &mut ConfigFile) -> Self {
+    fn from_sections(_: &mut ModeSections) -> Self {
         Sac
     }
 
-    fn to_file(&self, _: &mut ConfigFile) {}
+    fn to_sections(&self, _: &mut ModeSections) {}
 }

@@ -34,7 +34,7 @@ fn discriminator_of(target_ckpt: &Path, config: &Config, given: Option<&Path>) -
     if let Some(path) = given {
         return Some(path.to_path_buf());
     }
-    match config.mode.rules().scoring(config) {
+    match config.mode.rules().scoring(config.common()) {
         Scoring::Own => Some(target_ckpt.to_path_buf()),
         Scoring::Frozen(path) => Some(path),
         Scoring::None => None,

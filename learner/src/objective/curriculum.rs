@@ -39,7 +39,7 @@ impl Curriculum {
     /// `retrain.discriminator` if given, else on the last stage.
     pub fn load(config: &Config) -> Result<Self> {
         let name = config.mode.name();
-        let Some((paths, switch_epochs)) = config.mode.rules().frozen_schedule(config) else {
+        let Some((paths, switch_epochs)) = config.mode.rules().frozen_schedule(config.common()) else {
             anyhow::bail!("mode {name} trains on no frozen discriminator")
         };
         let stages = paths.iter().map(|p| load_discriminator(p, config)).collect::<Result<Vec<_>>>()?;

@@ -1,7 +1,9 @@
 //! Experiment configuration: one TOML file per experiment (see `configs/`), every field with the
 //! reference value as its default, unknown keys rejected by name, and any field overridable
-//! from the command line as `--set section.key=value`. This file is what a config holds; `load`
-//! reads, overrides and validates it (each mode's own checks are in `crate::mode`).
+//! from the command line as `--set section.key=value`. This file is what a config holds: a run's
+//! `Config` (its mode with that mode's settings, and the sections every mode reads: `sections`)
+//! and the `ConfigFile` it is read from and written as; `load` reads, overrides and validates it
+//! (each mode's own checks are in `crate::mode`).
 
 use serde::{Deserialize, Serialize};
 

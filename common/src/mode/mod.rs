@@ -35,7 +35,7 @@ macro_rules! modes {
         }
 
         impl Mode {
-            /// The mode's rules: the one place a mode's variant is matched.
+            /// The mode's rules (what it is, apart from its learning objective's code).
             pub fn rules(&self) -> &dyn ModeRules {
                 match self {
                     $(Mode::$variant(m) => m,)*

@@ -35,6 +35,7 @@ impl Config {
         crate::sim::tasks::Task::from_name(&self.task, self.env.kind).map_err(|e| format!("task: {e}"))?;
         Ok(())
     }
+
     /// The files a run of this config reads from earlier runs (a pipeline's stage inputs), in
     /// the order its mode lists them.
     pub fn input_paths(&self) -> Vec<std::path::PathBuf> {
@@ -69,8 +70,9 @@ impl Config {
     /// This config with each input path `p` replaced by `f(p)`.
     fn with_inputs(&self, f: impl Fn(&std::path::Path) -> std::path::PathBuf) -> Config {
         let mut c = self.clone();
-        let paths: Vec<_> = self.input_paths().iter().map(|p| f(p)).collect();
-        c.set_input_paths(&paths);
+        for p in c.inputs_mut() {
+            *p = f(p);
+        }
         c
     }
 
